@@ -1,0 +1,99 @@
+#include "apps/command.h"
+
+#include <algorithm>
+#include <cstdio>
+
+namespace sure::cli {
+namespace {
+
+std::vector<const Command*>& registry() {
+  static std::vector<const Command*> commands;
+  return commands;
+}
+
+}  // namespace
+
+Command::Command(std::string_view name_, std::string_view summary_, CommandFn fn_)
+    : name(name_), summary(summary_), fn(fn_) {
+  registry().push_back(this);
+}
+
+int dispatch(const char* program, int argc, char** argv) {
+  auto& cmds = registry();
+  std::sort(cmds.begin(), cmds.end(), [](const Command* a, const Command* b) { return a->name < b->name; });
+  const Command* best = nullptr;
+  int best_words = 0;
+  for (const Command* c : cmds) {
+    // Split c->name into words and match them against argv[1..].
+    int words = 0;
+    size_t pos = 0;
+    bool ok = true;
+    while (pos <= c->name.size()) {
+      size_t end = c->name.find(' ', pos);
+      if (end == std::string::npos) end = c->name.size();
+      if (1 + words >= argc || c->name.compare(pos, end - pos, argv[1 + words]) != 0) {
+        ok = false;
+        break;
+      }
+      ++words;
+      pos = end + 1;
+    }
+    if (ok && words > best_words) best = c, best_words = words;
+  }
+  if (!best) {
+    const bool help = argc < 2 || std::string_view(argv[1]) == "--help" || std::string_view(argv[1]) == "-h";
+    std::FILE* out = help ? stdout : stderr;
+    if (!help) std::fprintf(stderr, "%s: unknown command '%s'\n", program, argv[1]);
+    std::fprintf(out, "usage: %s COMMAND [options]   (COMMAND --help for its options)\n\ncommands:\n", program);
+    for (const Command* c : cmds) std::fprintf(out, "  %-18s %s\n", c->name.c_str(), c->summary.c_str());
+    return help ? 0 : 2;
+  }
+  return best->fn(argc - 1 - best_words, argv + 1 + best_words);
+}
+
+Args::Args(int argc, char** argv) {
+  for (int i = 0; i < argc; ++i) tokens_.emplace_back(argv[i]);
+  used_.assign(tokens_.size(), false);
+  for (size_t i = 0; i < tokens_.size(); ++i)
+    if (tokens_[i].rfind("--", 0) != 0 && (i == 0 || tokens_[i - 1].rfind("--", 0) != 0)) {
+      positional_.push_back(tokens_[i]);
+      used_[i] = true;
+    }
+}
+
+bool Args::has(std::string_view name) const {
+  for (const auto& t : tokens_)
+    if (t.size() > 2 && std::string_view(t).substr(2) == name && t.rfind("--", 0) == 0) return true;
+  return false;
+}
+
+bool Args::flag(std::string_view name) {
+  for (size_t i = 0; i < tokens_.size(); ++i)
+    if (tokens_[i].rfind("--", 0) == 0 && std::string_view(tokens_[i]).substr(2) == name) {
+      used_[i] = true;
+      // A bare flag followed by a word: that word was not a value, give it back to the positionals.
+      if (i + 1 < tokens_.size() && tokens_[i + 1].rfind("--", 0) != 0 && !used_[i + 1]) {
+        used_[i + 1] = true;
+        positional_.push_back(tokens_[i + 1]);
+      }
+      return true;
+    }
+  return false;
+}
+
+std::string Args::get(std::string_view name, std::string_view fallback) {
+  for (size_t i = 0; i + 1 < tokens_.size(); ++i)
+    if (tokens_[i].rfind("--", 0) == 0 && std::string_view(tokens_[i]).substr(2) == name) {
+      used_[i] = used_[i + 1] = true;
+      return tokens_[i + 1];
+    }
+  return std::string(fallback);
+}
+
+std::string Args::leftover() const {
+  for (size_t i = 0; i < tokens_.size(); ++i)
+    if (!used_[i]) return "unknown option '" + tokens_[i] + "'";
+  return "";
+}
+
+}  // namespace sure::cli

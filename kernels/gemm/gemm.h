@@ -1,0 +1,80 @@
+// GEMM with weights packed once at load: Y[M,N] = epilogue(X[M,K] · Wᵀ), W given as [N,K] (PyTorch Linear layout).
+//
+// Packed layout (one layout for every ISA, fp32): N is cut into panels of kNr = 32 columns (the last one zero-
+// padded); panel p holds, for k = 0..K-1, the 32 values W[p*32 + j][k], j = 0..31, contiguously:
+//
+//     panel p:  k=0: w[p32+0][0] w[p32+1][0] ... w[p32+31][0] | k=1: ... | ... | k=K-1: ...
+//
+// bf16 packing interleaves k pairs for vdpbf16ps: panel p, pair q holds (w[n][2q], w[n][2q+1]) for the 32 n,
+// i.e. 64 bf16 values; K is zero-padded to even. Activations are rounded to bf16 (RNE) on the fly and products
+// are accumulated in fp32, at every ISA level (AVX512-BF16 natively, otherwise by widening).
+//
+// Micro-kernels (see gemm_kernels.h) keep a full MR×32 tile of accumulators in registers over the whole K range, so
+// C is written exactly once per tile, never read unless the epilogue adds a residual, and the residual may alias
+// Y (in-place x += gamma ⊙ f(x)). Edge tiles compute on zero-padded panels and store only the valid part.
+//
+// Epilogue, in this order: z = acc + bias[n]; z = act(z); z *= gamma[n]; z += residual[m][n].
+// Threading: the (M-block × N-block) task grid is split statically; every output element is reduced in the same
+// order whatever the thread count, so results are bit-identical for any `threads`.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+
+namespace sure::kernels {
+
+enum class Act : uint8_t { none, gelu, relu, silu };
+
+struct Epilogue {
+  const float* bias = nullptr;      // [N] or null
+  Act act = Act::none;
+  const float* gamma = nullptr;     // [N] LayerScale or null, applied after act
+  const float* residual = nullptr;  // [M, ldr] or null; may alias Y (same element, same ld)
+  int64_t ldr = 0;
+};
+
+enum class WType : uint8_t { f32, bf16 };
+
+inline constexpr int kNr = 32;  // panel width of every packed layout
+
+class PackedMatrix {
+ public:
+  PackedMatrix() = default;
+  // w: [N, K] with row stride ldw (elements), fp32 source; packed to `type`.
+  static PackedMatrix pack(const float* w, int64_t ldw, int n, int k, WType type);
+  // w: [N, K] bf16 (raw uint16 bit patterns), packed as bf16.
+  static PackedMatrix pack_bf16(const uint16_t* w, int64_t ldw, int n, int k);
+
+  int n() const { return n_; }
+  int k() const { return k_; }
+  WType type() const { return type_; }
+  bool empty() const { return !data_; }
+  int64_t bytes() const { return bytes_; }
+  const void* data() const { return data_.get(); }
+  int panels() const { return (n_ + kNr - 1) / kNr; }
+  int k_padded() const { return type_ == WType::bf16 ? (k_ + 1) & ~1 : k_; }
+
+ private:
+  struct Free {
+    void operator()(void* p) const;
+  };
+  std::unique_ptr<void, Free> data_;
+  int64_t bytes_ = 0;
+  int n_ = 0, k_ = 0;
+  WType type_ = WType::f32;
+  static PackedMatrix allocate(int n, int k, WType type);
+};
+
+// Y[M, N] (row stride ldy) = epilogue(X[M, K] (row stride ldx) · Wᵀ). Y must not overlap X.
+void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, int64_t ldy,
+          const Epilogue& ep = {}, int threads = 1);
+
+// Reference: unpacked fp32 W [N, K], the same epilogue, straightforward loops (double-free of any tiling).
+void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const float* w, int64_t ldw, float* y,
+                    int64_t ldy, const Epilogue& ep);
+
+// fp32 -> bf16 with round-to-nearest-even (NaN stays NaN); bf16 -> fp32 exact.
+uint16_t f32_to_bf16(float v);
+float bf16_to_f32(uint16_t v);
+
+}  // namespace sure::kernels

@@ -1,0 +1,44 @@
+// Recoverable failures: a returned Status whose message names the thing and what was expected. The library never
+// exits; apps/ turn a failed Status into one line on stderr and an exit code. Broken invariants use SURE_CHECK.
+#pragma once
+
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <utility>
+
+namespace sure {
+
+class [[nodiscard]] Status {
+ public:
+  Status() = default;
+  static Status Ok() { return {}; }
+  static Status Error(std::string message) { return Status(std::move(message)); }
+  bool ok() const { return !failed_; }
+  const std::string& message() const { return message_; }
+
+ private:
+  explicit Status(std::string m) : failed_(true), message_(std::move(m)) {}
+  bool failed_ = false;
+  std::string message_;
+};
+
+// printf-style message builder for Status::Error.
+std::string strformat(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
+
+}  // namespace sure
+
+// Invariant check: prints file:line and the condition, then aborts. Not for user input.
+#define SURE_CHECK(cond)                                                                \
+  do {                                                                                  \
+    if (!(cond)) {                                                                      \
+      std::fprintf(stderr, "%s:%d: internal check failed: %s\n", __FILE__, __LINE__, #cond); \
+      std::abort();                                                                     \
+    }                                                                                   \
+  } while (0)
+
+#define SURE_RETURN_IF_ERROR(expr)    \
+  do {                                \
+    ::sure::Status _st = (expr);      \
+    if (!_st.ok()) return _st;        \
+  } while (0)

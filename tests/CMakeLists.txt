@@ -1,0 +1,26 @@
+# One doctest executable per suite folder (tests/<suite>/*.cpp -> test_<suite>), each a ctest test.
+# Golden cases and real data are read from SURE_SHARED_DIR (default ../shared beside the source tree; the
+# environment variable of the same name overrides it at run time). Tests write only under SURE_TEST_TMP.
+set(SURE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Folder with golden/ and data/")
+file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/test-tmp)
+add_library(sure_test_main STATIC test_main.cpp)
+target_include_directories(sure_test_main SYSTEM PUBLIC ${DOCTEST_INCLUDE_DIR})
+target_link_libraries(sure_test_main PUBLIC sure_flags)
+target_compile_definitions(sure_test_main PUBLIC SURE_SHARED_DIR_DEFAULT="${SURE_SHARED_DIR}"
+                                                 SURE_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp"
+                                                 SURE_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+
+file(GLOB SURE_TEST_SUITES LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(dir IN LISTS SURE_TEST_SUITES)
+  if(IS_DIRECTORY ${dir})
+    get_filename_component(suite ${dir} NAME)
+    file(GLOB suite_sources CONFIGURE_DEPENDS ${dir}/*.cpp)
+    if(suite_sources)
+      add_executable(test_${suite} ${suite_sources})
+      target_link_libraries(test_${suite} PRIVATE sure_test_main sure_weights_tools sure_runtime sure_core
+                                                  sure_kernels)
+      add_test(NAME ${suite} COMMAND test_${suite})
+      set_tests_properties(${suite} PROPERTIES TIMEOUT 900)
+    endif()
+  endif()
+endforeach()
