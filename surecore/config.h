@@ -1,0 +1,88 @@
+// The one tuning surface of surecore. Every default equals the authors' constant (RCL-Robotics/SURE-map,
+// online/_streaming_pose.py) as documented in ../shared/docs/sure-map-method.md (§n below) and
+// ../shared/docs/sigma-head.md §3. Loop closure / PGO (§6) is not in the authors' code; its section holds the
+// peers' values (VGGT-Long, HorizonStream).
+#pragma once
+
+namespace sure::core {
+
+// §3 Dense-point filtering (Eq. 4).
+struct FilterConfig {
+  double drop_fraction =
+      0.10;  // drop this fraction of the least confident valid pixels (7-Scenes 0.10, NRGBD 0.20)
+  double max_sigma = 0.0;   // if > 0: additionally drop pixels with σ_geo above this threshold [px]
+  int stride = 5;           // evaluation stride (pixels kept on a stride × stride grid)
+  double min_depth = 1e-3;  // depth must be in (min_depth, max_depth) [m] to be valid
+  double max_depth = 10.0;  // 7-Scenes benchmark: > 10 m invalid
+};
+
+// §4 Uncertainty-weighted translation refinement (Eqs. 5–8, 12).
+struct GaussNewtonConfig {
+  int iterations = 3;                      // Gauss–Newton iterations
+  double min_depth = 0.1;                  // segment_min_depth [m]
+  double max_depth = 80.0;                 // segment_max_depth [m]
+  double min_normal_norm = 0.5;            // |n| > 0.5 after bilinear sampling
+  double max_dist_over_median = 3.0;       // point distance < 3 × median distance
+  double sigma0 = 0.01;                    // plane_sigma_floor σ0 [m]
+  double weight_alpha = 2.0;               // w = (median(std)/std)^α
+  double weight_min = 0.0;                 // clamp of w
+  double weight_max = 100.0;               //
+  double damping = 1e-2;                   // λ in (H + λ (mean diag H + 1e-6) I)
+  double step_clamp_eps = 1e-4;            // |Δt| ≤ |t_raw| + eps [m]
+  double max_wrmse_ratio = 1.0;            // gate: wrmse_last / wrmse_first ≤ this
+  bool hessian_check = false;              // KITTI only in the official runner
+  double hessian_rel_threshold = 0.1;      // ‖H_σ − H_unit‖_F / ‖H_unit‖_F ≤ this
+  double mu_with_hessian_check = 0.2;      // fusion weight μ when the Hessian check is on
+  double mu_without_hessian_check = 0.04;  // ... and when it is off
+  double mu() const { return hessian_check ? mu_with_hessian_check : mu_without_hessian_check; }
+};
+
+// §5 Keyframes (fixed stride + flow-triggered midpoints) and the window trigger.
+struct KeyframeConfig {
+  int regular_interval = 5;     // a fixed keyframe every 5 frames
+  double max_mean_flow = 75.0;  // [px] mean induced flow to the last keyframe that triggers a midpoint
+  double min_overlap = 0.7;     // ... only when the in-image overlap is above this
+  int flow_sample_stride = 4;   // motion_sample_stride; samples at stride/2 + k·stride
+  int min_flow_samples = 16;    // at least this many valid samples
+  double min_depth = 0.1;       // (0.1, 80) m
+  double max_depth = 80.0;      //
+  int window_size = 20;         // keyframes per window inference
+  int window_every = 10;        // a window every 10 fixed keyframes once window_size exist
+  int num_frame_for_scale = 8;  // min(8, n) frames get the scale token (backbone side; informative here)
+};
+
+// §5 Scale recalibration (Eqs. 9–11).
+struct ScaleConfig {
+  double min_depth = 0.1;             // segment_min_depth [m]
+  double max_depth = 80.0;            // segment_max_depth [m]
+  int min_valid = 512;                // segment_min_valid pixels for the inverse-depth fit
+  double init_ratio_clamp_lo = 0.1;   // s0 = median(clamp(ρ_s/ρ_w, 0.1, 10))
+  double init_ratio_clamp_hi = 10.0;  //
+  double huber_quantile = 0.70;       // δ = 70th percentile of |ρ_s − s ρ_w|
+  int irls_iterations = 5;            // ≤ 5 IRLS iterations
+  double irls_rel_tol = 1e-4;         // relative tolerance on s
+  double scale_lo = 0.1;              // clamp s to [0.1, 10]
+  double scale_hi = 10.0;             //
+  int baselines[4] = {2, 4, 8, 19};   // multi-baseline pairs (i, i+k) in the window
+  double ratio_lo = 0.25;             // keep 0.25 < |t_w| / |t_s| < 4
+  double ratio_hi = 4.0;              //
+  int min_observations = 8;           // accept φ if ≥ 8 ratio observations ...
+  double max_spread = 1.7;            // ... and q75/q25 of the per-baseline medians < 1.7
+  double damping = 0.8;               // applied scale φ^d, d = 0.8 (KITTI, Oxford) or 0.5 (VBR)
+  int sample_stride = 1;              // pixel stride of the inverse-depth fit (authors: 1 = every pixel)
+};
+
+// §6 Loop closure and Sim(3) pose-graph optimisation. Owned by the loop-closure helper (cB), who fills it.
+struct LoopConfig {
+  bool enabled = false;
+};
+
+struct Config {
+  FilterConfig filter;
+  GaussNewtonConfig gn;
+  KeyframeConfig keyframes;
+  ScaleConfig scale;
+  LoopConfig loop;
+};
+
+}  // namespace sure::core
