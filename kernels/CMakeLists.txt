@@ -31,7 +31,8 @@ endforeach()
 
 add_library(sure_kernels STATIC ${SURE_KERNEL_FILES})
 target_link_libraries(sure_kernels PUBLIC sure_flags)
-target_compile_options(sure_kernels PRIVATE -O3 -ffp-contract=off)
+# -Wno-maybe-uninitialized: GCC 12 false positives inside its own AVX-512 intrinsic headers (_mm512_undefined_*).
+target_compile_options(sure_kernels PRIVATE -O3 -ffp-contract=off -Wno-maybe-uninitialized)
 if(SURE_AVX2)
   target_compile_definitions(sure_kernels PUBLIC SURE_KERNELS_AVX2=1)
 endif()
