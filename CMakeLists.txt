@@ -29,7 +29,8 @@ find_path(DOCTEST_INCLUDE_DIR doctest/doctest.h REQUIRED)
 
 # Warnings as errors on our own targets only; third-party headers come in as system includes.
 add_library(sure_flags INTERFACE)
-target_compile_options(sure_flags INTERFACE -Wall -Wextra -Werror -Wno-unused-parameter)
+# -Wno-restrict: GCC 12 false positives inside libstdc++'s std::string at -O3 (GCC PR 105329).
+target_compile_options(sure_flags INTERFACE -Wall -Wextra -Werror -Wno-unused-parameter -Wno-restrict)
 target_include_directories(sure_flags INTERFACE ${CMAKE_SOURCE_DIR})
 target_compile_definitions(sure_flags INTERFACE SURE_VERSION="${PROJECT_VERSION}")
 if(SURE_NATIVE)
