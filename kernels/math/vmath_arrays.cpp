@@ -1,0 +1,52 @@
+#include "kernels/math/vmath_arrays.h"
+
+#include <cmath>
+
+#include "kernels/cpu.h"
+
+namespace sure::kernels {
+namespace {
+
+using detail::VFunc;
+
+float scalar_apply(VFunc f, float v) {
+  switch (f) {
+    case VFunc::exp:
+      return std::exp(v);
+    case VFunc::erf:
+      return std::erf(v);
+    case VFunc::sigmoid:
+      return 1.0f / (1.0f + std::exp(-v));
+  }
+  return v;
+}
+
+void map(VFunc f, const float* x, float* y, int64_t n) {
+  if (n <= 0) return;
+  switch (active_isa()) {
+#if defined(SURE_KERNELS_AVX512)
+    case Isa::avx512:
+      return detail::vmath_map__avx512(f, x, y, n);
+#endif
+#if defined(SURE_KERNELS_AVX2)
+    case Isa::avx2:
+      return detail::vmath_map__avx2(f, x, y, n);
+#endif
+    default:
+      for (int64_t i = 0; i < n; ++i) y[i] = scalar_apply(f, x[i]);
+  }
+}
+
+}  // namespace
+
+void vexp(const float* x, float* y, int64_t n) {
+  map(VFunc::exp, x, y, n);
+}
+void verf(const float* x, float* y, int64_t n) {
+  map(VFunc::erf, x, y, n);
+}
+void vsigmoid(const float* x, float* y, int64_t n) {
+  map(VFunc::sigmoid, x, y, n);
+}
+
+}  // namespace sure::kernels

@@ -1,0 +1,21 @@
+// Array forms of the functions in kernels/math/vmath.h, dispatched on active_isa() (y may == x). The scalar
+// level uses <cmath> (std::exp, std::erf) in float; the vector levels use vmath.h and share its documented
+// error bounds. Used by tests to measure those bounds and by callers that need a plain elementwise
+// transcendental.
+#pragma once
+
+#include <cstdint>
+
+namespace sure::kernels {
+
+void vexp(const float* x, float* y, int64_t n);
+void verf(const float* x, float* y, int64_t n);
+void vsigmoid(const float* x, float* y, int64_t n);
+
+namespace detail {
+enum class VFunc : uint8_t { exp, erf, sigmoid };
+void vmath_map__avx2(VFunc f, const float* x, float* y, int64_t n);
+void vmath_map__avx512(VFunc f, const float* x, float* y, int64_t n);
+}  // namespace detail
+
+}  // namespace sure::kernels
