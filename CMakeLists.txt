@@ -26,6 +26,12 @@ if(SURE_OPENMP)
 endif()
 find_path(STB_INCLUDE_DIR stb_image.h PATH_SUFFIXES stb REQUIRED)
 find_path(DOCTEST_INCLUDE_DIR doctest/doctest.h REQUIRED)
+# stb_image / stb_image_write: Debian's libstb-dev ships the headers and one compiled implementation (libstb.a);
+# we link that single implementation and never define STB_IMAGE_IMPLEMENTATION ourselves.
+find_library(STB_LIBRARY NAMES libstb.a stb REQUIRED)
+add_library(sure_stb INTERFACE)
+target_include_directories(sure_stb SYSTEM INTERFACE ${STB_INCLUDE_DIR})
+target_link_libraries(sure_stb INTERFACE ${STB_LIBRARY} m)
 
 # Warnings as errors on our own targets only; third-party headers come in as system includes.
 add_library(sure_flags INTERFACE)

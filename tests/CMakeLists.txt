@@ -5,7 +5,7 @@ set(SURE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Folder with gold
 file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/test-tmp)
 add_library(sure_test_main STATIC test_main.cpp)
 target_include_directories(sure_test_main SYSTEM PUBLIC ${DOCTEST_INCLUDE_DIR})
-target_link_libraries(sure_test_main PUBLIC sure_flags)
+target_link_libraries(sure_test_main PUBLIC sure_flags sure_stb)
 target_compile_definitions(sure_test_main PUBLIC SURE_SHARED_DIR_DEFAULT="${SURE_SHARED_DIR}"
                                                  SURE_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp"
                                                  SURE_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
