@@ -1,0 +1,100 @@
+// Thin fp32 vector wrappers so one algorithm template serves both widths: F32x16 (AVX-512, masked tails) and
+// F32x8 (AVX2 + FMA, maskload/maskstore tails). Include only from *_avx2.cpp / *_avx512.cpp files; like
+// vmath.h, everything sits in an inline namespace named after the ISA, so templates instantiated in files
+// compiled with different -m flags never share a symbol.
+//
+// Reductions use a fixed lane order (halves folded pairwise), so a given width always gives the same bits.
+#pragma once
+
+#include <immintrin.h>
+
+#include <cstdint>
+
+#include "kernels/math/vmath.h"
+
+namespace sure::kernels::vmath {
+inline namespace SURE_VMATH_NS {
+
+#if defined(__AVX512F__)
+struct F32x16 {
+  using V = __m512;
+  static constexpr int W = 16;
+  static __mmask16 tail_mask(int64_t n) { return static_cast<__mmask16>((1u << n) - 1); }  // 0 <= n < 16
+  static V load(const float* p) { return _mm512_loadu_ps(p); }
+  static V loadn(const float* p, int64_t n) { return _mm512_maskz_loadu_ps(tail_mask(n), p); }  // zero fill
+  static void store(float* p, V v) { _mm512_storeu_ps(p, v); }
+  static void storen(float* p, V v, int64_t n) { _mm512_mask_storeu_ps(p, tail_mask(n), v); }
+  static V set1(float v) { return _mm512_set1_ps(v); }
+  static V zero() { return _mm512_setzero_ps(); }
+  static V add(V a, V b) { return _mm512_add_ps(a, b); }
+  static V sub(V a, V b) { return _mm512_sub_ps(a, b); }
+  static V mul(V a, V b) { return _mm512_mul_ps(a, b); }
+  static V fma(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }    // a·b + c
+  static V fnma(V a, V b, V c) { return _mm512_fnmadd_ps(a, b, c); }  // c − a·b
+  static V max(V a, V b) { return _mm512_max_ps(a, b); }
+  static V exp(V x) { return exp16(x); }
+  static V keepn(V v, int64_t n) { return _mm512_maskz_mov_ps(tail_mask(n), v); }  // lanes >= n -> 0
+  // Lanes beyond n of a tail load are zero; for max use a −inf fill.
+  static V loadn_fill(const float* p, int64_t n, float fill) {
+    return _mm512_mask_loadu_ps(_mm512_set1_ps(fill), tail_mask(n), p);
+  }
+  static float reduce_add(V v) {
+    __m256 h = _mm256_add_ps(_mm512_extractf32x8_ps(v, 0), _mm512_extractf32x8_ps(v, 1));
+    __m128 q = _mm_add_ps(_mm256_castps256_ps128(h), _mm256_extractf128_ps(h, 1));
+    q = _mm_add_ps(q, _mm_movehl_ps(q, q));
+    q = _mm_add_ss(q, _mm_movehdup_ps(q));
+    return _mm_cvtss_f32(q);
+  }
+  static float reduce_max(V v) {
+    __m256 h = _mm256_max_ps(_mm512_extractf32x8_ps(v, 0), _mm512_extractf32x8_ps(v, 1));
+    __m128 q = _mm_max_ps(_mm256_castps256_ps128(h), _mm256_extractf128_ps(h, 1));
+    q = _mm_max_ps(q, _mm_movehl_ps(q, q));
+    q = _mm_max_ss(q, _mm_movehdup_ps(q));
+    return _mm_cvtss_f32(q);
+  }
+};
+#endif  // __AVX512F__
+
+#if defined(__AVX2__) && defined(__FMA__)
+struct F32x8 {
+  using V = __m256;
+  static constexpr int W = 8;
+  static __m256i tail_mask(int64_t n) {  // lanes < n set, 0 <= n < 8
+    return _mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(n)),
+                              _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+  }
+  static V load(const float* p) { return _mm256_loadu_ps(p); }
+  static V loadn(const float* p, int64_t n) { return _mm256_maskload_ps(p, tail_mask(n)); }
+  static void store(float* p, V v) { _mm256_storeu_ps(p, v); }
+  static void storen(float* p, V v, int64_t n) { _mm256_maskstore_ps(p, tail_mask(n), v); }
+  static V set1(float v) { return _mm256_set1_ps(v); }
+  static V zero() { return _mm256_setzero_ps(); }
+  static V add(V a, V b) { return _mm256_add_ps(a, b); }
+  static V sub(V a, V b) { return _mm256_sub_ps(a, b); }
+  static V mul(V a, V b) { return _mm256_mul_ps(a, b); }
+  static V fma(V a, V b, V c) { return _mm256_fmadd_ps(a, b, c); }
+  static V fnma(V a, V b, V c) { return _mm256_fnmadd_ps(a, b, c); }
+  static V max(V a, V b) { return _mm256_max_ps(a, b); }
+  static V exp(V x) { return exp8(x); }
+  static V keepn(V v, int64_t n) { return _mm256_and_ps(v, _mm256_castsi256_ps(tail_mask(n))); }
+  static V loadn_fill(const float* p, int64_t n, float fill) {
+    const __m256i m = tail_mask(n);
+    return _mm256_blendv_ps(_mm256_set1_ps(fill), _mm256_maskload_ps(p, m), _mm256_castsi256_ps(m));
+  }
+  static float reduce_add(V v) {
+    __m128 q = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+    q = _mm_add_ps(q, _mm_movehl_ps(q, q));
+    q = _mm_add_ss(q, _mm_movehdup_ps(q));
+    return _mm_cvtss_f32(q);
+  }
+  static float reduce_max(V v) {
+    __m128 q = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+    q = _mm_max_ps(q, _mm_movehl_ps(q, q));
+    q = _mm_max_ss(q, _mm_movehdup_ps(q));
+    return _mm_cvtss_f32(q);
+  }
+};
+#endif  // __AVX2__ && __FMA__
+
+}  // namespace SURE_VMATH_NS
+}  // namespace sure::kernels::vmath

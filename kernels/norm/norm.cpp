@@ -1,0 +1,67 @@
+#include "kernels/norm/norm.h"
+
+#include "kernels/cpu.h"
+#include "kernels/norm/norm_kernels.h"
+#include "kernels/parallel.h"
+
+namespace sure::kernels {
+namespace {
+
+detail::LayerNormRowFn layernorm_fn() {
+  switch (active_isa()) {
+#if defined(SURE_KERNELS_AVX512)
+    case Isa::avx512:
+      return detail::layernorm_row__avx512;
+#endif
+#if defined(SURE_KERNELS_AVX2)
+    case Isa::avx2:
+      return detail::layernorm_row__avx2;
+#endif
+    default:
+      return detail::layernorm_row__ref;
+  }
+}
+
+detail::SoftmaxRowFn softmax_fn() {
+  switch (active_isa()) {
+#if defined(SURE_KERNELS_AVX512)
+    case Isa::avx512:
+      return detail::softmax_row__avx512;
+#endif
+#if defined(SURE_KERNELS_AVX2)
+    case Isa::avx2:
+      return detail::softmax_row__avx2;
+#endif
+    default:
+      return detail::softmax_row__ref;
+  }
+}
+
+// Rows per task: enough work per task to amortise the scheduling, independent of the thread count.
+int64_t row_block(int64_t n) {
+  return n >= 4096 ? 1 : 4096 / (n > 0 ? n : 1);
+}
+
+}  // namespace
+
+void layernorm(int64_t rows, int64_t dim, const float* x, int64_t ldx, const float* gamma, const float* beta,
+               float eps, float* y, int64_t ldy, int threads) {
+  if (rows <= 0 || dim <= 0) return;
+  const detail::LayerNormRowFn fn = layernorm_fn();
+  const int64_t rb = row_block(dim), tasks = (rows + rb - 1) / rb;
+  parallel_for(tasks, threads, [&](int64_t t) {
+    for (int64_t r = t * rb; r < rows && r < (t + 1) * rb; ++r)
+      fn(x + r * ldx, dim, gamma, beta, eps, y + r * ldy);
+  });
+}
+
+void softmax_rows(int64_t rows, int64_t n, float* x, int64_t ld, int threads) {
+  if (rows <= 0 || n <= 0) return;
+  const detail::SoftmaxRowFn fn = softmax_fn();
+  const int64_t rb = row_block(n), tasks = (rows + rb - 1) / rb;
+  parallel_for(tasks, threads, [&](int64_t t) {
+    for (int64_t r = t * rb; r < rows && r < (t + 1) * rb; ++r) fn(x + r * ld, n);
+  });
+}
+
+}  // namespace sure::kernels
