@@ -3,8 +3,10 @@
 //
 // forward(frame t, frame t−1), one frame pair:
 //   q  = A3(t)[6:],  kv = A3(t−1)[6:]                       patch tokens of the last collected layer, [Np, D]
-//   fused = q + γ ⊙ out_proj(MHA(LN_q(q), LN_kv(kv)))        torch nn.MultiheadAttention: in_proj [3D, D] = [Wq;Wk;Wv]
-//                                                           + bias, heads of D/num_heads, softmax(QKᵀ/√d) over kv
+//   fused = q + γ ⊙ out_proj(MHA(LN_q(q), LN_kv(kv)))        torch nn.MultiheadAttention: in_proj [3D, D] =
+//   [Wq;Wk;Wv]
+//                                                           + bias, heads of D/num_heads, softmax(QKᵀ/√d)
+//                                                           over kv
 //   A3'(t) = [A3(t)[:6], fused]                              specials kept
 //   feat = DPT_feature_only(A0(t), A1(t), A2(t), A3'(t))     [H, W, F]
 //   raw  = conv1×1(relu(conv3×3(feat)))                      [2, H, W]
@@ -63,15 +65,17 @@ class FlowSigmaHead {
 
   // True if the file holds any tensor under `prefix` (the head is optional).
   static bool present(const WeightsFile& wf, std::string_view prefix = "sigma_head.");
-  // arch.sigma_head.num_heads gives the head count; the rest follows from the shapes (errors name the tensor).
+  // arch.sigma_head.num_heads gives the head count; the rest follows from the shapes (errors name the
+  // tensor).
   static Status load(const WeightsFile& wf, std::string_view prefix, const Arch& arch, FlowSigmaHead* out);
 
   const SigmaHeadConfig& config() const;
   const DptConfig& dpt_config() const;
   bool loaded() const { return w_ != nullptr; }
 
-  // layers_t[k]: frame t's k-th collected aggregator output [P, ld]; last_tm1: frame t−1's last collected output
-  // [P, ld] (ld 0 = D). log_var: [2, H, W] planar (channel 0 = log σ_u², 1 = log σ_v²), H = 14·ph, W = 14·pw.
+  // layers_t[k]: frame t's k-th collected aggregator output [P, ld]; last_tm1: frame t−1's last collected
+  // output [P, ld] (ld 0 = D). log_var: [2, H, W] planar (channel 0 = log σ_u², 1 = log σ_v²), H = 14·ph, W =
+  // 14·pw.
   void forward(const float* const layers_t[4], const float* last_tm1, int ph, int pw, SigmaWorkspace& ws,
                float* log_var, int threads, int64_t ld = 0) const;
 
