@@ -1,0 +1,63 @@
+// resize_bilinear_align_corners: column tables once per call, then one row micro-kernel call per output row
+// (rows split over threads; every row is computed the same way whatever the split).
+#include <cstdint>
+#include <vector>
+
+#include "kernels/cpu.h"
+#include "kernels/parallel.h"
+#include "kernels/resample/resample.h"
+#include "kernels/resample/resample_kernels.h"
+
+namespace sure::kernels {
+namespace {
+
+using RowFn = void (*)(const detail::BilinearRow&);
+
+RowFn pick_row_kernel() {
+  switch (active_isa()) {
+#if defined(SURE_KERNELS_AVX512)
+    case Isa::avx512:
+      return detail::f32_bilinear_row__avx512;
+#endif
+#if defined(SURE_KERNELS_AVX2)
+    case Isa::avx2:
+      return detail::f32_bilinear_row__avx2;
+#endif
+    default:
+      return detail::f32_bilinear_row__scalar;
+  }
+}
+
+}  // namespace
+
+void resize_bilinear_align_corners(const float* x, int h, int w, int c, float* y, int oh, int ow,
+                                   int threads) {
+  if (oh <= 0 || ow <= 0 || c <= 0) return;
+  std::vector<int64_t> c0(ow), c1(ow);
+  std::vector<float> m0(ow), m1(ow);
+  for (int j = 0; j < ow; ++j) {
+    int x0, x1;
+    detail::bilinear_source_index(j, w, ow, &x0, &x1, &m0[j], &m1[j]);
+    c0[j] = static_cast<int64_t>(x0) * c;
+    c1[j] = static_cast<int64_t>(x1) * c;
+  }
+  const RowFn row = pick_row_kernel();
+  const int64_t src_row = static_cast<int64_t>(w) * c, dst_row = static_cast<int64_t>(ow) * c;
+  parallel_for(oh, threads, [&](int64_t i) {
+    int y0, y1;
+    detail::BilinearRow r;
+    detail::bilinear_source_index(static_cast<int>(i), h, oh, &y0, &y1, &r.l0, &r.l1);
+    r.r0 = x + y0 * src_row;
+    r.r1 = x + y1 * src_row;
+    r.c0 = c0.data();
+    r.c1 = c1.data();
+    r.m0 = m0.data();
+    r.m1 = m1.data();
+    r.ow = ow;
+    r.c = c;
+    r.out = y + i * dst_row;
+    row(r);
+  });
+}
+
+}  // namespace sure::kernels
