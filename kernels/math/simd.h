@@ -34,6 +34,13 @@ struct F32x16 {
   static V max(V a, V b) { return _mm512_max_ps(a, b); }
   static V exp(V x) { return exp16(x); }
   static V keepn(V v, int64_t n) { return _mm512_maskz_mov_ps(tail_mask(n), v); }  // lanes >= n -> 0
+  // (p0, p0, p1, p1, ...) from min(npairs, 8) values; lanes past the pairs are 0.
+  static V load_dup_pairs(const float* p, int64_t npairs) {
+    const __m512 v = _mm512_maskz_loadu_ps(tail_mask(npairs < 8 ? npairs : 8), p);
+    return _mm512_permutexvar_ps(_mm512_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7, 7), v);
+  }
+  static V swap_pairs(V v) { return _mm512_permute_ps(v, 0xB1); }           // (v1, v0, v3, v2, ...)
+  static V fmaddsub(V a, V b, V c) { return _mm512_fmaddsub_ps(a, b, c); }  // even: a·b − c, odd: a·b + c
   // Lanes beyond n of a tail load are zero; for max use a −inf fill.
   static V loadn_fill(const float* p, int64_t n, float fill) {
     return _mm512_mask_loadu_ps(_mm512_set1_ps(fill), tail_mask(n), p);
@@ -77,6 +84,12 @@ struct F32x8 {
   static V max(V a, V b) { return _mm256_max_ps(a, b); }
   static V exp(V x) { return exp8(x); }
   static V keepn(V v, int64_t n) { return _mm256_and_ps(v, _mm256_castsi256_ps(tail_mask(n))); }
+  static V load_dup_pairs(const float* p, int64_t npairs) {
+    const __m256 v = _mm256_maskload_ps(p, tail_mask(npairs < 4 ? npairs : 4));
+    return _mm256_permutevar8x32_ps(v, _mm256_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3));
+  }
+  static V swap_pairs(V v) { return _mm256_permute_ps(v, 0xB1); }
+  static V fmaddsub(V a, V b, V c) { return _mm256_fmaddsub_ps(a, b, c); }
   static V loadn_fill(const float* p, int64_t n, float fill) {
     const __m256i m = tail_mask(n);
     return _mm256_blendv_ps(_mm256_set1_ps(fill), _mm256_maskload_ps(p, m), _mm256_castsi256_ps(m));
