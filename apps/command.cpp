@@ -44,7 +44,8 @@ int dispatch(const char* program, int argc, char** argv) {
     const bool help = argc < 2 || std::string_view(argv[1]) == "--help" || std::string_view(argv[1]) == "-h";
     std::FILE* out = help ? stdout : stderr;
     if (!help) std::fprintf(stderr, "%s: unknown command '%s'\n", program, argv[1]);
-    std::fprintf(out, "usage: %s COMMAND [options]   (COMMAND --help for its options)\n\ncommands:\n", program);
+    std::fprintf(out, "usage: %s COMMAND [options]   (COMMAND --help for its options)\n\ncommands:\n",
+                 program);
     for (const Command* c : cmds) std::fprintf(out, "  %-18s %s\n", c->name.c_str(), c->summary.c_str());
     return help ? 0 : 2;
   }

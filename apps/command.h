@@ -1,9 +1,10 @@
 // Subcommand registry shared by the executables. Each command file registers itself at static-init time:
 //
-//   static const sure::cli::Command kCmd{"eval ate", "ATE of a trajectory against a reference", run_eval_ate};
+//   static const sure::cli::Command kCmd{"eval ate", "ATE of a trajectory against a reference",
+//   run_eval_ate};
 //
-// main() then dispatches on the longest registered name that prefixes argv. A command returns the process exit
-// code; it prints one clear line on stderr for a user error (exit 2) or a failure (exit 1).
+// main() then dispatches on the longest registered name that prefixes argv. A command returns the process
+// exit code; it prints one clear line on stderr for a user error (exit 2) or a failure (exit 1).
 #pragma once
 
 #include <string>
@@ -27,8 +28,8 @@ int dispatch(const char* program, int argc, char** argv);
 class Args {
  public:
   Args(int argc, char** argv);
-  bool flag(std::string_view name);                                         // bare --name
-  std::string get(std::string_view name, std::string_view fallback = "");   // --name value
+  bool flag(std::string_view name);                                        // bare --name
+  std::string get(std::string_view name, std::string_view fallback = "");  // --name value
   bool has(std::string_view name) const;
   std::vector<std::string> positional() const { return positional_; }
   // Call after all flags were read: returns an error message naming the first unknown flag, or "".

@@ -89,7 +89,9 @@ bool isa_available(Isa isa) {
   return static_cast<int>(isa) <= static_cast<int>(best_isa());
 }
 
-Isa active_isa() { return static_cast<Isa>(level_slot().load(std::memory_order_relaxed)); }
+Isa active_isa() {
+  return static_cast<Isa>(level_slot().load(std::memory_order_relaxed));
+}
 
 bool set_isa(Isa isa) {
   if (!isa_available(isa)) return false;
@@ -97,13 +99,18 @@ bool set_isa(Isa isa) {
   return true;
 }
 
-bool bf16_native() { return active_isa() == Isa::avx512 && cpu_features().avx512_bf16; }
+bool bf16_native() {
+  return active_isa() == Isa::avx512 && cpu_features().avx512_bf16;
+}
 
 const char* isa_name(Isa isa) {
   switch (isa) {
-    case Isa::scalar: return "scalar";
-    case Isa::avx2: return "avx2";
-    case Isa::avx512: return "avx512";
+    case Isa::scalar:
+      return "scalar";
+    case Isa::avx2:
+      return "avx2";
+    case Isa::avx512:
+      return "avx512";
   }
   return "?";
 }

@@ -1,8 +1,9 @@
 // CPU feature detection and the process-wide kernel ISA level.
 //
-// The level is detected once (CPUID + XGETBV, so the OS must enable the AVX / AVX-512 register state) and can be
-// forced lower with the environment variable SURE_ISA=scalar|avx2|avx512. Every kernel family dispatches on
-// active_isa(); tests and benchmarks switch the level with set_isa() to cover every variant the host can run.
+// The level is detected once (CPUID + XGETBV, so the OS must enable the AVX / AVX-512 register state) and can
+// be forced lower with the environment variable SURE_ISA=scalar|avx2|avx512. Every kernel family dispatches
+// on active_isa(); tests and benchmarks switch the level with set_isa() to cover every variant the host can
+// run.
 #pragma once
 
 namespace sure::kernels {

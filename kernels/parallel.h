@@ -1,6 +1,6 @@
-// Operator-level threading. Micro-kernels are single-threaded and pure; operators split their work into a fixed
-// number of independent chunks and run them with parallel_for, so each output element is computed by exactly one
-// chunk in a fixed order and results never depend on the thread count.
+// Operator-level threading. Micro-kernels are single-threaded and pure; operators split their work into a
+// fixed number of independent chunks and run them with parallel_for, so each output element is computed by
+// exactly one chunk in a fixed order and results never depend on the thread count.
 #pragma once
 
 #include <cstdint>

@@ -1,5 +1,6 @@
-// Recoverable failures: a returned Status whose message names the thing and what was expected. The library never
-// exits; apps/ turn a failed Status into one line on stderr and an exit code. Broken invariants use SURE_CHECK.
+// Recoverable failures: a returned Status whose message names the thing and what was expected. The library
+// never exits; apps/ turn a failed Status into one line on stderr and an exit code. Broken invariants use
+// SURE_CHECK.
 #pragma once
 
 #include <cstdio>
@@ -29,16 +30,16 @@ std::string strformat(const char* fmt, ...) __attribute__((format(printf, 1, 2))
 }  // namespace sure
 
 // Invariant check: prints file:line and the condition, then aborts. Not for user input.
-#define SURE_CHECK(cond)                                                                \
-  do {                                                                                  \
-    if (!(cond)) {                                                                      \
+#define SURE_CHECK(cond)                                                                     \
+  do {                                                                                       \
+    if (!(cond)) {                                                                           \
       std::fprintf(stderr, "%s:%d: internal check failed: %s\n", __FILE__, __LINE__, #cond); \
-      std::abort();                                                                     \
-    }                                                                                   \
+      std::abort();                                                                          \
+    }                                                                                        \
   } while (0)
 
-#define SURE_RETURN_IF_ERROR(expr)    \
-  do {                                \
-    ::sure::Status _st = (expr);      \
-    if (!_st.ok()) return _st;        \
+#define SURE_RETURN_IF_ERROR(expr) \
+  do {                             \
+    ::sure::Status _st = (expr);   \
+    if (!_st.ok()) return _st;     \
   } while (0)

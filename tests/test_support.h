@@ -30,6 +30,8 @@ inline std::filesystem::path tmp_dir(const std::string& name) {
   return p;
 }
 
-inline std::filesystem::path bin_dir() { return SURE_BIN_DIR; }
+inline std::filesystem::path bin_dir() {
+  return SURE_BIN_DIR;
+}
 
 }  // namespace sure::test

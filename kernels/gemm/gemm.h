@@ -1,21 +1,23 @@
-// GEMM with weights packed once at load: Y[M,N] = epilogue(X[M,K] · Wᵀ), W given as [N,K] (PyTorch Linear layout).
+// GEMM with weights packed once at load: Y[M,N] = epilogue(X[M,K] · Wᵀ), W given as [N,K] (PyTorch Linear
+// layout).
 //
-// Packed layout (one layout for every ISA, fp32): N is cut into panels of kNr = 32 columns (the last one zero-
-// padded); panel p holds, for k = 0..K-1, the 32 values W[p*32 + j][k], j = 0..31, contiguously:
+// Packed layout (one layout for every ISA, fp32): N is cut into panels of kNr = 32 columns (the last one
+// zero- padded); panel p holds, for k = 0..K-1, the 32 values W[p*32 + j][k], j = 0..31, contiguously:
 //
 //     panel p:  k=0: w[p32+0][0] w[p32+1][0] ... w[p32+31][0] | k=1: ... | ... | k=K-1: ...
 //
 // bf16 packing interleaves k pairs for vdpbf16ps: panel p, pair q holds (w[n][2q], w[n][2q+1]) for the 32 n,
-// i.e. 64 bf16 values; K is zero-padded to even. Activations are rounded to bf16 (RNE) on the fly and products
-// are accumulated in fp32, at every ISA level (AVX512-BF16 natively, otherwise by widening).
+// i.e. 64 bf16 values; K is zero-padded to even. Activations are rounded to bf16 (RNE) on the fly and
+// products are accumulated in fp32, at every ISA level (AVX512-BF16 natively, otherwise by widening).
 //
-// Micro-kernels (see gemm_kernels.h) keep a full MR×32 tile of accumulators in registers over the whole K range, so
-// C is written exactly once per tile, never read unless the epilogue adds a residual, and the residual may alias
-// Y (in-place x += gamma ⊙ f(x)). Edge tiles compute on zero-padded panels and store only the valid part.
+// Micro-kernels (see gemm_kernels.h) keep a full MR×32 tile of accumulators in registers over the whole K
+// range, so C is written exactly once per tile, never read unless the epilogue adds a residual, and the
+// residual may alias Y (in-place x += gamma ⊙ f(x)). Edge tiles compute on zero-padded panels and store only
+// the valid part.
 //
 // Epilogue, in this order: z = acc + bias[n]; z = act(z); z *= gamma[n]; z += residual[m][n].
-// Threading: the (M-block × N-block) task grid is split statically; every output element is reduced in the same
-// order whatever the thread count, so results are bit-identical for any `threads`.
+// Threading: the (M-block × N-block) task grid is split statically; every output element is reduced in the
+// same order whatever the thread count, so results are bit-identical for any `threads`.
 #pragma once
 
 #include <cstdint>
@@ -26,7 +28,7 @@ namespace sure::kernels {
 enum class Act : uint8_t { none, gelu, relu, silu };
 
 struct Epilogue {
-  const float* bias = nullptr;      // [N] or null
+  const float* bias = nullptr;  // [N] or null
   Act act = Act::none;
   const float* gamma = nullptr;     // [N] LayerScale or null, applied after act
   const float* residual = nullptr;  // [M, ldr] or null; may alias Y (same element, same ld)

@@ -1,0 +1,257 @@
+// GEMM driver: weight packing, A packing per task, the task grid, micro-kernel dispatch and the epilogue.
+#include "kernels/gemm/gemm.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <vector>
+
+#include "kernels/activation/activation.h"
+#include "kernels/cpu.h"
+#include "kernels/gemm/gemm_kernels.h"
+#include "kernels/parallel.h"
+
+namespace sure::kernels {
+namespace gd = gemm_detail;
+namespace {
+
+constexpr int kPanelsPerTask = 8;       // N block = 8 panels = 256 columns
+constexpr int kMicroPanelsPerTask = 8;  // M block = 8 micro-panels (112 rows at MR = 14)
+constexpr int kKcF32 = 256;             // K block: a panel slice of 256 × 32 floats (32 KiB) stays in L1
+constexpr int kKcBf16 = 512;            // the same 32 KiB in bf16
+
+template <class T>
+struct AlignedAlloc {
+  using value_type = T;
+  AlignedAlloc() = default;
+  template <class U>
+  AlignedAlloc(const AlignedAlloc<U>&) {}
+  T* allocate(size_t n) { return static_cast<T*>(std::aligned_alloc(64, (n * sizeof(T) + 63) / 64 * 64)); }
+  void deallocate(T* p, size_t) { std::free(p); }
+  bool operator==(const AlignedAlloc&) const { return true; }
+};
+
+gd::MicroKernels micro_kernels(Isa isa) {
+  switch (isa) {
+#if defined(SURE_KERNELS_AVX512)
+    case Isa::avx512:
+      // Without AVX512-BF16 hardware the bf16 path falls back to the AVX2 widening kernel (and its MR).
+      if (cpu_features().avx512_bf16)
+        return {14, gd::f32_gemm_14x32__avx512, gd::bf16_gemm_14x32__avx512bf16};
+      return {14, gd::f32_gemm_14x32__avx512, nullptr};
+#endif
+#if defined(SURE_KERNELS_AVX2)
+    case Isa::avx2:
+      return {6, gd::f32_gemm_6x32__avx2, gd::bf16_gemm_6x32__avx2};
+#endif
+    default:
+      return {4, gd::f32_gemm_4x32__scalar, gd::bf16_gemm_4x32__scalar};
+  }
+}
+
+// Per-thread scratch: packed A block and the task's C accumulator; grows to the largest task once, then
+// reused.
+struct Scratch {
+  std::vector<float, AlignedAlloc<float>> a, c;
+};
+Scratch& scratch() {
+  thread_local Scratch s;
+  return s;
+}
+
+// Packs rows [m0, m0+rows) of X (all K) into ceil(rows/mr) micro-panels a[k*mr + r], zero-padding missing
+// rows.
+void pack_a_f32(const float* x, int64_t ldx, int rows, int k, int mr, float* out) {
+  for (int r0 = 0; r0 < rows; r0 += mr) {
+    const int nr = std::min(mr, rows - r0);
+    for (int64_t p = 0; p < k; ++p) {
+      float* dst = out + p * mr;
+      for (int r = 0; r < nr; ++r) dst[r] = x[(r0 + r) * ldx + p];
+      for (int r = nr; r < mr; ++r) dst[r] = 0.f;
+    }
+    out += int64_t(k) * mr;
+  }
+}
+
+// kvalid columns are real, the rest of the (even) kc are zero padding.
+void pack_a_bf16(const float* x, int64_t ldx, int rows, int kvalid, int kc, int mr, uint32_t* out) {
+  const int64_t kp = kc / 2;
+  const int k = kvalid;
+  for (int r0 = 0; r0 < rows; r0 += mr) {
+    const int nr = std::min(mr, rows - r0);
+    for (int64_t q = 0; q < kp; ++q) {
+      uint32_t* dst = out + q * mr;
+      for (int r = 0; r < nr; ++r) {
+        const float* row = x + (r0 + r) * ldx;
+        const uint32_t lo = f32_to_bf16(row[2 * q]);
+        const uint32_t hi = 2 * q + 1 < k ? f32_to_bf16(row[2 * q + 1]) : 0u;
+        dst[r] = lo | (hi << 16);
+      }
+      for (int r = nr; r < mr; ++r) dst[r] = 0u;
+    }
+    out += kp * mr;
+  }
+}
+
+// Applies the epilogue to the task's accumulators (rows × cols, row stride ldc) and stores them at y. The
+// residual is read before y is written, element by element, so it may alias y.
+void store_block(float* c, int64_t ldc, int rows, int cols, int n0, float* y, int64_t ldy, const Epilogue& ep,
+                 const float* res) {
+  const int64_t ldr = ep.ldr;
+  for (int r = 0; r < rows; ++r) {
+    float* t = c + r * ldc;
+    if (ep.bias)
+      for (int j = 0; j < cols; ++j) t[j] += ep.bias[n0 + j];
+    if (ep.act != Act::none) activate(ep.act, t, cols);
+    if (ep.gamma)
+      for (int j = 0; j < cols; ++j) t[j] *= ep.gamma[n0 + j];
+    float* yr = y + r * ldy;
+    if (res) {
+      const float* rr = res + r * ldr;
+      for (int j = 0; j < cols; ++j) yr[j] = t[j] + rr[j];
+    } else {
+      std::memcpy(yr, t, sizeof(float) * cols);
+    }
+  }
+}
+
+}  // namespace
+
+void PackedMatrix::Free::operator()(void* p) const {
+  std::free(p);
+}
+
+PackedMatrix PackedMatrix::allocate(int n, int k, WType type) {
+  PackedMatrix pm;
+  pm.n_ = n;
+  pm.k_ = k;
+  pm.type_ = type;
+  const int64_t elem = type == WType::bf16 ? 2 : 4;
+  pm.bytes_ = int64_t(pm.panels()) * kNr * pm.k_padded() * elem;
+  const int64_t rounded = (std::max<int64_t>(pm.bytes_, 64) + 63) / 64 * 64;
+  pm.data_.reset(std::aligned_alloc(64, rounded));
+  std::memset(pm.data_.get(), 0, rounded);
+  return pm;
+}
+
+PackedMatrix PackedMatrix::pack(const float* w, int64_t ldw, int n, int k, WType type) {
+  PackedMatrix pm = allocate(n, k, type);
+  const int kp = pm.k_padded();
+  for (int p = 0; p < pm.panels(); ++p) {
+    const int cols = std::min(kNr, n - p * kNr);
+    if (type == WType::f32) {
+      float* dst = static_cast<float*>(pm.data_.get()) + int64_t(p) * kNr * kp;
+      for (int j = 0; j < cols; ++j) {
+        const float* src = w + int64_t(p * kNr + j) * ldw;
+        for (int64_t q = 0; q < k; ++q) dst[q * kNr + j] = src[q];
+      }
+    } else {
+      uint16_t* dst = static_cast<uint16_t*>(pm.data_.get()) + int64_t(p) * kNr * kp;
+      for (int j = 0; j < cols; ++j) {
+        const float* src = w + int64_t(p * kNr + j) * ldw;
+        for (int64_t q = 0; q < k; ++q) dst[(q / 2) * 2 * kNr + 2 * j + (q & 1)] = f32_to_bf16(src[q]);
+      }
+    }
+  }
+  return pm;
+}
+
+PackedMatrix PackedMatrix::pack_bf16(const uint16_t* w, int64_t ldw, int n, int k) {
+  PackedMatrix pm = allocate(n, k, WType::bf16);
+  const int kp = pm.k_padded();
+  for (int p = 0; p < pm.panels(); ++p) {
+    const int cols = std::min(kNr, n - p * kNr);
+    uint16_t* dst = static_cast<uint16_t*>(pm.data_.get()) + int64_t(p) * kNr * kp;
+    for (int j = 0; j < cols; ++j) {
+      const uint16_t* src = w + int64_t(p * kNr + j) * ldw;
+      for (int64_t q = 0; q < k; ++q) dst[(q / 2) * 2 * kNr + 2 * j + (q & 1)] = src[q];
+    }
+  }
+  return pm;
+}
+
+void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, int64_t ldy,
+          const Epilogue& ep, int threads) {
+  if (m <= 0 || w.n() <= 0) return;
+  gd::MicroKernels mk = micro_kernels(active_isa());
+  if (w.type() == WType::bf16 && !mk.bf16) mk = micro_kernels(Isa::avx2);
+  const bool bf16 = w.type() == WType::bf16;
+  const int mr = mk.mr, k = w.k(), kp = w.k_padded();
+  const int kc_max = bf16 ? kKcBf16 : kKcF32;
+  const int mc = mr * kMicroPanelsPerTask;
+  const int m_blocks = (m + mc - 1) / mc;
+  const int n_blocks = (w.panels() + kPanelsPerTask - 1) / kPanelsPerTask;
+  constexpr int ldt = kPanelsPerTask * kNr;
+
+  parallel_for(int64_t(m_blocks) * n_blocks, threads, [&](int64_t task) {
+    const int mb = int(task / n_blocks), nb = int(task % n_blocks);
+    const int m0 = mb * mc, rows = std::min(mc, m - m0);
+    const int p0 = nb * kPanelsPerTask, p1 = std::min(w.panels(), p0 + kPanelsPerTask);
+    Scratch& s = scratch();
+    s.a.resize(size_t(mc) * kc_max);
+    s.c.resize(size_t(mc) * ldt);
+    // K blocks outermost: the A block (mc × kc) stays in L2 and each panel's kc × 32 slice in L1 while the
+    // micro-rows sweep it; partial sums live in the task's C buffer, so Y is written once, by the epilogue.
+    for (int pc = 0; pc < kp; pc += kc_max) {
+      const int kc = std::min(kc_max, kp - pc);
+      if (!bf16)
+        pack_a_f32(x + m0 * ldx + pc, ldx, rows, kc, mr, s.a.data());
+      else
+        pack_a_bf16(x + m0 * ldx + pc, ldx, rows, std::min(kc, k - pc), kc, mr,
+                    reinterpret_cast<uint32_t*>(s.a.data()));
+      for (int p = p0; p < p1; ++p) {
+        float* ct = s.c.data() + (p - p0) * kNr;
+        for (int r0 = 0; r0 < rows; r0 += mr) {
+          if (!bf16) {
+            const float* b = static_cast<const float*>(w.data()) + (int64_t(p) * kp + pc) * kNr;
+            mk.f32(kc, s.a.data() + int64_t(r0) * kc, b, ct + int64_t(r0) * ldt, ldt, pc > 0);
+          } else {
+            const uint16_t* b = static_cast<const uint16_t*>(w.data()) + (int64_t(p) * kp + pc) * kNr;
+            const uint32_t* a = reinterpret_cast<const uint32_t*>(s.a.data()) + int64_t(r0) * (kc / 2);
+            mk.bf16(kc / 2, a, b, ct + int64_t(r0) * ldt, ldt, pc > 0);
+          }
+        }
+      }
+    }
+    const int n0 = p0 * kNr, cols = std::min(w.n(), p1 * kNr) - n0;
+    store_block(s.c.data(), ldt, rows, cols, n0, y + m0 * ldy + n0, ldy, ep,
+                ep.residual ? ep.residual + m0 * ep.ldr + n0 : nullptr);
+  });
+}
+
+void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const float* w, int64_t ldw, float* y,
+                    int64_t ldy, const Epilogue& ep) {
+  std::vector<float> row(n);
+  for (int i = 0; i < m; ++i) {
+    for (int j = 0; j < n; ++j) {
+      double acc = 0;
+      for (int p = 0; p < k; ++p) acc += double(x[i * ldx + p]) * double(w[j * ldw + p]);
+      row[j] = float(acc) + (ep.bias ? ep.bias[j] : 0.f);
+    }
+    if (ep.act != Act::none) activate_reference(ep.act, row.data(), n);
+    for (int j = 0; j < n; ++j) {
+      float v = row[j];
+      if (ep.gamma) v *= ep.gamma[j];
+      if (ep.residual) v += ep.residual[i * ep.ldr + j];
+      y[i * ldy + j] = v;
+    }
+  }
+}
+
+uint16_t f32_to_bf16(float v) {
+  uint32_t u;
+  std::memcpy(&u, &v, 4);
+  if ((u & 0x7fffffffu) > 0x7f800000u) return static_cast<uint16_t>((u >> 16) | 0x40);  // quiet NaN
+  u += 0x7fffu + ((u >> 16) & 1u);
+  return static_cast<uint16_t>(u >> 16);
+}
+
+float bf16_to_f32(uint16_t v) {
+  const uint32_t u = uint32_t(v) << 16;
+  float f;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+
+}  // namespace sure::kernels

@@ -1,0 +1,46 @@
+// Scalar micro-kernels (the Isa::scalar level); same packed layouts as the SIMD variants.
+#include "kernels/gemm/gemm_kernels.h"
+
+namespace sure::kernels::gemm_detail {
+
+void f32_gemm_4x32__scalar(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+                           bool accumulate) {
+  float acc[4][32] = {};
+  for (int64_t p = 0; p < k; ++p, a += 4, b += 32)
+    for (int r = 0; r < 4; ++r)
+      for (int j = 0; j < 32; ++j) acc[r][j] += a[r] * b[j];
+  for (int r = 0; r < 4; ++r)
+    for (int j = 0; j < 32; ++j) tile[r * ldt + j] = accumulate ? tile[r * ldt + j] + acc[r][j] : acc[r][j];
+}
+
+static inline float lo_bf16(uint32_t v) {
+  union {
+    uint32_t u;
+    float f;
+  } x{v << 16};
+  return x.f;
+}
+static inline float hi_bf16(uint32_t v) {
+  union {
+    uint32_t u;
+    float f;
+  } x{v & 0xffff0000u};
+  return x.f;
+}
+
+void bf16_gemm_4x32__scalar(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile, int64_t ldt,
+                            bool accumulate) {
+  float acc[4][32] = {};
+  for (int64_t q = 0; q < kpairs; ++q, a += 4, b += 64)
+    for (int r = 0; r < 4; ++r) {
+      const float a0 = lo_bf16(a[r]), a1 = hi_bf16(a[r]);
+      for (int j = 0; j < 32; ++j) {
+        acc[r][j] += a0 * lo_bf16(b[2 * j]);
+        acc[r][j] += a1 * lo_bf16(b[2 * j + 1]);
+      }
+    }
+  for (int r = 0; r < 4; ++r)
+    for (int j = 0; j < 32; ++j) tile[r * ldt + j] = accumulate ? tile[r * ldt + j] + acc[r][j] : acc[r][j];
+}
+
+}  // namespace sure::kernels::gemm_detail

@@ -1,0 +1,11 @@
+// Measured fp32 FMA peak of one core at the active ISA level: a dependency-free stream of vector FMAs
+// (12 independent accumulators, enough to cover FMA latency × throughput on current x86 cores). Benchmarks
+// report kernel GFLOP/s against this figure measured in the same run.
+#pragma once
+
+namespace sure::kernels {
+
+// Runs for about `seconds` and returns GFLOP/s (2 flops per FMA lane) on the calling thread.
+double measure_fma_peak_gflops(double seconds);
+
+}  // namespace sure::kernels

@@ -1,0 +1,144 @@
+// GEMM: every ISA variant (fp32 and bf16 weights) against the double-accumulating reference, on shapes that
+// hit every edge path (M around the micro-tile heights 4/6/14 and task blocks, N around the 32-wide panels
+// and the 256-wide task blocks, odd K for bf16 pair padding), with every epilogue, and bit-identical across
+// thread counts.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "kernels/cpu.h"
+#include "kernels/gemm/gemm.h"
+
+using namespace sure::kernels;
+
+namespace {
+
+// Error bound per element: kTol × Σ_k |x_ik w_jk| (the conditioning of the dot product), plus epilogue
+// rounding.
+constexpr double kGemmF32Tol = 4e-6;
+
+std::vector<float> random_vec(size_t n, std::mt19937& rng, float scale = 1.f) {
+  std::normal_distribution<float> d(0.f, scale);
+  std::vector<float> v(n);
+  for (auto& x : v) x = d(rng);
+  return v;
+}
+
+std::vector<float> bf16_round(std::vector<float> v) {
+  for (auto& x : v) x = bf16_to_f32(f32_to_bf16(x));
+  return v;
+}
+
+std::vector<Isa> available_isas() {
+  std::vector<Isa> out;
+  for (Isa i : {Isa::scalar, Isa::avx2, Isa::avx512})
+    if (isa_available(i)) out.push_back(i);
+  return out;
+}
+
+struct IsaGuard {
+  Isa saved = active_isa();
+  ~IsaGuard() { set_isa(saved); }
+};
+
+void check_case(Isa isa, WType type, int m, int n, int k, int variant, std::mt19937& rng) {
+  CAPTURE(isa_name(isa));
+  CAPTURE(type == WType::bf16 ? "bf16" : "f32");
+  CAPTURE(m);
+  CAPTURE(n);
+  CAPTURE(k);
+  CAPTURE(variant);
+  const int64_t ldx = k + 3, ldw = k + 1, ldy = n + 5;
+  auto x = random_vec(size_t(m) * ldx, rng);
+  auto w = random_vec(size_t(n) * ldw, rng, 1.f / std::sqrt(float(k)));
+  auto bias = random_vec(n, rng, 0.1f);
+  auto gamma = random_vec(n, rng, 0.5f);
+  auto res = random_vec(size_t(m) * ldy, rng);
+  Epilogue ep;
+  if (variant >= 1) ep.bias = bias.data();
+  if (variant == 2) ep.act = Act::gelu;
+  if (variant == 3) ep.act = Act::relu, ep.gamma = gamma.data(), ep.residual = res.data(), ep.ldr = ldy;
+  if (variant == 4) ep.act = Act::silu;
+
+  const auto xr = type == WType::bf16 ? bf16_round(x) : x;
+  const auto wr = type == WType::bf16 ? bf16_round(w) : w;
+  std::vector<float> ref(size_t(m) * ldy, 0.f), mag(size_t(m) * ldy, 0.f);
+  gemm_reference(m, n, k, xr.data(), ldx, wr.data(), ldw, ref.data(), ldy, ep);
+  std::vector<float> ax(xr.size()), aw(wr.size());
+  for (size_t i = 0; i < xr.size(); ++i) ax[i] = std::fabs(xr[i]);
+  for (size_t i = 0; i < wr.size(); ++i) aw[i] = std::fabs(wr[i]);
+  gemm_reference(m, n, k, ax.data(), ldx, aw.data(), ldw, mag.data(), ldy, {});
+
+  const PackedMatrix pw = PackedMatrix::pack(w.data(), ldw, n, k, type);
+  std::vector<float> y1(size_t(m) * ldy, -7.f), y2(size_t(m) * ldy, -7.f);
+  gemm(m, x.data(), ldx, pw, y1.data(), ldy, ep, 1);
+  gemm(m, x.data(), ldx, pw, y2.data(), ldy, ep, 2);
+  REQUIRE(y1 == y2);  // bit-identical whatever the thread count, padding untouched
+
+  double worst = 0;
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < ldy; ++j) {
+      const size_t idx = size_t(i) * ldy + j;
+      if (j >= n) {
+        REQUIRE(y1[idx] == -7.f);  // never writes outside the valid region
+        continue;
+      }
+      const double g = ep.gamma ? std::fabs(ep.gamma[j]) : 1.0;
+      const double bound = kGemmF32Tol * (mag[idx] + 1.0) * std::max(1.0, g) * 1.2 + 1e-6;
+      worst = std::max(worst, std::fabs(double(y1[idx]) - ref[idx]) / bound);
+    }
+  CHECK(worst <= 1.0);
+}
+
+}  // namespace
+
+TEST_CASE("gemm: every ISA matches the reference on edge shapes") {
+  IsaGuard guard;
+  std::mt19937 rng(7);
+  for (Isa isa : available_isas()) {
+    REQUIRE(set_isa(isa));
+    for (WType type : {WType::f32, WType::bf16})
+      for (int m : {1, 5, 13, 14, 15, 29, 57, 113})
+        for (int n : {1, 31, 32, 33, 257})
+          for (int k : {1, 3, 16, 17, 96}) check_case(isa, type, m, n, k, (m + n + k) % 5, rng);
+  }
+}
+
+TEST_CASE("gemm: larger blocks and all epilogues on a model-like shape") {
+  IsaGuard guard;
+  std::mt19937 rng(11);
+  for (Isa isa : available_isas()) {
+    REQUIRE(set_isa(isa));
+    for (WType type : {WType::f32, WType::bf16})
+      for (int variant = 0; variant < 5; ++variant) check_case(isa, type, 231, 300, 769, variant, rng);
+  }
+}
+
+TEST_CASE("gemm: in-place residual (y aliases the residual) equals the out-of-place result") {
+  IsaGuard guard;
+  std::mt19937 rng(3);
+  const int m = 37, n = 70, k = 50;
+  auto x = random_vec(size_t(m) * k, rng), w = random_vec(size_t(n) * k, rng), g = random_vec(n, rng);
+  auto res = random_vec(size_t(m) * n, rng);
+  for (Isa isa : available_isas()) {
+    CAPTURE(isa_name(isa));
+    REQUIRE(set_isa(isa));
+    const PackedMatrix pw = PackedMatrix::pack(w.data(), k, n, k, WType::f32);
+    std::vector<float> out(size_t(m) * n), inplace = res;
+    gemm(m, x.data(), k, pw, out.data(), n, {nullptr, Act::gelu, g.data(), res.data(), n}, 2);
+    gemm(m, x.data(), k, pw, inplace.data(), n, {nullptr, Act::gelu, g.data(), inplace.data(), n}, 2);
+    CHECK(out == inplace);
+  }
+}
+
+TEST_CASE("bf16 conversion rounds to nearest even and keeps NaN") {
+  CHECK(f32_to_bf16(1.0f) == 0x3f80);
+  // 1 + 2^-8 is exactly halfway between two bf16 values: ties go to the even mantissa (1.0).
+  CHECK(f32_to_bf16(1.00390625f) == 0x3f80);
+  // 1 + 3·2^-8 is halfway too: rounds up to the even 1 + 2^-6.
+  CHECK(f32_to_bf16(1.01171875f) == 0x3f82);
+  CHECK(std::isnan(bf16_to_f32(f32_to_bf16(std::nanf("")))));
+  CHECK(bf16_to_f32(f32_to_bf16(-2.5f)) == -2.5f);
+}
