@@ -19,6 +19,7 @@ struct FilterConfig {
 // §4 Uncertainty-weighted translation refinement (Eqs. 5–8, 12).
 struct GaussNewtonConfig {
   int iterations = 3;                      // Gauss–Newton iterations
+  int pixel_stride = 1;                    // use every pixel_stride-th source pixel (authors: 1 = all)
   double min_depth = 0.1;                  // segment_min_depth [m]
   double max_depth = 80.0;                 // segment_max_depth [m]
   double min_normal_norm = 0.5;            // |n| > 0.5 after bilinear sampling
@@ -72,9 +73,54 @@ struct ScaleConfig {
   int sample_stride = 1;              // pixel stride of the inverse-depth fit (authors: 1 = every pixel)
 };
 
-// §6 Loop closure and Sim(3) pose-graph optimisation. Owned by the loop-closure helper (cB), who fills it.
+// §6 Loop closure and Sim(3) pose-graph optimisation (not in the authors' code: the peers' values, VGGT-Long
+// and HorizonStream, where they publish one). Owned by the loop-closure helper (cB).
+struct RetrievalConfig {
+  double min_similarity = 0.85;  // cosine similarity threshold (VGGT-Long 0.85)
+  int min_gap = 30;     // temporal exclusion |i − j| > min_gap frames (HorizonStream min separation 30)
+  int nms_radius = 25;  // suppress candidates within ±25 frames of a better one (both peers)
+  int top_k = 5;        // at most k candidates per query (HorizonStream top-k 5)
+};
+
+struct LoopVerifyConfig {
+  int min_inliers = 500;             // reject a measured loop supported by fewer pixels than this
+  double min_inlier_ratio = 0.3;     // ... or by a smaller fraction of the valid source pixels
+  double max_rmse = 0.05;            // ... or with a larger inlier point-to-plane RMSE [m] (metric depth)
+  double max_rotation_jump = 0.5;    // ... or disagreeing with the current estimate by more than this [rad]
+  double weight_scale = 0.01;        // information weight 0.01 · sqrt(inliers / 24) (HorizonStream)
+  double weight_inlier_unit = 24.0;  //
+  double sequential_weight = 1.0;    // information weight of the sequential (odometry) edges
+};
+
+struct IcpConfig {
+  int max_iterations = 30;         // Gauss–Newton iterations per level
+  int levels = 3;                  // coarse-to-fine pixel strides 4·2^k, k = levels−1 … 0
+  double max_distance = 0.3;       // initial max point-to-point association distance [m]; halves per level
+  double min_distance = 0.05;      // floor of the association gate [m]
+  double huber_delta = 0.02;       // Huber threshold on the point-to-plane residual [m]
+  double max_normal_angle = 0.5;   // reject pairs whose normals differ by more than this [rad]
+  double min_depth = 0.1;          // depth validity (min_depth, max_depth) [m]
+  double max_depth = 10.0;         //
+  double convergence_step = 1e-6;  // stop when |Δξ| < this
+  int normal_radius = 2;           // organised normals from central differences ±radius pixels
+};
+
+struct PgoConfig {
+  int max_iterations = 30;            // LM iterations (peers: 30)
+  double lambda_init = 1e-6;          // initial damping λ0 (peers: 1e−6), Marquardt scaling of diag(H)
+  double lambda_down = 0.5;           // λ ← 0.5 λ on an accepted step
+  double lambda_up = 2.0;             // λ ← 2 λ on a rejected step
+  double lambda_max = 1e8;            // give up when λ grows past this
+  double function_tolerance = 1e-12;  // stop when the relative cost decrease is below this
+  double step_tolerance = 1e-12;      // ... or the largest step component is below this
+};
+
 struct LoopConfig {
   bool enabled = false;
+  RetrievalConfig retrieval;
+  LoopVerifyConfig verify;
+  IcpConfig icp;
+  PgoConfig pgo;
 };
 
 struct Config {

@@ -1,0 +1,57 @@
+// Pinhole intrinsics and non-owning views of per-frame maps (depth, flow uncertainty). Plain buffers so any
+// model's predictions can be fed in; OpenCV camera axes (x right, y down, z forward), pixel centres at
+// integer coordinates.
+#pragma once
+
+#include <Eigen/Core>
+#include <cmath>
+
+namespace sure::core {
+
+struct Pinhole {
+  double fx = 1, fy = 1, cx = 0, cy = 0;
+
+  // K^{-1} [u, v, 1]^T · z
+  Eigen::Vector3d Unproject(double u, double v, double z) const {
+    return {(u - cx) / fx * z, (v - cy) / fy * z, z};
+  }
+  // π(K p); the caller checks p.z() > 0.
+  Eigen::Vector2d Project(const Eigen::Vector3d& p) const {
+    return {fx * p.x() / p.z() + cx, fy * p.y() / p.z() + cy};
+  }
+  // Intrinsics of the image resampled by taking every `step`-th pixel starting at 0.
+  Pinhole Subsampled(int step) const { return {fx / step, fy / step, cx / step, cy / step}; }
+};
+
+// z-depth in metres, row-major with `stride` floats per row. NaN, ±inf, 0 and negative values are invalid.
+struct DepthMap {
+  const float* depth = nullptr;
+  int w = 0, h = 0, stride = 0;
+
+  bool empty() const { return depth == nullptr || w <= 0 || h <= 0; }
+  float at(int x, int y) const { return depth[static_cast<long>(y) * stride + x]; }
+};
+
+// Per-pixel log-variances S^u, S^v [log px²] of the backward induced flow (the σ head's output), same size
+// and stride as the depth map they belong to. An empty map means "no uncertainty": unit weights everywhere.
+struct SigmaMap {
+  const float* log_var_u = nullptr;
+  const float* log_var_v = nullptr;
+  int stride = 0;
+
+  bool empty() const { return log_var_u == nullptr || log_var_v == nullptr; }
+  float su(int x, int y) const { return log_var_u[static_cast<long>(y) * stride + x]; }
+  float sv(int x, int y) const { return log_var_v[static_cast<long>(y) * stride + x]; }
+};
+
+// Depth validity used throughout: finite and inside the open interval (lo, hi).
+inline bool ValidDepth(float d, double lo, double hi) {
+  return std::isfinite(d) && d > lo && d < hi;
+}
+
+// Scalar uncertainty of Eq. (4): σ_geo = sqrt(exp S^u + exp S^v) [px].
+inline float SigmaGeo(float su, float sv) {
+  return std::sqrt(std::exp(su) + std::exp(sv));
+}
+
+}  // namespace sure::core

@@ -1,0 +1,88 @@
+// Uncertainty-weighted point-to-plane Gauss–Newton on the relative translation with the rotation fixed
+// (sure-map-method.md §4, Eqs. 5–8) and the fusion of an accepted edge (Eq. 12).
+//
+// Unknown: t = translation of prev_T_cur (cur → prev). Residual per source pixel u of cur:
+//   X = R D_cur(u) K_cur^{-1} [u, v, 1] + t,   u' = π(K_prev X),
+//   Q = D̃_prev(u') K_prev^{-1} [u', 1],  ñ = normalise(n_prev(u'))  (bilinear, align_corners, zero padding)
+//   r = ñ · (X − Q),  d r / d t = ñ^T (correspondence held fixed within an iteration, as in the official
+//   code)
+// Variance (only the source pixel is perturbed): var_r = (c_u σ_u)² + (c_v σ_v)² + σ0², c_u = d r / d u.
+// "Point distance < 3 × median" is read as the source point's camera distance |P| (a far-background gate,
+// fixed per call); reading it as |X − Q| would discard exactly the pixels that observe a translation error
+// along a plane normal once most pixels lie on planes parallel to the error.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <vector>
+
+#include "surecore/camera.h"
+#include "surecore/config.h"
+
+namespace sure::core {
+
+enum class GNStatus {
+  kAccepted,         // gate passed; t_gn is the refined translation
+  kRejectedWrmse,    // wrmse_last / wrmse_first above the gate
+  kRejectedHessian,  // Hessian check on and ‖H_σ − H_unit‖_F / ‖H_unit‖_F too large
+  kNoValidPixels,    // no pixel survived the validity masks
+  kBadInput,         // empty maps, size mismatch, non-finite pose
+};
+
+struct GNSummary {
+  GNStatus status = GNStatus::kBadInput;
+  int iterations = 0;   // GN updates taken
+  int valid_first = 0;  // valid pixels in the first / last iteration
+  int valid_last = 0;
+  double wrmse_first = 0.0;  // weighted RMS point-to-plane residual [m], before the first / last update
+  double wrmse_last = 0.0;
+  double hessian_rel = 0.0;  // ‖H_σ − H_unit‖_F / ‖H_unit‖_F of the last iteration
+  Eigen::Vector3d t_raw = Eigen::Vector3d::Zero();  // input translation of prev_T_cur
+  Eigen::Vector3d t_gn = Eigen::Vector3d::Zero();   // refined translation (== t_raw unless accepted)
+  const char* reason = "";
+  bool accepted() const { return status == GNStatus::kAccepted; }
+};
+
+// Reusable buffers: sized on first use, never shrunk, so steady-state calls allocate nothing.
+struct GNWorkspace {
+  std::vector<float> normals;       // organised normals of prev, 3 per pixel
+  std::vector<float> src;           // per source pixel: R P (3), D/fx, D/fy, σ_u², σ_v², |P| (8 floats)
+  std::vector<float> res;           // per source pixel per iteration: r, ñ (3), unused, std (6 floats)
+  std::vector<unsigned char> mask;  // per source pixel per iteration
+  std::vector<float> scratch;       // medians
+};
+
+// Organised normals of a depth map: central differences of the back-projected points, n = normalise(dx × dy)
+// (+1e-9); 0 on the border and wherever one of the five depths involved is invalid. `normals` gets 3·w·h
+// floats.
+void OrganizedNormals(const DepthMap& depth, const Pinhole& K, double min_depth, double max_depth,
+                      std::vector<float>* normals);
+
+// The point-to-plane residual for one source point X against a fixed plane (n, Q), with its Jacobian d r / d
+// t.
+inline double PointToPlaneResidual(const Eigen::Vector3d& n, const Eigen::Vector3d& X,
+                                   const Eigen::Vector3d& Q, Eigen::RowVector3d* d_r_d_t = nullptr) {
+  if (d_r_d_t) *d_r_d_t = n.transpose();
+  return n.dot(X - Q);
+}
+
+// Jacobian of the residual with respect to the source pixel (u, v) at fixed depth D: (c_u, c_v) of Eq. (7).
+inline Eigen::Vector2d ResidualPixelJacobian(const Eigen::Vector3d& n, const Eigen::Matrix3d& prev_R_cur,
+                                             double D, const Pinhole& K_cur) {
+  const Eigen::RowVector3d nR = n.transpose() * prev_R_cur;
+  return {nR.x() * D / K_cur.fx, nR.y() * D / K_cur.fy};
+}
+
+// Refines the translation of prev_T_cur (rotation kept). `sigma_cur` may be empty (unit weights). Never
+// returns a non-finite t_gn; on any rejection t_gn == t_raw.
+GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, const Pinhole& K_cur,
+                             const DepthMap& prev, const Pinhole& K_prev, const Eigen::Isometry3d& prev_T_cur,
+                             const GaussNewtonConfig& cfg, GNWorkspace* ws);
+
+// Eq. (12): t = (1 − μ) s_edge t_raw + μ t_gn for an accepted edge, s_edge t_raw otherwise. t_gn is not
+// rescaled: GN measures the translation against the stream depths, i.e. in the depth scale, and s_edge is
+// exactly the factor that brings the raw translation to that scale (§5), so both terms are already in the
+// same scale.
+Eigen::Vector3d FuseTranslation(const GNSummary& gn, double s_edge, double mu);
+
+}  // namespace sure::core
