@@ -1,0 +1,124 @@
+// Conv2d lowered onto the packed GEMM: weight packing (OIHW -> [cout, (ky, kx, ci)]), banded HWC im2col into
+// a bounded thread-local scratch, one GEMM per band with the epilogue fused (see conv.h).
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <vector>
+
+#include "kernels/conv/conv.h"
+#include "kernels/parallel.h"
+
+namespace sure::kernels {
+namespace {
+
+std::vector<float>& band_scratch() {
+  thread_local std::vector<float> s;
+  return s;
+}
+
+void copy_run(const float* src, float* dst, int64_t n, bool relu) {
+  if (!relu) {
+    std::memcpy(dst, src, sizeof(float) * n);
+    return;
+  }
+  for (int64_t i = 0; i < n; ++i) dst[i] = src[i] > 0.0f ? src[i] : 0.0f;
+}
+
+// im2col of output rows [oy0, oy1): row (oy − oy0)·ow + ox holds the K = kh·kw·cin inputs of output pixel
+// (oy, ox) in (ky, kx, ci) order, zeros where the window leaves the image. Each (ky) contributes one
+// contiguous run of the in-bounds kx range (kx_hi − kx_lo)·cin floats.
+void im2col_rows(const Conv2d& c, const float* x, int h, int w, int ow, int oy0, int oy1, bool relu,
+                 float* col) {
+  const int64_t run = static_cast<int64_t>(c.kw) * c.cin;
+  const int64_t k = c.kh * run;
+  for (int oy = oy0; oy < oy1; ++oy) {
+    const int iy0 = oy * c.stride - c.pad;
+    for (int ox = 0; ox < ow; ++ox) {
+      const int ix0 = ox * c.stride - c.pad;
+      const int kx_lo = std::max(0, -ix0), kx_hi = std::min(c.kw, w - ix0);
+      float* dst = col + (static_cast<int64_t>(oy - oy0) * ow + ox) * k;
+      for (int ky = 0; ky < c.kh; ++ky, dst += run) {
+        const int iy = iy0 + ky;
+        if (iy < 0 || iy >= h || kx_lo >= kx_hi) {
+          std::fill(dst, dst + run, 0.0f);
+          continue;
+        }
+        const int64_t lo = static_cast<int64_t>(kx_lo) * c.cin, hi = static_cast<int64_t>(kx_hi) * c.cin;
+        std::fill(dst, dst + lo, 0.0f);
+        copy_run(x + (static_cast<int64_t>(iy) * w + ix0 + kx_lo) * c.cin, dst + lo, hi - lo, relu);
+        std::fill(dst + hi, dst + run, 0.0f);
+      }
+    }
+  }
+}
+
+}  // namespace
+
+int conv2d_out_size(int in, int k, int stride, int pad) {
+  return (in + 2 * pad - k) / stride + 1;
+}
+
+Conv2d pack_conv2d(const float* w_oihw, const float* bias, int cout, int cin, int kh, int kw, int stride,
+                   int pad, WType type) {
+  Conv2d c;
+  c.cin = cin;
+  c.cout = cout;
+  c.kh = kh;
+  c.kw = kw;
+  c.stride = stride;
+  c.pad = pad;
+  const int64_t k = static_cast<int64_t>(kh) * kw * cin;
+  std::vector<float> wt(static_cast<size_t>(cout) * k);
+  for (int co = 0; co < cout; ++co)
+    for (int ci = 0; ci < cin; ++ci)
+      for (int ky = 0; ky < kh; ++ky)
+        for (int kx = 0; kx < kw; ++kx)
+          wt[co * k + (static_cast<int64_t>(ky) * kw + kx) * cin + ci] =
+              w_oihw[((static_cast<int64_t>(co) * cin + ci) * kh + ky) * kw + kx];
+  c.w = PackedMatrix::pack(wt.data(), k, cout, static_cast<int>(k), type);
+  if (bias) c.bias.assign(bias, bias + cout);
+  return c;
+}
+
+void conv2d(const Conv2d& conv, const float* x, int h, int w, float* y, Act act, int threads) {
+  ConvParams p;
+  p.act = act;
+  conv2d(conv, x, h, w, y, p, threads);
+}
+
+void conv2d(const Conv2d& c, const float* x, int h, int w, float* y, const ConvParams& p, int threads) {
+  const int oh = conv2d_out_size(h, c.kh, c.stride, c.pad), ow = conv2d_out_size(w, c.kw, c.stride, c.pad);
+  if (oh <= 0 || ow <= 0) return;
+  Epilogue ep;
+  ep.bias = c.bias.empty() ? nullptr : c.bias.data();
+  ep.act = p.act;
+  ep.ldr = c.cout;
+  if (c.kh == 1 && c.kw == 1 && c.stride == 1 && c.pad == 0 && !p.relu_input) {
+    ep.residual = p.residual;
+    gemm(h * w, x, c.cin, c.w, y, c.cout, ep, threads);
+    return;
+  }
+  const int64_t k = static_cast<int64_t>(c.kh) * c.kw * c.cin;
+  const int64_t row_bytes = static_cast<int64_t>(ow) * k * static_cast<int64_t>(sizeof(float));
+  const int rows_per_band = static_cast<int>(std::clamp<int64_t>(kConvBandBytes / row_bytes, 1, oh));
+  const int bands = (oh + rows_per_band - 1) / rows_per_band;
+  const bool parallel_bands = threads > 1 && bands >= 2 * threads;
+  const auto run_band = [&](int64_t b, int gemm_threads) {
+    const int oy0 = static_cast<int>(b) * rows_per_band, oy1 = std::min(oh, oy0 + rows_per_band);
+    const int m = (oy1 - oy0) * ow;
+    std::vector<float>& col = band_scratch();
+    if (col.size() < static_cast<size_t>(m) * k) col.resize(static_cast<size_t>(m) * k);
+    im2col_rows(c, x, h, w, ow, oy0, oy1, p.relu_input, col.data());
+    const int64_t out_off = static_cast<int64_t>(oy0) * ow * c.cout;
+    Epilogue e = ep;
+    e.residual = p.residual ? p.residual + out_off : nullptr;
+    gemm(m, col.data(), k, c.w, y + out_off, c.cout, e, gemm_threads);
+  };
+  if (parallel_bands) {
+    parallel_for(bands, threads, [&](int64_t b) { run_band(b, 1); });
+  } else {
+    for (int b = 0; b < bands; ++b) run_band(b, threads);
+  }
+}
+
+}  // namespace sure::kernels
