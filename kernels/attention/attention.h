@@ -1,0 +1,57 @@
+// Fused multi-head attention (flash style): out = softmax(scale·Q·Kᵀ + mask)·V per head, with an online
+// softmax in fp32, keys processed in blocks, so the nq × nk score matrix is never materialised.
+//
+// Layout: token-major, heads contiguous inside a token: element (token t, head h, dim d) of Q, K, V and out
+// sits at base[t*ld + h*head_dim + d]. Keys/values are the concatenation, in order, of `nseg` segments (e.g.
+// the frame's own tokens plus cached tokens), each with its own base pointers and token stride; K/V are fp32
+// or bf16 (raw uint16 bit patterns), one type per call. Q and out are fp32; out must not overlap Q, K or V.
+//
+// Mask (optional, null = every query sees every key): a dense boolean matrix dense[q*ld + j] != 0 -> query q
+// sees key j (j indexes the concatenated keys), and/or block-causal: q sees j iff j/k_block <= q/q_block +
+// q_block_offset (enabled when q_block > 0 and k_block > 0). When both are given a key must pass both.
+// A query that sees no key gets an output row of zeros.
+//
+// Numerics: scores, running max/sum and the output accumulator are fp32 at every level; the result does not
+// depend on `threads` (work is split into fixed (head × 64-query) tasks, each computed in a fixed order).
+// head_dim 64 and 128 have AVX2 / AVX-512 fast paths; any other head_dim runs the scalar reference.
+#pragma once
+
+#include <cstdint>
+
+namespace sure::kernels {
+
+enum class KvType { f32, bf16 };
+
+struct KvSegment {
+  const void* k = nullptr;  // float* or uint16_t* (bf16), per AttentionArgs::kv_type
+  const void* v = nullptr;
+  int64_t tokens = 0;
+  int64_t ld_token = 0;  // elements between consecutive tokens (same for k and v)
+};
+
+struct AttentionMask {
+  const uint8_t* dense = nullptr;  // [nq, ld] or null
+  int64_t ld = 0;
+  int q_block = 0, k_block = 0;  // block-causal when both > 0
+  int q_block_offset = 0;
+};
+
+struct AttentionArgs {
+  const float* q = nullptr;
+  int64_t q_ld = 0;
+  int64_t nq = 0;
+  int heads = 0;
+  int head_dim = 0;
+  const KvSegment* segments = nullptr;
+  int nseg = 0;
+  KvType kv_type = KvType::f32;
+  float scale = 1.0f;
+  const AttentionMask* mask = nullptr;
+  float* out = nullptr;
+  int64_t out_ld = 0;
+};
+
+void attention(const AttentionArgs& args, int threads = 1);  // dispatched on active_isa()
+void attention_reference(const AttentionArgs& args);         // scalar, two-pass softmax, double accumulation
+
+}  // namespace sure::kernels

@@ -1,0 +1,228 @@
+// The flash-attention task, templated on the vector wrapper S of kernels/math/simd.h (W = 16 or 8 lanes) and
+// the head dimension D. Included only by attention_avx2.cpp / attention_avx512.cpp.
+//
+// One task = one head × up to 64 queries, cut into groups of W queries; lane i of every vector belongs to
+// query i of the group, so the online-softmax bookkeeping (running max m, running sum l, rescale factor
+// alpha) is plain lane-wise vector code. Keys are processed in blocks of BK:
+//
+//   gather  Kb[BK][D], Vb[BK][D]  fp32, from the segments (bf16 widened here), rows past the end zero-filled
+//   per group of W queries, with Qt[D][W] = (scale·Q)ᵀ packed once per task:
+//     QK    St[j][lane] = Σ_d Kb[j][d]·Qt[d][lane]     micro-kernel NK keys × W queries, NK accumulators,
+//                                                     K broadcast from L1, one Qt vector load per d
+//     mask  St = −inf for keys past the end / masked (scalar, only on blocks that need it)
+//     soft  m' = max(m, max_j St), alpha = exp(m − m'), St = exp(St − m'), l = l·alpha + Σ_j St
+//     PV    O[r][:] = alpha[r]·O[r][:] + Σ_j St[j][r]·Vb[j][:]   micro-kernel R queries × (CP·W) dims
+//   final   out = O / l (0 when l == 0)
+//
+// St is BK × W floats (8 KB at BK = 128, W = 16): the scores of one block for one group, never the full
+// matrix.
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <vector>
+
+#include "kernels/attention/attention_kernels.h"
+#include "kernels/math/simd.h"
+
+namespace sure::kernels::vmath {
+inline namespace SURE_VMATH_NS {
+
+template <class S, int D>
+struct FlashShape {
+  static constexpr int W = S::W;
+  static constexpr int NK = W;                   // keys per QK micro-tile (NK accumulators)
+  static constexpr int BK = D == 64 ? 128 : 64;  // keys per block (multiple of NK)
+  static constexpr int CP = 4;                   // PV: vectors per row in one column panel
+  static constexpr int R = W == 16 ? 4 : 2;      // PV: query rows per micro-tile (R·CP accumulators)
+  static constexpr int QG = detail::kQueriesPerTask / W;  // groups per task
+};
+
+// St[k][lane] = Σ_d kb[k·D + d]·qt[d·W + lane] for k < NK.
+template <class S, int D, int NK>
+inline void qk_tile(const float* qt, const float* kb, float* st) {
+  using V = typename S::V;
+  constexpr int W = S::W;
+  V acc[NK];
+#pragma GCC unroll 16
+  for (int k = 0; k < NK; ++k) acc[k] = S::zero();
+#pragma GCC unroll 2
+  for (int d = 0; d < D; ++d) {
+    const V q = S::load(qt + d * W);
+#pragma GCC unroll 16
+    for (int k = 0; k < NK; ++k) acc[k] = S::fma(S::set1(kb[k * D + d]), q, acc[k]);
+  }
+#pragma GCC unroll 16
+  for (int k = 0; k < NK; ++k) S::store(st + k * W, acc[k]);
+}
+
+// o[r][c0 .. c0 + CP·W) = alpha[r]·o[r][..] + Σ_{j < nkeys} st[j·W + r]·vb[j·D + c0 ..] for r < R.
+template <class S, int D, int R, int CP>
+inline void pv_tile(const float* st, int nkeys, const float* vb, int c0, const float* alpha, float* o) {
+  using V = typename S::V;
+  constexpr int W = S::W;
+  V acc[R][CP];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r) {
+    const V al = S::set1(alpha[r]);
+#pragma GCC unroll 4
+    for (int c = 0; c < CP; ++c) acc[r][c] = S::mul(S::load(o + r * D + c0 + c * W), al);
+  }
+  for (int j = 0; j < nkeys; ++j) {
+    V v[CP];
+#pragma GCC unroll 4
+    for (int c = 0; c < CP; ++c) v[c] = S::load(vb + j * D + c0 + c * W);
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) {
+      const V p = S::set1(st[j * W + r]);
+#pragma GCC unroll 4
+      for (int c = 0; c < CP; ++c) acc[r][c] = S::fma(p, v[c], acc[r][c]);
+    }
+  }
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r)
+#pragma GCC unroll 4
+    for (int c = 0; c < CP; ++c) S::store(o + r * D + c0 + c * W, acc[r][c]);
+}
+
+// Copies keys/values [j0, j0 + nb) of head h into kb/vb (fp32, row stride D); rows nb .. npad are zeroed.
+template <int D>
+inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
+                      float* kb, float* vb) {
+  int s = 0;
+  while (key_start[s + 1] <= j0) ++s;
+  for (int i = 0; i < nb; ++i) {
+    const int64_t j = j0 + i;
+    while (key_start[s + 1] <= j) ++s;
+    const KvSegment& seg = a.segments[s];
+    const int64_t off = (j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D;
+    if (a.kv_type == KvType::f32) {
+      std::memcpy(kb + i * D, static_cast<const float*>(seg.k) + off, D * sizeof(float));
+      std::memcpy(vb + i * D, static_cast<const float*>(seg.v) + off, D * sizeof(float));
+    } else {
+      const uint16_t* k16 = static_cast<const uint16_t*>(seg.k) + off;
+      const uint16_t* v16 = static_cast<const uint16_t*>(seg.v) + off;
+      uint32_t* kd = reinterpret_cast<uint32_t*>(kb + i * D);
+      uint32_t* vd = reinterpret_cast<uint32_t*>(vb + i * D);
+      for (int d = 0; d < D; ++d) {
+        kd[d] = static_cast<uint32_t>(k16[d]) << 16;
+        vd[d] = static_cast<uint32_t>(v16[d]) << 16;
+      }
+    }
+  }
+  std::memset(kb + nb * D, 0, sizeof(float) * D * (npad - nb));
+  std::memset(vb + nb * D, 0, sizeof(float) * D * (npad - nb));
+}
+
+template <class S, int D>
+void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t q0, int64_t q1) {
+  using V = typename S::V;
+  using Sh = FlashShape<S, D>;
+  constexpr int W = Sh::W, BK = Sh::BK, NK = Sh::NK, R = Sh::R, CP = Sh::CP;
+  constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+  const int64_t nk = key_start[a.nseg];
+  const int nqt = static_cast<int>(q1 - q0);
+  const int ng = (nqt + W - 1) / W;
+
+  thread_local std::vector<float> buf;
+  const size_t need = static_cast<size_t>(2 * BK * D + 2 * ng * D * W + BK * W + 3 * 64);
+  if (buf.size() < need) buf.resize(need);
+  float* kb = buf.data();
+  float* vb = kb + BK * D;
+  float* qt = vb + BK * D;     // [ng][D][W]
+  float* o = qt + ng * D * W;  // [ng*W][D]
+  float* st = o + ng * W * D;  // [BK][W]
+  float* m = st + BK * W;      // [64] running max
+  float* l = m + 64;           // [64] running sum
+  float* alpha = l + 64;       // [W]
+
+  // Pack (scale·Q)ᵀ per group; lanes past q1 are zero.
+  for (int g = 0; g < ng; ++g)
+    for (int r = 0; r < W; ++r) {
+      const int64_t q = q0 + g * W + r;
+      const float* qrow = a.q + q * a.q_ld + static_cast<int64_t>(h) * D;
+      for (int d = 0; d < D; ++d) qt[(g * D + d) * W + r] = q < q1 ? qrow[d] * a.scale : 0.0f;
+    }
+  std::memset(o, 0, sizeof(float) * ng * W * D);
+  for (int i = 0; i < ng * W; ++i) {
+    m[i] = kNegInf;
+    l[i] = 0.0f;
+  }
+
+  const AttentionMask* mask = a.mask;
+  const bool dense = mask && mask->dense;
+  // Block-causal limits are non-decreasing in q: a group needs keys below the limit of its last query.
+  std::vector<int64_t> glim(ng), gmin(ng);
+  for (int g = 0; g < ng; ++g) {
+    const int64_t first = q0 + g * W, last = std::min<int64_t>(q1, first + W) - 1;
+    glim[g] = detail::key_limit(mask, last, nk);
+    gmin[g] = detail::key_limit(mask, first, nk);
+  }
+  const int64_t task_lim = glim[ng - 1];
+
+  for (int64_t j0 = 0; j0 < task_lim; j0 += BK) {
+    const int nb = static_cast<int>(std::min<int64_t>(BK, task_lim - j0));
+    const int npad = (nb + NK - 1) / NK * NK;
+    gather_kv<D>(a, key_start, h, j0, nb, npad, kb, vb);
+    for (int g = 0; g < ng; ++g) {
+      if (j0 >= glim[g]) continue;  // no query of the group sees this block
+      for (int j = 0; j < npad; j += NK) qk_tile<S, D, NK>(qt + g * D * W, kb + j * D, st + j * W);
+      // Masking: padded keys, block-causal limits inside the block, dense mask.
+      for (int j = nb; j < npad; ++j)
+        for (int r = 0; r < W; ++r) st[j * W + r] = kNegInf;
+      if (j0 + nb > gmin[g] || dense) {
+        for (int r = 0; r < W; ++r) {
+          const int64_t q = q0 + g * W + r;
+          if (q >= q1) continue;
+          const int64_t lim = detail::key_limit(mask, q, nk);
+          for (int j = 0; j < nb; ++j) {
+            const int64_t key = j0 + j;
+            if (key >= lim || (dense && !mask->dense[q * mask->ld + key])) st[j * W + r] = kNegInf;
+          }
+        }
+      }
+      // Online softmax update, lane-wise.
+      const V mo = S::load(m + g * W);
+      V mx = mo;
+      for (int j = 0; j < npad; ++j) mx = S::max(mx, S::load(st + j * W));
+      // A lane that has seen no key yet keeps mx = −inf; subtracting −FLT_MAX instead gives exp(−inf) = 0.
+      const V mu = S::max(mx, S::set1(-std::numeric_limits<float>::max()));
+      const V al = S::exp(S::sub(mo, mu));
+      V sum0 = S::zero(), sum1 = S::zero();
+      int j = 0;
+      for (; j + 2 <= npad; j += 2) {
+        const V p0 = S::exp(S::sub(S::load(st + j * W), mu));
+        const V p1 = S::exp(S::sub(S::load(st + (j + 1) * W), mu));
+        S::store(st + j * W, p0);
+        S::store(st + (j + 1) * W, p1);
+        sum0 = S::add(sum0, p0);
+        sum1 = S::add(sum1, p1);
+      }
+      for (; j < npad; ++j) {
+        const V p0 = S::exp(S::sub(S::load(st + j * W), mu));
+        S::store(st + j * W, p0);
+        sum0 = S::add(sum0, p0);
+      }
+      S::store(l + g * W, S::fma(S::load(l + g * W), al, S::add(sum0, sum1)));
+      S::store(m + g * W, mx);
+      S::store(alpha, al);
+      float* og = o + g * W * D;
+      for (int r = 0; r < W; r += R)
+        for (int c0 = 0; c0 < D; c0 += CP * W)
+          pv_tile<S, D, R, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
+    }
+  }
+
+  for (int i = 0; i < nqt; ++i) {
+    float* dst = a.out + (q0 + i) * a.out_ld + static_cast<int64_t>(h) * D;
+    const float li = l[i];
+    const float inv = li > 0.0f ? 1.0f / li : 0.0f;
+    const float* src = o + i * D;
+    for (int d = 0; d < D; d += W) S::store(dst + d, S::mul(S::load(src + d), S::set1(inv)));
+  }
+}
+
+}  // namespace SURE_VMATH_NS
+}  // namespace sure::kernels::vmath

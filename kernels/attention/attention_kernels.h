@@ -1,0 +1,45 @@
+// Registry of the attention variants and the helpers they share. attention.cpp splits the work into fixed
+// tasks of (head, kQueriesPerTask queries) and runs each with the variant of the active ISA.
+#pragma once
+
+#include <cstdint>
+#include <cstring>
+
+#include "kernels/attention/attention.h"
+
+namespace sure::kernels::detail {
+
+inline constexpr int kQueriesPerTask = 64;
+
+// One task: queries [q0, q1) of head `head`. key_start[s] = first concatenated key index of segment s
+// (key_start[nseg] = total keys).
+using AttentionTaskFn = void (*)(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
+                                 int64_t q1);
+
+void attention_task__avx2(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0, int64_t q1);
+void attention_task__avx512(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
+                            int64_t q1);
+
+// Keys [0, key_limit(q)) may be visible to query q under the block-causal part of the mask (all keys without
+// it).
+inline int64_t key_limit(const AttentionMask* m, int64_t q, int64_t nk) {
+  if (!m || m->q_block <= 0 || m->k_block <= 0) return nk;
+  const int64_t blk = q / m->q_block + m->q_block_offset + 1;
+  const int64_t lim = blk * m->k_block;
+  return lim < 0 ? 0 : (lim > nk ? nk : lim);
+}
+
+inline bool key_visible(const AttentionMask* m, int64_t q, int64_t j, int64_t nk) {
+  if (!m) return true;
+  if (m->dense && !m->dense[q * m->ld + j]) return false;
+  return j < key_limit(m, q, nk);
+}
+
+inline float bf16_bits_to_f32(uint16_t v) {
+  const uint32_t bits = static_cast<uint32_t>(v) << 16;
+  float f;
+  std::memcpy(&f, &bits, 4);
+  return f;
+}
+
+}  // namespace sure::kernels::detail

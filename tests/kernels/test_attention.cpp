@@ -1,0 +1,269 @@
+// Fused attention: the reference against a naive double-precision softmax(QKᵀ)V, and every ISA variant
+// against the reference over shapes that hit every remainder path (query groups/tasks, key blocks, segments,
+// masks, bf16).
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "kernels/attention/attention.h"
+#include "kernels/cpu.h"
+
+namespace sk = sure::kernels;
+
+namespace {
+
+// Outputs are convex combinations of V values in [-1, 1]: fp32 scores/exp/sums vs double.
+constexpr double kAttnTolAbs = 2e-5, kAttnTolRel = 1e-4;
+// attention_reference (double accumulation) vs the naive double implementation below.
+constexpr double kRefTol = 1e-6;
+
+const sk::Isa kAllIsas[] = {sk::Isa::scalar, sk::Isa::avx2, sk::Isa::avx512};
+
+struct IsaRestore {
+  sk::Isa saved = sk::active_isa();
+  ~IsaRestore() { sk::set_isa(saved); }
+};
+
+uint16_t to_bf16(float f) {  // round to nearest even (test data has no NaN)
+  uint32_t b;
+  std::memcpy(&b, &f, 4);
+  b += 0x7fffu + ((b >> 16) & 1u);
+  return static_cast<uint16_t>(b >> 16);
+}
+
+float from_bf16(uint16_t h) {
+  const uint32_t b = static_cast<uint32_t>(h) << 16;
+  float f;
+  std::memcpy(&f, &b, 4);
+  return f;
+}
+
+enum class MaskKind { none, dense, block_causal, both };
+
+const char* mask_name(MaskKind m) {
+  switch (m) {
+    case MaskKind::none:
+      return "none";
+    case MaskKind::dense:
+      return "dense";
+    case MaskKind::block_causal:
+      return "block_causal";
+    case MaskKind::both:
+      return "both";
+  }
+  return "?";
+}
+
+// Owns every buffer of one attention problem.
+struct Problem {
+  int64_t nq = 0, nk = 0;
+  int heads = 0, d = 0;
+  int64_t q_ld = 0, kv_ld = 0, out_ld = 0;
+  sk::KvType type = sk::KvType::f32;
+  std::vector<float> q;
+  std::vector<std::vector<float>> kf, vf;     // per segment, fp32 (bf16-representable when type == bf16)
+  std::vector<std::vector<uint16_t>> kh, vh;  // per segment, bf16 bits
+  std::vector<sk::KvSegment> segs;
+  std::vector<uint8_t> dense;
+  sk::AttentionMask mask;
+  bool use_mask = false;
+
+  sk::AttentionArgs args(float* out) const {
+    sk::AttentionArgs a;
+    a.q = q.data();
+    a.q_ld = q_ld;
+    a.nq = nq;
+    a.heads = heads;
+    a.head_dim = d;
+    a.segments = segs.data();
+    a.nseg = static_cast<int>(segs.size());
+    a.kv_type = type;
+    a.scale = 1.0f / std::sqrt(static_cast<float>(d));
+    a.mask = use_mask ? &mask : nullptr;
+    a.out = out;
+    a.out_ld = out_ld;
+    return a;
+  }
+};
+
+Problem make_problem(int64_t nq, const std::vector<int64_t>& seg_tokens, int heads, int d, sk::KvType type,
+                     MaskKind mk, std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  Problem p;
+  p.nq = nq;
+  p.heads = heads;
+  p.d = d;
+  p.type = type;
+  p.q_ld = heads * d + 5;
+  p.kv_ld = heads * d + 3;
+  p.out_ld = heads * d + 7;
+  p.q.resize(nq * p.q_ld);
+  for (auto& v : p.q) v = 2.0f * u(rng);  // spread the scores so the softmax is not flat
+  for (int64_t t : seg_tokens) {
+    std::vector<float> k(t * p.kv_ld), v(t * p.kv_ld);
+    std::vector<uint16_t> k16(k.size()), v16(v.size());
+    for (size_t i = 0; i < k.size(); ++i) {
+      k[i] = 2.0f * u(rng);
+      v[i] = u(rng);
+      k16[i] = to_bf16(k[i]);
+      v16[i] = to_bf16(v[i]);
+      if (type == sk::KvType::bf16) {
+        k[i] = from_bf16(k16[i]);
+        v[i] = from_bf16(v16[i]);
+      }
+    }
+    p.kf.push_back(std::move(k));
+    p.vf.push_back(std::move(v));
+    p.kh.push_back(std::move(k16));
+    p.vh.push_back(std::move(v16));
+    p.nk += t;
+  }
+  for (size_t s = 0; s < seg_tokens.size(); ++s) {
+    sk::KvSegment seg;
+    seg.tokens = seg_tokens[s];
+    seg.ld_token = p.kv_ld;
+    seg.k = type == sk::KvType::f32 ? static_cast<const void*>(p.kf[s].data()) : p.kh[s].data();
+    seg.v = type == sk::KvType::f32 ? static_cast<const void*>(p.vf[s].data()) : p.vh[s].data();
+    p.segs.push_back(seg);
+  }
+  p.use_mask = mk != MaskKind::none;
+  if (mk == MaskKind::dense || mk == MaskKind::both) {
+    const int64_t ld = p.nk + 2;
+    p.dense.assign(nq * ld, 0);
+    std::bernoulli_distribution keep(0.7);
+    for (auto& b : p.dense) b = keep(rng) ? 1 : 0;
+    if (nq > 2)
+      for (int64_t j = 0; j < p.nk; ++j) p.dense[2 * ld + j] = 0;  // one query sees nothing
+    p.mask.dense = p.dense.data();
+    p.mask.ld = ld;
+  }
+  if (mk == MaskKind::block_causal || mk == MaskKind::both) {
+    p.mask.q_block = 10;
+    p.mask.k_block = 16;
+    p.mask.q_block_offset = -1;  // queries 0..9 see nothing
+  }
+  return p;
+}
+
+// softmax(scale·QKᵀ + mask)·V with explicit concatenated K/V and the full score matrix, in double.
+std::vector<float> naive_attention(const Problem& p) {
+  std::vector<float> out(p.nq * p.out_ld, 0.0f);
+  std::vector<const float*> krow, vrow;
+  for (size_t s = 0; s < p.segs.size(); ++s)
+    for (int64_t t = 0; t < p.segs[s].tokens; ++t) {
+      krow.push_back(p.kf[s].data() + t * p.kv_ld);
+      vrow.push_back(p.vf[s].data() + t * p.kv_ld);
+    }
+  const double scale = 1.0 / std::sqrt(static_cast<double>(p.d));
+  for (int h = 0; h < p.heads; ++h) {
+    std::vector<double> sc(p.nq * p.nk);
+    for (int64_t i = 0; i < p.nq; ++i)
+      for (int64_t j = 0; j < p.nk; ++j) {
+        double s = 0;
+        for (int c = 0; c < p.d; ++c) s += double(p.q[i * p.q_ld + h * p.d + c]) * krow[j][h * p.d + c];
+        bool vis = true;
+        if (p.use_mask && p.mask.dense) vis = p.mask.dense[i * p.mask.ld + j] != 0;
+        if (p.use_mask && p.mask.q_block > 0)
+          vis = vis && (j / p.mask.k_block <= i / p.mask.q_block + p.mask.q_block_offset);
+        sc[i * p.nk + j] = vis ? s * scale : -std::numeric_limits<double>::infinity();
+      }
+    for (int64_t i = 0; i < p.nq; ++i) {
+      double mx = -std::numeric_limits<double>::infinity();
+      for (int64_t j = 0; j < p.nk; ++j) mx = std::max(mx, sc[i * p.nk + j]);
+      if (std::isinf(mx)) continue;  // no visible key: zeros
+      double sum = 0;
+      for (int64_t j = 0; j < p.nk; ++j) sum += std::exp(sc[i * p.nk + j] - mx);
+      for (int c = 0; c < p.d; ++c) {
+        double acc = 0;
+        for (int64_t j = 0; j < p.nk; ++j)
+          acc += std::exp(sc[i * p.nk + j] - mx) / sum * vrow[j][h * p.d + c];
+        out[i * p.out_ld + h * p.d + c] = static_cast<float>(acc);
+      }
+    }
+  }
+  return out;
+}
+
+double worst(const std::vector<float>& got, const std::vector<float>& ref, double atol, double rtol) {
+  double w = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    if (std::isnan(got[i])) return 1e30;
+    w = std::max(w, std::fabs(double(got[i]) - ref[i]) / (atol + rtol * std::fabs(double(ref[i]))));
+  }
+  return w;
+}
+
+const float kSentinel = 12345.0f;  // out padding must keep it
+
+}  // namespace
+
+TEST_CASE("attention_reference matches a naive double softmax(QK^T)V") {
+  std::mt19937 rng(31);
+  for (MaskKind mk : {MaskKind::none, MaskKind::dense, MaskKind::block_causal, MaskKind::both}) {
+    for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
+      CAPTURE(mask_name(mk));
+      CAPTURE(type == sk::KvType::bf16);
+      const Problem p = make_problem(23, {7, 0, 29}, 2, 16, type, mk, rng);
+      std::vector<float> out(p.nq * p.out_ld, 0.0f);
+      sk::attention_reference(p.args(out.data()));
+      CHECK(worst(out, naive_attention(p), kRefTol, 0) <= 1.0);
+    }
+  }
+}
+
+TEST_CASE("attention: every variant against attention_reference") {
+  IsaRestore restore;
+  std::mt19937 rng(32);
+  const std::vector<std::vector<int64_t>> seg_sets = {{1}, {37}, {200}, {5, 0, 131}, {64, 64, 1}, {0}};
+  for (int d : {64, 128, 32}) {
+    for (MaskKind mk : {MaskKind::none, MaskKind::dense, MaskKind::block_causal, MaskKind::both}) {
+      SUBCASE((std::string("d=") + std::to_string(d) + " mask=" + mask_name(mk)).c_str()) {
+        for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
+          for (const auto& segs : seg_sets) {
+            for (int64_t nq : {1, 17, 70}) {
+              const int heads = nq == 17 ? 3 : 1;
+              const Problem p = make_problem(nq, segs, heads, d, type, mk, rng);
+              std::vector<float> ref(p.nq * p.out_ld, kSentinel);
+              sk::attention_reference(p.args(ref.data()));
+              for (sk::Isa isa : kAllIsas) {
+                if (!sk::isa_available(isa)) continue;
+                CAPTURE(sk::isa_name(isa));
+                CAPTURE(type == sk::KvType::bf16);
+                CAPTURE(nq);
+                CAPTURE(p.nk);
+                CAPTURE(segs.size());
+                CAPTURE(heads);
+                sk::set_isa(isa);
+                std::vector<float> got(p.nq * p.out_ld, kSentinel);
+                sk::attention(p.args(got.data()), 1);
+                CHECK(worst(got, ref, kAttnTolAbs, kAttnTolRel) <= 1.0);
+              }
+            }
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST_CASE("attention: results do not depend on the thread count") {
+  IsaRestore restore;
+  std::mt19937 rng(33);
+  for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
+    const Problem p = make_problem(150, {100, 0, 333}, 4, 64, type, MaskKind::block_causal, rng);
+    for (sk::Isa isa : kAllIsas) {
+      if (!sk::isa_available(isa)) continue;
+      CAPTURE(sk::isa_name(isa));
+      sk::set_isa(isa);
+      std::vector<float> a(p.nq * p.out_ld, 0.0f), b(p.nq * p.out_ld, 0.0f);
+      sk::attention(p.args(a.data()), 1);
+      sk::attention(p.args(b.data()), 2);
+      CHECK(std::memcmp(a.data(), b.data(), a.size() * 4) == 0);
+    }
+  }
+}
