@@ -12,7 +12,8 @@
 // - 1×1, stride 1, pad 0: Y[HW, cout] = X[HW, cin] · W'ᵀ directly on the input (no copy).
 // - Anything else (3×3 s1 p1, 3×3 s2 p1, 14×14 s14 patch embedding, ...): im2col of a band of output rows
 // into a
-//   bounded thread-local scratch (at most ~kConvBandBytes per band, at least one output row), then one GEMM
+//   bounded thread-local scratch (about kConvBandBytes per band, but at least kConvMinBandPixels GEMM rows so
+//   the packed weights are reused), then one GEMM
 //   per band with bias / activation / residual fused in the GEMM epilogue. For non-overlapping patches the
 //   im2col is a gather of contiguous kw·cin runs.
 // Threads: bands are fixed by the shape alone; they run in parallel (one single-threaded GEMM each) when
@@ -35,6 +36,7 @@
 namespace sure::kernels {
 
 inline constexpr int64_t kConvBandBytes = int64_t{1} << 20;  // im2col / scatter scratch budget per band
+inline constexpr int kConvMinBandPixels = 128;  // but at least this many GEMM rows per band (weight reuse)
 
 struct Conv2d {
   PackedMatrix w;           // [cout, kh·kw·cin]

@@ -100,7 +100,9 @@ void conv2d(const Conv2d& c, const float* x, int h, int w, float* y, const ConvP
   }
   const int64_t k = static_cast<int64_t>(c.kh) * c.kw * c.cin;
   const int64_t row_bytes = static_cast<int64_t>(ow) * k * static_cast<int64_t>(sizeof(float));
-  const int rows_per_band = static_cast<int>(std::clamp<int64_t>(kConvBandBytes / row_bytes, 1, oh));
+  const int64_t min_rows = (kConvMinBandPixels + ow - 1) / ow;
+  const int rows_per_band =
+      static_cast<int>(std::clamp<int64_t>(std::max(kConvBandBytes / row_bytes, min_rows), 1, oh));
   const int bands = (oh + rows_per_band - 1) / rows_per_band;
   const bool parallel_bands = threads > 1 && bands >= 2 * threads;
   const auto run_band = [&](int64_t b, int gemm_threads) {

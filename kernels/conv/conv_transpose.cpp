@@ -50,7 +50,9 @@ void conv_transpose2d(const ConvTranspose2d& c, const float* x, int h, int w, fl
   ep.bias = c.bias.empty() ? nullptr : c.bias.data();
   ep.act = act;
   const int64_t row_bytes = static_cast<int64_t>(w) * n * static_cast<int64_t>(sizeof(float));
-  const int rows_per_band = static_cast<int>(std::clamp<int64_t>(kConvBandBytes / row_bytes, 1, h));
+  const int64_t min_rows = (kConvMinBandPixels + w - 1) / w;
+  const int rows_per_band =
+      static_cast<int>(std::clamp<int64_t>(std::max(kConvBandBytes / row_bytes, min_rows), 1, h));
   const int bands = (h + rows_per_band - 1) / rows_per_band;
   const bool parallel_bands = threads > 1 && bands >= 2 * threads;
   const auto run_band = [&](int64_t b, int gemm_threads) {
