@@ -13,14 +13,25 @@
 namespace sure::kernels {
 namespace {
 
-// Keys' cubic convolution with a = −0.5, written as torch's cubic_convolution1/2 (same operation order).
-template <class T>
-T cubic_aa(T x) {
-  constexpr T a = static_cast<T>(-0.5);
+// Keys' cubic convolution with a = −0.5, written as torch's cubic_convolution1/2 (same operation order); the
+// double-precision reference evaluates it plainly.
+double cubic_aa_f64(double x) {
+  constexpr double a = -0.5;
   x = std::abs(x);
-  if (x < T(1)) return ((a + T(2)) * x - (a + T(3))) * x * x + T(1);
-  if (x < T(2)) return ((a * x - T(5) * a) * x + T(8) * a) * x - T(4) * a;
-  return T(0);
+  if (x < 1.0) return ((a + 2.0) * x - (a + 3.0)) * x * x + 1.0;
+  if (x < 2.0) return ((a * x - 5.0 * a) * x + 8.0 * a) * x - 4.0 * a;
+  return 0.0;
+}
+
+// The fp32 weights as torch's AVX2 CPU build evaluates them: GCC contracts the two polynomials into FMAs
+// there. With std::fma (exact on every machine) the golden dino_pos_embed is matched to 1 ulp (1.2e-7
+// max-abs), against 3.6e-7 when the polynomials are evaluated with separate multiplies and adds.
+float cubic_aa_f32(float x) {
+  constexpr float a = -0.5f;
+  x = std::abs(x);
+  if (x < 1.0f) return std::fma(std::fma(a + 2.0f, x, -(a + 3.0f)) * x, x, 1.0f);
+  if (x < 2.0f) return std::fma(std::fma(std::fma(a, x, -5.0f * a), x, 8.0f * a), x, -4.0f * a);
+  return 0.0f;
 }
 
 // Taps of one axis: output i reads input [start[i], start[i] + count[i]) with weights w[i*kmax + t].
@@ -50,7 +61,7 @@ Taps<float> taps_torch_f32(int in, int out) {
     float total = 0.0f;
     for (int64_t j = 0; j < xsize; ++j) {
       const float arg = static_cast<float>((static_cast<float>(j + xmin) - center + 0.5) * invscale);
-      w[j] = cubic_aa<float>(arg);
+      w[j] = cubic_aa_f32(arg);
       total += w[j];
     }
     if (total != 0.0f)
@@ -78,7 +89,7 @@ Taps<double> taps_f64(int in, int out) {
     const int n = std::clamp(hi - lo, 0, t.kmax);
     double* w = &t.w[static_cast<size_t>(i) * t.kmax];
     double total = 0.0;
-    for (int j = 0; j < n; ++j) total += (w[j] = cubic_aa<double>((j + lo - center + 0.5) / fs));
+    for (int j = 0; j < n; ++j) total += (w[j] = cubic_aa_f64((j + lo - center + 0.5) / fs));
     if (total != 0.0)
       for (int j = 0; j < n; ++j) w[j] /= total;
     t.start[i] = lo;

@@ -28,8 +28,9 @@ constexpr float kBilinearTol = 0.0f;  // every variant is bit-identical to the r
 constexpr float kAffineTol = 1e-4f;   // bilinear reproduces an affine ramp up to fp32 rounding
 // fp32 weights and sums vs double (max |x| = 1): ~13 taps × 2 passes of fp32 rounding (observed 2.6e-6).
 constexpr double kBicubicF32VsF64Rel = 5e-6;
-constexpr double kPosEmbedTol = 2e-6;  // golden dino_pos_embed, max-abs (golden README §7)
-constexpr int kPillowVsFloatTol = 2;   // uint8 Pillow vs rounded double resize (intermediate rounding)
+constexpr double kPosEmbedTol = 2e-6;  // golden dino_pos_embed, max-abs (golden README §7), double weights
+constexpr double kPosEmbedF32Tol = 2.4e-7;  // torch-order fp32 path: 2 ulp at the largest |x| (1.3)
+constexpr int kPillowVsFloatTol = 2;        // uint8 Pillow vs rounded double resize (intermediate rounding)
 
 struct IsaScope {  // restores the level active before the test
   sk::Isa saved = sk::active_isa();
@@ -249,7 +250,7 @@ TEST_CASE("bicubic antialias: golden DINO pos-embed 37x37 -> 12x16") {
   std::printf(
       "dino_pos_embed 37x37->12x16: max|d| fp32-torch-order %.3g, double-weights %.3g (max|x| %.3g)\n",
       max_abs, max_abs64, max_ref);
-  CHECK(max_abs <= kPosEmbedTol);
+  CHECK(max_abs <= kPosEmbedF32Tol);
   CHECK(max_abs64 <= kPosEmbedTol);
 }
 
