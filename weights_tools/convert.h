@@ -1,0 +1,34 @@
+// Checkpoint → .surew conversion (PyTorch .pt or safetensors in, detected by content).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "runtime/arch.h"
+#include "runtime/dtype.h"
+#include "runtime/status.h"
+
+namespace sure::wt {
+
+struct ConvertOptions {
+  // f32: every tensor f32. bf16: matrix/conv weights ("*weight" with rank >= 2) in bf16 (round to nearest
+  // even), everything else (biases, norms, LayerScale, tokens, pos_embed) stays f32.
+  DType dtype = DType::f32;
+  std::string arch_json_path;  // optional ARCH.json overriding what shapes cannot tell (selected_layers ...)
+  std::string merge_path;      // optional sigma-head checkpoint, tensors go in under "sigma_head."
+};
+
+struct ConvertReport {
+  Arch arch;
+  size_t tensors = 0;
+  int64_t parameters = 0;
+  uint64_t file_bytes = 0;
+};
+
+Status convert_checkpoint(const std::string& in, const std::string& out, const ConvertOptions& opts,
+                          ConvertReport* report = nullptr);
+
+// The dtype a tensor gets in a file of the requested dtype (see ConvertOptions::dtype).
+DType stored_dtype(const std::string& name, const std::vector<int64_t>& shape, DType requested);
+
+}  // namespace sure::wt

@@ -1,0 +1,51 @@
+// Streaming .surew writer (layout: runtime/surew_format.h). The header and table are written first, then the
+// tensors in table order, each in one or more write() calls; finish() pads, flushes, and renames the
+// temporary file onto the destination. If finish() is not reached (error, early return), the temporary file
+// is removed, so a failed conversion never leaves a partial output.
+#pragma once
+
+#include <cstdint>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "runtime/arch.h"
+#include "runtime/dtype.h"
+#include "runtime/status.h"
+
+namespace sure::wt {
+
+struct SurewEntry {
+  std::string name;
+  DType dtype = DType::f32;
+  std::vector<int64_t> shape;
+};
+
+class SurewWriter {
+ public:
+  SurewWriter() = default;
+  ~SurewWriter();
+  SurewWriter(const SurewWriter&) = delete;
+  SurewWriter& operator=(const SurewWriter&) = delete;
+
+  Status begin(const std::string& path, const Arch& arch, std::vector<SurewEntry> entries);
+  Status write(const void* data, uint64_t n);  // bytes of the current tensor, in order
+  Status finish();
+  uint64_t file_bytes() const { return file_bytes_; }
+
+ private:
+  Status put(const void* data, uint64_t n);
+  Status pad_to(uint64_t offset);
+  void abandon();
+
+  std::string path_, tmp_;
+  std::FILE* f_ = nullptr;
+  std::vector<SurewEntry> entries_;
+  std::vector<uint64_t> offsets_, sizes_;
+  size_t cur_ = 0;         // tensor being written
+  uint64_t cur_done_ = 0;  // bytes of it written
+  uint64_t pos_ = 0;       // file position
+  uint64_t file_bytes_ = 0;
+};
+
+}  // namespace sure::wt
