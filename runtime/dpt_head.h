@@ -29,6 +29,7 @@
 #include <string_view>
 
 #include "runtime/status.h"
+#include "runtime/tensor_fetch.h"
 
 namespace sure {
 
@@ -82,6 +83,9 @@ class DptHead {
   // "<prefix>scratch.*" (prefix e.g. "depth_head." or "sigma_head.dpt."). Shapes determine DptConfig; in
   // depth mode they must agree with arch.dpt and 2·arch.embed_dim. Errors name the tensor.
   static Status load(const WeightsFile& wf, std::string_view prefix, const Arch& arch, DptHead* out,
+                     DptMode mode = DptMode::depth);
+  // The same from any named-tensor source (tests read golden safetensors files through this).
+  static Status load(const TensorFetch& fetch, std::string_view prefix, const Arch& arch, DptHead* out,
                      DptMode mode = DptMode::depth);
 
   const DptConfig& config() const;

@@ -22,6 +22,7 @@
 
 #include "runtime/dpt_head.h"
 #include "runtime/status.h"
+#include "runtime/tensor_fetch.h"
 
 namespace sure {
 
@@ -68,6 +69,8 @@ class FlowSigmaHead {
   // arch.sigma_head.num_heads gives the head count; the rest follows from the shapes (errors name the
   // tensor).
   static Status load(const WeightsFile& wf, std::string_view prefix, const Arch& arch, FlowSigmaHead* out);
+  // The same from any named-tensor source (tests read the golden safetensors through this).
+  static Status load(const TensorFetch& fetch, std::string_view prefix, const Arch& arch, FlowSigmaHead* out);
 
   const SigmaHeadConfig& config() const;
   const DptConfig& dpt_config() const;

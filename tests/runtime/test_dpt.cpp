@@ -1,0 +1,180 @@
+// DPT depth head against the official model on the golden case lingbot-tiny-a: the collected aggregator
+// outputs of frames 0 and 11 (expected.safetensors, frameF.agg_out.0..3) through our DptHead must reproduce
+// depth[F] and depth_conf[F] to max|Δ|/max|ref| <= 1e-4, at every ISA level the host runs, and 1 vs 2 threads
+// bit-identically. The weights go through the real path: golden .pt -> convert_checkpoint -> .surew ->
+// WeightsFile -> DptHead.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "kernels/cpu.h"
+#include "runtime/arch.h"
+#include "runtime/dpt_head.h"
+#include "runtime/weights_file.h"
+#include "tests/test_support.h"
+#include "weights_tools/checkpoint.h"
+#include "weights_tools/convert.h"
+
+using namespace sure;
+
+namespace {
+
+constexpr double kDptTolerance = 1e-4;  // max|Δ| / max|ref|, the acceptance bound
+
+struct Expected {
+  wt::Checkpoint ck;
+  std::map<std::string, const wt::SourceTensor*> by_name;
+  std::vector<float> get(const std::string& name, std::vector<int64_t>* shape = nullptr) const {
+    auto it = by_name.find(name);
+    REQUIRE_MESSAGE(it != by_name.end(), "missing expected tensor " << name);
+    const wt::SourceTensor& t = *it->second;
+    REQUIRE(t.dtype == DType::f32);
+    std::vector<float> v(size_t(t.numel()));
+    wt::gather(t, v.data());
+    if (shape) *shape = t.shape;
+    return v;
+  }
+};
+
+bool open_expected(const std::string& path, Expected* e) {
+  Status st = wt::read_checkpoint(path, &e->ck);
+  if (!st.ok()) {
+    FAIL_CHECK(st.message());
+    return false;
+  }
+  for (const auto& t : e->ck.tensors) e->by_name[t.name] = &t;
+  return true;
+}
+
+double rel_err(const float* a, const float* ref, size_t n) {
+  double d = 0, m = 0;
+  for (size_t i = 0; i < n; ++i) {
+    d = std::max(d, std::fabs(double(a[i]) - double(ref[i])));
+    m = std::max(m, std::fabs(double(ref[i])));
+  }
+  return m > 0 ? d / m : d;
+}
+
+// The golden weights converted once per process into the build tree.
+const WeightsFile* tiny_weights() {
+  static WeightsFile wf;
+  static bool tried = false, ok = false;
+  if (!tried) {
+    tried = true;
+    const auto dir = test::shared_dir() / "golden/lingbot-tiny-a";
+    const auto out = test::tmp_dir("dpt") / "tiny-a.surew";
+    // The one value shapes cannot tell: the tiny case collects layers [1, 3, 4, 5] (README §3).
+    const auto arch_json = test::tmp_dir("dpt") / "tiny-a.arch.json";
+    {
+      std::FILE* f = std::fopen(arch_json.string().c_str(), "w");
+      REQUIRE(f);
+      std::fputs("{\"selected_layers\":[1,3,4,5]}", f);
+      std::fclose(f);
+    }
+    wt::ConvertOptions opt;
+    opt.arch_json_path = arch_json.string();
+    Status st = wt::convert_checkpoint((dir / "weights.pt").string(), out.string(), opt);
+    if (!st.ok()) {
+      FAIL_CHECK("convert: " << st.message());
+      return nullptr;
+    }
+    st = WeightsFile::open(out.string(), &wf);
+    if (!st.ok()) {
+      FAIL_CHECK("open: " << st.message());
+      return nullptr;
+    }
+    ok = true;
+  }
+  return ok ? &wf : nullptr;
+}
+
+}  // namespace
+
+TEST_CASE("dpt: golden frames 0 and 11 reproduce depth and depth_conf, every ISA, 1 and 2 threads") {
+  if (!test::have_shared("golden/lingbot-tiny-a/expected.safetensors")) return;
+  const WeightsFile* wf = tiny_weights();
+  REQUIRE(wf);
+  DptHead head;
+  Status st = DptHead::load(*wf, "depth_head.", wf->arch(), &head);
+  REQUIRE_MESSAGE(st.ok(), st.message());
+  const DptConfig& c = head.config();
+  CHECK(c.dim_in == 256);
+  CHECK(c.features == 32);
+  CHECK(c.out_channels == std::array<int, 4>{32, 64, 96, 96});
+
+  Expected e;
+  REQUIRE(open_expected((test::shared_dir() / "golden/lingbot-tiny-a/expected.safetensors").string(), &e));
+  std::vector<int64_t> dshape;
+  const std::vector<float> depth_all = e.get("depth", &dshape), conf_all = e.get("depth_conf");
+  REQUIRE(dshape.size() == 3);
+  const int H = int(dshape[1]), W = int(dshape[2]);
+  const int ph = H / c.patch_size, pw = W / c.patch_size;
+  const size_t hw = size_t(H) * W;
+
+  const kernels::Isa saved = kernels::active_isa();
+  for (int frame : {0, 11}) {
+    char key[32];
+    std::vector<std::vector<float>> layers(4);
+    for (int k = 0; k < 4; ++k) {
+      std::snprintf(key, sizeof key, "frame%03d.agg_out.%d", frame, k);
+      std::vector<int64_t> s;
+      layers[k] = e.get(key, &s);
+      REQUIRE(s == std::vector<int64_t>{c.patch_start + ph * pw, c.dim_in});
+    }
+    const float* lp[4] = {layers[0].data(), layers[1].data(), layers[2].data(), layers[3].data()};
+    const float* ref_d = depth_all.data() + size_t(frame) * hw;
+    const float* ref_c = conf_all.data() + size_t(frame) * hw;
+    for (kernels::Isa isa : {kernels::Isa::scalar, kernels::Isa::avx2, kernels::Isa::avx512}) {
+      if (!kernels::isa_available(isa)) continue;
+      REQUIRE(kernels::set_isa(isa));
+      CAPTURE(frame);
+      CAPTURE(kernels::isa_name(isa));
+      DptWorkspace ws;
+      std::vector<float> d1(hw), c1(hw), d2(hw), c2(hw);
+      head.forward(lp, ph, pw, ws, d1.data(), c1.data(), 1);
+      head.forward(lp, ph, pw, ws, d2.data(), c2.data(), 2);  // reused workspace, 2 threads
+      const double ed = rel_err(d1.data(), ref_d, hw), ec = rel_err(c1.data(), ref_c, hw);
+      std::printf("dpt frame %2d %-6s: depth rel err %.3g, conf rel err %.3g (workspace %.1f MB)\n", frame,
+                  kernels::isa_name(isa), ed, ec, double(ws.bytes()) / 1e6);
+      CHECK(ed <= kDptTolerance);
+      CHECK(ec <= kDptTolerance);
+      CHECK(std::memcmp(d1.data(), d2.data(), hw * sizeof(float)) == 0);
+      CHECK(std::memcmp(c1.data(), c2.data(), hw * sizeof(float)) == 0);
+    }
+  }
+  kernels::set_isa(saved);
+}
+
+TEST_CASE("dpt: a wrong-architecture or incomplete weights source is a clear error") {
+  if (!test::have_shared("golden/lingbot-tiny-a/expected.safetensors")) return;
+  const WeightsFile* wf = tiny_weights();
+  REQUIRE(wf);
+  DptHead head;
+  Arch arch = wf->arch();
+  arch.embed_dim = 64;  // tokens would be 128 wide
+  Status st = DptHead::load(*wf, "depth_head.", arch, &head);
+  CHECK_FALSE(st.ok());
+  CHECK(st.message().find("depth_head.norm.weight") != std::string::npos);
+  arch = wf->arch();
+  arch.dpt.features = 64;
+  st = DptHead::load(*wf, "depth_head.", arch, &head);
+  CHECK_FALSE(st.ok());
+  st = DptHead::load(*wf, "no_such_head.", wf->arch(), &head);
+  CHECK_FALSE(st.ok());
+  CHECK(st.message().find("no_such_head.norm.weight") != std::string::npos);
+  CHECK_FALSE(head.loaded());
+  // A source missing one tensor names it.
+  const TensorFetch base = tensor_fetch(*wf);
+  TensorFetch holed = [&](std::string_view n, std::vector<int64_t>* s, std::vector<float>* d) {
+    return n == "depth_head.scratch.refinenet2.resConfUnit1.conv2.bias" ? false : base(n, s, d);
+  };
+  st = DptHead::load(holed, "depth_head.", wf->arch(), &head);
+  CHECK_FALSE(st.ok());
+  CHECK(st.message().find("refinenet2.resConfUnit1.conv2.bias") != std::string::npos);
+}
