@@ -47,7 +47,7 @@ struct Conv2d {
 struct ConvParams {
   Act act = Act::none;
   bool relu_input = false;          // convolve relu(x) instead of x (the DPT residual conv unit)
-  const float* residual = nullptr;  // [oh, ow, cout] added after the activation, or null; must not alias y
+  const float* residual = nullptr;  // [oh, ow, cout] added after the activation, or null; may be y itself
 };
 
 int conv2d_out_size(int in, int k, int stride, int pad);

@@ -163,6 +163,35 @@ TEST_CASE("conv2d: 1 vs 2 threads bit-identical (sequential bands, parallel band
   }
 }
 
+TEST_CASE("conv2d: residual may be the output buffer itself (y += conv(x))") {
+  IsaScope scope;
+  const int h = 9, w = 6, cin = 17, cout = 33;
+  const auto wts = random_vec(static_cast<size_t>(cout) * cin * 9, 41u);
+  const auto bias = random_vec(cout, 42u);
+  const auto x = random_vec(static_cast<size_t>(h) * w * cin, 43u);
+  const auto r = random_vec(static_cast<size_t>(h) * w * cout, 44u);
+  for (sk::Isa isa : available_isas()) {
+    REQUIRE(sk::set_isa(isa));
+    for (int k : {1, 3}) {
+      const std::string isa_s = sk::isa_name(isa);
+      CAPTURE(isa_s);
+      CAPTURE(k);
+      const int pad = k / 2;
+      const std::vector<float> wk(wts.begin(), wts.begin() + static_cast<int64_t>(cout) * cin * k * k);
+      const sk::Conv2d conv =
+          sk::pack_conv2d(wk.data(), bias.data(), cout, cin, k, k, 1, pad, sk::WType::f32);
+      sk::ConvParams sep;
+      sep.residual = r.data();
+      std::vector<float> want(r.size()), y = r;
+      sk::conv2d(conv, x.data(), h, w, want.data(), sep, 2);
+      sk::ConvParams alias;
+      alias.residual = y.data();
+      sk::conv2d(conv, x.data(), h, w, y.data(), alias, 2);
+      CHECK(std::memcmp(y.data(), want.data(), y.size() * sizeof(float)) == 0);
+    }
+  }
+}
+
 TEST_CASE("conv2d: delta kernels pin down the OIHW layout and padding (independent of the reference)") {
   // cout = cin = 2; W[co][ci][ky][kx] = 1 only for ci = 1 - co at (ky, kx) = (0, 2): y[oy, ox, co] = x[oy −
   // 1, ox + 1, 1 − co] (zero outside), plus bias[co].
