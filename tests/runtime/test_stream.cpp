@@ -1,0 +1,163 @@
+// End-to-end streaming parity on lingbot-tiny-a (n, k, N from its config.json: eviction, trajectory specials
+// and non-keyframes all occur): pose_enc, c2w, intrinsics, depth and confidence of every frame against the
+// official model, at every ISA level the host runs and at 1 and 2 threads (bit-identical across thread
+// counts); the bf16 deviation is reported against a looser tolerance.
+#include <doctest/doctest.h>
+
+#include "kernels/cpu.h"
+#include "tests/runtime/golden_tiny.h"
+
+namespace sure::test {
+namespace {
+
+constexpr double kOutputTol = 1e-4;  // max|Δ| / max|ref|: pose_enc, c2w, intrinsics, depth, depth_conf (fp32)
+constexpr double kBf16Tol = 5e-2;    // the same measure for the bf16 mode (official bf16 noise is ~1e-2)
+
+struct Errors {
+  double pose, c2w, K, depth, conf;
+};
+
+Errors stream_errors(const std::vector<FrameOutput>& out) {
+  const auto& E = tiny_case().expected;
+  Errors e;
+  e.pose = rel_max_err(gather(out, [](const FrameOutput& o) { return o.pose_enc; }), E.at("pose_enc").data);
+  e.c2w = rel_max_err(gather(out, [](const FrameOutput& o) { return o.c2w; }), E.at("c2w").data);
+  e.K = rel_max_err(gather(out, [](const FrameOutput& o) { return o.K; }), E.at("intrinsics").data);
+  e.depth =
+      rel_max_err(gather(out, [](const FrameOutput& o) -> const std::vector<float>& { return o.depth; }),
+                  E.at("depth").data);
+  e.conf =
+      rel_max_err(gather(out, [](const FrameOutput& o) -> const std::vector<float>& { return o.depth_conf; }),
+                  E.at("depth_conf").data);
+  return e;
+}
+
+bool same_bits(const std::vector<FrameOutput>& a, const std::vector<FrameOutput>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (std::memcmp(a[i].pose_enc.data(), b[i].pose_enc.data(), sizeof(float) * 9) != 0) return false;
+    if (a[i].depth != b[i].depth || a[i].depth_conf != b[i].depth_conf) return false;
+  }
+  return true;
+}
+
+TEST_CASE("lingbot-tiny-a: streaming outputs match the official model at every ISA and thread count") {
+  if (!have_shared(kTinyCase)) return;
+  const TinyCase& c = tiny_case();
+  REQUIRE_MESSAGE(c.error.empty(), c.error);
+  const Model* m = tiny_model(Precision::fp32);
+  REQUIRE(m);
+  const kernels::Isa initial = kernels::active_isa();
+  for (kernels::Isa isa : {kernels::Isa::scalar, kernels::Isa::avx2, kernels::Isa::avx512}) {
+    if (!kernels::isa_available(isa)) continue;
+    REQUIRE(kernels::set_isa(isa));
+    CAPTURE(kernels::isa_name(isa));
+    std::vector<FrameOutput> out1, out2;
+    int64_t memory = 0;
+    Status st = run_tiny_stream(*m, 1, false, &out1, &memory);
+    REQUIRE_MESSAGE(st.ok(), st.message());
+    REQUIRE(out1.size() == c.frames.size());
+    const Errors e = stream_errors(out1);
+    MESSAGE(kernels::isa_name(isa) << ": pose_enc " << e.pose << ", c2w " << e.c2w << ", intrinsics " << e.K
+                                   << ", depth " << e.depth << ", depth_conf " << e.conf
+                                   << " (max|d|/max|ref|); session memory " << memory / 1e6 << " MB");
+    CHECK(e.pose <= kOutputTol);
+    CHECK(e.c2w <= kOutputTol);
+    CHECK(e.K <= kOutputTol);
+    CHECK(e.depth <= kOutputTol);
+    CHECK(e.conf <= kOutputTol);
+    // Per frame as well (a late-frame failure must not hide behind a large early maximum).
+    for (size_t f = 0; f < out1.size(); ++f) {
+      CAPTURE(f);
+      const size_t hw = out1[f].depth.size();
+      CHECK(rel_max_err(out1[f].pose_enc.data(), c.expected.at("pose_enc").data.data() + 9 * f, 9) <=
+            kOutputTol);
+      CHECK(rel_max_err(out1[f].depth.data(), c.expected.at("depth").data.data() + hw * f, hw) <= kOutputTol);
+      CHECK(rel_max_err(out1[f].depth_conf.data(), c.expected.at("depth_conf").data.data() + hw * f, hw) <=
+            kOutputTol);
+    }
+    st = run_tiny_stream(*m, 2, false, &out2);
+    REQUIRE_MESSAGE(st.ok(), st.message());
+    CHECK_MESSAGE(same_bits(out1, out2), "1 and 2 threads differ");
+  }
+  kernels::set_isa(initial);
+}
+
+TEST_CASE("lingbot-tiny-a: bf16 mode (aggregator weights and KV cache in bf16, camera head fp32)") {
+  if (!have_shared(kTinyCase)) return;
+  const TinyCase& c = tiny_case();
+  REQUIRE_MESSAGE(c.error.empty(), c.error);
+  const Model* m = tiny_model(Precision::bf16);
+  REQUIRE(m);
+  std::vector<FrameOutput> out;
+  const Status st = run_tiny_stream(*m, 2, false, &out);
+  REQUIRE_MESSAGE(st.ok(), st.message());
+  const Errors e = stream_errors(out);
+  MESSAGE("bf16 vs official fp32: pose_enc " << e.pose << ", c2w " << e.c2w << ", intrinsics " << e.K
+                                             << ", depth " << e.depth << ", depth_conf " << e.conf);
+  CHECK(e.pose <= kBf16Tol);
+  CHECK(e.depth <= kBf16Tol);
+  CHECK(e.conf <= kBf16Tol);
+  // bf16 must actually differ from fp32 (the mode is not silently fp32).
+  CHECK(e.depth > 1e-6);
+}
+
+TEST_CASE("session: bad sizes and options are clear errors") {
+  if (!have_shared(kTinyCase)) return;
+  const TinyCase& c = tiny_case();
+  REQUIRE_MESSAGE(c.error.empty(), c.error);
+  const Model* m = tiny_model(Precision::fp32);
+  REQUIRE(m);
+  std::unique_ptr<StreamingSession> s;
+  SessionOptions o;
+  CHECK(!StreamingSession::create(*m, 100, 224, o, &s).ok());  // not a multiple of 14
+  o.window = 0;
+  CHECK(!StreamingSession::create(*m, 168, 224, o, &s).ok());
+  o.window = 3;
+  o.precision = Precision::bf16;
+  CHECK(!StreamingSession::create(*m, 168, 224, o, &s).ok());  // model opened fp32
+  o.precision = Precision::fp32;
+  REQUIRE(StreamingSession::create(*m, 168, 224, o, &s).ok());
+  ImageU8 small;
+  small.width = 112;
+  small.height = 84;
+  small.rgb.assign(112 * 84 * 3, 0);
+  std::vector<FrameOutput> out;
+  const Status st = s->push(small, &out);
+  CHECK(!st.ok());
+  MESSAGE(st.message());
+}
+
+TEST_CASE("session: memory is bounded by (n + k) frames, the trajectory specials and the camera cache") {
+  if (!have_shared(kTinyCase)) return;
+  const TinyCase& c = tiny_case();
+  REQUIRE_MESSAGE(c.error.empty(), c.error);
+  const Model* m = tiny_model(Precision::fp32);
+  REQUIRE(m);
+  SessionOptions o;
+  o.scale_frames = 2;
+  o.window = 2;
+  o.threads = 2;
+  std::unique_ptr<StreamingSession> s;
+  REQUIRE(StreamingSession::create(*m, 168, 224, o, &s).ok());
+  const int64_t reserved = s->memory_bytes();
+  const ModelConfig& mc = m->config();
+  const int64_t P = mc.special() + 12 * 16;
+  const int64_t frame_kv = 2 * static_cast<int64_t>(mc.depth) * P * mc.dim * 4;
+  const int64_t special_kv = 2 * static_cast<int64_t>(mc.depth) * mc.special() * mc.dim * 4;
+  const int64_t camera = 2 * static_cast<int64_t>(mc.cam_iters) * mc.cam_depth * mc.cam_dim * 4;
+  std::vector<FrameOutput> out;
+  for (int i = 0; i < 30; ++i) {
+    REQUIRE(s->push(c.frames[i % c.frames.size()], &out).ok());
+    CHECK(s->memory_bytes() == reserved);  // nothing is allocated after create()
+    const int cached = i + 1;
+    const int64_t evicted = std::max(0, cached - o.scale_frames - o.window);
+    const int64_t expected_in_use = std::min<int64_t>(cached, o.scale_frames + o.window) * frame_kv +
+                                    evicted * special_kv + cached * camera;
+    CHECK(s->kv_cache_bytes_in_use() == expected_in_use);
+  }
+  CHECK(out.size() == 30);
+}
+
+}  // namespace
+}  // namespace sure::test
