@@ -123,12 +123,20 @@ struct LoopConfig {
   PgoConfig pgo;
 };
 
+// The incremental Corrector (corrector.h): which stages run and what it keeps for late windows.
+struct CorrectorConfig {
+  bool refine_translation = true;  // §4: GN on every consecutive pair, fused with μ
+  bool recalibrate_scale = true;   // §5: keyframes, window requests, scale anchors
+  int keyframe_depth_cache = 40;   // stream depths of the last 40 keyframes stay available for late windows
+};
+
 struct Config {
   FilterConfig filter;
   GaussNewtonConfig gn;
   KeyframeConfig keyframes;
   ScaleConfig scale;
   LoopConfig loop;
+  CorrectorConfig corrector;
 };
 
 }  // namespace sure::core

@@ -233,7 +233,32 @@ Matrix7d sim3_right_jacobian(const Vector7d& xi) {
 Matrix7d sim3_left_jacobian_inverse(const Vector7d& xi) {
   return sim3_left_jacobian(xi).partialPivLu().inverse();
 }
+// J_r^{-1}(ξ) = (−ad)/(e^{−ad} − 1) = Σ_k B_k (−ad)^k / k! (Bernoulli numbers): I + ½ ad + Σ_{m≥1} c_{2m}
+// ad^{2m}. The series converges for eigenvalues of ad below 2π; those are ±iθ and σ ± iθ (ν enters only
+// off-diagonal), so for θ + |σ| < 0.5 the terms through ad^16 are exact to double precision (next term <
+// 1e-19 relative). Otherwise the inverse of the summed J_r is taken.
 Matrix7d sim3_right_jacobian_inverse(const Vector7d& xi) {
+  if (xi.segment<3>(3).norm() + std::abs(xi[6]) < 0.5) {
+    static constexpr double c[8] = {1.0 / 12.0,
+                                    -1.0 / 720.0,
+                                    1.0 / 30240.0,
+                                    -1.0 / 1209600.0,
+                                    1.0 / 47900160.0,
+                                    -691.0 / 1307674368000.0,
+                                    1.338253653068468e-11,
+                                    -3.389680296322583e-13};
+    const Matrix7d A = sim3_hat_ad(xi);
+    const Matrix7d A2 = A * A;
+    Matrix7d P = c[7] * A2;
+    for (int k = 6; k >= 1; --k) {
+      P.diagonal().array() += c[k];
+      P = (A2 * P).eval();
+    }
+    P.diagonal().array() += c[0];
+    Matrix7d J = A2 * P + 0.5 * A;
+    J.diagonal().array() += 1.0;
+    return J;
+  }
   return sim3_right_jacobian(xi).partialPivLu().inverse();
 }
 

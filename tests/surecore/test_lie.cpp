@@ -170,3 +170,15 @@ TEST_CASE("lie: Sim(3) ad, adjoint and Jacobians against central differences") {
     CHECK((sim3_log(T * sim3_exp(d) * T.inverse()) - sim3_adjoint(T) * d).norm() < 1e-10);
   }
 }
+
+TEST_CASE("lie: the Bernoulli series of J_r^{-1} agrees with the inverted J_r on both sides of its switch") {
+  for (double rho : {0.1, 0.4999, 0.5001, 0.9}) {
+    CAPTURE(rho);
+    Vector7d xi;
+    xi.head<3>() = random_vec(3, 5.0);  // a large translation part must not matter
+    xi.segment<3>(3) = random_axis_angle(0.7 * rho);
+    xi[6] = -0.3 * rho;
+    const Matrix7d lu = sim3_right_jacobian(xi).partialPivLu().inverse();
+    CHECK((sim3_right_jacobian_inverse(xi) - lu).norm() < 1e-12 * lu.norm());
+  }
+}
