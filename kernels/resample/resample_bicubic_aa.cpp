@@ -127,7 +127,7 @@ void pass(const float* x, float* y, int64_t outer, int n_in, int n_out, int64_t 
 
 template <class T, class MakeTaps>
 void separable(const float* x, int h, int w, int c, float* y, int oh, int ow, MakeTaps make_taps) {
-  if (oh <= 0 || ow <= 0 || c <= 0) return;
+  if (h <= 0 || w <= 0 || oh <= 0 || ow <= 0 || c <= 0) return;
   const int64_t row_in = static_cast<int64_t>(w) * c;
   if (h == oh && w == ow) {
     std::memcpy(y, x, sizeof(float) * h * row_in);

@@ -32,7 +32,7 @@ RowFn pick_row_kernel() {
 
 void resize_bilinear_align_corners(const float* x, int h, int w, int c, float* y, int oh, int ow,
                                    int threads) {
-  if (oh <= 0 || ow <= 0 || c <= 0) return;
+  if (h <= 0 || w <= 0 || oh <= 0 || ow <= 0 || c <= 0) return;
   std::vector<int64_t> c0(ow), c1(ow);
   std::vector<float> m0(ow), m1(ow);
   for (int j = 0; j < ow; ++j) {

@@ -63,43 +63,63 @@ inline uint8_t clip8(int32_t v) {
   return static_cast<uint8_t>(std::clamp(v >> kPrecisionBits, 0, 255));
 }
 
-// Horizontal: rows [row0, row0 + rows) of src [*, w, ch] -> dst [rows, ow, ch].
-void horizontal(const uint8_t* src, int w, int ch, int row0, int rows, const FixedTaps& t, int ow,
-                uint8_t* dst) {
+// Horizontal: rows [row0, row0 + rows) of src [*, w, ch] -> dst [rows, ow, ch]. Integer sums are exact, so
+// the loop order is free; CH is a compile-time channel count (1..4) so the per-channel sums stay in
+// registers.
+template <int CH>
+void horizontal(const uint8_t* src, int w, int row0, int rows, const FixedTaps& t, int ow, uint8_t* dst) {
   for (int yy = 0; yy < rows; ++yy) {
-    const uint8_t* s = src + static_cast<int64_t>(row0 + yy) * w * ch;
-    uint8_t* d = dst + static_cast<int64_t>(yy) * ow * ch;
+    const uint8_t* s = src + static_cast<int64_t>(row0 + yy) * w * CH;
+    uint8_t* d = dst + static_cast<int64_t>(yy) * ow * CH;
     for (int xx = 0; xx < ow; ++xx) {
       const int32_t* k = &t.k[static_cast<size_t>(xx) * t.kmax];
-      const uint8_t* p = s + static_cast<int64_t>(t.start[xx]) * ch;
-      for (int c = 0; c < ch; ++c) {
-        int32_t acc = 1 << (kPrecisionBits - 1);
-        for (int x = 0; x < t.count[xx]; ++x) acc += p[x * ch + c] * k[x];
-        d[xx * ch + c] = clip8(acc);
-      }
+      const uint8_t* p = s + static_cast<int64_t>(t.start[xx]) * CH;
+      int32_t acc[CH];
+      for (int c = 0; c < CH; ++c) acc[c] = 1 << (kPrecisionBits - 1);
+      for (int x = 0; x < t.count[xx]; ++x)
+        for (int c = 0; c < CH; ++c) acc[c] += p[x * CH + c] * k[x];
+      for (int c = 0; c < CH; ++c) d[xx * CH + c] = clip8(acc[c]);
     }
   }
 }
 
-// Vertical: src [*, w, ch] (row index shifted by -row0) -> dst [oh, w, ch].
+void horizontal(const uint8_t* src, int w, int ch, int row0, int rows, const FixedTaps& t, int ow,
+                uint8_t* dst) {
+  switch (ch) {
+    case 1:
+      return horizontal<1>(src, w, row0, rows, t, ow, dst);
+    case 2:
+      return horizontal<2>(src, w, row0, rows, t, ow, dst);
+    case 3:
+      return horizontal<3>(src, w, row0, rows, t, ow, dst);
+    default:
+      return horizontal<4>(src, w, row0, rows, t, ow, dst);
+  }
+}
+
+// Vertical: src [*, w, ch] (row index shifted by -row0) -> dst [oh, w, ch]; whole rows are accumulated tap by
+// tap.
 void vertical(const uint8_t* src, int w, int ch, int row0, const FixedTaps& t, int oh, uint8_t* dst) {
   const int64_t row = static_cast<int64_t>(w) * ch;
+  std::vector<int32_t> acc(row);
   for (int yy = 0; yy < oh; ++yy) {
     const int32_t* k = &t.k[static_cast<size_t>(yy) * t.kmax];
     const uint8_t* s = src + static_cast<int64_t>(t.start[yy] - row0) * row;
-    uint8_t* d = dst + yy * row;
-    for (int64_t e = 0; e < row; ++e) {
-      int32_t acc = 1 << (kPrecisionBits - 1);
-      for (int y = 0; y < t.count[yy]; ++y) acc += s[y * row + e] * k[y];
-      d[e] = clip8(acc);
+    std::fill(acc.begin(), acc.end(), 1 << (kPrecisionBits - 1));
+    for (int y = 0; y < t.count[yy]; ++y) {
+      const uint8_t* sy = s + y * row;
+      const int32_t ky = k[y];
+      for (int64_t e = 0; e < row; ++e) acc[e] += sy[e] * ky;
     }
+    uint8_t* d = dst + yy * row;
+    for (int64_t e = 0; e < row; ++e) d[e] = clip8(acc[e]);
   }
 }
 
 }  // namespace
 
 void resize_bicubic_pillow_u8(const uint8_t* rgb, int w, int h, int channels, uint8_t* out, int ow, int oh) {
-  if (w <= 0 || h <= 0 || ow <= 0 || oh <= 0 || channels <= 0) return;
+  if (w <= 0 || h <= 0 || ow <= 0 || oh <= 0 || channels <= 0 || channels > 4) return;
   const bool need_h = ow != w, need_v = oh != h;
   if (!need_h && !need_v) {
     std::memcpy(out, rgb, static_cast<size_t>(w) * h * channels);

@@ -195,7 +195,7 @@ TEST_CASE("bicubic antialias: fp32 torch weights vs the double formula, identity
     int h, w, c, oh, ow;
   };
   const Shape shapes[] = {{37, 37, 5, 12, 16}, {37, 37, 3, 21, 37}, {37, 37, 1, 27, 37}, {5, 7, 17, 11, 13},
-                          {12, 16, 2, 37, 37}, {1, 1, 3, 3, 2},     {9, 4, 33, 1, 1}};
+                          {12, 16, 2, 37, 37}, {1, 1, 3, 3, 2},     {9, 4, 33, 1, 1},    {37, 37, 4, 37, 16}};
   for (const Shape& s : shapes) {
     CAPTURE(s.h);
     CAPTURE(s.w);
@@ -258,8 +258,8 @@ TEST_CASE("pillow bicubic u8: agrees with the double-precision resize within int
   struct Shape {
     int w, h, c, ow, oh;
   };
-  const Shape shapes[] = {{64, 48, 3, 37, 29}, {17, 23, 1, 40, 9}, {5, 7, 4, 5, 3},
-                          {33, 5, 2, 33, 11},  {9, 9, 3, 9, 9},    {1, 1, 3, 4, 2}};
+  const Shape shapes[] = {{64, 48, 3, 37, 29}, {17, 23, 1, 40, 9}, {5, 7, 4, 5, 3},  {33, 5, 2, 33, 11},
+                          {9, 9, 3, 9, 9},     {1, 1, 3, 4, 2},    {17, 6, 1, 40, 6}};
   for (const Shape& s : shapes) {
     CAPTURE(s.w);
     CAPTURE(s.h);
