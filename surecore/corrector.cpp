@@ -1,0 +1,237 @@
+#include "surecore/corrector.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace sure::core {
+
+namespace {
+std::shared_ptr<const std::vector<float>> CopyDepth(const DepthMap& d) {
+  auto v = std::make_shared<std::vector<float>>(static_cast<size_t>(d.w) * d.h);
+  for (int y = 0; y < d.h; ++y)
+    std::copy(d.depth + static_cast<long>(y) * d.stride, d.depth + static_cast<long>(y) * d.stride + d.w,
+              v->data() + static_cast<size_t>(y) * d.w);
+  return v;
+}
+bool FinitePose(const Eigen::Isometry3d& T) {
+  return T.matrix().allFinite();
+}
+}  // namespace
+
+Corrector::Corrector(const Config& cfg) : cfg_(cfg), selector_(cfg.keyframes) {}
+
+FrameReport Corrector::AddFrame(const FrameInput& in) {
+  FrameReport rep;
+  Edge e;
+  Eigen::Isometry3d prev_raw = Eigen::Isometry3d::Identity();
+  int frame;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    frame = static_cast<int>(edges_.size());
+    if (frame > 0) prev_raw = edges_.back().raw_world_T_cam;
+  }
+  rep.frame = frame;
+  e.raw_world_T_cam = in.world_T_cam;
+  if (!FinitePose(in.world_T_cam)) {
+    e.raw_world_T_cam = prev_raw;
+    rep.pose_replaced = true;
+  }
+  if (frame > 0) {
+    const Eigen::Isometry3d prev_T_cur = prev_raw.inverse() * e.raw_world_T_cam;
+    e.prev_R_cur = prev_T_cur.linear();
+    e.t_raw = prev_T_cur.translation();
+  } else {
+    e.prev_R_cur = e.raw_world_T_cam.linear();
+    e.t_raw = e.raw_world_T_cam.translation();
+  }
+  e.t_gn = e.t_raw;
+
+  const bool have_depth = !in.depth.empty();
+  // §4: GN against the previous frame's depth.
+  if (frame == 0) {
+    rep.note = "first frame: no edge";
+  } else if (!cfg_.corrector.refine_translation) {
+    rep.note = "translation refinement disabled";
+  } else if (rep.pose_replaced) {
+    rep.note = "non-finite input pose: edge kept as identity";
+  } else if (!have_depth) {
+    rep.note = "no depth for this frame";
+  } else if (recent_.empty() || recent_.back().first != frame - 1 || !recent_.back().second.data) {
+    rep.note = "no depth for the previous frame";
+  } else {
+    const StoredDepth& prev = recent_.back().second;
+    Eigen::Isometry3d prev_T_cur = Eigen::Isometry3d::Identity();
+    prev_T_cur.linear() = e.prev_R_cur;
+    prev_T_cur.translation() = e.t_raw;
+    rep.gn = SolveTranslationGN(in.depth, in.sigma, in.K, prev.view(), prev.K, prev_T_cur, cfg_.gn, &gn_ws_);
+    rep.gn_run = true;
+    if (rep.gn.accepted() && rep.gn.t_gn.allFinite()) {
+      e.gn_accepted = true;
+      e.t_gn = rep.gn.t_gn;
+    }
+  }
+
+  // §5: keyframes (motion check against the last keyframe, raw poses, that keyframe's K and size).
+  StoredDepth cur;
+  if (have_depth) cur = {CopyDepth(in.depth), in.depth.w, in.depth.h, in.K};
+  if (cfg_.corrector.recalibrate_scale) {
+    FlowStats flow;
+    const FlowStats* flow_ptr = nullptr;
+    if (have_depth && selector_.NeedsMotionCheck(frame)) {
+      const int last = selector_.last_keyframe();
+      std::lock_guard<std::mutex> lock(mu_);
+      auto it = keyframe_depths_.find(last);
+      if (it != keyframe_depths_.end() && last < frame) {
+        const Eigen::Isometry3d ref_T_cur = edges_[last].raw_world_T_cam.inverse() * e.raw_world_T_cam;
+        const KeyframeConfig& k = cfg_.keyframes;
+        flow = MeanInducedFlow(in.depth, in.K, it->second.K, it->second.w, it->second.h, ref_T_cur,
+                               k.flow_sample_stride, k.min_depth, k.max_depth, k.min_flow_samples);
+        flow_ptr = &flow;
+      }
+    }
+    rep.keyframe = selector_.Update(frame, flow_ptr);
+  }
+
+  std::lock_guard<std::mutex> lock(mu_);
+  edges_.push_back(e);
+  if (cfg_.corrector.recalibrate_scale) {
+    if (rep.keyframe.fixed && cur.data) keyframe_depths_[frame] = cur;
+    if (rep.keyframe.midpoint >= 0) {
+      for (const auto& [id, d] : recent_)
+        if (id == rep.keyframe.midpoint && d.data) keyframe_depths_[id] = d;
+    }
+    while (static_cast<int>(keyframe_depths_.size()) > std::max(1, cfg_.corrector.keyframe_depth_cache))
+      keyframe_depths_.erase(keyframe_depths_.begin());
+  }
+  recent_.emplace_back(frame, cur);
+  // Keep the frames since the last keyframe (midpoint candidates); at least the current one (next GN's prev).
+  const int last_kf = selector_.last_keyframe();
+  const int keep_from = cfg_.corrector.recalibrate_scale && last_kf >= 0 ? std::min(last_kf, frame) : frame;
+  while (recent_.size() > 1 && recent_.front().first < keep_from) recent_.pop_front();
+  return rep;
+}
+
+WindowReport Corrector::AddWindow(const WindowInput& in) {
+  WindowReport rep;
+  const int n = static_cast<int>(in.frame_ids.size());
+  if (n < 2 || static_cast<int>(in.world_T_cam.size()) != n || static_cast<int>(in.depth.size()) != n) {
+    rep.reason = "window needs ≥ 2 frames with one pose and one depth map each";
+    return rep;
+  }
+  for (int k = 0; k < n; ++k) {
+    if (!FinitePose(in.world_T_cam[k])) {
+      rep.reason = "non-finite window pose";
+      return rep;
+    }
+    if (k > 0 && in.frame_ids[k] <= in.frame_ids[k - 1]) {
+      rep.reason = "window frame ids must be strictly ascending";
+      return rep;
+    }
+  }
+  // Snapshot the stream side under the lock; fit outside it so streaming continues.
+  std::vector<StoredDepth> stream(n);
+  std::vector<Eigen::Vector3d> stream_c(n), window_c(n);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (int k = 0; k < n; ++k) {
+      const int id = in.frame_ids[k];
+      if (id < 0 || id >= static_cast<int>(edges_.size())) {
+        rep.reason = "window refers to a frame not fed yet";
+        return rep;
+      }
+      stream_c[k] = edges_[id].raw_world_T_cam.translation();
+      auto it = keyframe_depths_.find(id);
+      if (it != keyframe_depths_.end()) stream[k] = it->second;
+    }
+  }
+  std::vector<DepthMap> s_maps, w_maps;
+  for (int k = 0; k < n; ++k) {
+    const DepthMap sv = stream[k].view();
+    if (sv.empty() || in.depth[k].empty() || sv.w != in.depth[k].w || sv.h != in.depth[k].h) continue;
+    s_maps.push_back(sv);
+    w_maps.push_back(in.depth[k]);
+  }
+  rep.pairs = static_cast<int>(s_maps.size());
+  ScaleWorkspace ws;
+  rep.eta = FitInverseDepthScale(s_maps.data(), w_maps.data(), rep.pairs, cfg_.scale, &ws);
+  if (!rep.eta.ok) {
+    rep.reason = rep.eta.reason;
+    return rep;
+  }
+  for (int k = 0; k < n; ++k) window_c[k] = in.world_T_cam[k].translation() / rep.eta.scale;
+  rep.cue = SegmentScaleCue(window_c.data(), stream_c.data(), n, cfg_.scale);
+  if (!rep.cue.accepted) {
+    rep.reason = rep.cue.reason;
+    return rep;
+  }
+  rep.anchor.frame = 0.5 * (in.frame_ids.front() + in.frame_ids.back());
+  rep.anchor.log_scale = cfg_.scale.damping * std::log(rep.cue.phi);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto pos = std::upper_bound(anchors_.begin(), anchors_.end(), rep.anchor.frame,
+                                [](double f, const ScaleAnchor& a) { return f < a.frame; });
+    anchors_.insert(pos, rep.anchor);
+  }
+  rep.accepted = true;
+  rep.reason = "accepted";
+  return rep;
+}
+
+int Corrector::num_frames() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return static_cast<int>(edges_.size());
+}
+
+std::vector<Eigen::Isometry3d> Corrector::RawPoses() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::vector<Eigen::Isometry3d> out;
+  out.reserve(edges_.size());
+  for (const Edge& e : edges_) out.push_back(e.raw_world_T_cam);
+  return out;
+}
+
+std::vector<double> Corrector::EdgeFactors() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::vector<double> f;
+  EdgeScaleFactors(anchors_, static_cast<int>(edges_.size()), &f);
+  return f;
+}
+
+std::vector<ScaleAnchor> Corrector::anchors() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return anchors_;
+}
+
+std::vector<Eigen::Isometry3d> Corrector::EdgesLocked() const {
+  std::vector<double> factors;
+  EdgeScaleFactors(anchors_, static_cast<int>(edges_.size()), &factors);
+  const double mu = cfg_.gn.mu();
+  std::vector<Eigen::Isometry3d> out(edges_.size(), Eigen::Isometry3d::Identity());
+  for (size_t i = 0; i < edges_.size(); ++i) {
+    const Edge& e = edges_[i];
+    if (i == 0) {
+      out[0] = e.raw_world_T_cam;
+      continue;
+    }
+    const double s = std::isfinite(factors[i]) ? factors[i] : 1.0;
+    Eigen::Vector3d t = e.gn_accepted ? Eigen::Vector3d((1.0 - mu) * s * e.t_raw + mu * e.t_gn)  // Eq. (12)
+                                      : Eigen::Vector3d(s * e.t_raw);
+    if (!t.allFinite()) t = e.t_raw;
+    out[i].linear() = e.prev_R_cur;
+    out[i].translation() = t;
+  }
+  return out;
+}
+
+std::vector<Eigen::Isometry3d> Corrector::CorrectedEdges() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return EdgesLocked();
+}
+
+std::vector<Eigen::Isometry3d> Corrector::CorrectedPoses() const {
+  std::vector<Eigen::Isometry3d> edges = CorrectedEdges();
+  for (size_t i = 1; i < edges.size(); ++i) edges[i] = edges[i - 1] * edges[i];
+  return edges;
+}
+
+}  // namespace sure::core

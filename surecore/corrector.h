@@ -1,0 +1,111 @@
+// The incremental SURE-Map self-correction (sure-map-method.md §4–5): a streaming runner feeds its per-frame
+// predictions one by one and the keyframe-window predictions whenever they complete (possibly late, from
+// another thread); the corrector returns the corrected camera-to-world poses at any time.
+//
+//   AddFrame(i):  raw edge prev_T_cur = T_{i−1}^{-1} T_i; GN on (depth_i, σ_i) against depth_{i−1} (§4);
+//                 keyframe selection and, when due, a window request (the frame ids to run the window model
+//                 on).
+//   AddWindow:    η from the window-vs-stream inverse depths, φ from the multi-baseline translation ratios,
+//                 an anchor log φ^d at the window's centre frame (§5). Thread-safe.
+//   CorrectedPoses: per-edge factors s_i interpolated between anchors, t_i = (1 − μ) s_i t_raw + μ t_gn (Eq.
+//   12,
+//                 accepted edges) or s_i t_raw, rotation kept, re-chained from the first raw pose.
+//
+// The corrector copies what it needs (the previous depth, keyframe depths for late windows); input views are
+// only read during the call. Degenerate input never produces a non-finite pose: a non-finite input pose is
+// replaced by the previous raw pose and the report says so.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "surecore/camera.h"
+#include "surecore/config.h"
+#include "surecore/keyframes.h"
+#include "surecore/scale_recalibration.h"
+#include "surecore/translation_gn.h"
+
+namespace sure::core {
+
+struct FrameInput {
+  Eigen::Isometry3d world_T_cam = Eigen::Isometry3d::Identity();  // the stream's raw c2w prediction
+  Pinhole K;
+  DepthMap depth;  // stream depth (z, metres or the model's units); copied
+  SigmaMap sigma;  // optional log-variances of the backward flow; read during the call only
+};
+
+struct FrameReport {
+  int frame = -1;
+  bool pose_replaced = false;  // the input pose was not finite: the previous raw pose was used instead
+  bool gn_run = false;         // GN attempted on the edge (frame−1 → frame)
+  GNSummary gn;                // its summary (t_gn == t_raw unless accepted)
+  KeyframeDecision
+      keyframe;           // keyframe.window_due: run the window model over keyframe.window, then AddWindow
+  const char* note = "";  // why GN was not run, when it was not
+};
+
+struct WindowInput {
+  std::vector<int> frame_ids;                  // the requested keyframe ids, ascending
+  std::vector<Eigen::Isometry3d> world_T_cam;  // window poses (any world frame and scale)
+  std::vector<DepthMap> depth;  // window depths at the stream's resolution; read during the call
+};
+
+struct WindowReport {
+  bool accepted = false;
+  int pairs = 0;  // window frames with a stored stream depth of the same size
+  InverseDepthFit eta;
+  ScaleCue cue;
+  ScaleAnchor anchor;  // when accepted
+  const char* reason = "";
+};
+
+class Corrector {
+ public:
+  explicit Corrector(const Config& cfg = Config{});
+
+  FrameReport AddFrame(const FrameInput& in);
+  WindowReport AddWindow(const WindowInput& in);  // callable from any thread
+
+  int num_frames() const;
+  std::vector<Eigen::Isometry3d> RawPoses() const;
+  std::vector<Eigen::Isometry3d> CorrectedPoses() const;
+  // Corrected relative edges prev_T_cur (entry i: frame i−1 → i; entry 0 is the first pose itself).
+  std::vector<Eigen::Isometry3d> CorrectedEdges() const;
+  std::vector<double> EdgeFactors() const;
+  std::vector<ScaleAnchor> anchors() const;
+  const Config& config() const { return cfg_; }
+
+ private:
+  struct StoredDepth {
+    std::shared_ptr<const std::vector<float>> data;
+    int w = 0, h = 0;
+    Pinhole K;
+    DepthMap view() const { return {data ? data->data() : nullptr, w, h, w}; }
+  };
+  struct Edge {
+    Eigen::Isometry3d raw_world_T_cam = Eigen::Isometry3d::Identity();
+    Eigen::Matrix3d prev_R_cur = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d t_raw = Eigen::Vector3d::Zero();
+    Eigen::Vector3d t_gn = Eigen::Vector3d::Zero();
+    bool gn_accepted = false;
+  };
+  std::vector<Eigen::Isometry3d> EdgesLocked() const;
+
+  Config cfg_;
+  // Streaming-thread state (only AddFrame touches it).
+  KeyframeSelector selector_;
+  GNWorkspace gn_ws_;
+  std::deque<std::pair<int, StoredDepth>> recent_;  // frames since the last keyframe (midpoint candidates)
+  // Shared state.
+  mutable std::mutex mu_;
+  std::vector<Edge> edges_;
+  std::map<int, StoredDepth> keyframe_depths_;
+  std::vector<ScaleAnchor> anchors_;  // sorted by frame
+};
+
+}  // namespace sure::core
