@@ -30,7 +30,11 @@ constexpr float kAffineTol = 1e-4f;   // bilinear reproduces an affine ramp up t
 constexpr double kBicubicF32VsF64Rel = 5e-6;
 constexpr double kPosEmbedTol = 2e-6;  // golden dino_pos_embed, max-abs (golden README §7), double weights
 constexpr double kPosEmbedF32Tol = 2.4e-7;  // torch-order fp32 path: 2 ulp at the largest |x| (1.3)
-constexpr int kPillowVsFloatTol = 2;        // uint8 Pillow vs rounded double resize (intermediate rounding)
+// stb_image's JPEG decoder (IDCT, chroma upsampling) vs PIL's libjpeg, seen through the resize: observed max
+// 3, mean 0.094 on the golden frame. A resize bug would show as larger, structured differences.
+constexpr int kJpegDecoderTol = 4;
+constexpr double kJpegDecoderMeanTol = 0.25;
+constexpr int kPillowVsFloatTol = 2;  // uint8 Pillow vs rounded double resize (intermediate rounding)
 
 struct IsaScope {  // restores the level active before the test
   sk::Isa saved = sk::active_isa();
@@ -351,5 +355,6 @@ TEST_CASE("pillow bicubic u8: golden preprocessing input_decoded.png -> expected
   std::printf(
       "resized from stb-decoded JPEG vs expected_518.png: %lld values differ, max |d| %d, mean |d| %.4f\n",
       static_cast<long long>(res_differ), res_worst, sum / static_cast<double>(out.size()));
-  CHECK(sum / static_cast<double>(out.size()) < 2.0);  // a decoder difference, not a resize bug
+  CHECK(res_worst <= kJpegDecoderTol);
+  CHECK(sum / static_cast<double>(out.size()) < kJpegDecoderMeanTol);
 }
