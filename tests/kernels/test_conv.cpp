@@ -239,6 +239,8 @@ TEST_CASE("conv_transpose2d (kernel == stride): every ISA vs the reference, thre
     }
   cases.push_back({4, 27, 37, 32, 32, true, false});  // DPT layer-1 shape of the tiny model
   cases.push_back({2, 9, 3, 64, 40, true, true});
+  cases.push_back(
+      {4, 30, 40, 32, 64, true, false});  // 5 bands of 6 rows: the parallel-band path at 2 threads
   for (sk::Isa isa : available_isas()) {
     REQUIRE(sk::set_isa(isa));
     for (sk::WType type : {sk::WType::f32, sk::WType::bf16})
