@@ -33,33 +33,46 @@ inline namespace SURE_VMATH_NS {
 template <class S, int D>
 struct FlashShape {
   static constexpr int W = S::W;
-  static constexpr int NK = W;                   // keys per QK micro-tile (NK accumulators)
-  static constexpr int BK = D == 64 ? 128 : 64;  // keys per block (multiple of NK)
-  static constexpr int CP = 4;                   // PV: vectors per row in one column panel
-  static constexpr int R = W == 16 ? 4 : 2;      // PV: query rows per micro-tile (R·CP accumulators)
-  static constexpr int QG = detail::kQueriesPerTask / W;  // groups per task
+  static constexpr int GV = W == 16 ? 2 : 1;    // vectors per query group
+  static constexpr int G = GV * W;              // queries per group (one lane each)
+  static constexpr int NK = W == 16 ? 12 : 8;   // keys per QK micro-tile (NK·GV accumulators)
+  static constexpr int BK = D == 64 ? 96 : 48;  // keys per block (multiple of NK)
+  static constexpr int CP = 4;                  // PV: vectors per row in one column panel
+  static constexpr int R = W == 16 ? 4 : 2;     // PV: query rows per micro-tile (R·CP accumulators)
+  static constexpr bool kPrefetch = true;       // prefetch the next key block's K/V rows
+  static_assert(detail::kQueriesPerTask % G == 0 && BK % NK == 0 && G % R == 0 && D % (CP * W) == 0);
 };
 
-// St[k][lane] = Σ_d kb[k·D + d]·qt[d·W + lane] for k < NK.
-template <class S, int D, int NK>
+// st[k·G + i] = Σ_d kb[k·D + d]·qt[d·G + i] for k < NK, i < G = GV·W.
+template <class S, int D, int NK, int GV>
 inline void qk_tile(const float* qt, const float* kb, float* st) {
   using V = typename S::V;
-  constexpr int W = S::W;
-  V acc[NK];
+  constexpr int W = S::W, G = GV * S::W;
+  V acc[NK][GV];
 #pragma GCC unroll 16
-  for (int k = 0; k < NK; ++k) acc[k] = S::zero();
+  for (int k = 0; k < NK; ++k)
+#pragma GCC unroll 2
+    for (int v = 0; v < GV; ++v) acc[k][v] = S::zero();
 #pragma GCC unroll 2
   for (int d = 0; d < D; ++d) {
-    const V q = S::load(qt + d * W);
+    V q[GV];
+#pragma GCC unroll 2
+    for (int v = 0; v < GV; ++v) q[v] = S::load(qt + d * G + v * W);
 #pragma GCC unroll 16
-    for (int k = 0; k < NK; ++k) acc[k] = S::fma(S::set1(kb[k * D + d]), q, acc[k]);
+    for (int k = 0; k < NK; ++k) {
+      const V kv = S::set1(kb[k * D + d]);
+#pragma GCC unroll 2
+      for (int v = 0; v < GV; ++v) acc[k][v] = S::fma(kv, q[v], acc[k][v]);
+    }
   }
 #pragma GCC unroll 16
-  for (int k = 0; k < NK; ++k) S::store(st + k * W, acc[k]);
+  for (int k = 0; k < NK; ++k)
+#pragma GCC unroll 2
+    for (int v = 0; v < GV; ++v) S::store(st + k * G + v * W, acc[k][v]);
 }
 
-// o[r][c0 .. c0 + CP·W) = alpha[r]·o[r][..] + Σ_{j < nkeys} st[j·W + r]·vb[j·D + c0 ..] for r < R.
-template <class S, int D, int R, int CP>
+// o[r][c0 .. c0 + CP·W) = alpha[r]·o[r][..] + Σ_{j < nkeys} st[j·G + r]·vb[j·D + c0 ..] for r < R.
+template <class S, int D, int G, int R, int CP>
 inline void pv_tile(const float* st, int nkeys, const float* vb, int c0, const float* alpha, float* o) {
   using V = typename S::V;
   constexpr int W = S::W;
@@ -76,7 +89,7 @@ inline void pv_tile(const float* st, int nkeys, const float* vb, int c0, const f
     for (int c = 0; c < CP; ++c) v[c] = S::load(vb + j * D + c0 + c * W);
 #pragma GCC unroll 8
     for (int r = 0; r < R; ++r) {
-      const V p = S::set1(st[j * W + r]);
+      const V p = S::set1(st[j * G + r]);
 #pragma GCC unroll 4
       for (int c = 0; c < CP; ++c) acc[r][c] = S::fma(p, v[c], acc[r][c]);
     }
@@ -85,6 +98,24 @@ inline void pv_tile(const float* st, int nkeys, const float* vb, int c0, const f
   for (int r = 0; r < R; ++r)
 #pragma GCC unroll 4
     for (int c = 0; c < CP; ++c) S::store(o + r * D + c0 + c * W, acc[r][c]);
+}
+
+// Prefetches (towards L2) the K/V rows of keys [j0, j0 + nb) of head h: the rows of one head are short pieces
+// of long token strides, which the hardware prefetchers do not follow well.
+template <int D>
+inline void prefetch_kv(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb) {
+  const int64_t elem = a.kv_type == KvType::f32 ? 4 : 2;
+  int s = 0;
+  for (int i = 0; i < nb; ++i) {
+    const int64_t j = j0 + i;
+    while (key_start[s + 1] <= j) ++s;
+    const KvSegment& seg = a.segments[s];
+    const int64_t off = ((j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D) * elem;
+    for (int64_t b = 0; b < D * elem; b += 64) {
+      _mm_prefetch(static_cast<const char*>(seg.k) + off + b, _MM_HINT_T1);
+      _mm_prefetch(static_cast<const char*>(seg.v) + off + b, _MM_HINT_T1);
+    }
+  }
 }
 
 // Copies keys/values [j0, j0 + nb) of head h into kb/vb (fp32, row stride D); rows nb .. npad are zeroed.
@@ -116,47 +147,50 @@ inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, i
   std::memset(vb + nb * D, 0, sizeof(float) * D * (npad - nb));
 }
 
-template <class S, int D>
+template <class S, int D, class Sh = FlashShape<S, D>>
 void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t q0, int64_t q1) {
   using V = typename S::V;
-  using Sh = FlashShape<S, D>;
-  constexpr int W = Sh::W, BK = Sh::BK, NK = Sh::NK, R = Sh::R, CP = Sh::CP;
+  constexpr int W = Sh::W, GV = Sh::GV, G = Sh::G, BK = Sh::BK, NK = Sh::NK, R = Sh::R, CP = Sh::CP;
+  constexpr int QT = detail::kQueriesPerTask;
   constexpr float kNegInf = -std::numeric_limits<float>::infinity();
   const int64_t nk = key_start[a.nseg];
   const int nqt = static_cast<int>(q1 - q0);
-  const int ng = (nqt + W - 1) / W;
+  const int ng = (nqt + G - 1) / G;
 
   thread_local std::vector<float> buf;
-  const size_t need = static_cast<size_t>(2 * BK * D + 2 * ng * D * W + BK * W + 3 * 64);
+  const size_t need = static_cast<size_t>(2 * BK * D + 2 * ng * G * D + BK * G + 2 * QT + G);
   if (buf.size() < need) buf.resize(need);
   float* kb = buf.data();
   float* vb = kb + BK * D;
-  float* qt = vb + BK * D;     // [ng][D][W]
-  float* o = qt + ng * D * W;  // [ng*W][D]
-  float* st = o + ng * W * D;  // [BK][W]
-  float* m = st + BK * W;      // [64] running max
-  float* l = m + 64;           // [64] running sum
-  float* alpha = l + 64;       // [W]
+  float* qt = vb + BK * D;     // [ng][D][G]
+  float* o = qt + ng * D * G;  // [ng*G][D]
+  float* st = o + ng * G * D;  // [BK][G]
+  float* m = st + BK * G;      // [QT] running max
+  float* l = m + QT;           // [QT] running sum
+  float* alpha = l + QT;       // [G]
 
-  // Pack (scale·Q)ᵀ per group; lanes past q1 are zero.
+  // Pack (scale·log2(e)·Q)ᵀ per group, so scores come out in base 2 and the softmax uses exp2; lanes past q1
+  // are zero.
+  const float qscale = a.scale * coef::kLog2e;
   for (int g = 0; g < ng; ++g)
-    for (int r = 0; r < W; ++r) {
-      const int64_t q = q0 + g * W + r;
+    for (int r = 0; r < G; ++r) {
+      const int64_t q = q0 + g * G + r;
       const float* qrow = a.q + q * a.q_ld + static_cast<int64_t>(h) * D;
-      for (int d = 0; d < D; ++d) qt[(g * D + d) * W + r] = q < q1 ? qrow[d] * a.scale : 0.0f;
+      for (int d = 0; d < D; ++d) qt[(g * D + d) * G + r] = q < q1 ? qrow[d] * qscale : 0.0f;
     }
-  std::memset(o, 0, sizeof(float) * ng * W * D);
-  for (int i = 0; i < ng * W; ++i) {
+  std::memset(o, 0, sizeof(float) * ng * G * D);
+  for (int i = 0; i < ng * G; ++i) {
     m[i] = kNegInf;
     l[i] = 0.0f;
   }
 
   const AttentionMask* mask = a.mask;
   const bool dense = mask && mask->dense;
-  // Block-causal limits are non-decreasing in q: a group needs keys below the limit of its last query.
-  std::vector<int64_t> glim(ng), gmin(ng);
+  // Block-causal limits are non-decreasing in q: a group needs keys below the limit of its last query, and
+  // needs no masking below the limit of its first.
+  int64_t glim[QT / G], gmin[QT / G];
   for (int g = 0; g < ng; ++g) {
-    const int64_t first = q0 + g * W, last = std::min<int64_t>(q1, first + W) - 1;
+    const int64_t first = q0 + g * G, last = std::min<int64_t>(q1, first + G) - 1;
     glim[g] = detail::key_limit(mask, last, nk);
     gmin[g] = detail::key_limit(mask, first, nk);
   }
@@ -166,52 +200,64 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
     const int nb = static_cast<int>(std::min<int64_t>(BK, task_lim - j0));
     const int npad = (nb + NK - 1) / NK * NK;
     gather_kv<D>(a, key_start, h, j0, nb, npad, kb, vb);
+    if (Sh::kPrefetch && j0 + BK < task_lim)
+      prefetch_kv<D>(a, key_start, h, j0 + BK, static_cast<int>(std::min<int64_t>(BK, task_lim - j0 - BK)));
     for (int g = 0; g < ng; ++g) {
       if (j0 >= glim[g]) continue;  // no query of the group sees this block
-      for (int j = 0; j < npad; j += NK) qk_tile<S, D, NK>(qt + g * D * W, kb + j * D, st + j * W);
+      for (int j = 0; j < npad; j += NK) qk_tile<S, D, NK, GV>(qt + g * D * G, kb + j * D, st + j * G);
       // Masking: padded keys, block-causal limits inside the block, dense mask.
       for (int j = nb; j < npad; ++j)
-        for (int r = 0; r < W; ++r) st[j * W + r] = kNegInf;
+        for (int r = 0; r < G; ++r) st[j * G + r] = kNegInf;
       if (j0 + nb > gmin[g] || dense) {
-        for (int r = 0; r < W; ++r) {
-          const int64_t q = q0 + g * W + r;
+        for (int r = 0; r < G; ++r) {
+          const int64_t q = q0 + g * G + r;
           if (q >= q1) continue;
           const int64_t lim = detail::key_limit(mask, q, nk);
           for (int j = 0; j < nb; ++j) {
             const int64_t key = j0 + j;
-            if (key >= lim || (dense && !mask->dense[q * mask->ld + key])) st[j * W + r] = kNegInf;
+            if (key >= lim || (dense && !mask->dense[q * mask->ld + key])) st[j * G + r] = kNegInf;
           }
         }
       }
-      // Online softmax update, lane-wise.
-      const V mo = S::load(m + g * W);
-      V mx = mo;
-      for (int j = 0; j < npad; ++j) mx = S::max(mx, S::load(st + j * W));
-      // A lane that has seen no key yet keeps mx = −inf; subtracting −FLT_MAX instead gives exp(−inf) = 0.
-      const V mu = S::max(mx, S::set1(-std::numeric_limits<float>::max()));
-      const V al = S::exp(S::sub(mo, mu));
-      V sum0 = S::zero(), sum1 = S::zero();
-      int j = 0;
-      for (; j + 2 <= npad; j += 2) {
-        const V p0 = S::exp(S::sub(S::load(st + j * W), mu));
-        const V p1 = S::exp(S::sub(S::load(st + (j + 1) * W), mu));
-        S::store(st + j * W, p0);
-        S::store(st + (j + 1) * W, p1);
-        sum0 = S::add(sum0, p0);
-        sum1 = S::add(sum1, p1);
+      // Online softmax update, lane-wise, one vector of W queries at a time.
+      for (int v = 0; v < GV; ++v) {
+        float* sv = st + v * W;
+        float* mv = m + g * G + v * W;
+        float* lv = l + g * G + v * W;
+        const V mo = S::load(mv);
+        V mx0 = mo, mx1 = mo;
+        int j = 0;
+        for (; j + 2 <= npad; j += 2) {
+          mx0 = S::max(mx0, S::load(sv + j * G));
+          mx1 = S::max(mx1, S::load(sv + (j + 1) * G));
+        }
+        for (; j < npad; ++j) mx0 = S::max(mx0, S::load(sv + j * G));
+        const V mx = S::max(mx0, mx1);
+        // A lane that has seen no key yet keeps mx = −inf; subtracting −FLT_MAX instead gives exp(−inf) = 0.
+        const V mu = S::max(mx, S::set1(-std::numeric_limits<float>::max()));
+        const V al = S::exp2(S::sub(mo, mu));
+        V sum0 = S::zero(), sum1 = S::zero();
+        for (j = 0; j + 2 <= npad; j += 2) {
+          const V p0 = S::exp2(S::sub(S::load(sv + j * G), mu));
+          const V p1 = S::exp2(S::sub(S::load(sv + (j + 1) * G), mu));
+          S::store(sv + j * G, p0);
+          S::store(sv + (j + 1) * G, p1);
+          sum0 = S::add(sum0, p0);
+          sum1 = S::add(sum1, p1);
+        }
+        for (; j < npad; ++j) {
+          const V p0 = S::exp2(S::sub(S::load(sv + j * G), mu));
+          S::store(sv + j * G, p0);
+          sum0 = S::add(sum0, p0);
+        }
+        S::store(lv, S::fma(S::load(lv), al, S::add(sum0, sum1)));
+        S::store(mv, mx);
+        S::store(alpha + v * W, al);
       }
-      for (; j < npad; ++j) {
-        const V p0 = S::exp(S::sub(S::load(st + j * W), mu));
-        S::store(st + j * W, p0);
-        sum0 = S::add(sum0, p0);
-      }
-      S::store(l + g * W, S::fma(S::load(l + g * W), al, S::add(sum0, sum1)));
-      S::store(m + g * W, mx);
-      S::store(alpha, al);
-      float* og = o + g * W * D;
-      for (int r = 0; r < W; r += R)
+      float* og = o + g * G * D;
+      for (int r = 0; r < G; r += R)
         for (int c0 = 0; c0 < D; c0 += CP * W)
-          pv_tile<S, D, R, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
+          pv_tile<S, D, G, R, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
     }
   }
 

@@ -9,7 +9,7 @@
 
 namespace sure::kernels::detail {
 
-inline constexpr int kQueriesPerTask = 64;
+inline constexpr int kQueriesPerTask = 256;
 
 // One task: queries [q0, q1) of head `head`. key_start[s] = first concatenated key index of segment s
 // (key_start[nseg] = total keys).

@@ -33,6 +33,7 @@ struct F32x16 {
   static V fnma(V a, V b, V c) { return _mm512_fnmadd_ps(a, b, c); }  // c − a·b
   static V max(V a, V b) { return _mm512_max_ps(a, b); }
   static V exp(V x) { return exp16(x); }
+  static V exp2(V x) { return exp2_16(x); }
   static V keepn(V v, int64_t n) { return _mm512_maskz_mov_ps(tail_mask(n), v); }  // lanes >= n -> 0
   // (p0, p0, p1, p1, ...) from min(npairs, 8) values; lanes past the pairs are 0.
   static V load_dup_pairs(const float* p, int64_t npairs) {
@@ -83,6 +84,7 @@ struct F32x8 {
   static V fnma(V a, V b, V c) { return _mm256_fnmadd_ps(a, b, c); }
   static V max(V a, V b) { return _mm256_max_ps(a, b); }
   static V exp(V x) { return exp8(x); }
+  static V exp2(V x) { return exp2_8(x); }
   static V keepn(V v, int64_t n) { return _mm256_and_ps(v, _mm256_castsi256_ps(tail_mask(n))); }
   static V load_dup_pairs(const float* p, int64_t npairs) {
     const __m256 v = _mm256_maskload_ps(p, tail_mask(npairs < 4 ? npairs : 4));

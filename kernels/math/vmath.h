@@ -12,6 +12,8 @@
 //               relative error 3.1e-9), result = e^r·2^n with one rounding, so subnormal results are correct.
 //               Max error 0.98 ulp measured on [-87.3, 88.7] (bound tested: 2 ulp); exp(x > 88.72) = +inf,
 //               exp(x < -103.97) = 0, NaN -> NaN.
+//   exp2(x)     n = round(x), f = x − n, 2^f = 1 + f·P5(f) (relative fit error 2.0e-9), scaled by 2^n as exp;
+//               for softmax-style code that folds log2(e) into its inputs. Bound tested: 2 ulp.
 //   erf(x)      |x| <= 0.921875: x + x·P5(x²) (relative fit error 1.6e-8);
 //               |x| >  0.921875: ±(1 − exp(Q9(|x|))), Q9(t) ≈ log(erfc(t)) with zero constant term on
 //               [0.921875, 4] (fit error 5e-8 in the exponent); |x| >= 4 gives ±1 (erfc(4) < ulp(1)/2).
@@ -52,6 +54,10 @@ inline constexpr float kExpHi = 89.0f;            // above: result +inf (exp(88.
 // e^r = 1 + r + r²·(e0 + e1 r + e2 r² + e3 r³ + e4 r⁴)
 inline constexpr float kExp[5] = {4.9999993452e-01f, 1.6666520690e-01f, 4.1668387367e-02f, 8.3687098426e-03f,
                                   1.3814612984e-03f};
+// 2^f = 1 + f·(p0 + p1 f + ... + p5 f⁵), |f| <= 1/2
+inline constexpr float kExp2[6] = {6.9314720286e-01f, 2.4022647914e-01f, 5.5503324710e-02f,
+                                   9.6184373583e-03f, 1.3398874446e-03f, 1.5353361817e-04f};
+inline constexpr float kExp2Lo = -151.0f, kExp2Hi = 129.0f;
 // erf(x) = x + x·(s0 + s1 x² + ... + s5 x¹⁰) for |x| <= kErfSplit
 inline constexpr float kErfSplit = 0.921875f;
 inline constexpr float kErfSmall[6] = {1.2837914958e-01f,  -3.7612493732e-01f, 1.1281816460e-01f,
@@ -81,6 +87,16 @@ inline __m512 exp16(__m512 x) {
   const __m512 r2 = _mm512_mul_ps(r, r);
   const __m512 e = _mm512_add_ps(_mm512_fmadd_ps(p, r2, r), _mm512_set1_ps(1.0f));
   return _mm512_scalef_ps(e, n);
+}
+
+inline __m512 exp2_16(__m512 x) {
+  using namespace coef;
+  x = _mm512_min_ps(_mm512_set1_ps(kExp2Hi), _mm512_max_ps(_mm512_set1_ps(kExp2Lo), x));
+  const __m512 n = _mm512_roundscale_ps(x, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  const __m512 f = _mm512_sub_ps(x, n);
+  __m512 p = _mm512_set1_ps(kExp2[5]);
+  for (int i = 4; i >= 0; --i) p = _mm512_fmadd_ps(p, f, _mm512_set1_ps(kExp2[i]));
+  return _mm512_scalef_ps(_mm512_fmadd_ps(p, f, _mm512_set1_ps(1.0f)), n);
 }
 
 inline __m512 erf16(__m512 x) {
@@ -160,6 +176,27 @@ inline __m256 exp8(__m256 x) {
   const __m256 s1 = _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_add_epi32(n1, bias), 23));
   const __m256 s2 = _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_add_epi32(n2, bias), 23));
   return _mm256_mul_ps(_mm256_mul_ps(e, s1), s2);
+}
+
+// 2^n·e for integral n in [-151, 129], one rounding (see exp8).
+inline __m256 scale_pow2_8(__m256 e, __m256 n) {
+  const __m256i ni = _mm256_cvtps_epi32(n);
+  const __m256i n1 = _mm256_srai_epi32(ni, 1);
+  const __m256i n2 = _mm256_sub_epi32(ni, n1);
+  const __m256i bias = _mm256_set1_epi32(127);
+  const __m256 s1 = _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_add_epi32(n1, bias), 23));
+  const __m256 s2 = _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_add_epi32(n2, bias), 23));
+  return _mm256_mul_ps(_mm256_mul_ps(e, s1), s2);
+}
+
+inline __m256 exp2_8(__m256 x) {
+  using namespace coef;
+  x = _mm256_min_ps(_mm256_set1_ps(kExp2Hi), _mm256_max_ps(_mm256_set1_ps(kExp2Lo), x));
+  const __m256 n = _mm256_round_ps(x, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  const __m256 f = _mm256_sub_ps(x, n);
+  __m256 p = _mm256_set1_ps(kExp2[5]);
+  for (int i = 4; i >= 0; --i) p = _mm256_fmadd_ps(p, f, _mm256_set1_ps(kExp2[i]));
+  return scale_pow2_8(_mm256_fmadd_ps(p, f, _mm256_set1_ps(1.0f)), n);
 }
 
 inline __m256 erf8(__m256 x) {

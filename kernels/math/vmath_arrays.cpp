@@ -13,6 +13,8 @@ float scalar_apply(VFunc f, float v) {
   switch (f) {
     case VFunc::exp:
       return std::exp(v);
+    case VFunc::exp2:
+      return std::exp2(v);
     case VFunc::erf:
       return std::erf(v);
     case VFunc::sigmoid:
@@ -41,6 +43,9 @@ void map(VFunc f, const float* x, float* y, int64_t n) {
 
 void vexp(const float* x, float* y, int64_t n) {
   map(VFunc::exp, x, y, n);
+}
+void vexp2(const float* x, float* y, int64_t n) {
+  map(VFunc::exp2, x, y, n);
 }
 void verf(const float* x, float* y, int64_t n) {
   map(VFunc::erf, x, y, n);

@@ -7,6 +7,8 @@ void vmath_map__avx512(VFunc f, const float* x, float* y, int64_t n) {
   switch (f) {
     case VFunc::exp:
       return vmath::map16(x, y, n, vmath::exp16);
+    case VFunc::exp2:
+      return vmath::map16(x, y, n, vmath::exp2_16);
     case VFunc::erf:
       return vmath::map16(x, y, n, vmath::erf16);
     case VFunc::sigmoid:

@@ -18,6 +18,7 @@ namespace {
 
 // Documented bounds of vmath.h (max ulp error against the exact value, measured in double).
 constexpr double kExpMaxUlp = 2.0;
+constexpr double kExp2MaxUlp = 2.0;
 constexpr double kErfMaxUlp = 2.0;
 constexpr double kErfMaxAbs = 1.2e-7;
 constexpr double kSigmoidMaxUlp = 3.0;
@@ -84,6 +85,7 @@ ErrStats measure(const std::vector<float>& xs, Fn fn, Exact exact) {
 TEST_CASE("vmath: exp, erf, sigmoid within their documented error on every ISA") {
   IsaRestore restore;
   const std::vector<float> exp_x = sample_range(-87.3f, 88.7f, 200000);
+  const std::vector<float> exp2_x = sample_range(-126.0f, 127.9f, 200000);
   const std::vector<float> erf_x = sample_range(-6.0f, 6.0f, 200000);
   const std::vector<float> sig_x = sample_range(-80.0f, 80.0f, 200000);
   for (sk::Isa isa : kAllIsas) {
@@ -94,6 +96,11 @@ TEST_CASE("vmath: exp, erf, sigmoid within their documented error on every ISA")
       const ErrStats s = measure(exp_x, sk::vexp, [](double v) { return std::exp(v); });
       CAPTURE(s.worst_x);
       CHECK(s.max_ulp <= kExpMaxUlp);
+    }
+    {
+      const ErrStats s = measure(exp2_x, sk::vexp2, [](double v) { return std::exp2(v); });
+      CAPTURE(s.worst_x);
+      CHECK(s.max_ulp <= kExp2MaxUlp);
     }
     {
       const ErrStats s = measure(erf_x, sk::verf, [](double v) { return std::erf(v); });
@@ -110,8 +117,16 @@ TEST_CASE("vmath: exp, erf, sigmoid within their documented error on every ISA")
     const float inf = std::numeric_limits<float>::infinity();
     const float nan = std::numeric_limits<float>::quiet_NaN();
     const float in[] = {-inf, inf, nan, -200.0f, 200.0f, -100.0f, 0.0f, -0.0f, 88.8f};
-    float e[9], r[9], g[9];
+    float e[9], r[9], g[9], e2[9];
     sk::vexp(in, e, 9);
+    sk::vexp2(in, e2, 9);
+    CHECK(e2[0] == 0.0f);
+    CHECK(e2[1] == inf);
+    CHECK(std::isnan(e2[2]));
+    CHECK(e2[3] == 0.0f);
+    CHECK(e2[4] == inf);
+    CHECK(e2[5] == static_cast<float>(std::exp2(-100.0)));
+    CHECK(e2[6] == 1.0f);
     sk::verf(in, r, 9);
     sk::vsigmoid(in, g, 9);
     CHECK(e[0] == 0.0f);
@@ -140,7 +155,7 @@ TEST_CASE("vmath: AVX2 and AVX-512 give bit-identical results") {
   IsaRestore restore;
   const std::vector<float> xs = sample_range(-110.0f, 110.0f, 100000);
   const int64_t n = static_cast<int64_t>(xs.size());
-  for (auto fn : {sk::vexp, sk::verf, sk::vsigmoid}) {
+  for (auto fn : {sk::vexp, sk::vexp2, sk::verf, sk::vsigmoid}) {
     std::vector<float> a(xs.size()), b(xs.size());
     sk::set_isa(sk::Isa::avx2);
     fn(xs.data(), a.data(), n);

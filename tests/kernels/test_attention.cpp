@@ -225,7 +225,8 @@ TEST_CASE("attention: every variant against attention_reference") {
       SUBCASE((std::string("d=") + std::to_string(d) + " mask=" + mask_name(mk)).c_str()) {
         for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
           for (const auto& segs : seg_sets) {
-            for (int64_t nq : {1, 17, 70}) {
+            for (int64_t nq : {1, 17, 70, 300}) {
+              if (nq == 300 && segs.size() != 3) continue;  // crosses the 256-query task boundary
               const int heads = nq == 17 ? 3 : 1;
               const Problem p = make_problem(nq, segs, heads, d, type, mk, rng);
               std::vector<float> ref(p.nq * p.out_ld, kSentinel);
@@ -255,7 +256,7 @@ TEST_CASE("attention: results do not depend on the thread count") {
   IsaRestore restore;
   std::mt19937 rng(33);
   for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
-    const Problem p = make_problem(150, {100, 0, 333}, 4, 64, type, MaskKind::block_causal, rng);
+    const Problem p = make_problem(300, {100, 0, 333}, 4, 64, type, MaskKind::block_causal, rng);
     for (sk::Isa isa : kAllIsas) {
       if (!sk::isa_available(isa)) continue;
       CAPTURE(sk::isa_name(isa));
