@@ -17,88 +17,18 @@
 #include "runtime/arch.h"
 #include "runtime/dpt_head.h"
 #include "runtime/weights_file.h"
+#include "tests/runtime/golden_heads.h"
 #include "tests/test_support.h"
-#include "weights_tools/checkpoint.h"
-#include "weights_tools/convert.h"
 
 using namespace sure;
 
 namespace {
-
 constexpr double kDptTolerance = 1e-4;  // max|Δ| / max|ref|, the acceptance bound
-
-struct Expected {
-  wt::Checkpoint ck;
-  std::map<std::string, const wt::SourceTensor*> by_name;
-  std::vector<float> get(const std::string& name, std::vector<int64_t>* shape = nullptr) const {
-    auto it = by_name.find(name);
-    REQUIRE_MESSAGE(it != by_name.end(), "missing expected tensor " << name);
-    const wt::SourceTensor& t = *it->second;
-    REQUIRE(t.dtype == DType::f32);
-    std::vector<float> v(size_t(t.numel()));
-    wt::gather(t, v.data());
-    if (shape) *shape = t.shape;
-    return v;
-  }
-};
-
-bool open_expected(const std::string& path, Expected* e) {
-  Status st = wt::read_checkpoint(path, &e->ck);
-  if (!st.ok()) {
-    FAIL_CHECK(st.message());
-    return false;
-  }
-  for (const auto& t : e->ck.tensors) e->by_name[t.name] = &t;
-  return true;
-}
-
-double rel_err(const float* a, const float* ref, size_t n) {
-  double d = 0, m = 0;
-  for (size_t i = 0; i < n; ++i) {
-    d = std::max(d, std::fabs(double(a[i]) - double(ref[i])));
-    m = std::max(m, std::fabs(double(ref[i])));
-  }
-  return m > 0 ? d / m : d;
-}
-
-// The golden weights converted once per process into the build tree.
-const WeightsFile* tiny_weights() {
-  static WeightsFile wf;
-  static bool tried = false, ok = false;
-  if (!tried) {
-    tried = true;
-    const auto dir = test::shared_dir() / "golden/lingbot-tiny-a";
-    const auto out = test::tmp_dir("dpt") / "tiny-a.surew";
-    // The one value shapes cannot tell: the tiny case collects layers [1, 3, 4, 5] (README §3).
-    const auto arch_json = test::tmp_dir("dpt") / "tiny-a.arch.json";
-    {
-      std::FILE* f = std::fopen(arch_json.string().c_str(), "w");
-      REQUIRE(f);
-      std::fputs("{\"selected_layers\":[1,3,4,5]}", f);
-      std::fclose(f);
-    }
-    wt::ConvertOptions opt;
-    opt.arch_json_path = arch_json.string();
-    Status st = wt::convert_checkpoint((dir / "weights.pt").string(), out.string(), opt);
-    if (!st.ok()) {
-      FAIL_CHECK("convert: " << st.message());
-      return nullptr;
-    }
-    st = WeightsFile::open(out.string(), &wf);
-    if (!st.ok()) {
-      FAIL_CHECK("open: " << st.message());
-      return nullptr;
-    }
-    ok = true;
-  }
-  return ok ? &wf : nullptr;
-}
-
 }  // namespace
 
 TEST_CASE("dpt: golden frames 0 and 11 reproduce depth and depth_conf, every ISA, 1 and 2 threads") {
   if (!test::have_shared("golden/lingbot-tiny-a/expected.safetensors")) return;
-  const WeightsFile* wf = tiny_weights();
+  const WeightsFile* wf = test::tiny_heads_weights(false);
   REQUIRE(wf);
   DptHead head;
   Status st = DptHead::load(*wf, "depth_head.", wf->arch(), &head);
@@ -108,8 +38,8 @@ TEST_CASE("dpt: golden frames 0 and 11 reproduce depth and depth_conf, every ISA
   CHECK(c.features == 32);
   CHECK(c.out_channels == std::array<int, 4>{32, 64, 96, 96});
 
-  Expected e;
-  REQUIRE(open_expected((test::shared_dir() / "golden/lingbot-tiny-a/expected.safetensors").string(), &e));
+  test::ExpectedTensors e;
+  REQUIRE(e.open((test::shared_dir() / "golden/lingbot-tiny-a/expected.safetensors").string()));
   std::vector<int64_t> dshape;
   const std::vector<float> depth_all = e.get("depth", &dshape), conf_all = e.get("depth_conf");
   REQUIRE(dshape.size() == 3);
@@ -139,7 +69,7 @@ TEST_CASE("dpt: golden frames 0 and 11 reproduce depth and depth_conf, every ISA
       std::vector<float> d1(hw), c1(hw), d2(hw), c2(hw);
       head.forward(lp, ph, pw, ws, d1.data(), c1.data(), 1);
       head.forward(lp, ph, pw, ws, d2.data(), c2.data(), 2);  // reused workspace, 2 threads
-      const double ed = rel_err(d1.data(), ref_d, hw), ec = rel_err(c1.data(), ref_c, hw);
+      const double ed = test::rel_err(d1.data(), ref_d, hw), ec = test::rel_err(c1.data(), ref_c, hw);
       std::printf("dpt frame %2d %-6s: depth rel err %.3g, conf rel err %.3g (workspace %.1f MB)\n", frame,
                   kernels::isa_name(isa), ed, ec, double(ws.bytes()) / 1e6);
       CHECK(ed <= kDptTolerance);
@@ -153,7 +83,7 @@ TEST_CASE("dpt: golden frames 0 and 11 reproduce depth and depth_conf, every ISA
 
 TEST_CASE("dpt: a wrong-architecture or incomplete weights source is a clear error") {
   if (!test::have_shared("golden/lingbot-tiny-a/expected.safetensors")) return;
-  const WeightsFile* wf = tiny_weights();
+  const WeightsFile* wf = test::tiny_heads_weights(false);
   REQUIRE(wf);
   DptHead head;
   Arch arch = wf->arch();
