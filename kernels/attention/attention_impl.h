@@ -1,21 +1,26 @@
 // The flash-attention task, templated on the vector wrapper S of kernels/math/simd.h (W = 16 or 8 lanes) and
 // the head dimension D. Included only by attention_avx2.cpp / attention_avx512.cpp.
 //
-// One task = one head × up to 64 queries, cut into groups of W queries; lane i of every vector belongs to
-// query i of the group, so the online-softmax bookkeeping (running max m, running sum l, rescale factor
-// alpha) is plain lane-wise vector code. Keys are processed in blocks of BK:
+// One task = one head × up to kQueriesPerTask (256) queries, cut into groups of G = 2·W queries (two
+// vectors); lane i of the group's vectors belongs to query i, so the online-softmax bookkeeping (running max
+// m, running sum l, rescale alpha) is plain lane-wise vector code. Keys are processed in blocks of BK (96 at
+// D = 64, 48 at 128):
 //
-//   gather  Kb[BK][D], Vb[BK][D]  fp32, from the segments (bf16 widened here), rows past the end zero-filled
-//   per group of W queries, with Qt[D][W] = (scale·Q)ᵀ packed once per task:
-//     QK    St[j][lane] = Σ_d Kb[j][d]·Qt[d][lane]     micro-kernel NK keys × W queries, NK accumulators,
-//                                                     K broadcast from L1, one Qt vector load per d
-//     mask  St = −inf for keys past the end / masked (scalar, only on blocks that need it)
-//     soft  m' = max(m, max_j St), alpha = exp(m − m'), St = exp(St − m'), l = l·alpha + Σ_j St
-//     PV    O[r][:] = alpha[r]·O[r][:] + Σ_j St[j][r]·Vb[j][:]   micro-kernel R queries × (CP·W) dims
+//   gather  Kb[BK][D], Vb[BK][D]  fp32, from the segments (bf16 widened here), rows past the end zero-filled;
+//           the next block's rows are prefetched (one head's rows are short pieces of long token strides, and
+//           packing them also avoids the L1 set conflicts of 4 KB-strided rows). One gather serves all
+//           groups.
+//   per group, with Qt[D][G] = (scale·log2e·Q)ᵀ packed once per task (scores in base 2, softmax with exp2):
+//     QK    St[j][i] = Σ_d Kb[j][d]·Qt[d][i]    micro-kernel NK keys × G queries = NK·2 accumulators; per d:
+//                                               2 Qt vector loads + NK K broadcasts from L1
+//     mask  St = −inf for keys past the end / masked (scalar loop, only on blocks that need it)
+//     soft  m' = max(m, max_j St), alpha = 2^(m − m'), St = 2^(St − m'), l = l·alpha + Σ_j St
+//     PV    O[r][:] = alpha[r]·O[r][:] + Σ_j St[j][r]·Vb[j][:]    micro-kernel R queries × (CP·W) dims,
+//                                               rank-1 updates: CP V loads + R St broadcasts per key
 //   final   out = O / l (0 when l == 0)
 //
-// St is BK × W floats (8 KB at BK = 128, W = 16): the scores of one block for one group, never the full
-// matrix.
+// St is BK × G floats (12 KB on AVX-512): the scores of one block for one group, never the full matrix.
+// Every query's result depends only on D, the ISA and the key order, not on the task split or thread count.
 #pragma once
 
 #include <algorithm>
@@ -33,9 +38,9 @@ inline namespace SURE_VMATH_NS {
 template <class S, int D>
 struct FlashShape {
   static constexpr int W = S::W;
-  static constexpr int GV = W == 16 ? 2 : 1;    // vectors per query group
+  static constexpr int GV = 2;                  // vectors per query group
   static constexpr int G = GV * W;              // queries per group (one lane each)
-  static constexpr int NK = W == 16 ? 12 : 8;   // keys per QK micro-tile (NK·GV accumulators)
+  static constexpr int NK = W == 16 ? 12 : 6;   // keys per QK micro-tile (NK·GV accumulators)
   static constexpr int BK = D == 64 ? 96 : 48;  // keys per block (multiple of NK)
   static constexpr int CP = 4;                  // PV: vectors per row in one column panel
   static constexpr int R = W == 16 ? 4 : 2;     // PV: query rows per micro-tile (R·CP accumulators)
