@@ -1,0 +1,35 @@
+// Trajectory files (camera-to-world poses).
+//   TUM:   "timestamp tx ty tz qx qy qz qw" per line (Hamilton quaternion stored x y z w); '#' comments.
+//   KITTI: 12 numbers per line, the row-major top 3×4 of the pose; no timestamps.
+// Readers reject malformed lines, non-finite numbers and zero quaternions with the file and line in the
+// message. Writers print 17 significant digits (exact round trip) and write atomically.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+#include "surecore/status.h"
+
+namespace sure::core {
+
+enum class TrajectoryFormat { kTum, kKitti };
+
+struct Trajectory {
+  std::vector<double> stamps;            // empty for KITTI
+  std::vector<Eigen::Isometry3d> poses;  // world_T_cam
+  bool has_stamps() const { return !stamps.empty(); }
+  size_t size() const { return poses.size(); }
+};
+
+Status ParseTrajectoryFormat(const std::string& name, TrajectoryFormat* format);  // "tum" | "kitti"
+
+Status ReadTumTrajectory(const std::string& path, Trajectory* out);
+Status ReadKittiTrajectory(const std::string& path, Trajectory* out);
+Status ReadTrajectory(const std::string& path, TrajectoryFormat format, Trajectory* out);
+
+Status WriteTumTrajectory(const std::string& path, const Trajectory& traj);  // needs one stamp per pose
+Status WriteKittiTrajectory(const std::string& path, const Trajectory& traj);
+Status WriteTrajectory(const std::string& path, TrajectoryFormat format, const Trajectory& traj);
+
+}  // namespace sure::core
