@@ -1,0 +1,66 @@
+// The output folder of `run`, `correct` and `demo`:
+//   trajectory.tum, trajectory.kitti   corrected c2w poses (TUM stamps = frame index, or the input's stamps)
+//   trajectory_raw.tum                 the backbone's (or the input's) raw poses
+//   points.ply                         filtered (Eq. 4), coloured, binary little-endian
+//   depth/%06d.png                     16-bit depth, value / 1000 = metres (0 invalid)   with --save-depth
+//   uncertainty/%06d.png               σ_geo colour-mapped (blue 0.5 px … red 20 px, log scale)  with
+//                                      --save-uncertainty
+//   report.json                        timings, stage figures, anchors, accepted edges, versions
+// Every file is written to NAME.tmp and renamed, so a file either is complete or does not exist; the
+// trajectories are rewritten while a run streams, so an interrupted run leaves valid (shorter) files.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+#include "apps/suremap/pipeline.h"
+#include "runtime/status.h"
+
+namespace sure::app {
+
+class OutputDir {
+ public:
+  // Creates `dir` (and parents). A non-empty existing folder is an error unless `overwrite`.
+  Status Open(const std::string& dir, bool overwrite);
+  const std::string& dir() const { return dir_; }
+  // Atomic write of dir/rel (sub-folders created).
+  Status Write(const std::string& rel, const std::string& bytes) const;
+
+ private:
+  std::string dir_;
+};
+
+// Writes the three trajectories and (when asked) points.ply of the pipeline's current state.
+Status WriteTrajectories(const OutputDir& out, const Pipeline& p, const std::vector<double>& stamps);
+Status WritePointCloud(const OutputDir& out, const Pipeline& p);
+// depth/%06d.png and uncertainty/%06d.png of one frame.
+Status WriteDepthPng(const OutputDir& out, int frame, int w, int h, const std::vector<float>& depth);
+Status WriteUncertaintyPng(const OutputDir& out, int frame, int w, int h, const std::vector<float>& log_var_u,
+                           const std::vector<float>& log_var_v);
+
+// A tiny JSON builder (objects written in insertion order).
+class Json {
+ public:
+  Json& num(const std::string& key, double v);
+  Json& integer(const std::string& key, long long v);
+  Json& str(const std::string& key, const std::string& v);
+  Json& boolean(const std::string& key, bool v);
+  Json& raw(const std::string& key, const std::string& json);  // an already encoded value
+  std::string done() const { return "{" + body_ + "}"; }
+
+ private:
+  void key(const std::string& k);
+  std::string body_;
+};
+std::string JsonArray(const std::vector<std::string>& items);
+std::string JsonNumber(double v);  // null for non-finite
+
+// The parts of report.json every command shares: stage figures, anchors, windows, GN counts.
+std::string PipelineJson(const Pipeline& p);
+
+// Peak resident memory of this process [bytes] (VmHWM), 0 when unknown.
+long long PeakRssBytes();
+
+}  // namespace sure::app

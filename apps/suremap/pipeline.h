@@ -1,0 +1,93 @@
+// The application side of the SURE-Map loop shared by `run`, `correct` and `demo`: feeds every frame to the
+// incremental surecore::Corrector, keeps what the outputs need (raw/GN/scale bookkeeping for the per-stage
+// trajectories, filtered camera-frame points for the map, per-frame timings) and records the window reports.
+//
+// Stage trajectories (all re-chained from the first raw pose, rotations from the raw stream):
+//   raw    t_i = t_raw
+//   gn     t_i = (1 − μ) t_raw + μ t_gn on accepted edges (Eq. 12 with s = 1)
+//   scale  t_i = s_i t_raw (anchors only)
+//   full   the Corrector's CorrectedPoses() (both)
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "surecore/config.h"
+#include "surecore/corrector.h"
+#include "surecore/filtering.h"
+
+namespace sure::app {
+
+// One streamed prediction, owning its buffers.
+struct StreamFrame {
+  Eigen::Isometry3d world_T_cam = Eigen::Isometry3d::Identity();  // raw backbone c2w
+  core::Pinhole K;
+  int w = 0, h = 0;
+  std::vector<float> depth;                 // [h·w] z-depth
+  std::vector<float> log_var_u, log_var_v;  // optional [h·w] log σ² of the backward flow
+  std::vector<uint8_t> rgb;                 // optional [h·w·3] colour for the map
+};
+
+// A keyframe-window prediction (poses in the window's own frame and scale).
+struct WindowPrediction {
+  std::string name;
+  std::vector<int> frames;  // global frame indices, ascending
+  std::vector<Eigen::Isometry3d> world_T_cam;
+  int w = 0, h = 0;
+  std::vector<std::vector<float>> depth;  // [h·w] each
+};
+
+struct WindowRecord {
+  std::string name;
+  int first = 0, last = 0, arrived_at = 0;  // window frames; the frame after which it was applied
+  core::WindowReport report;
+};
+
+struct PipelineOptions {
+  core::Config cfg;
+  bool build_map = true;
+};
+
+enum class Stage { raw, gn, scale, full };
+const char* StageName(Stage s);
+
+class Pipeline {
+ public:
+  explicit Pipeline(const PipelineOptions& opt);
+
+  // Streams the next frame (index = frames so far). Returns the Corrector's report (window request inside).
+  const core::FrameReport& Push(const StreamFrame& f);
+  void AddWindow(const WindowPrediction& w, int arrived_at);
+
+  int frames() const { return static_cast<int>(reports_.size()); }
+  const std::vector<core::FrameReport>& reports() const { return reports_; }
+  const std::vector<WindowRecord>& windows() const { return windows_; }
+  std::vector<Eigen::Isometry3d> Trajectory(Stage s) const;
+  std::vector<double> EdgeFactors() const { return corrector_.EdgeFactors(); }
+  int gn_edges_accepted() const;
+  int gn_edges_run() const;
+  int scale_anchors() const { return static_cast<int>(corrector_.anchors().size()); }
+  int keyframes() const;
+
+  // Map points of the full trajectory (world frame), colours when frames carried rgb.
+  void Map(std::vector<Eigen::Vector3f>* points, std::vector<std::array<uint8_t, 3>>* colours) const;
+  int map_points() const;
+
+ private:
+  struct FramePoints {
+    std::vector<Eigen::Vector3f> cam;  // camera-frame points kept by Eq. (4)
+    std::vector<std::array<uint8_t, 3>> rgb;
+  };
+  PipelineOptions opt_;
+  core::Corrector corrector_;
+  std::vector<core::FrameReport> reports_;
+  std::vector<WindowRecord> windows_;
+  std::vector<FramePoints> points_;
+  core::FilterWorkspace filter_ws_;
+};
+
+}  // namespace sure::app
