@@ -1,5 +1,7 @@
 #include "kernels/attention/attention.h"
 
+#include <cstdio>
+#include <cstdlib>
 #include <vector>
 
 #include "kernels/attention/attention_kernels.h"
@@ -7,9 +9,37 @@
 #include "kernels/parallel.h"
 
 namespace sure::kernels {
+namespace {
+
+// Broken invariants of the call (a caller bug, not a recoverable condition): print what is wrong and abort.
+void require(bool ok, const char* what) {
+  if (ok) return;
+  std::fprintf(stderr, "sure::kernels::attention: %s\n", what);
+  std::abort();
+}
+
+void check_args(const AttentionArgs& a) {
+  const int64_t width = static_cast<int64_t>(a.heads) * a.head_dim;
+  require(a.head_dim > 0, "head_dim must be positive");
+  require(a.q && a.out, "q and out must not be null");
+  require(a.q_ld >= width && a.out_ld >= width, "q_ld and out_ld must be >= heads*head_dim");
+  require(a.nseg >= 0 && (a.nseg == 0 || a.segments), "segments must not be null when nseg > 0");
+  int64_t nk = 0;
+  for (int s = 0; s < a.nseg; ++s) {
+    const KvSegment& g = a.segments[s];
+    require(g.tokens >= 0, "segment token count must be >= 0");
+    require(g.tokens == 0 || (g.k && g.v && g.ld_token >= width),
+            "a non-empty segment needs k, v and ld_token >= heads*head_dim");
+    nk += g.tokens;
+  }
+  if (a.mask && a.mask->dense) require(a.mask->ld >= nk, "dense mask ld must be >= the total key count");
+}
+
+}  // namespace
 
 void attention(const AttentionArgs& a, int threads) {
   if (a.nq <= 0 || a.heads <= 0) return;
+  check_args(a);
   detail::AttentionTaskFn fn = nullptr;
   if (a.head_dim == 64 || a.head_dim == 128) {
     switch (active_isa()) {
