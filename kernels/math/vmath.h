@@ -1,32 +1,31 @@
-// Vectorised math for kernel files: exp, erf, sigmoid (and GELU / SiLU built on them), fp32, branch-free.
+// Vectorised math for kernel files: exp, exp2, erf, tanh, sigmoid (and GELU / SiLU built on them), fp32,
+// branch-free, plus map16 / map8 to apply one of them over an array with a masked / buffered tail.
 //
 // Include from *_avx2.cpp (8-wide __m256 functions, need AVX2 + FMA) or *_avx512.cpp (16-wide __m512
 // functions, need AVX-512F); the sections are selected by the compiler's ISA macros. Everything lives in an
 // inline namespace named after the ISA, so the same inline function compiled with different -m flags never
 // collides at link time.
 //
-// Algorithms and measured maximum errors (tests/kernels/test_activation.cpp checks them against a
-// double-precision reference over dense grids; the same polynomials and operation order are used at both
-// widths, so AVX2 and AVX-512 give bit-identical results):
-//   exp(x)      x = n·ln2 + r, |r| <= ln2/2 (Cody–Waite split of ln2), e^r = 1 + r + r²·P4(r) (minimax fit,
-//               relative error 3.1e-9), result = e^r·2^n with one rounding, so subnormal results are correct.
-//               Max error 0.98 ulp measured on [-87.3, 88.7] (bound tested: 2 ulp); exp(x > 88.72) = +inf,
-//               exp(x < -103.97) = 0, NaN -> NaN.
-//   exp2(x)     n = round(x), f = x − n, 2^f = 1 + f·P5(f) (relative fit error 2.0e-9), scaled by 2^n as exp;
-//               for softmax-style code that folds log2(e) into its inputs. Bound tested: 2 ulp.
-//   erf(x)      |x| <= 0.921875: x + x·P5(x²) (relative fit error 1.6e-8);
-//               |x| >  0.921875: ±(1 − exp(Q9(|x|))), Q9(t) ≈ log(erfc(t)) with zero constant term on
-//               [0.921875, 4] (fit error 5e-8 in the exponent); |x| >= 4 gives ±1 (erfc(4) < ulp(1)/2).
-//               Max error 1.11 ulp / 6.6e-8 absolute measured (bounds tested: 2 ulp, 1.2e-7); NaN -> NaN.
-//   sigmoid(x)  1 / (1 + exp(−x)) with an exact division: max error 2.2 ulp measured (bound tested: 3 ulp);
-//               saturates to 0 / 1 correctly.
-//   gelu(x)     0.5·x·(1 + erf(x/√2)), the exact-erf GELU in the same operation order as PyTorch's CPU
-//   kernel.
-//               Absolute error <= 0.5·|x|·err(erf) + 1 ulp, i.e. relative error grows for x << −3 where 1 +
-//               erf cancels (as in any fp32 implementation of this formula).
+// Algorithms and maximum errors, measured against double precision over dense samples of all floats in range
+// (tests/kernels/test_activation.cpp enforces the bounds). The same polynomials and operation order are used
+// at both widths, so AVX2 and AVX-512 give bit-identical results.
+//   exp(x)      x = n·ln2 + r, |r| <= ln2/2 (Cody–Waite split of ln2), e^r = 1 + r + r²·P4(r) (fit error
+//               3.1e-9 relative), result = e^r·2^n with one rounding, so subnormal results are right.
+//               0.98 ulp on [-87.3, 88.7] (bound 2 ulp); x > 88.72 -> +inf, x < -103.97 -> 0, NaN -> NaN.
+//   exp2(x)     n = round(x), f = x − n, 2^f = 1 + f·P5(f) (fit error 2.0e-9), scaled by 2^n as exp.
+//               0.93 ulp (bound 2 ulp). For softmax code that folds log2(e) into its inputs.
+//   erf(x)      |x| <= 0.921875: x + x·P5(x²) (fit error 1.6e-8 relative); above: ±(1 − exp(Q9(|x|))),
+//               Q9(t) ≈ log(erfc(t)) with zero constant term on [0.921875, 4] (fit error 5e-8 in the
+//               exponent); |x| >= 4 gives ±1 (erfc(4) < ulp(1)/2). 1.21 ulp and 7.2e-8 absolute
+//               (bounds 2 ulp, 1.2e-7). NaN -> NaN.
+//   tanh(x)     |x| <= 0.625: x + x·s·P4(s), s = x² (fit error 4.4e-9); above: ±(1 − 2/(exp(2|x|) + 1)).
+//               1.27 ulp (bound 3 ulp); saturates to ±1; tanh(−0) = −0; NaN -> NaN.
+//   sigmoid(x)  1 / (1 + exp(−x)) with an exact division: 2.36 ulp (bound 3 ulp); saturates to 0 / 1.
+//   gelu(x)     0.5·x·(1 + erf(x/√2)), exact-erf GELU in PyTorch's operation order. Absolute error
+//               <= 0.5·|x|·err(erf) + 1 ulp: the relative error grows for x << −3, where 1 + erf cancels
+//               (as in any fp32 evaluation of this formula).
 //   silu(x)     x / (1 + exp(−x)).
-// Coefficients were fitted for this file (Lawson-weighted least squares in long double, see the constants
-// below).
+// The coefficients were fitted for this file (Lawson-weighted least squares in long double).
 #pragma once
 
 #include <immintrin.h>
@@ -67,6 +66,10 @@ inline constexpr float kErfMax = 4.0f;
 inline constexpr float kErfLarge[9] = {-1.1287564755e+00f, -6.3474947737e-01f, -1.0681907481e-01f,
                                        2.4159039883e-02f,  -3.7459596577e-03f, 3.0285649786e-04f,
                                        7.2420912691e-06f,  -3.8568886476e-06f, 2.4573885231e-07f};
+// tanh(x) = x + x·s·(t0 + t1 s + ... + t4 s⁴), s = x², |x| <= kTanhSplit
+inline constexpr float kTanhSplit = 0.625f;
+inline constexpr float kTanh[5] = {-3.3333281942e-01f, 1.3331442200e-01f, -5.3739715218e-02f,
+                                   2.0639087645e-02f, -5.7049874157e-03f};
 inline constexpr float kInvSqrt2 = 0.70710678118654752f;
 }  // namespace coef
 
@@ -117,6 +120,26 @@ inline __m512 erf16(__m512 x) {
   large = _mm512_castsi512_ps(_mm512_or_si512(
       _mm512_castps_si512(large),
       _mm512_and_si512(_mm512_castps_si512(x), _mm512_set1_epi32(static_cast<int>(0x80000000u)))));
+  return _mm512_mask_blend_ps(big, small, large);
+}
+
+inline __m512 tanh16(__m512 x) {
+  using namespace coef;
+  const __m512 t = _mm512_abs_ps(x);
+  const __m512 s = _mm512_mul_ps(x, x);
+  __m512 p = _mm512_set1_ps(kTanh[4]);
+  for (int i = 3; i >= 0; --i) p = _mm512_fmadd_ps(p, s, _mm512_set1_ps(kTanh[i]));
+  // The sign of x is or-ed in so that tanh(−0) = −0 (x + x·(−0) rounds to +0).
+  const __m512i sgn =
+      _mm512_and_si512(_mm512_castps_si512(x), _mm512_set1_epi32(static_cast<int>(0x80000000u)));
+  const __m512 small = _mm512_castsi512_ps(
+      _mm512_or_si512(_mm512_castps_si512(_mm512_fmadd_ps(_mm512_mul_ps(p, s), x, x)), sgn));
+  const __mmask16 big = _mm512_cmp_ps_mask(t, _mm512_set1_ps(kTanhSplit), _CMP_GT_OQ);
+  if (!big) return small;
+  const __m512 one = _mm512_set1_ps(1.0f);
+  const __m512 e = exp16(_mm512_add_ps(t, t));
+  __m512 large = _mm512_sub_ps(one, _mm512_div_ps(_mm512_set1_ps(2.0f), _mm512_add_ps(e, one)));
+  large = _mm512_castsi512_ps(_mm512_or_si512(_mm512_castps_si512(large), sgn));
   return _mm512_mask_blend_ps(big, small, large);
 }
 
@@ -214,6 +237,23 @@ inline __m256 erf8(__m256 x) {
   for (int i = 7; i >= 0; --i) q = _mm256_fmadd_ps(q, tt, _mm256_set1_ps(kErfLarge[i]));
   q = _mm256_mul_ps(q, tt);
   __m256 large = _mm256_sub_ps(_mm256_set1_ps(1.0f), exp8(q));
+  large = _mm256_or_ps(large, _mm256_and_ps(x, sign));
+  return _mm256_blendv_ps(small, large, big);
+}
+
+inline __m256 tanh8(__m256 x) {
+  using namespace coef;
+  const __m256 sign = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(0x80000000u)));
+  const __m256 t = _mm256_andnot_ps(sign, x);
+  const __m256 s = _mm256_mul_ps(x, x);
+  __m256 p = _mm256_set1_ps(kTanh[4]);
+  for (int i = 3; i >= 0; --i) p = _mm256_fmadd_ps(p, s, _mm256_set1_ps(kTanh[i]));
+  const __m256 small = _mm256_or_ps(_mm256_fmadd_ps(_mm256_mul_ps(p, s), x, x), _mm256_and_ps(x, sign));
+  const __m256 big = _mm256_cmp_ps(t, _mm256_set1_ps(kTanhSplit), _CMP_GT_OQ);
+  if (_mm256_testz_ps(big, big)) return small;
+  const __m256 one = _mm256_set1_ps(1.0f);
+  const __m256 e = exp8(_mm256_add_ps(t, t));
+  __m256 large = _mm256_sub_ps(one, _mm256_div_ps(_mm256_set1_ps(2.0f), _mm256_add_ps(e, one)));
   large = _mm256_or_ps(large, _mm256_and_ps(x, sign));
   return _mm256_blendv_ps(small, large, big);
 }

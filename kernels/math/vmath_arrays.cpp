@@ -17,6 +17,8 @@ float scalar_apply(VFunc f, float v) {
       return std::exp2(v);
     case VFunc::erf:
       return std::erf(v);
+    case VFunc::tanh:
+      return std::tanh(v);
     case VFunc::sigmoid:
       return 1.0f / (1.0f + std::exp(-v));
   }
@@ -46,6 +48,9 @@ void vexp(const float* x, float* y, int64_t n) {
 }
 void vexp2(const float* x, float* y, int64_t n) {
   map(VFunc::exp2, x, y, n);
+}
+void vtanh(const float* x, float* y, int64_t n) {
+  map(VFunc::tanh, x, y, n);
 }
 void verf(const float* x, float* y, int64_t n) {
   map(VFunc::erf, x, y, n);

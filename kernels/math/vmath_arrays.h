@@ -11,10 +11,11 @@ namespace sure::kernels {
 void vexp(const float* x, float* y, int64_t n);
 void vexp2(const float* x, float* y, int64_t n);
 void verf(const float* x, float* y, int64_t n);
+void vtanh(const float* x, float* y, int64_t n);
 void vsigmoid(const float* x, float* y, int64_t n);
 
 namespace detail {
-enum class VFunc : uint8_t { exp, exp2, erf, sigmoid };
+enum class VFunc : uint8_t { exp, exp2, erf, tanh, sigmoid };
 void vmath_map__avx2(VFunc f, const float* x, float* y, int64_t n);
 void vmath_map__avx512(VFunc f, const float* x, float* y, int64_t n);
 }  // namespace detail

@@ -11,6 +11,8 @@ void vmath_map__avx2(VFunc f, const float* x, float* y, int64_t n) {
       return vmath::map8(x, y, n, vmath::exp2_8);
     case VFunc::erf:
       return vmath::map8(x, y, n, vmath::erf8);
+    case VFunc::tanh:
+      return vmath::map8(x, y, n, vmath::tanh8);
     case VFunc::sigmoid:
       return vmath::map8(x, y, n, vmath::sigmoid8);
   }

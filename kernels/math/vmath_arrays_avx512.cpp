@@ -11,6 +11,8 @@ void vmath_map__avx512(VFunc f, const float* x, float* y, int64_t n) {
       return vmath::map16(x, y, n, vmath::exp2_16);
     case VFunc::erf:
       return vmath::map16(x, y, n, vmath::erf16);
+    case VFunc::tanh:
+      return vmath::map16(x, y, n, vmath::tanh16);
     case VFunc::sigmoid:
       return vmath::map16(x, y, n, vmath::sigmoid16);
   }

@@ -22,6 +22,7 @@ constexpr double kExp2MaxUlp = 2.0;
 constexpr double kErfMaxUlp = 2.0;
 constexpr double kErfMaxAbs = 1.2e-7;
 constexpr double kSigmoidMaxUlp = 3.0;
+constexpr double kTanhMaxUlp = 3.0;
 // activate vs activate_reference (both fp32): |d| <= kActAbs·(1 + |x|) + kActRel·|ref|. The absolute part
 // covers GELU's 1 + erf cancellation for negative x, where both sides carry erf's absolute error ~1e-7 times
 // x/2.
@@ -109,6 +110,11 @@ TEST_CASE("vmath: exp, erf, sigmoid within their documented error on every ISA")
       CHECK(s.max_abs <= kErfMaxAbs);
     }
     {
+      const ErrStats s = measure(erf_x, sk::vtanh, [](double v) { return std::tanh(v); });
+      CAPTURE(s.worst_x);
+      CHECK(s.max_ulp <= kTanhMaxUlp);
+    }
+    {
       const ErrStats s = measure(sig_x, sk::vsigmoid, [](double v) { return 1.0 / (1.0 + std::exp(-v)); });
       CAPTURE(s.worst_x);
       CHECK(s.max_ulp <= kSigmoidMaxUlp);
@@ -137,6 +143,14 @@ TEST_CASE("vmath: exp, erf, sigmoid within their documented error on every ISA")
     CHECK(std::fabs(e[5] - std::exp(-100.0)) <= 2 * std::numeric_limits<float>::denorm_min());  // subnormal
     CHECK(e[6] == 1.0f);
     CHECK(e[8] == inf);
+    float th[9];
+    sk::vtanh(in, th, 9);
+    CHECK(th[0] == -1.0f);
+    CHECK(th[1] == 1.0f);
+    CHECK(std::isnan(th[2]));
+    CHECK(th[3] == -1.0f);
+    CHECK(th[6] == 0.0f);
+    CHECK(std::signbit(th[7]));
     CHECK(r[0] == -1.0f);
     CHECK(r[1] == 1.0f);
     CHECK(std::isnan(r[2]));
@@ -155,7 +169,7 @@ TEST_CASE("vmath: AVX2 and AVX-512 give bit-identical results") {
   IsaRestore restore;
   const std::vector<float> xs = sample_range(-110.0f, 110.0f, 100000);
   const int64_t n = static_cast<int64_t>(xs.size());
-  for (auto fn : {sk::vexp, sk::vexp2, sk::verf, sk::vsigmoid}) {
+  for (auto fn : {sk::vexp, sk::vexp2, sk::verf, sk::vtanh, sk::vsigmoid}) {
     std::vector<float> a(xs.size()), b(xs.size());
     sk::set_isa(sk::Isa::avx2);
     fn(xs.data(), a.data(), n);
