@@ -41,7 +41,7 @@ void attention(const AttentionArgs& a, int threads) {
   if (a.nq <= 0 || a.heads <= 0) return;
   check_args(a);
   detail::AttentionTaskFn fn = nullptr;
-  if (a.head_dim == 64 || a.head_dim == 128) {
+  if (detail::attention_fast_head_dim(a.head_dim)) {
     switch (active_isa()) {
 #if defined(SURE_KERNELS_AVX512)
       case Isa::avx512:

@@ -4,10 +4,17 @@ namespace sure::kernels::detail {
 
 void attention_task__avx512(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                             int64_t q1) {
-  if (a.head_dim == 64)
-    vmath::flash_task<vmath::F32x16, 64>(a, key_start, head, q0, q1);
-  else
-    vmath::flash_task<vmath::F32x16, 128>(a, key_start, head, q0, q1);
+  using S = vmath::F32x16;
+  switch (a.head_dim) {
+    case 32:
+      return vmath::flash_task<S, 32>(a, key_start, head, q0, q1);
+    case 64:
+      return vmath::flash_task<S, 64>(a, key_start, head, q0, q1);
+    case 96:
+      return vmath::flash_task<S, 96>(a, key_start, head, q0, q1);
+    case 128:
+      return vmath::flash_task<S, 128>(a, key_start, head, q0, q1);
+  }
 }
 
 }  // namespace sure::kernels::detail

@@ -1,6 +1,8 @@
 // The flash-attention task, templated on the vector wrapper S of kernels/math/simd.h (W = 16 or 8 lanes) and
 // the head dimension D. Included only by attention_avx2.cpp / attention_avx512.cpp.
 //
+// head_dim must be a multiple of W (the fast paths instantiate D = 32, 64, 96, 128).
+//
 // One task = one head × up to kQueriesPerTask (256) queries, cut into groups of G = 2·W queries (two
 // vectors); lane i of the group's vectors belongs to query i, so the online-softmax bookkeeping (running max
 // m, running sum l, rescale alpha) is plain lane-wise vector code. Keys are processed in blocks of BK (96 at
@@ -41,10 +43,11 @@ struct FlashShape {
   static constexpr int GV = 2;                  // vectors per query group
   static constexpr int G = GV * W;              // queries per group (one lane each)
   static constexpr int NK = W == 16 ? 12 : 6;   // keys per QK micro-tile (NK·GV accumulators)
-  static constexpr int BK = D == 64 ? 96 : 48;  // keys per block (multiple of NK)
-  static constexpr int CP = 4;                  // PV: vectors per row in one column panel
-  static constexpr int R = W == 16 ? 4 : 2;     // PV: query rows per micro-tile (R·CP accumulators)
-  static constexpr bool kPrefetch = true;       // prefetch the next key block's K/V rows
+  static constexpr int BK = D <= 64 ? 96 : 48;  // keys per block (multiple of NK)
+  // PV: vectors per row in one column panel (D = panels·CP·W)
+  static constexpr int CP = (D / W) % 4 == 0 ? 4 : (D / W) % 3 == 0 ? 3 : (D / W) % 2 == 0 ? 2 : 1;
+  static constexpr int R = W == 16 ? 4 : 2;  // PV: query rows per micro-tile (R·CP accumulators)
+  static constexpr bool kPrefetch = true;    // prefetch the next key block's K/V rows
   static_assert(detail::kQueriesPerTask % G == 0 && BK % NK == 0 && G % R == 0 && D % (CP * W) == 0);
 };
 

@@ -20,6 +20,11 @@ void attention_task__avx2(const AttentionArgs& a, const int64_t* key_start, int 
 void attention_task__avx512(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                             int64_t q1);
 
+// head_dim values with AVX2 / AVX-512 fast paths; others run attention_reference.
+inline bool attention_fast_head_dim(int d) {
+  return d == 32 || d == 64 || d == 96 || d == 128;
+}
+
 // Keys [0, key_limit(q)) may be visible to query q under the block-causal part of the mask (all keys without
 // it).
 inline int64_t key_limit(const AttentionMask* m, int64_t q, int64_t nk) {
