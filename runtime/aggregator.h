@@ -14,7 +14,7 @@
 
 #include "runtime/kv_cache.h"
 #include "runtime/model.h"
-#include "runtime/stopgap_kernels.h"  // TEMPORARY: kernels/attention/attention.h
+#include "kernels/attention/attention.h"
 #include "runtime/transformer_block.h"
 
 namespace sure {

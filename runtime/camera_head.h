@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "runtime/model.h"
-#include "runtime/stopgap_kernels.h"  // TEMPORARY: kernels/attention/attention.h
+#include "kernels/attention/attention.h"
 #include "runtime/transformer_block.h"
 
 namespace sure {

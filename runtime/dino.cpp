@@ -5,7 +5,7 @@
 #include <cstring>
 
 #include "kernels/resample/resample.h"
-#include "runtime/stopgap_kernels.h"  // TEMPORARY: kernels/attention/attention.h
+#include "kernels/attention/attention.h"
 
 namespace sure {
 

@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "runtime/status.h"
-#include "runtime/stopgap_kernels.h"  // TEMPORARY: kernels/attention/attention.h
+#include "kernels/attention/attention.h"
 
 namespace sure {
 

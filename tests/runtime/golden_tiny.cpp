@@ -6,7 +6,8 @@
 
 namespace sure::test {
 
-Status convert_golden(const std::string& in, const JsonValue& model, const std::string& out) {
+Status convert_golden(const std::string& in, const JsonValue& model, const std::string& out,
+                      const std::string& merge, int sigma_heads) {
   auto num = [&](const JsonValue* obj, const char* key) -> int64_t {
     const JsonValue* v = obj ? obj->find(key) : nullptr;
     return v && v->is_int() ? v->as_int() : -1;
@@ -22,7 +23,9 @@ Status convert_golden(const std::string& in, const JsonValue& model, const std::
   for (size_t i = 0; i < sel->items().size(); ++i) a << (i ? "," : "") << sel->items()[i].as_int();
   a << "],\"num_heads\":" << num(&model, "num_heads") << ",\"dino\":{\"num_heads\":" << num(dino, "num_heads")
     << "},\"camera_head\":{\"num_heads\":" << num(cam, "num_heads")
-    << ",\"iterations\":" << num(cam, "num_iterations") << "}}";
+    << ",\"iterations\":" << num(cam, "num_iterations") << "}";
+  if (!merge.empty()) a << ",\"sigma_head\":{\"num_heads\":" << sigma_heads << "}";
+  a << "}";
   const std::string arch_path = out + ".arch.json";
   {
     std::ofstream f(arch_path, std::ios::trunc);
@@ -31,6 +34,7 @@ Status convert_golden(const std::string& in, const JsonValue& model, const std::
   }
   wt::ConvertOptions o;
   o.arch_json_path = arch_path;
+  o.merge_path = merge;
   return wt::convert_checkpoint(in, out, o);
 }
 

@@ -84,13 +84,17 @@ struct TinyCase {
   std::vector<ImageU8> frames;
   std::string surew;               // converted model
   std::string error;               // non-empty when loading failed
+  JsonValue model_config;          // config.json "model"
   int n = 0, k = 0, N = 0;         // config.json "streaming"
   std::vector<int> window_frames;  // config.json "window"."frame_indices"
 };
 
 // Converts `in` (.pt / .safetensors) to the .surew `out`, with the architecture facts the shapes cannot tell
 // (selected layers, head counts, iterations) taken from the case's config.json "model" (golden_tiny.cpp).
-Status convert_golden(const std::string& in, const JsonValue& model_config, const std::string& out);
+// With merge (a sigma-head checkpoint) its tensors go in under "sigma_head." with sigma_heads attention
+// heads.
+Status convert_golden(const std::string& in, const JsonValue& model_config, const std::string& out,
+                      const std::string& merge = "", int sigma_heads = 0);
 
 inline const TinyCase& tiny_case() {
   static const TinyCase c = [] {
@@ -131,7 +135,8 @@ inline const TinyCase& tiny_case() {
       t.error = "config.json: no model section";
       return t;
     }
-    if (Status st = convert_golden((t.dir / "weights.pt").string(), *cfg.find("model"), t.surew); !st.ok())
+    t.model_config = *cfg.find("model");
+    if (Status st = convert_golden((t.dir / "weights.pt").string(), t.model_config, t.surew); !st.ok())
       t.error = st.message();
     return t;
   }();
@@ -149,6 +154,54 @@ inline const Model* tiny_model(Precision p) {
     }
   }
   return m.get();
+}
+
+// The case's model with the sigma head of golden/lingbot-tiny-a/sigma_head merged in (fp32), and that
+// folder's expected tensors; null (with a message) when unavailable.
+struct SigmaCase {
+  std::unique_ptr<Model> model;
+  std::map<std::string, GoldenTensor> expected;
+  std::vector<std::pair<int, int>> pairs;  // (t−1, t)
+  std::string error;
+};
+inline const SigmaCase& sigma_case() {
+  static const SigmaCase c = [] {
+    SigmaCase s;
+    const TinyCase& t = tiny_case();
+    if (!t.error.empty()) {
+      s.error = t.error;
+      return s;
+    }
+    const auto dir = t.dir / "sigma_head";
+    if (!read_safetensors((dir / "expected.safetensors").string(), &s.expected, &s.error)) return s;
+    std::ifstream cf(dir / "config.json");
+    const std::string text((std::istreambuf_iterator<char>(cf)), std::istreambuf_iterator<char>());
+    JsonValue cfg;
+    if (Status st = json_parse(text, &cfg); !st.ok()) {
+      s.error = st.message();
+      return s;
+    }
+    const JsonValue* head = cfg.find("head");
+    const JsonValue* pairs = cfg.find("pairs");
+    if (!head || !head->find("num_heads") || !pairs) {
+      s.error = "sigma config.json: head / pairs missing";
+      return s;
+    }
+    for (const auto& p : pairs->items())
+      s.pairs.emplace_back(static_cast<int>(p.find("frame_tm1")->as_int()),
+                           static_cast<int>(p.find("frame_t")->as_int()));
+    const std::string out = (tmp_dir("runtime-net") / "lingbot-tiny-a-sigma.surew").string();
+    if (Status st = convert_golden((t.dir / "weights.pt").string(), t.model_config, out,
+                                   (dir / "weights.pt").string(),
+                                   static_cast<int>(head->find("num_heads")->as_int()));
+        !st.ok()) {
+      s.error = st.message();
+      return s;
+    }
+    if (Status st = Model::open(out, Precision::fp32, &s.model); !st.ok()) s.error = st.message();
+    return s;
+  }();
+  return c;
 }
 
 // Streams every frame of the case with its (n, k, N); outputs sorted by frame index.

@@ -51,16 +51,16 @@ TEST_CASE("lingbot-tiny-a: streaming outputs match the official model at every I
   for (kernels::Isa isa : {kernels::Isa::scalar, kernels::Isa::avx2, kernels::Isa::avx512}) {
     if (!kernels::isa_available(isa)) continue;
     REQUIRE(kernels::set_isa(isa));
-    CAPTURE(kernels::isa_name(isa));
+    CAPTURE(std::string(kernels::isa_name(isa)));
     std::vector<FrameOutput> out1, out2;
     int64_t memory = 0;
     Status st = run_tiny_stream(*m, 1, false, &out1, &memory);
     REQUIRE_MESSAGE(st.ok(), st.message());
     REQUIRE(out1.size() == c.frames.size());
     const Errors e = stream_errors(out1);
-    MESSAGE(kernels::isa_name(isa) << ": pose_enc " << e.pose << ", c2w " << e.c2w << ", intrinsics " << e.K
-                                   << ", depth " << e.depth << ", depth_conf " << e.conf
-                                   << " (max|d|/max|ref|); session memory " << memory / 1e6 << " MB");
+    MESSAGE(std::string(kernels::isa_name(isa))
+            << ": pose_enc " << e.pose << ", c2w " << e.c2w << ", intrinsics " << e.K << ", depth " << e.depth
+            << ", depth_conf " << e.conf << " (max|d|/max|ref|); session memory " << memory / 1e6 << " MB");
     CHECK(e.pose <= kOutputTol);
     CHECK(e.c2w <= kOutputTol);
     CHECK(e.K <= kOutputTol);
@@ -100,6 +100,38 @@ TEST_CASE("lingbot-tiny-a: bf16 mode (aggregator weights and KV cache in bf16, c
   CHECK(e.conf <= kBf16Tol);
   // bf16 must actually differ from fp32 (the mode is not silently fp32).
   CHECK(e.depth > 1e-6);
+}
+
+TEST_CASE("lingbot-tiny-a + sigma head: frame t gets head(t-1, t), frame 0 the median of frame 1's map") {
+  if (!have_shared(std::string(kTinyCase) + "/sigma_head")) return;
+  const SigmaCase& sc = sigma_case();
+  REQUIRE_MESSAGE(sc.error.empty(), sc.error);
+  REQUIRE(sc.model->sigma_head());
+  std::vector<FrameOutput> out;
+  const Status st = run_tiny_stream(*sc.model, 2, false, &out);
+  REQUIRE_MESSAGE(st.ok(), st.message());
+  REQUIRE(out.size() == tiny_case().frames.size());
+  for (const FrameOutput& f : out) REQUIRE(f.sigma_logvar.size() == 2 * f.depth.size());
+  for (size_t p = 0; p < sc.pairs.size(); ++p) {
+    const int t = sc.pairs[p].second;
+    REQUIRE(sc.pairs[p].first == t - 1);
+    const double e =
+        rel_max_err(out[t].sigma_logvar, sc.expected.at("pair" + std::to_string(p) + ".log_var").data);
+    MESSAGE("sigma log_var frame " << t << " (pair " << p << "): " << e << " (max|d|/max|ref|)");
+    CHECK(e <= kOutputTol);
+  }
+  // Frame 0: per channel, the (lower) median of frame 1's map, computed here independently by sorting.
+  const size_t hw = out[1].depth.size();
+  for (int ch = 0; ch < 2; ++ch) {
+    std::vector<float> v(out[1].sigma_logvar.begin() + ch * hw, out[1].sigma_logvar.begin() + (ch + 1) * hw);
+    std::sort(v.begin(), v.end());
+    const float median = v[(hw - 1) / 2];
+    for (size_t i = 0; i < hw; i += 97) CHECK(out[0].sigma_logvar[ch * hw + i] == median);
+  }
+  // The head does not change the network's other outputs.
+  const double pose = rel_max_err(gather(out, [](const FrameOutput& o) { return o.pose_enc; }),
+                                  tiny_case().expected.at("pose_enc").data);
+  CHECK(pose <= kOutputTol);
 }
 
 TEST_CASE("session: bad sizes and options are clear errors") {
@@ -150,7 +182,7 @@ TEST_CASE("session: memory is bounded by (n + k) frames, the trajectory specials
   for (int i = 0; i < 30; ++i) {
     REQUIRE(s->push(c.frames[i % c.frames.size()], &out).ok());
     CHECK(s->memory_bytes() == reserved);  // nothing is allocated after create()
-    const int cached = i + 1;
+    const int cached = i + 1 < o.scale_frames ? 0 : i + 1;  // phase-1 frames are buffered until the n-th
     const int64_t evicted = std::max(0, cached - o.scale_frames - o.window);
     const int64_t expected_in_use = std::min<int64_t>(cached, o.scale_frames + o.window) * frame_kv +
                                     evicted * special_kv + cached * camera;

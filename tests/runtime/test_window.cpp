@@ -24,7 +24,7 @@ TEST_CASE("lingbot-tiny-a: full-attention window matches the official run at eve
   for (kernels::Isa isa : {kernels::Isa::scalar, kernels::Isa::avx2, kernels::Isa::avx512}) {
     if (!kernels::isa_available(isa)) continue;
     REQUIRE(kernels::set_isa(isa));
-    CAPTURE(kernels::isa_name(isa));
+    CAPTURE(std::string(kernels::isa_name(isa)));
     std::vector<FrameOutput> out1, out2;
     Status st = run_tiny_window(*m, 1, &out1);
     REQUIRE_MESSAGE(st.ok(), st.message());
@@ -44,8 +44,9 @@ TEST_CASE("lingbot-tiny-a: full-attention window matches the official run at eve
     const double conf = rel_max_err(
         gather(out1, [](const FrameOutput& o) -> const std::vector<float>& { return o.depth_conf; }),
         E.at("window_depth_conf").data);
-    MESSAGE(kernels::isa_name(isa) << " window: pose_enc " << pose << ", iters " << iters << ", c2w " << c2w
-                                   << ", intrinsics " << K << ", depth " << depth << ", depth_conf " << conf);
+    MESSAGE(std::string(kernels::isa_name(isa))
+            << " window: pose_enc " << pose << ", iters " << iters << ", c2w " << c2w << ", intrinsics " << K
+            << ", depth " << depth << ", depth_conf " << conf);
     CHECK(pose <= kOutputTol);
     CHECK(iters <= kOutputTol);
     CHECK(c2w <= kOutputTol);
