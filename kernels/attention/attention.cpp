@@ -57,6 +57,10 @@ void attention(const AttentionArgs& a, int threads) {
         break;
     }
   }
+#if defined(SURE_KERNELS_AVX512)
+  if (a.bf16_dot && a.kv_type == KvType::bf16 && bf16_native() && (a.head_dim == 64 || a.head_dim == 128))
+    fn = detail::attention_task__avx512bf16;
+#endif
   if (!fn) return attention_reference(a);
   std::vector<int64_t> key_start(a.nseg + 1, 0);
   for (int s = 0; s < a.nseg; ++s) key_start[s + 1] = key_start[s] + a.segments[s].tokens;

@@ -48,8 +48,52 @@ struct FlashShape {
   static constexpr int CP = (D / W) % 4 == 0 ? 4 : (D / W) % 3 == 0 ? 3 : (D / W) % 2 == 0 ? 2 : 1;
   static constexpr int R = W == 16 ? 4 : 2;  // PV: query rows per micro-tile (R·CP accumulators)
   static constexpr bool kPrefetch = true;    // prefetch the next key block's K/V rows
+  static constexpr bool kBf16Dot = false;    // QKᵀ with vdpbf16ps on bf16 Q and K (FlashShapeBf16Dot)
   static_assert(detail::kQueriesPerTask % G == 0 && BK % NK == 0 && G % R == 0 && D % (CP * W) == 0);
 };
+
+// AVX512-BF16 variant (AttentionArgs::bf16_dot with bf16 K/V): Q is rounded to bf16 once per task and QKᵀ
+// runs on vdpbf16ps, two dims per instruction, straight from the bf16 key rows; V is widened as usual.
+template <class S, int D>
+struct FlashShapeBf16Dot : FlashShape<S, D> {
+  static constexpr bool kBf16Dot = true;
+};
+
+// st[k·G + i] = qscale·Σ_p dot2(kb16[k·D + 2p .. 2p+1], qt16[p·G + i]) for k < NK; qt16 holds bf16 pairs
+// (element 2p in the low half). Defined only where AVX512-BF16 is enabled (attention_avx512bf16.cpp).
+template <class S, int D, int NK, int GV>
+void qk_tile_bf16(const uint32_t* qt16, const uint16_t* kb16, float* st, float qscale);
+
+#if defined(__AVX512BF16__)
+template <class S, int D, int NK, int GV>
+inline void qk_tile_bf16(const uint32_t* qt16, const uint16_t* kb16, float* st, float qscale) {
+  constexpr int W = 16, G = GV * 16;
+  __m512 acc[NK][GV];
+#pragma GCC unroll 16
+  for (int k = 0; k < NK; ++k)
+#pragma GCC unroll 2
+    for (int v = 0; v < GV; ++v) acc[k][v] = _mm512_setzero_ps();
+#pragma GCC unroll 2
+  for (int p = 0; p < D / 2; ++p) {
+    __m512bh q[GV];
+#pragma GCC unroll 2
+    for (int v = 0; v < GV; ++v) q[v] = (__m512bh)_mm512_loadu_si512(qt16 + p * G + v * W);
+#pragma GCC unroll 16
+    for (int k = 0; k < NK; ++k) {
+      uint32_t pair;
+      std::memcpy(&pair, kb16 + k * D + 2 * p, 4);
+      const __m512bh kv = (__m512bh)_mm512_set1_epi32(static_cast<int>(pair));
+#pragma GCC unroll 2
+      for (int v = 0; v < GV; ++v) acc[k][v] = _mm512_dpbf16_ps(acc[k][v], q[v], kv);
+    }
+  }
+  const __m512 sc = _mm512_set1_ps(qscale);
+#pragma GCC unroll 16
+  for (int k = 0; k < NK; ++k)
+#pragma GCC unroll 2
+    for (int v = 0; v < GV; ++v) _mm512_storeu_ps(st + k * G + v * W, _mm512_mul_ps(acc[k][v], sc));
+}
+#endif  // __AVX512BF16__
 
 // st[k·G + i] = Σ_d kb[k·D + d]·qt[d·G + i] for k < NK, i < G = GV·W.
 template <class S, int D, int NK, int GV>
@@ -126,6 +170,26 @@ inline void prefetch_kv(const AttentionArgs& a, const int64_t* key_start, int h,
   }
 }
 
+// Copies bf16 key rows [j0, j0 + nb) of head h into kb16 (row stride D) and widens the value rows into vb;
+// rows nb .. npad are zeroed.
+template <int D>
+inline void gather_kv_bf16dot(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb,
+                              int npad, uint16_t* kb16, float* vb) {
+  int s = 0;
+  for (int i = 0; i < nb; ++i) {
+    const int64_t j = j0 + i;
+    while (key_start[s + 1] <= j) ++s;
+    const KvSegment& seg = a.segments[s];
+    const int64_t off = (j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D;
+    std::memcpy(kb16 + i * D, static_cast<const uint16_t*>(seg.k) + off, D * sizeof(uint16_t));
+    const uint16_t* v16 = static_cast<const uint16_t*>(seg.v) + off;
+    uint32_t* vd = reinterpret_cast<uint32_t*>(vb + i * D);
+    for (int d = 0; d < D; ++d) vd[d] = static_cast<uint32_t>(v16[d]) << 16;
+  }
+  std::memset(kb16 + nb * D, 0, sizeof(uint16_t) * D * (npad - nb));
+  std::memset(vb + nb * D, 0, sizeof(float) * D * (npad - nb));
+}
+
 // Copies keys/values [j0, j0 + nb) of head h into kb/vb (fp32, row stride D); rows nb .. npad are zeroed.
 template <int D>
 inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
@@ -179,12 +243,22 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
 
   // Pack (scale·log2(e)·Q)ᵀ per group, so scores come out in base 2 and the softmax uses exp2; lanes past q1
   // are zero.
+  // (bf16-dot: Q itself rounded to bf16 pairs [ng][D/2][G], the scale applied to the scores.)
   const float qscale = a.scale * coef::kLog2e;
+  uint32_t* qt16 = reinterpret_cast<uint32_t*>(qt);
   for (int g = 0; g < ng; ++g)
     for (int r = 0; r < G; ++r) {
       const int64_t q = q0 + g * G + r;
       const float* qrow = a.q + q * a.q_ld + static_cast<int64_t>(h) * D;
-      for (int d = 0; d < D; ++d) qt[(g * D + d) * G + r] = q < q1 ? qrow[d] * qscale : 0.0f;
+      if constexpr (Sh::kBf16Dot) {
+        for (int p = 0; p < D / 2; ++p)
+          qt16[(g * D / 2 + p) * G + r] = q < q1
+                                              ? detail::f32_to_bf16_bits(qrow[2 * p]) |
+                                                    uint32_t{detail::f32_to_bf16_bits(qrow[2 * p + 1])} << 16
+                                              : 0u;
+      } else {
+        for (int d = 0; d < D; ++d) qt[(g * D + d) * G + r] = q < q1 ? qrow[d] * qscale : 0.0f;
+      }
     }
   std::memset(o, 0, sizeof(float) * ng * G * D);
   for (int i = 0; i < ng * G; ++i) {
@@ -207,12 +281,21 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
   for (int64_t j0 = 0; j0 < task_lim; j0 += BK) {
     const int nb = static_cast<int>(std::min<int64_t>(BK, task_lim - j0));
     const int npad = (nb + NK - 1) / NK * NK;
-    gather_kv<D>(a, key_start, h, j0, nb, npad, kb, vb);
+    if constexpr (Sh::kBf16Dot)
+      gather_kv_bf16dot<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<uint16_t*>(kb), vb);
+    else
+      gather_kv<D>(a, key_start, h, j0, nb, npad, kb, vb);
     if (Sh::kPrefetch && j0 + BK < task_lim)
       prefetch_kv<D>(a, key_start, h, j0 + BK, static_cast<int>(std::min<int64_t>(BK, task_lim - j0 - BK)));
     for (int g = 0; g < ng; ++g) {
       if (j0 >= glim[g]) continue;  // no query of the group sees this block
-      for (int j = 0; j < npad; j += NK) qk_tile<S, D, NK, GV>(qt + g * D * G, kb + j * D, st + j * G);
+      if constexpr (Sh::kBf16Dot) {
+        const uint16_t* kb16 = reinterpret_cast<const uint16_t*>(kb);
+        for (int j = 0; j < npad; j += NK)
+          qk_tile_bf16<S, D, NK, GV>(qt16 + g * (D / 2) * G, kb16 + j * D, st + j * G, qscale);
+      } else {
+        for (int j = 0; j < npad; j += NK) qk_tile<S, D, NK, GV>(qt + g * D * G, kb + j * D, st + j * G);
+      }
       // Masking: padded keys, block-causal limits inside the block, dense mask.
       for (int j = nb; j < npad; ++j)
         for (int r = 0; r < G; ++r) st[j * G + r] = kNegInf;

@@ -19,6 +19,9 @@ using AttentionTaskFn = void (*)(const AttentionArgs& a, const int64_t* key_star
 void attention_task__avx2(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0, int64_t q1);
 void attention_task__avx512(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                             int64_t q1);
+// bf16 K/V with AttentionArgs::bf16_dot, head_dim 64 / 128, on AVX512-BF16 CPUs.
+void attention_task__avx512bf16(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
+                                int64_t q1);
 
 // head_dim values with AVX2 / AVX-512 fast paths; others run attention_reference.
 inline bool attention_fast_head_dim(int d) {
@@ -38,6 +41,14 @@ inline bool key_visible(const AttentionMask* m, int64_t q, int64_t j, int64_t nk
   if (!m) return true;
   if (m->dense && !m->dense[q * m->ld + j]) return false;
   return j < key_limit(m, q, nk);
+}
+
+inline uint16_t f32_to_bf16_bits(float f) {  // round to nearest even, NaN stays NaN
+  uint32_t b;
+  std::memcpy(&b, &f, 4);
+  if ((b & 0x7fffffffu) > 0x7f800000u) return static_cast<uint16_t>((b >> 16) | 0x40u);
+  b += 0x7fffu + ((b >> 16) & 1u);
+  return static_cast<uint16_t>(b >> 16);
 }
 
 inline float bf16_bits_to_f32(uint16_t v) {

@@ -268,3 +268,40 @@ TEST_CASE("attention: results do not depend on the thread count") {
     }
   }
 }
+
+TEST_CASE("attention: bf16_dot path (AVX512-BF16) against attention_reference") {
+  if (!sk::isa_available(sk::Isa::avx512) || !sk::cpu_features().avx512_bf16) {
+    std::printf("SKIP: AVX512-BF16 not available, bf16_dot path not tested\n");
+    return;
+  }
+  // With bf16-representable Q the only rounding the path adds is gone: it must meet the fp32 tolerance.
+  // With arbitrary Q the scores carry Q's bf16 rounding (2^-9 relative per term): a loose sanity bound.
+  constexpr double kBf16DotTolAbs = 1e-2;
+  IsaRestore restore;
+  sk::set_isa(sk::Isa::avx512);
+  REQUIRE(sk::bf16_native());
+  std::mt19937 rng(34);
+  for (int d : {64, 128}) {
+    for (MaskKind mk : {MaskKind::none, MaskKind::both}) {
+      for (bool exact_q : {true, false}) {
+        CAPTURE(d);
+        CAPTURE(mask_name(mk));
+        CAPTURE(exact_q);
+        Problem p = make_problem(300, {5, 0, 131}, 2, d, sk::KvType::bf16, mk, rng);
+        if (exact_q)
+          for (auto& v : p.q) v = from_bf16(to_bf16(v));
+        std::vector<float> ref(p.nq * p.out_ld, kSentinel), got(p.nq * p.out_ld, kSentinel);
+        sk::attention_reference(p.args(ref.data()));
+        sk::AttentionArgs a = p.args(got.data());
+        a.bf16_dot = true;
+        sk::attention(a, 2);
+        if (exact_q)
+          CHECK(worst(got, ref, kAttnTolAbs, kAttnTolRel) <= 1.0);
+        else {
+          CHECK(worst(got, ref, kBf16DotTolAbs, 0) <= 1.0);
+          CHECK(worst(got, ref, 1e-7, 0) > 1.0);  // Q was rounded: proves the bf16_dot path ran
+        }
+      }
+    }
+  }
+}
