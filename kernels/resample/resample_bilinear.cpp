@@ -1,6 +1,8 @@
 // resize_bilinear_align_corners: column tables once per call, then one row micro-kernel call per output row
 // (rows split over threads; every row is computed the same way whatever the split).
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <vector>
 
 #include "kernels/cpu.h"
@@ -10,6 +12,13 @@
 
 namespace sure::kernels {
 namespace {
+
+// Broken invariants of the call (a caller bug, not a recoverable condition): print what is wrong and abort.
+void require(bool ok, const char* what) {
+  if (ok) return;
+  std::fprintf(stderr, "sure::kernels::resize_bilinear_align_corners: %s\n", what);
+  std::abort();
+}
 
 using RowFn = void (*)(const detail::BilinearRow&);
 
@@ -32,7 +41,10 @@ RowFn pick_row_kernel() {
 
 void resize_bilinear_align_corners(const float* x, int h, int w, int c, float* y, int oh, int ow,
                                    int threads) {
-  if (h <= 0 || w <= 0 || oh <= 0 || ow <= 0 || c <= 0) return;
+  require(h >= 0 && w >= 0 && c >= 0 && oh >= 0 && ow >= 0, "negative size");
+  if (oh == 0 || ow == 0 || c == 0) return;
+  require(h > 0 && w > 0, "empty input with a non-empty output");
+  require(x && y && x != y, "null or overlapping input/output");
   std::vector<int64_t> c0(ow), c1(ow);
   std::vector<float> m0(ow), m1(ow);
   for (int j = 0; j < ow; ++j) {
