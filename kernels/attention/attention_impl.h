@@ -183,8 +183,7 @@ inline void gather_kv_bf16dot(const AttentionArgs& a, const int64_t* key_start, 
     const int64_t off = (j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D;
     std::memcpy(kb16 + i * D, static_cast<const uint16_t*>(seg.k) + off, D * sizeof(uint16_t));
     const uint16_t* v16 = static_cast<const uint16_t*>(seg.v) + off;
-    uint32_t* vd = reinterpret_cast<uint32_t*>(vb + i * D);
-    for (int d = 0; d < D; ++d) vd[d] = static_cast<uint32_t>(v16[d]) << 16;
+    for (int d = 0; d < D; ++d) vb[i * D + d] = detail::bf16_bits_to_f32(v16[d]);
   }
   std::memset(kb16 + nb * D, 0, sizeof(uint16_t) * D * (npad - nb));
   std::memset(vb + nb * D, 0, sizeof(float) * D * (npad - nb));
@@ -207,11 +206,9 @@ inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, i
     } else {
       const uint16_t* k16 = static_cast<const uint16_t*>(seg.k) + off;
       const uint16_t* v16 = static_cast<const uint16_t*>(seg.v) + off;
-      uint32_t* kd = reinterpret_cast<uint32_t*>(kb + i * D);
-      uint32_t* vd = reinterpret_cast<uint32_t*>(vb + i * D);
       for (int d = 0; d < D; ++d) {
-        kd[d] = static_cast<uint32_t>(k16[d]) << 16;
-        vd[d] = static_cast<uint32_t>(v16[d]) << 16;
+        kb[i * D + d] = detail::bf16_bits_to_f32(k16[d]);
+        vb[i * D + d] = detail::bf16_bits_to_f32(v16[d]);
       }
     }
   }
@@ -251,11 +248,12 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
       const int64_t q = q0 + g * G + r;
       const float* qrow = a.q + q * a.q_ld + static_cast<int64_t>(h) * D;
       if constexpr (Sh::kBf16Dot) {
-        for (int p = 0; p < D / 2; ++p)
-          qt16[(g * D / 2 + p) * G + r] = q < q1
-                                              ? detail::f32_to_bf16_bits(qrow[2 * p]) |
-                                                    uint32_t{detail::f32_to_bf16_bits(qrow[2 * p + 1])} << 16
-                                              : 0u;
+        for (int p = 0; p < D / 2; ++p) {
+          const uint32_t pair = q < q1 ? detail::f32_to_bf16_bits(qrow[2 * p]) |
+                                             uint32_t{detail::f32_to_bf16_bits(qrow[2 * p + 1])} << 16
+                                       : 0u;
+          std::memcpy(qt16 + (g * D / 2 + p) * G + r, &pair, 4);  // float storage: no aliasing stores
+        }
       } else {
         for (int d = 0; d < D; ++d) qt[(g * D + d) * G + r] = q < q1 ? qrow[d] * qscale : 0.0f;
       }
