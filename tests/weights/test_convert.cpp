@@ -186,6 +186,18 @@ TEST_CASE(
   CHECK(!std::filesystem::exists(out3));
 }
 
+TEST_CASE("zip64 archives (as written for checkpoints over 4 GB) convert like the original") {
+  if (!test::have_shared("golden/lingbot-tiny-a/weights.pt")) return;
+  const auto dir = test::fresh_dir("weights_zip64");
+  const std::string in = (dir / "z64.pt").string(), out64 = (dir / "z64.surew").string(),
+                    out = (dir / "ref.surew").string();
+  test::write_bytes(in, test::make_zip(test::unzip(test::read_bytes(test::golden("weights.pt"))), true));
+  const Status s = convert(in, out64, tiny_opts());
+  REQUIRE_MESSAGE(s.ok(), s.message());
+  REQUIRE(convert(test::golden("weights.pt"), out, tiny_opts()).ok());
+  CHECK(test::read_bytes(out) == test::read_bytes(out64));
+}
+
 TEST_CASE("strided, offset and half-precision storages are rebuilt contiguously") {
   // storage 0: 12 floats 0..11; t = storage[2:].view(...) with size (2, 3) and stride (1, 2) (a transpose).
   std::vector<float> s0(12);

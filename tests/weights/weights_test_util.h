@@ -61,51 +61,85 @@ struct ZipItem {
   uint16_t method = 0;  // written into the headers as is (data is always stored raw)
 };
 
-// A zip archive with stored entries, as torch.save writes them (no zip64).
-inline std::string make_zip(const std::vector<ZipItem>& items) {
+// A zip archive with stored entries, as torch.save writes them. zip64: sizes and offsets saturated in the
+// fixed fields and given in zip64 extra fields, plus the zip64 end record and locator (what a > 4 GB
+// checkpoint has).
+inline std::string make_zip(const std::vector<ZipItem>& items, bool zip64 = false) {
   std::string out, cd;
+  const uint32_t sat = 0xFFFFFFFFu;
   for (const auto& it : items) {
     const uint32_t crc = wt::crc32(it.data.data(), it.data.size());
-    const uint32_t off = static_cast<uint32_t>(out.size());
+    const uint64_t off = out.size();
+    const uint32_t size32 = zip64 ? sat : static_cast<uint32_t>(it.data.size());
     put_le<uint32_t>(&out, 0x04034b50);
-    put_le<uint16_t>(&out, 20);
+    put_le<uint16_t>(&out, zip64 ? 45 : 20);
     put_le<uint16_t>(&out, 0);
     put_le<uint16_t>(&out, it.method);
     put_le<uint32_t>(&out, 0);
     put_le<uint32_t>(&out, crc);
-    put_le<uint32_t>(&out, static_cast<uint32_t>(it.data.size()));
-    put_le<uint32_t>(&out, static_cast<uint32_t>(it.data.size()));
+    put_le<uint32_t>(&out, size32);
+    put_le<uint32_t>(&out, size32);
     put_le<uint16_t>(&out, static_cast<uint16_t>(it.name.size()));
-    put_le<uint16_t>(&out, 0);
+    put_le<uint16_t>(&out, zip64 ? 20 : 0);
     out += it.name;
+    if (zip64) {
+      put_le<uint16_t>(&out, 1);
+      put_le<uint16_t>(&out, 16);
+      put_le<uint64_t>(&out, it.data.size());
+      put_le<uint64_t>(&out, it.data.size());
+    }
     out += it.data;
     put_le<uint32_t>(&cd, 0x02014b50);
-    put_le<uint16_t>(&cd, 20);
-    put_le<uint16_t>(&cd, 20);
+    put_le<uint16_t>(&cd, zip64 ? 45 : 20);
+    put_le<uint16_t>(&cd, zip64 ? 45 : 20);
     put_le<uint16_t>(&cd, 0);
     put_le<uint16_t>(&cd, it.method);
     put_le<uint32_t>(&cd, 0);
     put_le<uint32_t>(&cd, crc);
-    put_le<uint32_t>(&cd, static_cast<uint32_t>(it.data.size()));
-    put_le<uint32_t>(&cd, static_cast<uint32_t>(it.data.size()));
+    put_le<uint32_t>(&cd, size32);
+    put_le<uint32_t>(&cd, size32);
     put_le<uint16_t>(&cd, static_cast<uint16_t>(it.name.size()));
-    put_le<uint16_t>(&cd, 0);
+    put_le<uint16_t>(&cd, zip64 ? 28 : 0);
     put_le<uint16_t>(&cd, 0);
     put_le<uint16_t>(&cd, 0);
     put_le<uint16_t>(&cd, 0);
     put_le<uint32_t>(&cd, 0);
-    put_le<uint32_t>(&cd, off);
+    put_le<uint32_t>(&cd, zip64 ? sat : static_cast<uint32_t>(off));
     cd += it.name;
+    if (zip64) {
+      put_le<uint16_t>(&cd, 1);
+      put_le<uint16_t>(&cd, 24);
+      put_le<uint64_t>(&cd, it.data.size());
+      put_le<uint64_t>(&cd, it.data.size());
+      put_le<uint64_t>(&cd, off);
+    }
   }
-  const uint32_t cd_off = static_cast<uint32_t>(out.size());
+  const uint64_t cd_off = out.size();
   out += cd;
+  if (zip64) {
+    const uint64_t rec = out.size();
+    put_le<uint32_t>(&out, 0x06064b50);
+    put_le<uint64_t>(&out, 44);
+    put_le<uint16_t>(&out, 45);
+    put_le<uint16_t>(&out, 45);
+    put_le<uint32_t>(&out, 0);
+    put_le<uint32_t>(&out, 0);
+    put_le<uint64_t>(&out, items.size());
+    put_le<uint64_t>(&out, items.size());
+    put_le<uint64_t>(&out, cd.size());
+    put_le<uint64_t>(&out, cd_off);
+    put_le<uint32_t>(&out, 0x07064b50);
+    put_le<uint32_t>(&out, 0);
+    put_le<uint64_t>(&out, rec);
+    put_le<uint32_t>(&out, 1);
+  }
   put_le<uint32_t>(&out, 0x06054b50);
   put_le<uint16_t>(&out, 0);
   put_le<uint16_t>(&out, 0);
-  put_le<uint16_t>(&out, static_cast<uint16_t>(items.size()));
-  put_le<uint16_t>(&out, static_cast<uint16_t>(items.size()));
-  put_le<uint32_t>(&out, static_cast<uint32_t>(cd.size()));
-  put_le<uint32_t>(&out, cd_off);
+  put_le<uint16_t>(&out, zip64 ? 0xFFFF : static_cast<uint16_t>(items.size()));
+  put_le<uint16_t>(&out, zip64 ? 0xFFFF : static_cast<uint16_t>(items.size()));
+  put_le<uint32_t>(&out, zip64 ? sat : static_cast<uint32_t>(cd.size()));
+  put_le<uint32_t>(&out, zip64 ? sat : static_cast<uint32_t>(cd_off));
   put_le<uint16_t>(&out, 0);
   return out;
 }
