@@ -208,6 +208,29 @@ int64_t DptHead::weight_bytes() const {
   return w_ ? w_->bytes : 0;
 }
 
+int64_t DptHead::flops(int ph, int pw) const {
+  SURE_CHECK(w_);
+  const DptConfig& c = w_->cfg;
+  const DptSizes s(c, ph, pw);
+  const int64_t F = c.features, np = int64_t(ph) * pw, C1 = c.out_conv1_channels();
+  auto px = [&](int k) { return int64_t(s.h[k]) * s.w[k]; };
+  int64_t f = 0;
+  for (int k = 0; k < 4; ++k) {
+    const int64_t ck = c.out_channels[k];
+    f += np * c.dim_in * ck;                    // projects
+    if (k == 0) f += np * ck * 16 * ck;         // ConvT 4×4/4
+    if (k == 1) f += np * ck * 4 * ck;          // ConvT 2×2/2
+    if (k == 3) f += px(3) * 9 * ck * ck;       // Conv 3×3/2
+    f += px(k) * 9 * ck * F;                    // layerK_rn
+    f += px(k) * 9 * F * F * (k == 3 ? 2 : 4);  // RCUs of refinenet(k+1)
+  }
+  f += (px(2) + px(1) + px(0) + int64_t(s.fh) * s.fw) * F * F;  // out_convs at their output sizes
+  f += int64_t(s.fh) * s.fw * 9 * F * C1;                       // output_conv1
+  if (c.mode == DptMode::depth)
+    f += int64_t(s.H) * s.W * (9 * C1 * c.head_hidden + int64_t(c.head_hidden) * c.output_dim);
+  return 2 * f;
+}
+
 Status DptHead::load(const WeightsFile& wf, std::string_view prefix, const Arch& arch, DptHead* out,
                      DptMode mode) {
   return load(tensor_fetch(wf), prefix, arch, out, mode);

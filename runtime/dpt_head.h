@@ -106,6 +106,9 @@ class DptHead {
                                 int64_t ld = 0) const;
 
   int64_t weight_bytes() const;  // packed weights held
+  // Multiply-adds ×2 of one forward at ph×pw (convolutions, projections and the output head; norms, resizes
+  // and elementwise work excluded), for the speed report.
+  int64_t flops(int ph, int pw) const;
 
  private:
   friend class DptWorkspace;

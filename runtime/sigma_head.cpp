@@ -96,6 +96,15 @@ int64_t FlowSigmaHead::weight_bytes() const {
   return w_ ? w_->bytes + w_->dpt.weight_bytes() : 0;
 }
 
+int64_t FlowSigmaHead::flops(int ph, int pw) const {
+  SURE_CHECK(w_);
+  const int64_t ps = w_->dpt.config().patch_size;
+  const int64_t D = w_->cfg.dim, np = int64_t(ph) * pw, hw = ps * ps * np;
+  const int64_t F = w_->dpt.config().features, hid = w_->cfg.decoder_hidden;
+  const int64_t attn = 2 * (np * D * 3 * D + np * np * D * 2 + np * D * D);  // in_proj, QKᵀ and PV, out_proj
+  return attn + w_->dpt.flops(ph, pw) + 2 * hw * (9 * F * hid + hid * 2);
+}
+
 bool FlowSigmaHead::present(const WeightsFile& wf, std::string_view prefix) {
   for (const TensorView& t : wf.tensors())
     if (std::string_view(t.name).substr(0, prefix.size()) == prefix) return true;

@@ -83,6 +83,8 @@ class FlowSigmaHead {
                float* log_var, int threads, int64_t ld = 0) const;
 
   int64_t weight_bytes() const;
+  // Multiply-adds ×2 of one forward at ph×pw (projections, attention, DPT trunk, decoder).
+  int64_t flops(int ph, int pw) const;
 
  private:
   struct Weights;
