@@ -13,8 +13,8 @@
 //
 // Numerics: scores, running max/sum and the output accumulator are fp32 at every level; the result does not
 // depend on `threads` (work is split into fixed (head × 64-query) tasks, each computed in a fixed order).
-// head_dim 32, 64, 96 and 128 have AVX2 / AVX-512 fast paths (64 and 128 tuned); any other head_dim runs the
-// scalar reference.
+// head_dim 32, 64, 96, 128 and 256 have AVX2 / AVX-512 fast paths (64 and 128 tuned); any other head_dim runs
+// the scalar reference.
 #pragma once
 
 #include <cstdint>
@@ -42,7 +42,7 @@ struct AttentionArgs {
   int64_t q_ld = 0;
   int64_t nq = 0;
   int heads = 0;
-  int head_dim = 0;  // any; 32/64/96/128 fast
+  int head_dim = 0;  // any; 32/64/96/128/256 fast
   const KvSegment* segments = nullptr;
   int nseg = 0;
   KvType kv_type = KvType::f32;

@@ -1,3 +1,6 @@
+#include <cstdio>
+#include <cstdlib>
+
 #include "kernels/attention/attention_impl.h"
 
 namespace sure::kernels::detail {
@@ -14,6 +17,11 @@ void attention_task__avx2(const AttentionArgs& a, const int64_t* key_start, int 
       return vmath::flash_task<S, 96>(a, key_start, head, q0, q1);
     case 128:
       return vmath::flash_task<S, 128>(a, key_start, head, q0, q1);
+    case 256:
+      return vmath::flash_task<S, 256>(a, key_start, head, q0, q1);
+    default:
+      std::fprintf(stderr, "sure::kernels: attention_task__avx2 called with head_dim %d\n", a.head_dim);
+      std::abort();
   }
 }
 

@@ -1,7 +1,7 @@
 // The flash-attention task, templated on the vector wrapper S of kernels/math/simd.h (W = 16 or 8 lanes) and
 // the head dimension D. Included only by attention_avx2.cpp / attention_avx512.cpp.
 //
-// head_dim must be a multiple of W (the fast paths instantiate D = 32, 64, 96, 128).
+// head_dim must be a multiple of W (the fast paths instantiate D = 32, 64, 96, 128, 256).
 //
 // One task = one head × up to kQueriesPerTask (256) queries, cut into groups of G = 2·W queries (two
 // vectors); lane i of the group's vectors belongs to query i, so the online-softmax bookkeeping (running max
@@ -40,10 +40,10 @@ inline namespace SURE_VMATH_NS {
 template <class S, int D>
 struct FlashShape {
   static constexpr int W = S::W;
-  static constexpr int GV = 2;                  // vectors per query group
-  static constexpr int G = GV * W;              // queries per group (one lane each)
-  static constexpr int NK = W == 16 ? 12 : 6;   // keys per QK micro-tile (NK·GV accumulators)
-  static constexpr int BK = D <= 64 ? 96 : 48;  // keys per block (multiple of NK)
+  static constexpr int GV = 2;                 // vectors per query group
+  static constexpr int G = GV * W;             // queries per group (one lane each)
+  static constexpr int NK = W == 16 ? 12 : 6;  // keys per QK micro-tile (NK·GV accumulators)
+  static constexpr int BK = D <= 64 ? 96 : D <= 128 ? 48 : 24;  // keys per block (multiple of NK)
   // PV: vectors per row in one column panel (D = panels·CP·W)
   static constexpr int CP = (D / W) % 4 == 0 ? 4 : (D / W) % 3 == 0 ? 3 : (D / W) % 2 == 0 ? 2 : 1;
   static constexpr int R = W == 16 ? 4 : 2;  // PV: query rows per micro-tile (R·CP accumulators)

@@ -25,7 +25,7 @@ void attention_task__avx512bf16(const AttentionArgs& a, const int64_t* key_start
 
 // head_dim values with AVX2 / AVX-512 fast paths; others run attention_reference.
 inline bool attention_fast_head_dim(int d) {
-  return d == 32 || d == 64 || d == 96 || d == 128;
+  return d == 32 || d == 64 || d == 96 || d == 128 || d == 256;
 }
 
 // Keys [0, key_limit(q)) may be visible to query q under the block-causal part of the mask (all keys without

@@ -220,7 +220,7 @@ TEST_CASE("attention: every variant against attention_reference") {
   IsaRestore restore;
   std::mt19937 rng(32);
   const std::vector<std::vector<int64_t>> seg_sets = {{1}, {37}, {200}, {5, 0, 131}, {64, 64, 1}, {0}};
-  for (int d : {64, 128, 32, 96, 40}) {  // 40: reference fallback
+  for (int d : {64, 128, 32, 96, 256, 40}) {  // 40: reference fallback
     for (MaskKind mk : {MaskKind::none, MaskKind::dense, MaskKind::block_causal, MaskKind::both}) {
       SUBCASE((std::string("d=") + std::to_string(d) + " mask=" + mask_name(mk)).c_str()) {
         for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
