@@ -83,13 +83,15 @@ struct RetrievalConfig {
 };
 
 struct LoopVerifyConfig {
-  int min_inliers = 500;             // reject a measured loop supported by fewer pixels than this
-  double min_inlier_ratio = 0.3;     // ... or by a smaller fraction of the valid source pixels
-  double max_rmse = 0.05;            // ... or with a larger inlier point-to-plane RMSE [m] (metric depth)
-  double max_rotation_jump = 0.5;    // ... or disagreeing with the current estimate by more than this [rad]
-  double weight_scale = 0.01;        // information weight 0.01 · sqrt(inliers / 24) (HorizonStream)
-  double weight_inlier_unit = 24.0;  //
-  double sequential_weight = 1.0;    // information weight of the sequential (odometry) edges
+  int min_inliers = 500;              // reject a measured loop supported by fewer pixels than this
+  double min_inlier_ratio = 0.15;     // ... or by a smaller fraction of the valid source pixels
+  double max_rmse = 0.05;             // ... or with a larger inlier point-to-plane RMSE [m] (metric depth)
+  double max_rotation_jump = 0.5;     // ... or disagreeing with the current estimate by more than this [rad]
+  double max_translation_jump = 0.5;  // ... or [depth units]: bounds the drift a loop may correct
+  double min_eigenvalue = 1e-3;       // ... or with degenerate ICP geometry (smallest normalised eigenvalue)
+  double weight_scale = 0.01;         // information weight 0.01 · sqrt(inliers / 24) (HorizonStream)
+  double weight_inlier_unit = 24.0;   //
+  double sequential_weight = 1.0;     // information weight of the sequential (odometry) edges
 };
 
 struct IcpConfig {

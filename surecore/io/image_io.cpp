@@ -1,0 +1,190 @@
+#include "surecore/io/image_io.h"
+
+#include <stb_image.h>
+
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <memory>
+
+#include "surecore/io/atomic_file.h"
+
+namespace sure::core {
+namespace {
+
+uint32_t crc32(const uint8_t* p, size_t n, uint32_t crc = 0) {
+  static const std::array<uint32_t, 256> table = [] {
+    std::array<uint32_t, 256> t{};
+    for (uint32_t i = 0; i < 256; ++i) {
+      uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  crc = ~crc;
+  for (size_t i = 0; i < n; ++i) crc = table[(crc ^ p[i]) & 0xFF] ^ (crc >> 8);
+  return ~crc;
+}
+
+uint32_t adler32(const uint8_t* p, size_t n) {
+  uint32_t a = 1, b = 0;
+  for (size_t i = 0; i < n; ++i) {
+    a = (a + p[i]) % 65521u;
+    b = (b + a) % 65521u;
+  }
+  return (b << 16) | a;
+}
+
+void put_be32(std::string* s, uint32_t v) {
+  for (int k = 3; k >= 0; --k) s->push_back(char((v >> (8 * k)) & 0xFF));
+}
+
+void put_chunk(std::string* png, const char type[4], const std::string& data) {
+  put_be32(png, uint32_t(data.size()));
+  std::string body(type, 4);
+  body += data;
+  png->append(body);
+  put_be32(png, crc32(reinterpret_cast<const uint8_t*>(body.data()), body.size()));
+}
+
+}  // namespace
+
+// PNG: signature, IHDR (16-bit greyscale), one IDAT holding a zlib stream of stored (uncompressed) deflate blocks of
+// at most 65535 bytes over the filtered scanlines (filter byte 0, big-endian samples), IEND.
+std::string EncodePng16(const uint16_t* data, int w, int h) {
+  std::string raw;
+  raw.reserve(size_t(h) * (1 + 2 * size_t(w)));
+  for (int y = 0; y < h; ++y) {
+    raw.push_back('\0');
+    for (int x = 0; x < w; ++x) {
+      const uint16_t v = data[size_t(y) * w + x];
+      raw.push_back(char(v >> 8));
+      raw.push_back(char(v & 0xFF));
+    }
+  }
+  std::string z = {char(0x78), char(0x01)};  // CMF/FLG: deflate, 32K window, no dictionary, (CMF·256+FLG) % 31 = 0
+  size_t pos = 0;
+  do {
+    const size_t n = std::min<size_t>(65535, raw.size() - pos);
+    const bool final = pos + n == raw.size();
+    z.push_back(final ? char(1) : char(0));  // BFINAL, BTYPE = 00 (stored)
+    z.push_back(char(n & 0xFF));
+    z.push_back(char(n >> 8));
+    z.push_back(char(~n & 0xFF));
+    z.push_back(char((~n >> 8) & 0xFF));
+    z.append(raw, pos, n);
+    pos += n;
+  } while (pos < raw.size());
+  put_be32(&z, adler32(reinterpret_cast<const uint8_t*>(raw.data()), raw.size()));
+
+  std::string png = "\x89PNG\r\n\x1a\n";
+  std::string ihdr;
+  put_be32(&ihdr, uint32_t(w));
+  put_be32(&ihdr, uint32_t(h));
+  ihdr += std::string{char(16), char(0), char(0), char(0), char(0)};  // depth 16, grey, deflate, filter 0, no interlace
+  put_chunk(&png, "IHDR", ihdr);
+  put_chunk(&png, "IDAT", z);
+  put_chunk(&png, "IEND", "");
+  return png;
+}
+
+Status WritePng16(const std::string& path, const uint16_t* data, int w, int h) {
+  if (w <= 0 || h <= 0 || !data) return Status::Error(strformat("PNG '%s': empty image %dx%d", path.c_str(), w, h));
+  return WriteFileAtomic(path, EncodePng16(data, w, h));
+}
+
+Status ReadPng16(const std::string& path, Image16* out) {
+  std::string bytes;
+  SURE_CORE_RETURN_IF_ERROR(ReadFileToString(path, &bytes));
+  const auto* p = reinterpret_cast<const stbi_uc*>(bytes.data());
+  const int n = int(bytes.size());
+  int w, h, c;
+  if (!stbi_info_from_memory(p, n, &w, &h, &c))
+    return Status::Error(strformat("'%s' is not a readable image: %s", path.c_str(), stbi_failure_reason()));
+  if (!stbi_is_16_bit_from_memory(p, n) || c != 1)
+    return Status::Error(strformat("'%s': expected a 16-bit single-channel PNG, got %d channel(s) of %s", path.c_str(),
+                                   c, stbi_is_16_bit_from_memory(p, n) ? "16 bit" : "8 bit"));
+  std::unique_ptr<stbi_us, void (*)(void*)> pix(stbi_load_16_from_memory(p, n, &w, &h, &c, 1), stbi_image_free);
+  if (!pix) return Status::Error(strformat("cannot decode '%s': %s", path.c_str(), stbi_failure_reason()));
+  out->w = w;
+  out->h = h;
+  out->data.assign(pix.get(), pix.get() + size_t(w) * h);
+  return Status::Ok();
+}
+
+Status ReadImageRgb8(const std::string& path, ImageRgb8* out) {
+  std::string bytes;
+  SURE_CORE_RETURN_IF_ERROR(ReadFileToString(path, &bytes));
+  int w, h, c;
+  std::unique_ptr<stbi_uc, void (*)(void*)> pix(
+      stbi_load_from_memory(reinterpret_cast<const stbi_uc*>(bytes.data()), int(bytes.size()), &w, &h, &c, 3),
+      stbi_image_free);
+  if (!pix) return Status::Error(strformat("cannot decode image '%s': %s", path.c_str(), stbi_failure_reason()));
+  out->w = w;
+  out->h = h;
+  out->data.assign(pix.get(), pix.get() + size_t(w) * h * 3);
+  return Status::Ok();
+}
+
+Status WritePfm(const std::string& path, const float* data, int w, int h, int channels) {
+  if (channels != 1 && channels != 3)
+    return Status::Error(strformat("PFM '%s': %d channels (expected 1 or 3)", path.c_str(), channels));
+  if (w <= 0 || h <= 0 || !data) return Status::Error(strformat("PFM '%s': empty image %dx%d", path.c_str(), w, h));
+  std::string out = strformat("%s\n%d %d\n-1.0\n", channels == 1 ? "Pf" : "PF", w, h);
+  const size_t row = size_t(w) * channels;
+  for (int y = h - 1; y >= 0; --y)  // bottom to top, little endian (x86)
+    out.append(reinterpret_cast<const char*>(data + size_t(y) * row), row * sizeof(float));
+  return WriteFileAtomic(path, out);
+}
+
+Status ReadPfm(const std::string& path, ImageF* out) {
+  std::string bytes;
+  SURE_CORE_RETURN_IF_ERROR(ReadFileToString(path, &bytes));
+  // Header: three whitespace-separated tokens after the magic, then exactly one whitespace byte.
+  size_t pos = 0;
+  auto token = [&]() {
+    while (pos < bytes.size() && std::isspace(static_cast<unsigned char>(bytes[pos]))) ++pos;
+    const size_t b = pos;
+    while (pos < bytes.size() && !std::isspace(static_cast<unsigned char>(bytes[pos]))) ++pos;
+    return bytes.substr(b, pos - b);
+  };
+  const std::string magic = token(), ws = token(), hs = token(), ss = token();
+  if (magic != "Pf" && magic != "PF")
+    return Status::Error(strformat("'%s' is not a PFM file (magic '%s', expected Pf or PF)", path.c_str(),
+                                   magic.substr(0, 8).c_str()));
+  char* e1;
+  char* e2;
+  char* e3;
+  const long w = std::strtol(ws.c_str(), &e1, 10), h = std::strtol(hs.c_str(), &e2, 10);
+  const double scale = std::strtod(ss.c_str(), &e3);
+  if (*e1 || *e2 || *e3 || w <= 0 || h <= 0 || w > (1 << 16) || h > (1 << 16) || scale == 0 || !std::isfinite(scale))
+    return Status::Error(strformat("'%s': bad PFM header (size '%s x %s', scale '%s')", path.c_str(), ws.c_str(),
+                                   hs.c_str(), ss.c_str()));
+  ++pos;  // the single whitespace byte after the scale
+  const int channels = magic == "PF" ? 3 : 1;
+  const size_t row = size_t(w) * channels, need = row * size_t(h) * sizeof(float);
+  if (bytes.size() < pos + need)
+    return Status::Error(strformat("'%s': truncated PFM (%zu data bytes, expected %zu)", path.c_str(),
+                                   bytes.size() - std::min(bytes.size(), pos), need));
+  out->w = int(w);
+  out->h = int(h);
+  out->channels = channels;
+  out->data.resize(row * size_t(h));
+  const bool swap = scale > 0;  // big endian file
+  for (long y = 0; y < h; ++y) {
+    const char* src = bytes.data() + pos + size_t(h - 1 - y) * row * sizeof(float);
+    float* dst = out->data.data() + size_t(y) * row;
+    std::memcpy(dst, src, row * sizeof(float));
+    if (swap)
+      for (size_t k = 0; k < row; ++k) {
+        uint32_t v;
+        std::memcpy(&v, dst + k, 4);
+        v = __builtin_bswap32(v);
+        std::memcpy(dst + k, &v, 4);
+      }
+  }
+  return Status::Ok();
+}
+
+}  // namespace sure::core

@@ -1,0 +1,37 @@
+// Images: 16-bit greyscale PNG (depth maps; written by a minimal encoder: stored deflate blocks, CRC-32, Adler-32,
+// no zlib), 8-bit RGB from any format stb_image decodes (JPEG, PNG), and PFM float maps ("Pf" grey / "PF" RGB,
+// rows bottom to top, negative scale = little endian). Writers are atomic.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "surecore/status.h"
+
+namespace sure::core {
+
+struct Image16 {  // one channel, row-major
+  int w = 0, h = 0;
+  std::vector<uint16_t> data;
+};
+
+struct ImageRgb8 {  // interleaved RGB, row-major
+  int w = 0, h = 0;
+  std::vector<uint8_t> data;
+};
+
+struct ImageF {  // channels 1 or 3, interleaved, row-major top to bottom
+  int w = 0, h = 0, channels = 1;
+  std::vector<float> data;
+};
+
+std::string EncodePng16(const uint16_t* data, int w, int h);
+Status WritePng16(const std::string& path, const uint16_t* data, int w, int h);
+Status ReadPng16(const std::string& path, Image16* out);  // rejects 8-bit and multi-channel files
+Status ReadImageRgb8(const std::string& path, ImageRgb8* out);
+
+Status WritePfm(const std::string& path, const float* data, int w, int h, int channels);
+Status ReadPfm(const std::string& path, ImageF* out);
+
+}  // namespace sure::core

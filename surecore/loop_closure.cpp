@@ -1,0 +1,166 @@
+#include "surecore/loop_closure.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "surecore/status.h"
+
+namespace sure::core {
+namespace {
+
+Eigen::VectorXf normalized_or_empty(const Eigen::VectorXf& d) {
+  if (d.size() == 0 || !d.allFinite()) return {};
+  const float n = d.norm();
+  if (!(n > 0)) return {};
+  return d / n;
+}
+
+// Per-query selection: sort by similarity, NMS over the match index, keep top_k.
+std::vector<LoopCandidate> select(std::vector<LoopCandidate> c, const RetrievalConfig& cfg) {
+  std::sort(c.begin(), c.end(), [](const LoopCandidate& a, const LoopCandidate& b) {
+    return a.similarity != b.similarity ? a.similarity > b.similarity : a.match < b.match;
+  });
+  std::vector<LoopCandidate> kept;
+  for (const LoopCandidate& x : c) {
+    if (int(kept.size()) >= cfg.top_k) break;
+    bool suppressed = false;
+    for (const LoopCandidate& k : kept)
+      suppressed = suppressed || std::abs(k.match - x.match) <= cfg.nms_radius;
+    if (!suppressed) kept.push_back(x);
+  }
+  return kept;
+}
+
+}  // namespace
+
+double CosineSimilarity(const Eigen::VectorXf& a, const Eigen::VectorXf& b) {
+  if (a.size() == 0 || a.size() != b.size()) return 0.0;
+  const double na = a.norm(), nb = b.norm();
+  if (!(na > 0) || !(nb > 0)) return 0.0;
+  return double(a.dot(b)) / (na * nb);
+}
+
+std::vector<LoopCandidate> LoopRetriever::Query(int frame, const Eigen::VectorXf& descriptor) const {
+  const Eigen::VectorXf q = normalized_or_empty(descriptor);
+  std::vector<LoopCandidate> c;
+  if (q.size() == 0) return c;
+  for (size_t k = 0; k < frames_.size(); ++k) {
+    if (frame - frames_[k] <= cfg_.min_gap || descriptors_[k].size() != q.size()) continue;
+    const double s = double(q.dot(descriptors_[k]));
+    if (s >= cfg_.min_similarity) c.push_back({frame, frames_[k], s});
+  }
+  return select(std::move(c), cfg_);
+}
+
+void LoopRetriever::Add(int frame, const Eigen::VectorXf& descriptor) {
+  Eigen::VectorXf d = normalized_or_empty(descriptor);
+  if (d.size() == 0) return;
+  frames_.push_back(frame);
+  descriptors_.push_back(std::move(d));
+}
+
+std::vector<LoopCandidate> RetrieveLoops(const std::vector<Eigen::VectorXf>& descriptors,
+                                         const RetrievalConfig& cfg) {
+  LoopRetriever r(cfg);
+  std::vector<LoopCandidate> all;
+  for (int k = 0; k < int(descriptors.size()); ++k) {
+    const std::vector<LoopCandidate> c = r.Query(k, descriptors[k]);
+    all.insert(all.end(), c.begin(), c.end());
+    r.Add(k, descriptors[k]);
+  }
+  std::sort(all.begin(), all.end(), [](const LoopCandidate& a, const LoopCandidate& b) {
+    return a.similarity != b.similarity ? a.similarity > b.similarity
+                                        : (a.query != b.query ? a.query < b.query : a.match < b.match);
+  });
+  std::vector<LoopCandidate> kept;
+  for (const LoopCandidate& x : all) {
+    bool suppressed = false;
+    for (const LoopCandidate& k : kept)
+      suppressed = suppressed || (std::abs(k.query - x.query) <= cfg.nms_radius &&
+                                  std::abs(k.match - x.match) <= cfg.nms_radius);
+    if (!suppressed) kept.push_back(x);
+  }
+  return kept;
+}
+
+Eigen::VectorXf ThumbnailDescriptor(const uint8_t* rgb, int w, int h, int size) {
+  if (!rgb || w < size || h < size || size <= 0) return {};
+  Eigen::VectorXf d = Eigen::VectorXf::Zero(size * size);
+  for (int cy = 0; cy < size; ++cy)
+    for (int cx = 0; cx < size; ++cx) {
+      const int x0 = cx * w / size, x1 = (cx + 1) * w / size, y0 = cy * h / size, y1 = (cy + 1) * h / size;
+      double sum = 0.0;
+      for (int y = y0; y < y1; ++y)
+        for (int x = x0; x < x1; ++x) {
+          const uint8_t* p = rgb + (size_t(y) * w + x) * 3;
+          sum += 0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2];
+        }
+      d[cy * size + cx] = float(sum / double((x1 - x0) * (y1 - y0)));
+    }
+  d.array() -= d.mean();
+  const float n = d.norm();
+  if (!(n > 0)) return {};
+  return d / n;
+}
+
+Eigen::VectorXf ColorHistogramDescriptor(const uint8_t* rgb, int w, int h, int bins, int grid) {
+  if (!rgb || w < grid || h < grid || bins <= 0 || grid <= 0) return {};
+  const int per_cell = bins * bins * bins;
+  Eigen::VectorXf d = Eigen::VectorXf::Zero(per_cell * grid * grid);
+  for (int y = 0; y < h; y += 2)
+    for (int x = 0; x < w; x += 2) {
+      const uint8_t* p = rgb + (size_t(y) * w + x) * 3;
+      const int cell = (y * grid / h) * grid + (x * grid / w);
+      const int bin = ((p[0] * bins) >> 8) * bins * bins + ((p[1] * bins) >> 8) * bins + ((p[2] * bins) >> 8);
+      d[cell * per_cell + bin] += 1.0f;
+    }
+  d = d.array().sqrt();
+  d.array() -= d.mean();
+  const float n = d.norm();
+  if (!(n > 0)) return {};
+  return d / n;
+}
+
+LoopMeasurement MeasurementFromIcp(int i, int j, const IcpResult& icp) {
+  LoopMeasurement m;
+  m.i = i;
+  m.j = j;
+  m.i_T_j = Sim3(icp.target_T_source);
+  m.inliers = icp.converged ? icp.inliers : 0;
+  m.inlier_ratio = icp.inlier_ratio;
+  m.rmse = icp.rmse;
+  m.min_eigenvalue = icp.min_eigenvalue;
+  return m;
+}
+
+LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, const LoopVerifyConfig& cfg) {
+  LoopDecision d;
+  const bool finite =
+      m.i_T_j.R.allFinite() && m.i_T_j.t.allFinite() && std::isfinite(m.i_T_j.s) && m.i_T_j.s > 0;
+  const double jump = finite ? so3_log(i_T_j_estimate.R.transpose() * m.i_T_j.R).norm() : 0.0;
+  if (!finite)
+    d.reason = "non-finite measurement";
+  else if (m.inliers < cfg.min_inliers)
+    d.reason = strformat("too few inliers (%d < %d)", m.inliers, cfg.min_inliers);
+  else if (m.inlier_ratio < cfg.min_inlier_ratio)
+    d.reason = strformat("inlier ratio %.3f < %.3f", m.inlier_ratio, cfg.min_inlier_ratio);
+  else if (m.rmse > cfg.max_rmse)
+    d.reason = strformat("inlier RMSE %.4f > %.4f", m.rmse, cfg.max_rmse);
+  else if (m.min_eigenvalue < cfg.min_eigenvalue)
+    d.reason =
+        strformat("degenerate geometry (eigenvalue %.2e < %.2e)", m.min_eigenvalue, cfg.min_eigenvalue);
+  else if (jump > cfg.max_rotation_jump)
+    d.reason =
+        strformat("rotation disagrees with the estimate by %.3f rad > %.3f", jump, cfg.max_rotation_jump);
+  else if (const double dt = (m.i_T_j.t - i_T_j_estimate.t).norm(); dt > cfg.max_translation_jump)
+    d.reason =
+        strformat("translation disagrees with the estimate by %.3f > %.3f", dt, cfg.max_translation_jump);
+  if (!d.reason.empty()) return d;
+  d.accepted = true;
+  d.reason = "accepted";
+  const double w = cfg.weight_scale * std::sqrt(double(m.inliers) / cfg.weight_inlier_unit);
+  d.edge = {m.i, m.j, m.i_T_j, IsotropicInformation(w)};
+  return d;
+}
+
+}  // namespace sure::core

@@ -1,0 +1,84 @@
+// Loop closure (§6): retrieval of revisit candidates over per-frame global descriptors, and verification of a
+// measured relative Sim(3) between the two ends into a weighted pose-graph edge.
+//   retrieval:    cosine similarity of L2-normalised descriptors; candidates j of query i need |i − j| >
+//   min_gap
+//                 and similarity ≥ min_similarity; per query the best top_k after NMS (a candidate is dropped
+//                 when a better kept one lies within nms_radius frames); offline, NMS also runs across
+//                 queries (a pair (i, j) is dropped when a better kept pair has |Δi| ≤ r and |Δj| ≤ r).
+//   verification: the measurement (backbone window or ICP between the two frames' depth maps) must be
+//   supported
+//                 by enough inliers, a sufficient inlier ratio, a small RMSE and well-conditioned geometry,
+//                 and must not rotate away from the current estimate by more than max_rotation_jump; weight
+//                 0.01 · sqrt(inliers / 24) (HorizonStream), information w · I.
+// Descriptors may come from the backbone (pooled early DINO tokens); ThumbnailDescriptor is a model-free
+// stand-in.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "surecore/config.h"
+#include "surecore/icp.h"
+#include "surecore/lie.h"
+#include "surecore/pose_graph.h"
+
+namespace sure::core {
+
+struct LoopCandidate {
+  int query = 0, match = 0;  // match < query
+  double similarity = 0.0;
+};
+
+// Online retrieval: keeps the normalised descriptors of all frames added so far.
+class LoopRetriever {
+ public:
+  explicit LoopRetriever(const RetrievalConfig& config) : cfg_(config) {}
+  // Candidates for `frame` among the frames added before it (best first). Does not add it.
+  std::vector<LoopCandidate> Query(int frame, const Eigen::VectorXf& descriptor) const;
+  // Adds the descriptor of `frame` (frames in increasing order; an empty or non-finite descriptor is
+  // skipped).
+  void Add(int frame, const Eigen::VectorXf& descriptor);
+  size_t size() const { return frames_.size(); }
+
+ private:
+  RetrievalConfig cfg_;
+  std::vector<int> frames_;
+  std::vector<Eigen::VectorXf> descriptors_;
+};
+
+// Offline retrieval over all frames (descriptor k belongs to frame k), with NMS across queries. Best first.
+std::vector<LoopCandidate> RetrieveLoops(const std::vector<Eigen::VectorXf>& descriptors,
+                                         const RetrievalConfig& config);
+
+double CosineSimilarity(const Eigen::VectorXf& a, const Eigen::VectorXf& b);  // 0 for empty / zero vectors
+
+// Model-free global descriptor: grey thumbnail (size × size box-filtered cells, rgb interleaved), zero mean,
+// unit norm. Robust to small viewpoint changes, not to large ones; for tests and model-free runs.
+Eigen::VectorXf ThumbnailDescriptor(const uint8_t* rgb, int w, int h, int size = 16);
+// Model-free global descriptor: joint RGB histogram (bins³ per cell) on a grid × grid split of the image,
+// square root (Hellinger), zero mean, unit norm. Tolerates the rotations and shifts of a revisit better than
+// a thumbnail.
+Eigen::VectorXf ColorHistogramDescriptor(const uint8_t* rgb, int w, int h, int bins = 4, int grid = 2);
+
+struct LoopMeasurement {
+  int i = 0, j = 0;  // the loop joins frames i (older) and j
+  Sim3 i_T_j;        // measured T_i^{-1} T_j
+  int inliers = 0;
+  double inlier_ratio = 0.0;
+  double rmse = 0.0;
+  double min_eigenvalue = 1.0;  // conditioning of the measurement (1 when unknown)
+};
+
+LoopMeasurement MeasurementFromIcp(int i, int j, const IcpResult& icp);  // ICP with target = i, source = j
+
+struct LoopDecision {
+  bool accepted = false;
+  std::string reason;  // why it was rejected, or "accepted"
+  PoseGraphEdge edge;  // valid when accepted
+};
+
+LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, const LoopVerifyConfig& config);
+
+}  // namespace sure::core
