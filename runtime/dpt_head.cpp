@@ -41,10 +41,11 @@ void linspace_f32(double start_d, double end_d, int n, float* out) {
 }
 
 // 0.1·UVpos(C) on an h×w map for an image of aspect W/H (heads/utils.py: create_uv_grid,
-// position_grid_to_embed), HWC: pos[(y·w + x)·C + c] with c in [sin(xω) | cos(xω) | sin(yω) | cos(yω)], C/4
-// each, ω_m = 100^(−m/(C/4)). Grid in fp32 (linspace), sin/cos in double, cast to fp32, times 0.1f (as the
-// fp32 tensor ops do).
-void uv_pos_embed(int h, int w, int channels, double aspect, std::vector<float>* out) {
+// position_grid_to_embed): channel c of pixel (y, x) is [sin(xω) | cos(xω) | sin(yω) | cos(yω)], C/4 each,
+// ω_m = 100^(−m/(C/4)). Grid in fp32 (linspace), sin/cos in double, cast to fp32, times 0.1f (as the fp32
+// tensor ops do). Separable: px [w, C/2] holds the x half of each pixel, py [h, C/2] the y half.
+void uv_pos_tables(int h, int w, int channels, double aspect, std::vector<float>* px,
+                   std::vector<float>* py) {
   const double diag = std::sqrt(aspect * aspect + 1.0);
   const double span_x = aspect / diag, span_y = 1.0 / diag;
   std::vector<float> xs(w), ys(h);
@@ -53,19 +54,48 @@ void uv_pos_embed(int h, int w, int channels, double aspect, std::vector<float>*
   const int q = channels / 4;
   std::vector<double> omega(q);
   for (int m = 0; m < q; ++m) omega[m] = 1.0 / std::pow(kPosOmega0, double(m) / double(q));
+  auto fill = [&](const std::vector<float>& pos, std::vector<float>* t) {
+    t->resize(pos.size() * 2 * q);
+    for (size_t i = 0; i < pos.size(); ++i) {
+      for (int m = 0; m < q; ++m) {
+        const double a = double(pos[i]) * omega[m];
+        (*t)[i * 2 * q + m] = float(std::sin(a)) * kPosRatio;
+        (*t)[i * 2 * q + q + m] = float(std::cos(a)) * kPosRatio;
+      }
+    }
+  };
+  fill(xs, px);
+  fill(ys, py);
+}
+
+// Dense HWC table [h, w, C] (for the small per-layer maps, used as a GEMM epilogue residual).
+void uv_pos_embed(int h, int w, int channels, double aspect, std::vector<float>* out) {
+  std::vector<float> px, py;
+  uv_pos_tables(h, w, channels, aspect, &px, &py);
+  const int half = channels / 2;
   out->resize(size_t(h) * w * channels);
   for (int y = 0; y < h; ++y) {
     for (int x = 0; x < w; ++x) {
       float* p = out->data() + (size_t(y) * w + x) * channels;
-      for (int m = 0; m < q; ++m) {
-        const double ax = double(xs[x]) * omega[m], ay = double(ys[y]) * omega[m];
-        p[m] = float(std::sin(ax)) * kPosRatio;
-        p[q + m] = float(std::cos(ax)) * kPosRatio;
-        p[2 * q + m] = float(std::sin(ay)) * kPosRatio;
-        p[3 * q + m] = float(std::cos(ay)) * kPosRatio;
-      }
+      std::copy(px.begin() + size_t(x) * half, px.begin() + size_t(x + 1) * half, p);
+      std::copy(py.begin() + size_t(y) * half, py.begin() + size_t(y + 1) * half, p + half);
     }
   }
+}
+
+// x [h, w, C] += 0.1·UVpos from the separable tables, rows in parallel.
+void add_uv_pos(float* x, int h, int w, int channels, const std::vector<float>& px,
+                const std::vector<float>& py, int threads) {
+  const int half = channels / 2;
+  kernels::parallel_for(h, threads, [&](int64_t y) {
+    const float* ry = py.data() + y * half;
+    for (int xx = 0; xx < w; ++xx) {
+      float* p = x + (y * w + xx) * channels;
+      const float* rx = px.data() + int64_t(xx) * half;
+      for (int c = 0; c < half; ++c) p[c] = p[c] + rx[c];
+      for (int c = 0; c < half; ++c) p[half + c] = p[half + c] + ry[c];
+    }
+  });
 }
 
 void relu_inplace(float* x, int64_t n) {
@@ -132,15 +162,15 @@ struct DptWorkspace::Buffers {
   std::array<std::vector<float>, 4> resized;  // after resize_layers (index 2 unused: identity)
   std::array<std::vector<float>, 4> rn;       // l_k [h_k, w_k, F]
   std::array<std::vector<float>, 4> pos;      // 0.1·UVpos(C_k) at [ph, pw]
-  std::vector<float> pos_out;                 // 0.1·UVpos(C1) at [H, W]
+  std::vector<float> pos_out_x, pos_out_y;    // 0.1·UVpos(C1) at [H, W], separable: [W, C1/2], [H, C1/2]
   std::vector<float> t0, t1;                  // fusion scratch at the largest fusion input (l1)
   std::vector<float> big0, big1;              // fusion outputs up to [fh, fw, F]
   std::vector<float> full;                    // [H, W, C1]
   std::vector<float> hidden;                  // [H, W, head_hidden]
   std::vector<float> out2;                    // [H, W, output_dim]
   int64_t bytes() const {
-    int64_t n = int64_t(norm.size() + pos_out.size() + t0.size() + t1.size() + big0.size() + big1.size() +
-                        full.size() + hidden.size() + out2.size());
+    int64_t n = int64_t(norm.size() + pos_out_x.size() + pos_out_y.size() + t0.size() + t1.size() +
+                        big0.size() + big1.size() + full.size() + hidden.size() + out2.size());
     for (int k = 0; k < 4; ++k)
       n += int64_t(proj[k].size() + resized[k].size() + rn[k].size() + pos[k].size());
     return n * int64_t(sizeof(float));
@@ -174,7 +204,7 @@ void DptWorkspace::reserve(const DptHead& head, int ph, int pw) {
     b.rn[k].assign(size_t(s.h[k]) * s.w[k] * F, 0.0f);
     uv_pos_embed(ph, pw, ck, aspect, &b.pos[k]);
   }
-  uv_pos_embed(s.H, s.W, C1, aspect, &b.pos_out);
+  uv_pos_tables(s.H, s.W, C1, aspect, &b.pos_out_x, &b.pos_out_y);
   const size_t lvl = size_t(s.h[0]) * s.w[0] * F;  // largest fusion input (l1)
   const size_t big = size_t(s.fh) * s.fw * F;
   b.t0.assign(lvl, 0.0f);
@@ -393,7 +423,7 @@ const float* DptHead::trunk(const float* const layers[4], int ph, int pw, DptWor
   const int C1 = c.out_conv1_channels();
   kernels::conv2d(W.out_conv1, b.big1.data(), s.fh, s.fw, b.big0.data(), Act::none, threads);
   kernels::resize_bilinear_align_corners(b.big0.data(), s.fh, s.fw, C1, b.full.data(), s.H, s.W, threads);
-  add_inplace_threaded(b.full.data(), b.pos_out.data(), int64_t(s.H) * s.W * C1, threads);
+  add_uv_pos(b.full.data(), s.H, s.W, C1, b.pos_out_x, b.pos_out_y, threads);
   return b.full.data();
 }
 
