@@ -2,6 +2,7 @@
 //   input_decoded.png (PIL's JPEG pixels) -> crop mode 518 -> must equal expected_518.png bit-exactly;
 //   input.jpg (our stb decoder) -> crop mode 518 -> only the JPEG decoder's difference remains (reported).
 #include <doctest/doctest.h>
+#include <stb_image_write.h>
 
 #include <cmath>
 #include <cstdio>
@@ -184,4 +185,65 @@ TEST_CASE("preprocess: input.jpg -> expected_518.png differs only by the JPEG de
   constexpr int kJpegDecoderTolerance = 16;
   CHECK(dec_max <= kJpegDecoderTolerance);
   CHECK(out_max <= kJpegDecoderTolerance);
+}
+
+TEST_CASE("image: EXIF orientation tag read from a JPEG APP1 segment (both byte orders)") {
+  // SOI, APP1 "Exif\0\0" + TIFF header + IFD0 with one entry (0x0112 SHORT = value), EOI.
+  auto make = [](bool le, int value) {
+    std::vector<uint8_t> t =
+        le ? std::vector<uint8_t>{'I', 'I', 0x2A,           0, 8, 0, 0, 0, 1, 0, 0x12, 0x01, 3, 0, 1, 0,
+                                  0,   0,   uint8_t(value), 0, 0, 0, 0, 0, 0, 0}
+           : std::vector<uint8_t>{'M', 'M', 0, 0x2A,           0, 0, 0, 8, 0, 1, 0x01, 0x12, 0, 3, 0, 0,
+                                  0,   1,   0, uint8_t(value), 0, 0, 0, 0, 0, 0};
+    std::vector<uint8_t> j = {0xFF, 0xD8, 0xFF, 0xE1};
+    const size_t len = 2 + 6 + t.size();
+    j.push_back(uint8_t(len >> 8));
+    j.push_back(uint8_t(len & 0xFF));
+    for (char c : std::string("Exif\0\0", 6)) j.push_back(uint8_t(c));
+    j.insert(j.end(), t.begin(), t.end());
+    j.push_back(0xFF);
+    j.push_back(0xD9);
+    return j;
+  };
+  for (bool le : {true, false}) {
+    CAPTURE(le);
+    for (int v : {1, 3, 6, 8}) {
+      const auto j = make(le, v);
+      CHECK(jpeg_exif_orientation(j.data(), j.size()) == v);
+    }
+    auto bad = make(le, 9);  // out of range -> 1
+    CHECK(jpeg_exif_orientation(bad.data(), bad.size()) == 1);
+    auto cut = make(le, 6);
+    cut.resize(20);  // truncated segment -> 1, no overread
+    CHECK(jpeg_exif_orientation(cut.data(), cut.size()) == 1);
+  }
+  const uint8_t png_sig[8] = {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A};
+  CHECK(jpeg_exif_orientation(png_sig, sizeof png_sig) == 1);
+}
+
+TEST_CASE("image: RGBA PNG is composited over white like Pillow's alpha_composite; grey+alpha drops alpha") {
+  // 4 pixels: (colour, alpha) = (0, 0), (0, 128), (200, 255), (100, 64).
+  const uint8_t rgba[16] = {0, 0, 0, 0, 0, 0, 0, 128, 200, 10, 20, 255, 100, 100, 100, 64};
+  std::vector<uint8_t> png;
+  auto sink = [](void* ctx, void* data, int size) {
+    auto* v = static_cast<std::vector<uint8_t>*>(ctx);
+    v->insert(v->end(), static_cast<uint8_t*>(data), static_cast<uint8_t*>(data) + size);
+  };
+  REQUIRE(stbi_write_png_to_func(sink, &png, 4, 1, 4, rgba, 16) != 0);
+  ImageU8 img;
+  REQUIRE(decode_image(png.data(), png.size(), "rgba.png", &img).ok());
+  REQUIRE(img.width == 4);
+  // Fully transparent -> white; opaque -> unchanged.
+  CHECK(img.pixel(0, 0)[0] == 255);
+  CHECK(img.pixel(2, 0)[0] == 200);
+  CHECK(img.pixel(2, 0)[1] == 10);
+  // Partial alpha: c·a/255 + 255·(1 − a/255), rounded (Pillow's 7-bit fixed point: 127 for (0, 128)).
+  CHECK(img.pixel(1, 0)[0] == 127);
+  CHECK(std::abs(int(img.pixel(3, 0)[2]) - int(std::lround(100.0 * 64 / 255 + 255.0 * 191 / 255))) <= 1);
+  const uint8_t la[4] = {50, 0, 90, 128};
+  png.clear();
+  REQUIRE(stbi_write_png_to_func(sink, &png, 2, 1, 2, la, 4) != 0);
+  REQUIRE(decode_image(png.data(), png.size(), "la.png", &img).ok());
+  CHECK(img.pixel(0, 0)[0] == 50);  // PIL LA -> RGB ignores alpha
+  CHECK(img.pixel(1, 0)[2] == 90);
 }
