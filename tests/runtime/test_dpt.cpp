@@ -108,3 +108,39 @@ TEST_CASE("dpt: a wrong-architecture or incomplete weights source is a clear err
   CHECK_FALSE(st.ok());
   CHECK(st.message().find("refinenet2.resConfUnit1.conv2.bias") != std::string::npos);
 }
+
+TEST_CASE(
+    "dpt: a token row stride wider than dim_in gives the same result; workspace reuse across resolutions") {
+  if (!test::have_shared("golden/lingbot-tiny-a/expected.safetensors")) return;
+  const WeightsFile* wf = test::tiny_heads_weights(false);
+  REQUIRE(wf);
+  DptHead head;
+  REQUIRE(DptHead::load(*wf, "depth_head.", wf->arch(), &head).ok());
+  const DptConfig& c = head.config();
+  test::ExpectedTensors e;
+  REQUIRE(e.open((test::shared_dir() / "golden/lingbot-tiny-a/expected.safetensors").string()));
+  const int ph = 12, pw = 16, P = c.patch_start + ph * pw;
+  const int64_t ld = c.dim_in + 24;
+  std::vector<std::vector<float>> dense(4), wide(4);
+  for (int k = 0; k < 4; ++k) {
+    dense[k] = e.get("frame011.agg_out." + std::to_string(k));
+    wide[k].assign(size_t(P) * ld, 1e30f);  // padding that must never be read
+    for (int t = 0; t < P; ++t)
+      std::copy(dense[k].begin() + int64_t(t) * c.dim_in, dense[k].begin() + int64_t(t + 1) * c.dim_in,
+                wide[k].begin() + t * ld);
+  }
+  const float* ld0[4] = {dense[0].data(), dense[1].data(), dense[2].data(), dense[3].data()};
+  const float* ldw[4] = {wide[0].data(), wide[1].data(), wide[2].data(), wide[3].data()};
+  const size_t hw = size_t(14 * ph) * 14 * pw;
+  std::vector<float> d0(hw), c0(hw), d1(hw), c1(hw);
+  DptWorkspace ws;
+  head.forward(ld0, ph, pw, ws, d0.data(), c0.data(), 2);
+  // A smaller resolution in between (the top-left 6×8 patches as a frame of its own), then back.
+  std::vector<float> small(d0.size()), smallc(d0.size());
+  head.forward(ld0, 6, 8, ws, small.data(), smallc.data(), 2);
+  head.forward(ldw, ph, pw, ws, d1.data(), c1.data(), 2, ld);
+  CHECK(std::memcmp(d0.data(), d1.data(), hw * sizeof(float)) == 0);
+  CHECK(std::memcmp(c0.data(), c1.data(), hw * sizeof(float)) == 0);
+  CHECK(head.flops(ph, pw) > 0);
+  std::printf("dpt tiny-a at 168x224: %.3f GFLOP per frame\n", double(head.flops(ph, pw)) / 1e9);
+}
