@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "surecore/lie.h"
+
 namespace sure::core {
 
 namespace {
@@ -35,6 +37,10 @@ FrameReport Corrector::AddFrame(const FrameInput& in) {
   if (!FinitePose(in.world_T_cam)) {
     e.raw_world_T_cam = prev_raw;
     rep.pose_replaced = true;
+  } else {
+    // Edges use T^{-1} = [R^T | −R^T t]; a slightly non-orthonormal input rotation (e.g. poses printed with 7
+    // digits) would make the re-chained edges drift, so the rotation is projected onto SO(3) first.
+    e.raw_world_T_cam.linear() = so3_orthonormalize(in.world_T_cam.linear());
   }
   if (frame > 0) {
     const Eigen::Isometry3d prev_T_cur = prev_raw.inverse() * e.raw_world_T_cam;
@@ -100,6 +106,13 @@ FrameReport Corrector::AddFrame(const FrameInput& in) {
       for (const auto& [id, d] : recent_)
         if (id == rep.keyframe.midpoint && d.data) keyframe_depths_[id] = d;
     }
+    if (rep.keyframe.window_due) {
+      std::vector<StoredDepth>& pin = pinned_[rep.keyframe.window];
+      for (int id : rep.keyframe.window) {
+        auto it = keyframe_depths_.find(id);
+        pin.push_back(it != keyframe_depths_.end() ? it->second : StoredDepth{});
+      }
+    }
     while (static_cast<int>(keyframe_depths_.size()) > std::max(1, cfg_.corrector.keyframe_depth_cache))
       keyframe_depths_.erase(keyframe_depths_.begin());
   }
@@ -142,6 +155,11 @@ WindowReport Corrector::AddWindow(const WindowInput& in) {
       stream_c[k] = edges_[id].raw_world_T_cam.translation();
       auto it = keyframe_depths_.find(id);
       if (it != keyframe_depths_.end()) stream[k] = it->second;
+    }
+    if (auto pin = pinned_.find(in.frame_ids); pin != pinned_.end()) {
+      for (int k = 0; k < n; ++k)
+        if (pin->second[k].data) stream[k] = pin->second[k];
+      pinned_.erase(pin);
     }
   }
   std::vector<DepthMap> s_maps, w_maps;

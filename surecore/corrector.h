@@ -105,6 +105,8 @@ class Corrector {
   mutable std::mutex mu_;
   std::vector<Edge> edges_;
   std::map<int, StoredDepth> keyframe_depths_;
+  std::map<std::vector<int>, std::vector<StoredDepth>>
+      pinned_;                        // stream depths of requested, unanswered windows
   std::vector<ScaleAnchor> anchors_;  // sorted by frame
 };
 
