@@ -1,13 +1,17 @@
 # apps/: the executables. Each subcommand lives in its own file and registers itself (apps/command.h).
 file(GLOB SURE_SUREMAP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/suremap/*.cpp)
+if(NOT SURE_BENCH)
+  list(FILTER SURE_SUREMAP_SOURCES EXCLUDE REGEX "/bench_[^/]*\\.cpp$")
+endif()
 file(GLOB SURE_SUREW_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/surew/*.cpp)
 add_library(sure_cli STATIC command.cpp)
 target_link_libraries(sure_cli PUBLIC sure_flags)
 
 add_executable(suremap ${SURE_SUREMAP_SOURCES})
 target_link_libraries(suremap PRIVATE sure_cli sure_runtime sure_core sure_kernels)
-if(SURE_BENCH)
-  target_compile_definitions(suremap PRIVATE SURE_WITH_BENCH=1)
+if(SURE_STATIC)
+  # A static executable cannot dlopen OpenBLAS for the benchmark's side-by-side comparison.
+  target_compile_definitions(suremap PRIVATE SURE_STATIC_BUILD=1)
 endif()
 add_executable(surew ${SURE_SUREW_SOURCES})
 target_link_libraries(surew PRIVATE sure_cli sure_weights_tools sure_runtime)

@@ -53,6 +53,7 @@ struct OpenBlas {
   SetThreads set_threads = nullptr;
   const char* core = nullptr;
   OpenBlas() {
+#if !defined(SURE_STATIC_BUILD)
     unsetenv("OPENBLAS_CORETYPE");
     unsetenv("OPENBLAS_L2_SIZE");
     for (const char* name : {"libopenblas.so.0", "libopenblas.so"}) {
@@ -64,8 +65,11 @@ struct OpenBlas {
         break;
       }
     }
+#endif
   }
-  bool ok() const { return sgemm && set_threads; }
+  bool ok() const {
+    return sgemm && set_threads;
+  }
 };
 
 struct Row {
