@@ -19,7 +19,7 @@ Status KvCache::init(const KvCacheLimits& l) {
   v_.clear();
   mem_k_.clear();
   mem_v_.clear();
-  for (int i = 0; i < l.layers; ++i) {
+  for (int i = 0; i < stored_layers(); ++i) {
     // new[] without value-initialisation: the pages are only touched when a frame is written.
     k_.emplace_back(new uint8_t[slots() * frame_bytes]);
     v_.emplace_back(new uint8_t[slots() * frame_bytes]);
@@ -42,17 +42,19 @@ void KvCache::reset() {
 int64_t KvCache::bytes() const {
   const int64_t frame = static_cast<int64_t>(limits_.tokens_per_frame) * limits_.dim * elem();
   const int64_t mem = static_cast<int64_t>(memory_capacity_) * limits_.special * limits_.dim * elem();
-  return 2 * static_cast<int64_t>(limits_.layers) * (slots() * frame + mem);
+  return 2 * static_cast<int64_t>(stored_layers()) * (slots() * frame + mem);
 }
 
 int64_t KvCache::bytes_in_use() const {
   const int64_t frame = static_cast<int64_t>(limits_.tokens_per_frame) * limits_.dim * elem();
   const int64_t mem = static_cast<int64_t>(memory_frames_) * limits_.special * limits_.dim * elem();
-  return 2 * static_cast<int64_t>(limits_.layers) *
+  return 2 * static_cast<int64_t>(stored_layers()) *
          ((anchors_ + static_cast<int64_t>(window_.size())) * frame + mem);
 }
 
 Status KvCache::begin_step(int frames, bool keep, Step* st) {
+  if (limits_.share_layers && cached_ > 0)
+    return Status::Error("kv cache: a shared-layer cache runs one step only");
   *st = Step{};
   st->frames = frames;
   st->keep = keep;
@@ -101,6 +103,7 @@ void put(const float* src, int64_t ld, int rows, int dim, kernels::KvType type, 
 }  // namespace
 
 void KvCache::store(int layer, const Step& st, int i, const float* k, const float* v, int64_t ld) {
+  layer = store_index(layer);
   const int slot = st.slots[i];
   put(k, ld, limits_.tokens_per_frame, limits_.dim, limits_.type,
       const_cast<uint8_t*>(slot_ptr(k_[layer], slot)));
@@ -110,6 +113,7 @@ void KvCache::store(int layer, const Step& st, int i, const float* k, const floa
 
 void KvCache::evict(int layer, const Step& st) {
   if (st.evict_slot < 0) return;
+  layer = store_index(layer);
   const int64_t n = static_cast<int64_t>(limits_.special) * limits_.dim * elem();
   std::memcpy(mem_k_[layer].get() + st.memory_index * n, slot_ptr(k_[layer], st.evict_slot), n);
   std::memcpy(mem_v_[layer].get() + st.memory_index * n, slot_ptr(v_[layer], st.evict_slot), n);
@@ -117,6 +121,7 @@ void KvCache::evict(int layer, const Step& st) {
 
 int KvCache::segments(int layer, const Step& st, kernels::KvSegment* out) const {
   const int P = limits_.tokens_per_frame, C = limits_.dim;
+  layer = store_index(layer);
   int n = 0;
   auto frame_seg = [&](int slot, int64_t frames) {
     out[n++] = kernels::KvSegment{slot_ptr(k_[layer], slot), slot_ptr(v_[layer], slot), frames * P, C};

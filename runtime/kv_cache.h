@@ -17,8 +17,8 @@
 #include <memory>
 #include <vector>
 
-#include "runtime/status.h"
 #include "kernels/attention/attention.h"
+#include "runtime/status.h"
 
 namespace sure {
 
@@ -31,6 +31,9 @@ struct KvCacheLimits {
   int window = 64;           // k ≥ 1
   int max_frames = 1024;     // cached frames over the whole stream
   kernels::KvType type = kernels::KvType::f32;
+  // One layer's storage serves every layer: for a run of a single step (the full-attention window), where a
+  // layer's K/V are dead once its attention ran. Cuts the cache by a factor of `layers`.
+  bool share_layers = false;
 };
 
 class KvCache {
@@ -67,6 +70,8 @@ class KvCache {
   const uint8_t* slot_ptr(const std::unique_ptr<uint8_t[]>& base, int slot) const;
   int64_t elem() const { return limits_.type == kernels::KvType::bf16 ? 2 : 4; }
   int slots() const { return limits_.anchors + limits_.window + 1; }
+  int store_index(int layer) const { return limits_.share_layers ? 0 : layer; }
+  int stored_layers() const { return limits_.share_layers ? 1 : limits_.layers; }
 
   KvCacheLimits limits_;
   int memory_capacity_ = 0;                                // trajectory frames per layer

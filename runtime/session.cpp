@@ -60,6 +60,7 @@ Status StreamingSession::create(const Model& model, int height, int width, const
   l.window = o.window;
   l.max_frames = o.max_frames;
   l.type = o.precision == Precision::bf16 ? kernels::KvType::bf16 : kernels::KvType::f32;
+  l.share_layers = o.single_step;
   SURE_RETURN_IF_ERROR(s->cache_.init(l));
   *out = std::move(s);
   return Status::Ok();

@@ -35,6 +35,8 @@ struct SessionOptions {
   Precision precision = Precision::fp32;  // KV-cache storage; must equal the model's precision
   int max_frames = 1024;            // kept frames over the whole stream (the official 3D-RoPE table size)
   bool keep_intermediates = false;  // fill the FrameOutput fields marked "intermediates" (tests, debugging)
+  bool single_step =
+      false;  // the session runs phase 1 only (run_window): one layer's KV storage for all layers
 };
 
 struct FrameOutput {

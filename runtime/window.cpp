@@ -15,6 +15,7 @@ SessionOptions window_session_options(int frames, const WindowOptions& o) {
   s.precision = o.precision;
   s.max_frames = frames;
   s.keep_intermediates = o.keep_intermediates;
+  s.single_step = true;
   return s;
 }
 

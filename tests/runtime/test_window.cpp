@@ -84,3 +84,49 @@ TEST_CASE("window: runs on another thread while a streaming session continues on
 
 }  // namespace
 }  // namespace sure::test
+
+namespace sure::test {
+namespace {
+
+TEST_CASE(
+    "suremap infer: the CLI dump of lingbot-tiny-a (stream + --full-window) matches the official outputs") {
+  if (!have_shared(kTinyCase)) return;
+  const TinyCase& c = tiny_case();
+  REQUIRE_MESSAGE(c.error.empty(), c.error);
+  const auto exe = bin_dir() / "suremap";
+  if (!std::filesystem::exists(exe)) {
+    std::printf("SKIP: %s not built\n", exe.string().c_str());
+    return;
+  }
+  const auto out = tmp_dir("runtime-net") / "infer-dump.safetensors";
+  std::filesystem::remove(out);
+  std::string window;
+  for (int i : c.window_frames) window += (window.empty() ? "" : ",") + std::to_string(i);
+  const std::string cmd = exe.string() + " infer --model " + c.surew + " --frames " +
+                          (c.dir / "frames").string() + " --width " + std::to_string(c.frames[0].width) +
+                          " --scale-frames " + std::to_string(c.n) + " --window " + std::to_string(c.k) +
+                          " --keyframe-interval " + std::to_string(c.N) + " --full-window " + window +
+                          " --threads 2 --dump " + out.string() + " > /dev/null";
+  REQUIRE(std::system(cmd.c_str()) == 0);
+  std::map<std::string, GoldenTensor> got;
+  std::string err;
+  REQUIRE_MESSAGE(read_safetensors(out.string(), &got, &err), err);
+  for (const char* name : {"pose_enc", "depth", "depth_conf", "c2w", "intrinsics", "window_pose_enc",
+                           "window_depth", "window_depth_conf", "window_c2w", "window_intrinsics"}) {
+    CAPTURE(std::string(name));
+    REQUIRE(got.count(name));
+    CHECK(got.at(name).shape == c.expected.at(name).shape);
+    const double e = rel_max_err(got.at(name).data, c.expected.at(name).data);
+    MESSAGE("infer dump " << std::string(name) << ": " << e);
+    CHECK(e <= kOutputTol);
+  }
+  // Bad input: an empty folder is one clear error and a non-zero exit.
+  const auto empty = tmp_dir("runtime-net-empty");
+  const std::string bad = exe.string() + " infer --model " + c.surew + " --frames " + empty.string() +
+                          " --dump " + (empty / "x.safetensors").string() + " 2> /dev/null";
+  CHECK(std::system(bad.c_str()) != 0);
+  CHECK(!std::filesystem::exists(empty / "x.safetensors"));
+}
+
+}  // namespace
+}  // namespace sure::test
