@@ -1,0 +1,388 @@
+// suremap run: the online SURE-Map loop with the LingBot-Map runtime. Frame by frame: backbone streaming
+// (runtime/session.h), σ from the model's uncertainty head (or the consistency proxy, or none), then the
+// Pipeline (GN per edge, keyframes); a due keyframe window runs on one worker thread with full attention
+// (runtime/window.h, sharing the immutable Model) while streaming continues, and its result feeds the scale
+// recalibration when it completes (checked after every frame, waited for at the end).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <deque>
+#include <filesystem>
+#include <future>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "apps/command.h"
+#include "apps/suremap/ate.h"
+#include "apps/suremap/cli_util.h"
+#include "apps/suremap/consistency_uncertainty.h"
+#include "apps/suremap/file_formats.h"
+#include "apps/suremap/outputs.h"
+#include "apps/suremap/pipeline.h"
+#include "apps/suremap/progress.h"
+#include "kernels/parallel.h"
+#include "runtime/model.h"
+#include "runtime/preprocess.h"
+#include "runtime/session.h"
+#include "runtime/window.h"
+
+namespace sure::app {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+constexpr const char* kHelp =
+    "usage: suremap run --model M.surew --images DIR|LIST --out OUT [options]\n"
+    "  The online SURE-Map loop: LingBot-Map streaming, uncertainty-weighted GN per edge, keyframe-window\n"
+    "  full-attention inference on a worker thread feeding the scale recalibration, dense-point filtering.\n"
+    "  Images: a folder of .jpg/.jpeg/.png frames (sorted by name) or a text file listing one path per line\n"
+    "  (relative to the list's folder); the official crop-mode preprocessing.\n"
+    "  --width W               model input width (default 518)\n"
+    "  --scale-frames n        anchor frames run jointly in phase 1 (default 8)\n"
+    "  --window k              cached frames kept besides the anchors (default 64)\n"
+    "  --keyframe-interval N   every N-th streamed frame enters the KV cache (default 1)\n"
+    "  --precision fp32|bf16   aggregator precision (default fp32)\n"
+    "  --threads T             worker threads (default: all)\n"
+    "  --uncertainty auto|head|consistency|none   sigma source (auto: the head if the model has one, else\n"
+    "                          consistency = depth-reprojection residuals between consecutive frames)\n"
+    "  --no-windows            no keyframe-window inference (no scale recalibration)\n"
+    "  --allow-resize          resize frames whose size differs from the first one instead of failing\n"
+    "  --gt FILE               TUM ground truth with stamps = frame positions: ATE per stage in report.json\n"
+    "  --overwrite             write into a non-empty OUT\n"
+    "  --save-depth            also write OUT/depth/%06d.png (16-bit, value/1000 = model units)\n"
+    "  --save-uncertainty      also write OUT/uncertainty/%06d.png (colour-mapped sigma)\n"
+    "  --no-map                skip points.ply\n"
+    "  --json                  print report.json's summary on stdout\n"
+    "  --quiet                 no progress on stderr\n";
+
+Status ListImages(const std::string& src, std::vector<std::string>* files) {
+  std::error_code ec;
+  files->clear();
+  if (fs::is_directory(src, ec)) {
+    for (const auto& e : fs::directory_iterator(src, ec)) {
+      if (!e.is_regular_file()) continue;
+      std::string ext = e.path().extension().string();
+      std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+      if (ext == ".jpg" || ext == ".jpeg" || ext == ".png") files->push_back(e.path().string());
+    }
+    if (ec) return Status::Error("cannot list " + src + ": " + ec.message());
+    std::sort(files->begin(), files->end());
+    if (files->empty()) return Status::Error("no .jpg/.jpeg/.png images in " + src);
+    return Status::Ok();
+  }
+  if (!fs::is_regular_file(src, ec))
+    return Status::Error("--images " + src + " is neither a folder nor a list file");
+  std::string text;
+  SURE_RETURN_IF_ERROR(ReadFile(src, &text));
+  const fs::path base = fs::path(src).parent_path();
+  size_t pos = 0;
+  for (int lineno = 1; pos < text.size(); ++lineno) {
+    size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    std::string line = text.substr(pos, end - pos);
+    pos = end + 1;
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    fs::path p(line);
+    if (p.is_relative()) p = base / p;
+    if (!fs::is_regular_file(p, ec))
+      return Status::Error(strformat("%s:%d: no such image %s", src.c_str(), lineno, p.string().c_str()));
+    files->push_back(p.string());
+  }
+  if (files->empty()) return Status::Error("list " + src + " names no images");
+  return Status::Ok();
+}
+
+Eigen::Isometry3d ToIsometry(const std::array<float, 12>& c2w) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) T.linear()(r, c) = c2w[4 * r + c];
+    T.translation()[r] = c2w[4 * r + 3];
+  }
+  return T;
+}
+
+core::Pinhole ToPinhole(const std::array<float, 9>& K) {
+  return {K[0], K[4], K[2], K[5]};
+}
+
+enum class Sigma { head, consistency, none };
+
+struct WindowJob {
+  std::vector<int> frames;  // stream positions
+  std::future<std::pair<Status, WindowPrediction>> result;
+};
+
+int RunRun(int argc, char** argv) {
+  cli::Args args(argc, argv);
+  if (args.flag("help")) {
+    std::fputs(kHelp, stdout);
+    return 0;
+  }
+  const std::string model_path = args.get("model"), images = args.get("images"), out_dir = args.get("out"),
+                    gt_path = args.get("gt"), unc = args.get("uncertainty", "auto"),
+                    prec_s = args.get("precision", "fp32");
+  const bool overwrite = args.flag("overwrite"), json = args.flag("json"), quiet = args.flag("quiet"),
+             save_depth = args.flag("save-depth"), save_unc = args.flag("save-uncertainty"),
+             no_map = args.flag("no-map"), no_windows = args.flag("no-windows"),
+             allow_resize = args.flag("allow-resize"), loop_closure = args.flag("loop-closure");
+  SessionOptions so;
+  int width = 0;
+  if (!ParseInt(args.get("width", "518"), 14, 8192, &width))
+    return UsageError("run", "--width must be an integer >= 14");
+  if (!ParseInt(args.get("scale-frames", "8"), 1, 1024, &so.scale_frames))
+    return UsageError("run", "--scale-frames must be >= 1");
+  if (!ParseInt(args.get("window", "64"), 1, 1 << 20, &so.window))
+    return UsageError("run", "--window must be >= 1");
+  if (!ParseInt(args.get("keyframe-interval", "1"), 1, 1 << 20, &so.keyframe_interval))
+    return UsageError("run", "--keyframe-interval must be >= 1");
+  if (!ParseInt(args.get("threads", std::to_string(kernels::max_threads())), 1, 1024, &so.threads))
+    return UsageError("run", "--threads must be >= 1");
+  if (!parse_precision(prec_s, &so.precision)) return UsageError("run", "--precision must be fp32 or bf16");
+  if (const std::string left = args.leftover(); !left.empty()) return UsageError("run", left);
+  if (model_path.empty() || images.empty() || out_dir.empty())
+    return UsageError("run", "--model, --images and --out are required (see --help)");
+  if (unc != "auto" && unc != "head" && unc != "consistency" && unc != "none")
+    return UsageError("run", "--uncertainty must be auto, head, consistency or none");
+  if (loop_closure) return UsageError("run", "--loop-closure is not available in this build yet");
+
+  // Inputs first: nothing is written before the model and the frame list are known good.
+  std::vector<std::string> files;
+  if (Status st = ListImages(images, &files); !st.ok()) return BadInput("run", st);
+  std::vector<double> gt_stamps;
+  std::vector<Eigen::Isometry3d> gt;
+  if (!gt_path.empty())
+    if (Status st = ReadTum(gt_path, &gt_stamps, &gt); !st.ok()) return BadInput("run", st);
+  std::unique_ptr<Model> model;
+  if (Status st = Model::open(model_path, so.precision, &model); !st.ok()) return BadInput("run", st);
+  Sigma sigma = Sigma::none;
+  if (unc == "head" && !model->sigma_head())
+    return UsageError("run", model_path + " has no uncertainty head (try --uncertainty consistency)");
+  if (unc == "head" || (unc == "auto" && model->sigma_head()))
+    sigma = Sigma::head;
+  else if (unc == "consistency" || unc == "auto")
+    sigma = Sigma::consistency;
+  const char* sigma_name = sigma == Sigma::head          ? "head (FlowSigmaHead)"
+                           : sigma == Sigma::consistency ? "consistency (depth-reprojection residuals)"
+                                                         : "none (unit weights)";
+  PreprocessOptions pre_opt;
+  pre_opt.width = width;
+  pre_opt.patch_size = model->config().patch;
+  pre_opt.allow_resize = allow_resize;
+  StreamPreprocessor pre(pre_opt);
+  ImageU8 first;
+  if (Status st = pre.load_and_process(files[0], &first); !st.ok()) return BadInput("run", st);
+  std::unique_ptr<StreamingSession> session;
+  if (Status st = StreamingSession::create(*model, first.height, first.width, so, &session); !st.ok())
+    return BadInput("run", st);
+  OutputDir out;
+  if (Status st = out.Open(out_dir, overwrite); !st.ok()) return UsageError("run", st.message());
+
+  PipelineOptions po;
+  po.build_map = !no_map;
+  po.cfg.filter.max_depth = 80.0;
+  po.cfg.corrector.recalibrate_scale = !no_windows;
+  Pipeline pipe(po);
+  WindowOptions wo;
+  wo.threads = so.threads;
+  wo.precision = so.precision;
+
+  const int n = static_cast<int>(files.size());
+  std::map<int, ImageU8> held;  // preprocessed frames whose outputs are still pending, and keyframes
+  std::deque<WindowJob> jobs;   // front = running (one worker), others queued
+  std::vector<int> keyframes;   // fixed and midpoint keyframes, ascending
+  std::vector<double> stamps, backbone_ms(n, 0.0), correct_ms(n, 0.0);
+  std::vector<float> prev_depth;
+  core::Pinhole prev_K;
+  Eigen::Isometry3d prev_pose = Eigen::Isometry3d::Identity();
+  int windows_run = 0;
+  Progress progress("run", n, quiet);
+
+  auto start_job = [&](WindowJob& job) {
+    std::vector<ImageU8> frames;
+    std::vector<int> ids;
+    for (int id : job.frames)  // a keyframe whose image is gone (never expected) is left out of the window
+      if (auto it = held.find(id); it != held.end()) frames.push_back(it->second), ids.push_back(id);
+    job.result = std::async(std::launch::async, [&model, wo, frames = std::move(frames), ids]() {
+      if (ids.size() < 2) return std::pair<Status, WindowPrediction>{Status::Ok(), {}};
+      std::pair<Status, WindowPrediction> r;
+      std::vector<const ImageU8*> ptrs;
+      for (const ImageU8& im : frames) ptrs.push_back(&im);
+      std::vector<FrameOutput> wout;
+      r.first = run_window(*model, ptrs, wo, &wout);
+      if (!r.first.ok()) return r;
+      WindowPrediction& w = r.second;
+      w.name = "window_" + std::to_string(ids.back());
+      w.frames = ids;
+      w.w = frames[0].width;
+      w.h = frames[0].height;
+      for (const FrameOutput& f : wout) {
+        w.world_T_cam.push_back(ToIsometry(f.c2w));
+        w.depth.push_back(f.depth);
+      }
+      return r;
+    });
+  };
+  // Applies finished windows (blocking: wait for all); starts the next queued one.
+  auto drain = [&](bool block, int frame) -> Status {
+    while (!jobs.empty()) {
+      WindowJob& j = jobs.front();
+      if (!j.result.valid()) start_job(j);
+      if (!block && j.result.wait_for(std::chrono::seconds(0)) != std::future_status::ready) break;
+      auto r = j.result.get();
+      if (!r.first.ok()) return Status::Error("window inference: " + r.first.message());
+      if (r.second.frames.size() >= 2) {
+        pipe.AddWindow(r.second, frame);
+        ++windows_run;
+      }
+      jobs.pop_front();
+    }
+    if (!jobs.empty() && !jobs.front().result.valid()) start_job(jobs.front());
+    return Status::Ok();
+  };
+
+  auto consume = [&](FrameOutput& fo) -> Status {
+    const auto c0 = Clock::now();
+    StreamFrame f;
+    f.world_T_cam = ToIsometry(fo.c2w);
+    f.K = ToPinhole(fo.K);
+    f.w = session->width();
+    f.h = session->height();
+    f.depth = std::move(fo.depth);
+    const size_t hw = f.depth.size();
+    if (sigma == Sigma::head && fo.sigma_logvar.size() == 2 * hw) {
+      f.log_var_u.assign(fo.sigma_logvar.begin(), fo.sigma_logvar.begin() + hw);
+      f.log_var_v.assign(fo.sigma_logvar.begin() + hw, fo.sigma_logvar.end());
+    } else if (sigma == Sigma::consistency) {
+      ConsistencyLogVariance(f.depth, f.K, prev_depth, prev_K, f.w, f.h, prev_pose.inverse() * f.world_T_cam,
+                             &f.log_var_u);
+      f.log_var_v = f.log_var_u;
+    }
+    const ImageU8& img = held.at(fo.index);
+    f.rgb = img.rgb;
+    const core::FrameReport& rep = pipe.Push(f);
+    if (rep.keyframe.window_due) jobs.push_back({rep.keyframe.window, {}});
+    // Keep the keyframes' images (fixed and midpoints) for the windows. Once a fixed keyframe arrives, no
+    // earlier frame can become a midpoint: drop the other images before it, and keyframes no window will
+    // reach.
+    if (rep.keyframe.fixed) keyframes.push_back(fo.index);
+    if (rep.keyframe.midpoint >= 0)
+      keyframes.insert(std::lower_bound(keyframes.begin(), keyframes.end(), rep.keyframe.midpoint),
+                       rep.keyframe.midpoint);
+    SURE_RETURN_IF_ERROR(drain(false, fo.index));
+    if (rep.keyframe.fixed) {
+      const size_t keep = 2 * static_cast<size_t>(po.cfg.keyframes.window_size);
+      const int oldest_kf = keyframes.size() > keep ? keyframes[keyframes.size() - keep] : 0;
+      for (auto it = held.begin(); it != held.end() && it->first < fo.index;) {
+        const bool kf =
+            std::binary_search(keyframes.begin(), keyframes.end(), it->first) && it->first >= oldest_kf;
+        bool queued = false;
+        for (const WindowJob& jb : jobs)
+          queued |= std::find(jb.frames.begin(), jb.frames.end(), it->first) != jb.frames.end();
+        it = kf || queued ? std::next(it) : held.erase(it);
+      }
+    }
+    correct_ms[fo.index] = std::chrono::duration<double, std::milli>(Clock::now() - c0).count();
+    if (save_depth) SURE_RETURN_IF_ERROR(WriteDepthPng(out, fo.index, f.w, f.h, f.depth));
+    if (save_unc && !f.log_var_u.empty())
+      SURE_RETURN_IF_ERROR(WriteUncertaintyPng(out, fo.index, f.w, f.h, f.log_var_u, f.log_var_v));
+    prev_depth = std::move(f.depth);
+    prev_K = f.K;
+    prev_pose = f.world_T_cam;
+    stamps.push_back(fo.index);
+    if (fo.index % 50 == 49) SURE_RETURN_IF_ERROR(WriteTrajectories(out, pipe, stamps));
+    return Status::Ok();
+  };
+
+  const auto t0 = Clock::now();
+  std::vector<FrameOutput> outs;
+  for (int i = 0; i < n; ++i) {
+    ImageU8 img;
+    if (i == 0)
+      img = std::move(first);
+    else if (Status st = pre.load_and_process(files[i], &img); !st.ok())
+      return BadInput("run", st);
+    held[i] = img;
+    const auto b0 = Clock::now();
+    outs.clear();
+    if (Status st = session->push(img, &outs); !st.ok()) return Fail("run", st);
+    const double b_ms = std::chrono::duration<double, std::milli>(Clock::now() - b0).count();
+    // Phase 1 emits n frames at once: its time is shared by them.
+    for (const FrameOutput& fo : outs) backbone_ms[fo.index] = b_ms / std::max<size_t>(1, outs.size());
+    for (FrameOutput& fo : outs)
+      if (Status st = consume(fo); !st.ok()) return Fail("run", st);
+    progress.Update(i + 1);
+  }
+  outs.clear();
+  if (Status st = session->finish(&outs); !st.ok()) return Fail("run", st);
+  for (FrameOutput& fo : outs)
+    if (Status st = consume(fo); !st.ok()) return Fail("run", st);
+  if (Status st = drain(true, n - 1); !st.ok()) return Fail("run", st);
+  progress.Finish();
+  const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
+  if (Status st = WriteTrajectories(out, pipe, stamps); !st.ok()) return Fail("run", st);
+  if (!no_map)
+    if (Status st = WritePointCloud(out, pipe); !st.ok()) return Fail("run", st);
+
+  double b_sum = 0, c_sum = 0;
+  std::vector<std::string> timing;
+  for (int i = 0; i < n; ++i) {
+    b_sum += backbone_ms[i];
+    c_sum += correct_ms[i];
+    timing.push_back(Json()
+                         .integer("frame", i)
+                         .num("backbone_ms", backbone_ms[i])
+                         .num("correction_ms", correct_ms[i])
+                         .done());
+  }
+  Json j;
+  j.str("command", "run").str("version", SURE_VERSION).str("model", model_path).integer("frames", n);
+  j.integer("width", session->width()).integer("height", session->height());
+  j.raw("options", Json()
+                       .integer("scale_frames", so.scale_frames)
+                       .integer("window", so.window)
+                       .integer("keyframe_interval", so.keyframe_interval)
+                       .str("precision", precision_name(so.precision))
+                       .integer("threads", so.threads)
+                       .done());
+  j.str("uncertainty_source", sigma_name);
+  j.integer("windows_run", windows_run).integer("scale_anchors", pipe.scale_anchors());
+  j.integer("gn_edges_accepted", pipe.gn_edges_accepted()).integer("loops", 0).str("loop_closure", "off");
+  j.num("seconds", secs).num("fps", n / std::max(secs, 1e-9));
+  j.num("backbone_ms_per_frame", b_sum / n).num("correction_ms_per_frame", c_sum / n);
+  j.num("correction_overhead", b_sum > 0 ? c_sum / b_sum : 0.0);
+  j.integer("session_bytes", session->memory_bytes()).integer("peak_rss_bytes", PeakRssBytes());
+  if (!gt.empty()) {
+    auto ate = [&](Stage s) {
+      return AteRmseStamped(stamps, pipe.Trajectory(s), gt_stamps, gt, true, 1.0).rmse;
+    };
+    j.num("ate_raw_sim3", ate(Stage::raw))
+        .num("ate_gn_sim3", ate(Stage::gn))
+        .num("ate_scale_sim3", ate(Stage::scale));
+    j.num("ate_sim3", ate(Stage::full));
+  }
+  j.raw("pipeline", PipelineJson(pipe));
+  const std::string summary = j.done();
+  j.raw("per_frame", JsonArray(timing));
+  if (Status st = out.Write("report.json", j.done() + "\n"); !st.ok()) return Fail("run", st);
+  if (json) {
+    std::printf("%s\n", summary.c_str());
+    return 0;
+  }
+  std::printf("streamed %d frames (%dx%d, n=%d k=%d N=%d, %s, %d threads) in %.1f s (%.2f fps)\n", n,
+              session->width(), session->height(), so.scale_frames, so.window, so.keyframe_interval,
+              precision_name(so.precision), so.threads, secs, n / std::max(secs, 1e-9));
+  std::printf("  uncertainty: %s; %d of %d GN edges accepted; %d windows -> %d scale anchors\n", sigma_name,
+              pipe.gn_edges_accepted(), pipe.gn_edges_run(), windows_run, pipe.scale_anchors());
+  std::printf("  backbone %.1f ms/frame, correction %.2f ms/frame (%.1f %% overhead); outputs in %s\n",
+              b_sum / n, c_sum / n, b_sum > 0 ? 100.0 * c_sum / b_sum : 0.0, out_dir.c_str());
+  return 0;
+}
+
+const cli::Command kCmd{"run", "the online SURE-Map loop on a folder of images with a .surew model", RunRun};
+
+}  // namespace
+}  // namespace sure::app
