@@ -11,6 +11,9 @@
 #include <sstream>
 
 #include "surecore/eval/eval_ate.h"
+#include "surecore/eval/eval_recon.h"
+#include "surecore/io/ply_io.h"
+#include "surecore/kdtree.h"
 #include "surecore/lie.h"
 #include "tests/test_support.h"
 
@@ -207,4 +210,114 @@ TEST_CASE("eval: bad trajectory input gives a clear error") {
   b.poses.resize(4);
   AteResult r;
   CHECK(ComputeAte(a, b, AteOptions{}, &r).message().find("same length") != std::string::npos);
+}
+
+namespace {
+
+// Three orthogonal 1 m planes (a room corner) sampled every 1 cm: ICP is fully constrained.
+std::vector<Eigen::Vector3d> corner_cloud() {
+  std::vector<Eigen::Vector3d> pts;
+  for (int a = 0; a < 100; ++a)
+    for (int b = 0; b < 100; ++b) {
+      const double u = 0.01 * a + 0.005, v = 0.01 * b + 0.005;
+      pts.emplace_back(u, v, 0.0);
+      pts.emplace_back(u, 0.0, v);
+      pts.emplace_back(0.0, u, v);
+    }
+  return pts;
+}
+
+}  // namespace
+
+TEST_CASE("eval: k-d tree nearest neighbours equal brute force") {
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<Eigen::Vector3d> pts(2000);
+  for (auto& p : pts) p = Eigen::Vector3d(u(rng), u(rng), u(rng));
+  const KdTree3 tree(pts);
+  for (int q = 0; q < 200; ++q) {
+    const Eigen::Vector3d x(u(rng), u(rng), u(rng));
+    double best = 1e300;
+    for (const auto& p : pts) best = std::min(best, (p - x).squaredNorm());
+    double d2;
+    const int k = tree.Nearest(x, &d2);
+    REQUIRE(k >= 0);
+    CHECK(d2 == best);
+    CHECK((pts[k] - x).squaredNorm() == best);
+  }
+  CHECK(tree.Nearest(Eigen::Vector3d(5, 5, 5), nullptr, 0.1) == -1);  // nothing within the radius
+  const std::vector<Eigen::Vector3d> none;
+  CHECK(KdTree3(none).Nearest(Eigen::Vector3d::Zero(), nullptr) == -1);
+}
+
+TEST_CASE("eval: voxel down-sampling averages the points of each cell") {
+  const std::vector<Eigen::Vector3d> pts = {{0, 0, 0}, {0.001, 0, 0}, {0.002, 0.001, 0}, {1, 1, 1}};
+  const std::vector<Eigen::Vector3d> d = VoxelDownsample(pts, 0.0078125);
+  REQUIRE(d.size() == 2);
+  CHECK((d[0] - Eigen::Vector3d(0.001, 1.0 / 3 * 0.001, 0)).norm() < 1e-12);
+  CHECK(VoxelDownsample(corner_cloud(), 0.02).size() < corner_cloud().size() / 3);
+}
+
+TEST_CASE(
+    "eval: reconstruction metrics — identity, a shift undone by ICP, outliers, Sim(3) on correspondences") {
+  const std::vector<Eigen::Vector3d> gt = corner_cloud();
+  ReconEvalConfig cfg;
+  ReconMetrics m;
+  REQUIRE(EvaluateReconstruction(gt, gt, cfg, &m).ok());
+  CHECK(m.acc < 1e-12);
+  CHECK(m.comp < 1e-12);
+  CHECK(m.f1 == doctest::Approx(100.0));
+  // Shift by 3 cm along the diagonal: without ICP Acc ≈ 3 cm / sqrt(3)·… > 1 cm; ICP removes it.
+  std::vector<Eigen::Vector3d> shifted = gt;
+  for (auto& p : shifted) p += Eigen::Vector3d(0.03, -0.02, 0.01);
+  ReconEvalConfig no_icp = cfg;
+  no_icp.icp = false;
+  REQUIRE(EvaluateReconstruction(shifted, gt, no_icp, &m).ok());
+  const double acc_no_icp = m.acc;
+  CHECK(acc_no_icp > 0.01);
+  REQUIRE(EvaluateReconstruction(shifted, gt, cfg, &m).ok());
+  MESSAGE("recon: acc ", acc_no_icp, " without ICP, ", m.acc, " after ", m.icp_iterations, " ICP iterations");
+  // Point-to-point ICP on regularly sampled planes converges slowly along them (as Open3D's): within its 20
+  // iterations it removes most, not all, of the shift.
+  CHECK(m.acc < 0.5 * acc_no_icp);
+  CHECK(m.comp < 0.5 * acc_no_icp);
+  CHECK((m.icp_gt_T_pred.translation() + Eigen::Vector3d(0.03, -0.02, 0.01)).norm() < 0.5 * 0.0374);
+  // 10 % far outliers: precision drops by about 10 points, recall stays, Acc grows.
+  std::vector<Eigen::Vector3d> noisy = gt;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(2, 3);
+  for (size_t k = 0; k < gt.size() / 10; ++k) noisy.emplace_back(u(rng), u(rng), u(rng));
+  REQUIRE(EvaluateReconstruction(noisy, gt, no_icp, &m).ok());
+  CHECK(m.recall == doctest::Approx(100.0));
+  CHECK(m.precision < 95.0);
+  CHECK(m.precision > 85.0);
+  CHECK(m.f1 == doctest::Approx(2 * m.precision * m.recall / (m.precision + m.recall)));
+  CHECK(m.chamfer == doctest::Approx(0.5 * (m.acc + m.comp)));
+  // Step 1: a similarity between paired points.
+  std::vector<Eigen::Vector3d> scaled;
+  const Eigen::Matrix3d R = so3_exp(Eigen::Vector3d(0.1, 0.2, -0.3));
+  for (const auto& p : gt) scaled.push_back(0.5 * (R * p) + Eigen::Vector3d(1, 2, 3));
+  UmeyamaResult S;
+  REQUIRE(AlignPixelCorrespondences(scaled, gt, &S).ok());
+  CHECK(S.scale == doctest::Approx(2.0).epsilon(1e-12));
+  CHECK(!EvaluateReconstruction({}, gt, cfg, &m).ok());
+
+  if (!fs::exists(sure::test::bin_dir() / "suremap")) return;
+  const fs::path dir = sure::test::tmp_dir("eval_recon_cli");
+  PointCloud a, b;
+  a.points = shifted;
+  b.points = gt;
+  REQUIRE(WritePly((dir / "pred.ply").string(), a).ok());
+  REQUIRE(WritePly((dir / "gt.ply").string(), b).ok());
+  std::string out;
+  REQUIRE(run_cli("eval recon --pred " + (dir / "pred.ply").string() + " --gt " + (dir / "gt.ply").string() +
+                      " --threshold 0.05 --json",
+                  &out) == 0);
+  CAPTURE(out);
+  CHECK(json_number(out, "acc") < 0.5 * acc_no_icp);
+  CHECK(json_number(out, "f1") > 99.0);
+  for (const char* key : {"comp", "chamfer", "precision", "recall"})
+    CHECK(std::isfinite(json_number(out, key)));
+  CHECK(run_cli("eval recon --pred /nonexistent.ply --gt " + (dir / "gt.ply").string(), &out) == 2);
+  CHECK(run_cli("eval recon --help", &out) == 0);
 }

@@ -3,11 +3,13 @@
 #include <doctest/doctest.h>
 #include <unistd.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
 
 #include "surecore/io/image_io.h"
+#include "surecore/io/ply_io.h"
 #include "surecore/io/trajectory_io.h"
 #include "surecore/lie.h"
 #include "tests/test_support.h"
@@ -116,4 +118,62 @@ TEST_CASE("formats: PFM round trip (grey and RGB) and bad headers") {
   CHECK(ReadPfm((dir / "size.pfm").string(), &im).message().find("bad PFM header") != std::string::npos);
   const float one = 1.0f;
   CHECK(!WritePfm((dir / "c2.pfm").string(), &one, 1, 1, 2).ok());
+}
+
+TEST_CASE("formats: PLY round trips (binary and ASCII, with and without colour) and bad files") {
+  const fs::path dir = sure::test::tmp_dir("formats_ply");
+  PointCloud pc;
+  for (int k = 0; k < 100; ++k) {
+    pc.points.emplace_back(0.5f * k, -0.25f * k, 1.0f + 0.125f * k);  // exactly representable in float
+    pc.colors.push_back({uint8_t(k), uint8_t(255 - k), uint8_t(2 * k)});
+  }
+  for (bool binary : {true, false})
+    for (bool color : {true, false}) {
+      CAPTURE(binary);
+      CAPTURE(color);
+      PointCloud in = pc;
+      if (!color) in.colors.clear();
+      const std::string path =
+          (dir / (std::string(binary ? "b" : "a") + (color ? "c" : "") + ".ply")).string();
+      REQUIRE(WritePly(path, in, binary).ok());
+      PointCloud r;
+      REQUIRE(ReadPly(path, &r).ok());
+      CHECK(r.points == in.points);
+      CHECK(r.colors == in.colors);
+    }
+  // A big-endian double file with an extra property and a face element after the vertices.
+  std::string be =
+      "ply\nformat binary_big_endian 1.0\nelement vertex 2\nproperty double x\nproperty double y\n"
+      "property double z\nproperty float quality\nelement face 0\nproperty list uchar int vertex_index\n"
+      "end_header\n";
+  auto put_d = [&](double v) {
+    uint64_t b;
+    std::memcpy(&b, &v, 8);
+    for (int k = 7; k >= 0; --k) be.push_back(char((b >> (8 * k)) & 0xFF));
+  };
+  auto put_f = [&](float v) {
+    uint32_t b;
+    std::memcpy(&b, &v, 4);
+    for (int k = 3; k >= 0; --k) be.push_back(char((b >> (8 * k)) & 0xFF));
+  };
+  put_d(1.5), put_d(-2.0), put_d(3.25), put_f(0.5f), put_d(4.0), put_d(8.0), put_d(-1.0), put_f(0.25f);
+  std::ofstream(dir / "be.ply", std::ios::binary) << be;
+  PointCloud r;
+  REQUIRE(ReadPly((dir / "be.ply").string(), &r).ok());
+  REQUIRE(r.points.size() == 2);
+  CHECK(r.points[1] == Eigen::Vector3d(4.0, 8.0, -1.0));
+  CHECK(r.colors.empty());
+  std::ofstream(dir / "trunc.ply")
+      << "ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty float x\n"
+         "property float y\nproperty float z\nend_header\nabc";
+  CHECK(ReadPly((dir / "trunc.ply").string(), &r).message().find("truncated") != std::string::npos);
+  std::ofstream(dir / "nan.ply")
+      << "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+         "property float z\nend_header\n1 nan 2\n";
+  CHECK(!ReadPly((dir / "nan.ply").string(), &r).ok());
+  std::ofstream(dir / "noz.ply")
+      << "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+         "end_header\n1 2\n";
+  CHECK(ReadPly((dir / "noz.ply").string(), &r).message().find("lack x, y or z") != std::string::npos);
+  CHECK(ReadPly((dir / "missing.ply").string(), &r).message().find("missing.ply") != std::string::npos);
 }
