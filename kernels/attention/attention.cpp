@@ -6,6 +6,7 @@
 
 #include "kernels/attention/attention_kernels.h"
 #include "kernels/cpu.h"
+#include "kernels/flops.h"
 #include "kernels/parallel.h"
 
 namespace sure::kernels {
@@ -40,6 +41,9 @@ void check_args(const AttentionArgs& a) {
 void attention(const AttentionArgs& a, int threads) {
   if (a.nq <= 0 || a.heads <= 0) return;
   check_args(a);
+  int64_t nk = 0;
+  for (int i = 0; i < a.nseg; ++i) nk += a.segments[i].tokens;
+  count_flops(4.0 * double(a.nq) * double(nk) * a.head_dim * a.heads);
   detail::AttentionTaskFn fn = nullptr;
   if (detail::attention_fast_head_dim(a.head_dim)) {
     switch (active_isa()) {

@@ -9,6 +9,7 @@
 
 #include "kernels/activation/activation.h"
 #include "kernels/cpu.h"
+#include "kernels/flops.h"
 #include "kernels/gemm/gemm_kernels.h"
 #include "kernels/parallel.h"
 
@@ -174,6 +175,7 @@ PackedMatrix PackedMatrix::pack_bf16(const uint16_t* w, int64_t ldw, int n, int 
 void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, int64_t ldy,
           const Epilogue& ep, int threads) {
   if (m <= 0 || w.n() <= 0) return;
+  count_flops(2.0 * m * w.n() * w.k());
   gd::MicroKernels mk = micro_kernels(active_isa());
   if (w.type() == WType::bf16 && !mk.bf16) mk = micro_kernels(Isa::avx2);
   const bool bf16 = w.type() == WType::bf16;

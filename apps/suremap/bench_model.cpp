@@ -1,0 +1,155 @@
+// suremap bench model: streams synthetic frames through a model file (e.g. `surew random` at the official
+// size) and reports seconds per frame, the FLOPs of every layer (the kernels' counter: GEMMs incl.
+// convolutions, and attention), the fraction of the FMA peak measured in the same run, KV-cache bytes and
+// peak RSS.
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "apps/command.h"
+#include "kernels/cpu.h"
+#include "kernels/flops.h"
+#include "kernels/peak/peak.h"
+#include "runtime/image.h"
+#include "runtime/model.h"
+#include "runtime/session.h"
+
+namespace {
+using namespace sure;
+
+// A deterministic textured frame (smooth gradients + a checker), different per index.
+ImageU8 synthetic_frame(int w, int h, int index) {
+  ImageU8 img;
+  img.width = w;
+  img.height = h;
+  img.rgb.resize(size_t(w) * h * 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      uint8_t* p = img.rgb.data() + (size_t(y) * w + x) * 3;
+      const int xs = x + 3 * index;
+      p[0] = uint8_t((xs * 255) / (w + 64));
+      p[1] = uint8_t((y * 255) / h);
+      p[2] = uint8_t((((xs / 16) + (y / 16)) & 1) ? 200 : 40);
+    }
+  return img;
+}
+
+double peak_rss_mib() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_maxrss / 1024.0;
+}
+
+int run(int argc, char** argv) {
+  cli::Args args(argc, argv);
+  if (args.flag("help")) {
+    std::printf(
+        "usage: suremap bench model --model M.surew [--frames F] [--width 518] [--height 294]\n"
+        "                           [--scale-frames 8] [--window 8] [--keyframe-interval 1]\n"
+        "                           [--precision fp32|bf16] [--threads 2] [--json]\n"
+        "  Streams F synthetic frames (default n + k + 2, so the cache reaches its steady state) and prints "
+        "per\n"
+        "  frame: seconds, GFLOP counted by the kernels (every GEMM, convolution and attention), GFLOP/s and "
+        "the\n"
+        "  fraction of threads x the fp32 FMA peak measured in this run; then the steady-state summary, the\n"
+        "  KV-cache bytes, the session's reserved bytes and the peak RSS. Make a full-size random model "
+        "with\n"
+        "  `surew random full.surew` (official architecture).\n");
+    return 0;
+  }
+  const std::string model_path = args.get("model");
+  const int width = std::stoi(args.get("width", "518")), height = std::stoi(args.get("height", "294"));
+  SessionOptions opt;
+  opt.scale_frames = std::stoi(args.get("scale-frames", "8"));
+  opt.window = std::stoi(args.get("window", "8"));
+  opt.keyframe_interval = std::stoi(args.get("keyframe-interval", "1"));
+  opt.threads = std::stoi(args.get("threads", "2"));
+  const int frames = std::stoi(args.get("frames", std::to_string(opt.scale_frames + opt.window + 2)));
+  Precision precision;
+  if (!parse_precision(args.get("precision", "fp32"), &precision)) {
+    std::fprintf(stderr, "suremap bench model: --precision must be fp32 or bf16\n");
+    return 2;
+  }
+  opt.precision = precision;
+  const bool json = args.flag("json");
+  if (std::string err = args.leftover(); !err.empty() || model_path.empty()) {
+    std::fprintf(stderr, "suremap bench model: %s\n", err.empty() ? "--model is required" : err.c_str());
+    return 2;
+  }
+  const double peak = kernels::measure_fma_peak_gflops(1.0);
+  std::unique_ptr<Model> model;
+  if (Status st = Model::open(model_path, precision, &model); !st.ok()) {
+    std::fprintf(stderr, "suremap bench model: %s\n", st.message().c_str());
+    return 1;
+  }
+  std::unique_ptr<StreamingSession> session;
+  if (Status st = StreamingSession::create(*model, height, width, opt, &session); !st.ok()) {
+    std::fprintf(stderr, "suremap bench model: %s\n", st.message().c_str());
+    return 1;
+  }
+  if (!json)
+    std::printf(
+        "model %s | %s | %dx%d | n=%d k=%d N=%d | threads %d | isa %s | fp32 FMA peak %.1f GFLOP/s/core\n",
+        model_path.c_str(), precision_name(precision), width, height, opt.scale_frames, opt.window,
+        opt.keyframe_interval, opt.threads, kernels::isa_name(kernels::active_isa()), peak);
+  struct Step {
+    int frame;
+    double seconds, gflop;
+  };
+  std::vector<Step> steps;
+  std::vector<FrameOutput> out;
+  for (int i = 0; i < frames; ++i) {
+    const ImageU8 img = synthetic_frame(width, height, i);
+    const uint64_t f0 = kernels::flops_counted();
+    const auto t0 = std::chrono::steady_clock::now();
+    out.clear();
+    if (Status st = session->push(img, &out); !st.ok()) {
+      std::fprintf(stderr, "suremap bench model: frame %d: %s\n", i, st.message().c_str());
+      return 1;
+    }
+    const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double gf = double(kernels::flops_counted() - f0) * 1e-9;
+    if (!out.empty()) steps.push_back({i, dt, gf});
+    if (!json && !out.empty())
+      std::printf("frame %3d%s  %8.3f s  %9.1f GFLOP  %7.1f GFLOP/s  %5.1f%% of peak  kv %.0f MiB in use\n",
+                  i, i + 1 == opt.scale_frames ? " (phase 1)" : "", dt, gf, gf / dt,
+                  100 * gf / dt / (peak * opt.threads), session->kv_cache_bytes_in_use() / 1048576.0);
+    std::fflush(stdout);
+  }
+  // Steady state: the frames after the cache filled (n + k cached), or else the last frame streamed.
+  std::vector<Step> steady;
+  for (const Step& s : steps)
+    if (s.frame >= opt.scale_frames + opt.window) steady.push_back(s);
+  if (steady.empty() && !steps.empty()) steady.push_back(steps.back());
+  std::sort(steady.begin(), steady.end(), [](const Step& a, const Step& b) { return a.seconds < b.seconds; });
+  const Step med = steady.empty() ? Step{-1, 0, 0} : steady[steady.size() / 2];
+  const double frac = med.seconds > 0 ? med.gflop / med.seconds / (peak * opt.threads) : 0;
+  if (json) {
+    std::printf(
+        "{\"precision\":\"%s\",\"width\":%d,\"height\":%d,\"scale_frames\":%d,\"window\":%d,\"threads\":%d,"
+        "\"frames\":%d,\"steady_frames\":%zu,\"seconds_per_frame\":%.4f,\"gflop_per_frame\":%.2f,"
+        "\"peak_gflops_per_core\":%.2f,\"fraction_of_peak\":%.4f,\"kv_cache_bytes\":%lld,"
+        "\"kv_cache_bytes_in_use\":%lld,\"session_bytes\":%lld,\"peak_rss_mib\":%.1f}\n",
+        precision_name(precision), width, height, opt.scale_frames, opt.window, opt.threads, frames,
+        steady.size(), med.seconds, med.gflop, peak, frac, (long long)session->kv_cache_bytes(),
+        (long long)session->kv_cache_bytes_in_use(), (long long)session->memory_bytes(), peak_rss_mib());
+  } else {
+    std::printf(
+        "steady state (median of %zu frame(s)): %.3f s/frame, %.1f GFLOP/frame, %.1f GFLOP/s = %.1f%% of %d "
+        "x "
+        "peak\nKV cache %.1f MiB reserved, %.1f MiB in use; session %.1f MiB; peak RSS %.1f MiB\n",
+        steady.size(), med.seconds, med.gflop, med.seconds > 0 ? med.gflop / med.seconds : 0, 100 * frac,
+        opt.threads, session->kv_cache_bytes() / 1048576.0, session->kv_cache_bytes_in_use() / 1048576.0,
+        session->memory_bytes() / 1048576.0, peak_rss_mib());
+  }
+  return 0;
+}
+
+const cli::Command kCmd{"bench model", "seconds per frame, FLOPs and % of peak of a model file (full size)",
+                        run};
+
+}  // namespace
