@@ -175,7 +175,7 @@ void FlowSigmaHead::forward(const float* const layers_t[4], const float* last_tm
   if (ld == 0) ld = D;
   if (!ws.b_) ws.b_ = std::make_unique<SigmaWorkspace::Buffers>();
   SigmaWorkspace::Buffers& b = *ws.b_;
-  if (b.np != np || b.ld != ld || b.H != H || b.W != Wd) {  // sized once per resolution
+  if (b.np != np || b.ld != ld || b.H != H || b.W != Wd || b.dim != D) {  // sized once per resolution
     b.qn.assign(size_t(np) * D, 0.0f);
     b.kvn.assign(size_t(np) * D, 0.0f);
     b.q.assign(size_t(np) * D, 0.0f);
