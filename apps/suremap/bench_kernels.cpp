@@ -109,9 +109,11 @@ int run(int argc, char** argv) {
   const double min_s = quick ? 0.15 : 0.6;
   OpenBlas blas;
   const double peak = measure_fma_peak_gflops(quick ? 0.3 : 1.0);
+  const double peak2 = measure_fma_peak_gflops_threads(quick ? 0.3 : 1.0, 2);
+  auto peak_at = [&](int t) { return t >= 2 ? peak2 : peak; };
   if (!json)
-    std::printf("isa %s%s | fp32 FMA peak %.1f GFLOP/s per core (measured) | OpenBLAS %s\n",
-                isa_name(active_isa()), bf16_native() ? "+bf16" : "", peak,
+    std::printf("isa %s%s | fp32 FMA peak (measured) %.1f GFLOP/s on 1 thread, %.1f on 2 | OpenBLAS %s\n",
+                isa_name(active_isa()), bf16_native() ? "+bf16" : "", peak, peak2,
                 blas.ok() ? (blas.core ? blas.core : "yes") : "not found");
   std::vector<Row> rows;
   auto report = [&](Row r) {
@@ -119,8 +121,8 @@ int run(int argc, char** argv) {
       std::printf("%-15s %-22s t=%d  %8.1f GFLOP/s", r.op.c_str(), r.shape.c_str(), r.threads, r.gflops);
       if (r.openblas_gflops > 0)
         std::printf("  openblas %8.1f  ratio %.2f", r.openblas_gflops, r.gflops / r.openblas_gflops);
-      std::printf("  (%.2f%% of peak·t; ms min/med/max %.2f/%.2f/%.2f)\n",
-                  100 * r.gflops / (peak * r.threads), r.t.min_s * 1e3, r.t.median_s * 1e3, r.t.max_s * 1e3);
+      std::printf("  (%.1f%% of peak; ms min/med/max %.2f/%.2f/%.2f)\n", 100 * r.gflops / peak_at(r.threads),
+                  r.t.min_s * 1e3, r.t.median_s * 1e3, r.t.max_s * 1e3);
       std::fflush(stdout);
     }
     rows.push_back(std::move(r));

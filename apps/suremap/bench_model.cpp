@@ -55,7 +55,8 @@ int run(int argc, char** argv) {
         "per\n"
         "  frame: seconds, GFLOP counted by the kernels (every GEMM, convolution and attention), GFLOP/s and "
         "the\n"
-        "  fraction of threads x the fp32 FMA peak measured in this run; then the steady-state summary, the\n"
+        "  fraction of the fp32 FMA peak measured in this run at that thread count; then the steady-state "
+        "summary, the\n"
         "  KV-cache bytes, the session's reserved bytes and the peak RSS. Make a full-size random model "
         "with\n"
         "  `surew random full.surew` (official architecture).\n");
@@ -80,7 +81,8 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "suremap bench model: %s\n", err.empty() ? "--model is required" : err.c_str());
     return 2;
   }
-  const double peak = kernels::measure_fma_peak_gflops(1.0);
+
+  const double peak = kernels::measure_fma_peak_gflops_threads(1.0, opt.threads);  // summed over threads
   std::unique_ptr<Model> model;
   if (Status st = Model::open(model_path, precision, &model); !st.ok()) {
     std::fprintf(stderr, "suremap bench model: %s\n", st.message().c_str());
@@ -93,9 +95,10 @@ int run(int argc, char** argv) {
   }
   if (!json)
     std::printf(
-        "model %s | %s | %dx%d | n=%d k=%d N=%d | threads %d | isa %s | fp32 FMA peak %.1f GFLOP/s/core\n",
+        "model %s | %s | %dx%d | n=%d k=%d N=%d | threads %d | isa %s | fp32 FMA peak %.1f GFLOP/s at %d "
+        "thread(s)\n",
         model_path.c_str(), precision_name(precision), width, height, opt.scale_frames, opt.window,
-        opt.keyframe_interval, opt.threads, kernels::isa_name(kernels::active_isa()), peak);
+        opt.keyframe_interval, opt.threads, kernels::isa_name(kernels::active_isa()), peak, opt.threads);
   struct Step {
     int frame;
     double seconds, gflop;
@@ -116,8 +119,8 @@ int run(int argc, char** argv) {
     if (!out.empty()) steps.push_back({i, dt, gf});
     if (!json && !out.empty())
       std::printf("frame %3d%s  %8.3f s  %9.1f GFLOP  %7.1f GFLOP/s  %5.1f%% of peak  kv %.0f MiB in use\n",
-                  i, i + 1 == opt.scale_frames ? " (phase 1)" : "", dt, gf, gf / dt,
-                  100 * gf / dt / (peak * opt.threads), session->kv_cache_bytes_in_use() / 1048576.0);
+                  i, i + 1 == opt.scale_frames ? " (phase 1)" : "", dt, gf, gf / dt, 100 * gf / dt / peak,
+                  session->kv_cache_bytes_in_use() / 1048576.0);
     std::fflush(stdout);
   }
   // Steady state: the frames after the cache filled (n + k cached), or else the last frame streamed.
@@ -127,21 +130,20 @@ int run(int argc, char** argv) {
   if (steady.empty() && !steps.empty()) steady.push_back(steps.back());
   std::sort(steady.begin(), steady.end(), [](const Step& a, const Step& b) { return a.seconds < b.seconds; });
   const Step med = steady.empty() ? Step{-1, 0, 0} : steady[steady.size() / 2];
-  const double frac = med.seconds > 0 ? med.gflop / med.seconds / (peak * opt.threads) : 0;
+  const double frac = med.seconds > 0 ? med.gflop / med.seconds / peak : 0;
   if (json) {
     std::printf(
         "{\"precision\":\"%s\",\"width\":%d,\"height\":%d,\"scale_frames\":%d,\"window\":%d,\"threads\":%d,"
         "\"frames\":%d,\"steady_frames\":%zu,\"seconds_per_frame\":%.4f,\"gflop_per_frame\":%.2f,"
-        "\"peak_gflops_per_core\":%.2f,\"fraction_of_peak\":%.4f,\"kv_cache_bytes\":%lld,"
+        "\"peak_gflops\":%.2f,\"fraction_of_peak\":%.4f,\"kv_cache_bytes\":%lld,"
         "\"kv_cache_bytes_in_use\":%lld,\"session_bytes\":%lld,\"peak_rss_mib\":%.1f}\n",
         precision_name(precision), width, height, opt.scale_frames, opt.window, opt.threads, frames,
         steady.size(), med.seconds, med.gflop, peak, frac, (long long)session->kv_cache_bytes(),
         (long long)session->kv_cache_bytes_in_use(), (long long)session->memory_bytes(), peak_rss_mib());
   } else {
     std::printf(
-        "steady state (median of %zu frame(s)): %.3f s/frame, %.1f GFLOP/frame, %.1f GFLOP/s = %.1f%% of %d "
-        "x "
-        "peak\nKV cache %.1f MiB reserved, %.1f MiB in use; session %.1f MiB; peak RSS %.1f MiB\n",
+        "steady state (median of %zu frame(s)): %.3f s/frame, %.1f GFLOP/frame, %.1f GFLOP/s = %.1f%% of the "
+        "%d-thread peak\nKV cache %.1f MiB reserved, %.1f MiB in use; session %.1f MiB; peak RSS %.1f MiB\n",
         steady.size(), med.seconds, med.gflop, med.seconds > 0 ? med.gflop / med.seconds : 0, 100 * frac,
         opt.threads, session->kv_cache_bytes() / 1048576.0, session->kv_cache_bytes_in_use() / 1048576.0,
         session->memory_bytes() / 1048576.0, peak_rss_mib());

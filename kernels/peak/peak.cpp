@@ -1,8 +1,10 @@
 #include "kernels/peak/peak.h"
 
 #include <chrono>
+#include <vector>
 
 #include "kernels/cpu.h"
+#include "kernels/parallel.h"
 
 namespace sure::kernels {
 
@@ -32,6 +34,15 @@ double measure_fma_peak_gflops(double seconds) {
     if (flops / dt > best) best = flops / dt;
   }
   return best * 1e-9;
+}
+
+double measure_fma_peak_gflops_threads(double seconds, int threads) {
+  if (threads <= 1) return measure_fma_peak_gflops(seconds);
+  std::vector<double> each(threads, 0.0);
+  parallel_for(threads, threads, [&](int64_t i) { each[i] = measure_fma_peak_gflops(seconds); });
+  double sum = 0;
+  for (double g : each) sum += g;
+  return sum;
 }
 
 }  // namespace sure::kernels

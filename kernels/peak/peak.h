@@ -8,4 +8,9 @@ namespace sure::kernels {
 // Runs for about `seconds` and returns GFLOP/s (2 flops per FMA lane) on the calling thread.
 double measure_fma_peak_gflops(double seconds);
 
+// The same stream on `threads` threads at once; returns their summed GFLOP/s (on SMT siblings or under
+// frequency limits this is less than threads × the one-thread figure, which is why it is measured, not
+// assumed).
+double measure_fma_peak_gflops_threads(double seconds, int threads);
+
 }  // namespace sure::kernels
