@@ -49,6 +49,9 @@ constexpr const char* kHelp =
     "  --uncertainty auto|head|consistency|none   sigma source (auto: the head if the model has one, else\n"
     "                          consistency = depth-reprojection residuals between consecutive frames)\n"
     "  --no-windows            no keyframe-window inference (no scale recalibration)\n"
+    "  --kf-interval I         a fixed keyframe every I frames (default 5, the authors' value)\n"
+    "  --kf-window-size K      keyframes per window inference (default 20)\n"
+    "  --kf-window-every E     a window every E fixed keyframes once K exist (default 10)\n"
     "  --allow-resize          resize frames whose size differs from the first one instead of failing\n"
     "  --gt FILE               TUM ground truth with stamps = frame positions: ATE per stage in report.json\n"
     "  --overwrite             write into a non-empty OUT\n"
@@ -142,6 +145,13 @@ int RunRun(int argc, char** argv) {
   if (!ParseInt(args.get("threads", std::to_string(kernels::max_threads())), 1, 1024, &so.threads))
     return UsageError("run", "--threads must be >= 1");
   if (!parse_precision(prec_s, &so.precision)) return UsageError("run", "--precision must be fp32 or bf16");
+  PipelineOptions po;
+  if (!ParseInt(args.get("kf-interval", "5"), 1, 100000, &po.cfg.keyframes.regular_interval))
+    return UsageError("run", "--kf-interval must be an integer >= 1");
+  if (!ParseInt(args.get("kf-window-size", "20"), 2, 1000, &po.cfg.keyframes.window_size))
+    return UsageError("run", "--kf-window-size must be an integer >= 2");
+  if (!ParseInt(args.get("kf-window-every", "10"), 1, 100000, &po.cfg.keyframes.window_every))
+    return UsageError("run", "--kf-window-every must be an integer >= 1");
   if (const std::string left = args.leftover(); !left.empty()) return UsageError("run", left);
   if (model_path.empty() || images.empty() || out_dir.empty())
     return UsageError("run", "--model, --images and --out are required (see --help)");
@@ -181,7 +191,6 @@ int RunRun(int argc, char** argv) {
   OutputDir out;
   if (Status st = out.Open(out_dir, overwrite); !st.ok()) return UsageError("run", st.message());
 
-  PipelineOptions po;
   po.build_map = !no_map;
   po.cfg.filter.max_depth = 80.0;
   po.cfg.corrector.recalibrate_scale = !no_windows;

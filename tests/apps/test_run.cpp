@@ -1,0 +1,164 @@
+// suremap run end to end on the golden tiny LingBot-Map (random weights, with the tiny σ head merged): every
+// output kind is written and valid, a keyframe window runs, and the raw trajectory equals `suremap infer`'s
+// c2w for the same frames and streaming options.
+#include <doctest/doctest.h>
+#include <stb_image.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "tests/apps/app_runner.h"
+#include "weights_tools/convert.h"
+
+namespace fs = std::filesystem;
+using namespace sure::test;
+
+namespace {
+
+const char* kStreamOpts = " --width 224 --scale-frames 2 --window 3 --keyframe-interval 2 --threads 2";
+// A short keyframe schedule so that 24 frames hold two windows (keyframes every 2 frames, windows of 6).
+const char* kKeyframeOpts = " --kf-interval 2 --kf-window-size 6 --kf-window-every 3";
+constexpr int kFrames = 24;
+
+// The tiny model (+ σ head) as .surew, converted once into the build tree.
+fs::path tiny_model() {
+  const fs::path dir = shared_dir() / "golden/lingbot-tiny-a";
+  const fs::path out = tmp_dir("apps_run") / "tiny-a-sigma.surew";
+  if (fs::exists(out)) return out;
+  const fs::path arch = tmp_dir("apps_run") / "tiny-a.arch.json";
+  std::ofstream(arch)
+      << "{\"selected_layers\":[1,3,4,5],\"num_heads\":2,\"dino\":{\"num_heads\":2},"
+         "\"camera_head\":{\"num_heads\":2,\"iterations\":4},\"sigma_head\":{\"num_heads\":8}}";
+  sure::wt::ConvertOptions o;
+  o.arch_json_path = arch.string();
+  o.merge_path = (dir / "sigma_head/weights.pt").string();
+  const sure::Status st = sure::wt::convert_checkpoint((dir / "weights.pt").string(), out.string(), o);
+  if (!st.ok()) FAIL("convert_checkpoint: " << st.message());
+  return out;
+}
+
+// kFrames frames: the 12 golden frames played forward and back (a camera sweeping to and fro).
+fs::path frames_dir() {
+  const fs::path src = shared_dir() / "golden/lingbot-tiny-a/frames";
+  const fs::path dir = tmp_dir("apps_run/frames");
+  if (fs::exists(dir / "000023.png")) return dir;
+  for (int i = 0; i < kFrames; ++i) {
+    const int period = 22, p = i % period, k = p < 12 ? p : 22 - p;  // 0..11, 10..1, 0..
+    char from[32], to[32];
+    std::snprintf(from, sizeof from, "%03d.png", k);
+    std::snprintf(to, sizeof to, "%06d.png", i);
+    fs::copy_file(src / from, dir / to, fs::copy_options::overwrite_existing);
+  }
+  return dir;
+}
+
+// c2w [S,3,4] float32 of a safetensors file written by `suremap infer`.
+std::vector<float> read_c2w(const fs::path& p, int* frames) {
+  const std::string bytes = slurp(p);
+  REQUIRE(bytes.size() > 8);
+  uint64_t n = 0;
+  std::memcpy(&n, bytes.data(), 8);
+  sure::JsonValue h;
+  REQUIRE(sure::json_parse(bytes.substr(8, n), &h).ok());
+  const sure::JsonValue* t = h.find("c2w");
+  REQUIRE(t);
+  const auto& off = t->find("data_offsets")->items();
+  *frames = static_cast<int>(t->find("shape")->items()[0].as_int());
+  std::vector<float> v((off[1].as_int() - off[0].as_int()) / 4);
+  std::memcpy(v.data(), bytes.data() + 8 + n + off[0].as_int(), v.size() * 4);
+  return v;
+}
+
+}  // namespace
+
+TEST_CASE("run: golden tiny model, every output valid, raw trajectory = suremap infer") {
+  if (!have_shared("golden/lingbot-tiny-a")) return;
+  const fs::path model = tiny_model(), frames = frames_dir();
+  const fs::path out = tmp_dir("apps_run") / "out";
+  fs::remove_all(out);
+  const AppRun r =
+      run_suremap("run --json --quiet --save-depth --save-uncertainty --model " + model.string() +
+                      " --images " + frames.string() + " --out " + out.string() + kStreamOpts + kKeyframeOpts,
+                  tmp_dir("apps_run") / "run");
+  INFO("stderr: " << r.err);
+  REQUIRE(r.exit_code == 0);
+  sure::JsonValue v;
+  REQUIRE(sure::json_parse(r.out, &v).ok());
+  CHECK(json_number(v, "frames") == kFrames);
+  const sure::JsonValue* src = v.find("uncertainty_source");
+  REQUIRE(src);
+  CHECK(src->as_string().find("head") != std::string::npos);
+  CHECK(json_number(v, "windows_run") >= 1);
+  CHECK(std::isfinite(json_number(v, "correction_overhead")));
+
+  CHECK(count_lines(slurp(out / "trajectory.tum")) == kFrames);
+  CHECK(count_lines(slurp(out / "trajectory.kitti")) == kFrames);
+  const std::string raw_tum = slurp(out / "trajectory_raw.tum");
+  CHECK(count_lines(raw_tum) == kFrames);
+  sure::JsonValue report;
+  REQUIRE(sure::json_parse(slurp(out / "report.json"), &report).ok());
+  CHECK(report.find("per_frame") != nullptr);
+  const std::string ply = slurp(out / "points.ply");
+  CHECK(ply.rfind("ply\nformat binary_little_endian 1.0\n", 0) == 0);
+  const std::string png = slurp(out / "depth" / "000017.png");
+  CHECK(
+      stbi_is_16_bit_from_memory(reinterpret_cast<const stbi_uc*>(png.data()), static_cast<int>(png.size())));
+  int w = 0, h = 0, c = 0;
+  CHECK(stbi_info_from_memory(reinterpret_cast<const stbi_uc*>(png.data()), static_cast<int>(png.size()), &w,
+                              &h, &c));
+  CHECK(w == 224);
+  CHECK(h == 168);
+  CHECK(fs::exists(out / "uncertainty" / "000017.png"));
+  for (const auto& e : fs::recursive_directory_iterator(out)) CHECK(e.path().extension() != ".tmp");
+
+  // The same frames through `suremap infer`: its c2w must be the raw trajectory (TUM keeps 9 decimals).
+  const fs::path dump = tmp_dir("apps_run") / "infer.safetensors";
+  const AppRun inf = run_suremap("infer --model " + model.string() + " --frames " + frames.string() +
+                                     " --dump " + dump.string() + kStreamOpts,
+                                 tmp_dir("apps_run") / "infer");
+  INFO("infer stderr: " << inf.err);
+  REQUIRE(inf.exit_code == 0);
+  int S = 0;
+  const std::vector<float> c2w = read_c2w(dump, &S);
+  REQUIRE(S == kFrames);
+  std::istringstream in(raw_tum);
+  double max_t = 0, max_r = 0;
+  for (int i = 0; i < S; ++i) {
+    double st, tx, ty, tz, qx, qy, qz, qw;
+    in >> st >> tx >> ty >> tz >> qx >> qy >> qz >> qw;
+    CHECK(st == i);
+    const Eigen::Matrix3d R = Eigen::Quaterniond(qw, qx, qy, qz).normalized().toRotationMatrix();
+    const float* m = c2w.data() + 12 * i;
+    max_t = std::max({max_t, std::abs(tx - m[3]), std::abs(ty - m[7]), std::abs(tz - m[11])});
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) max_r = std::max(max_r, std::abs(R(a, b) - m[4 * a + b]));
+  }
+  MESSAGE("raw vs infer: max |dt| " << max_t << ", max |dR| " << max_r);
+  CHECK(max_t < 1e-6);  // 9-decimal TUM text of float32 values
+  CHECK(max_r < 1e-5);  // float32 rotation -> quaternion -> rotation
+}
+
+TEST_CASE("run: bad input gives one line and exit code 2") {
+  const fs::path s = tmp_dir("apps_run") / "bad";
+  const fs::path out = tmp_dir("apps_run") / "bad_out";
+  fs::remove_all(out);
+  const AppRun a =
+      run_suremap("run --model /nonexistent.surew --images /nonexistent --out " + out.string(), s);
+  CHECK(a.exit_code == 2);
+  CHECK(count_lines(a.err) == 1);
+  CHECK(!fs::exists(out));
+  if (have_shared("golden/lingbot-tiny-a")) {
+    const AppRun b = run_suremap(
+        "run --model /nonexistent.surew --images " + frames_dir().string() + " --out " + out.string(), s);
+    CHECK(b.exit_code == 2);
+    CHECK(count_lines(b.err) == 1);
+    CHECK(!fs::exists(out));
+  }
+  const AppRun h = run_suremap("run --help", s);
+  CHECK(h.exit_code == 0);
+  CHECK(h.out.find("--uncertainty") != std::string::npos);
+}
