@@ -180,7 +180,7 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
       const float cu =
           (nx * Rc0.x() + ny * Rc0.y() + nz * Rc0.z()) * p[3];  // Eq. (7): c_u = (n^T R)_x D / f_x
       const float cv = (nx * Rc1.x() + ny * Rc1.y() + nz * Rc1.z()) * p[4];
-      o[5] = static_cast<float>(std::sqrt(cu * cu * p[5] + cv * cv * p[6] + sigma0_sq));
+      o[5] = static_cast<float>(cu * cu * p[5] + cv * cv * p[6] + sigma0_sq);  // var_r (std² keeps the order)
       ws->mask[i] = 1;
       ws->scratch.push_back(o[5]);
     }
@@ -188,24 +188,32 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
     if (it == 0) s.valid_first = valid;
     s.valid_last = valid;
     if (valid == 0) break;
-    const double med_std = Median(&ws->scratch);
+    const double med_var = Median(&ws->scratch);  // median(std)² (std ↦ std² is monotonic)
+    const double half_alpha = 0.5 * cfg.weight_alpha;
     // Pass 3: weights w = clamp((median(std)/std)^α), normal equations.
     Eigen::Matrix3d H = Eigen::Matrix3d::Zero(), Hu = Eigen::Matrix3d::Zero();
     Eigen::Vector3d b = Eigen::Vector3d::Zero();
+    double h[6] = {0, 0, 0, 0, 0, 0}, hu[6] = {0, 0, 0, 0, 0, 0};
     double wsum = 0.0, wr2 = 0.0;
     for (size_t i = 0; i < n_src; ++i) {
       if (!ws->mask[i]) continue;
       const float* o = &ws->res[i * kRes];
+      // w = (median(std) / std)^α = (median(var) / var)^(α/2); α = 2 (the default) needs no pow.
+      const double ratio = med_var / o[5];
       const double wt =
-          std::clamp(std::pow(med_std / o[5], cfg.weight_alpha), cfg.weight_min, cfg.weight_max);
-      const Eigen::Vector3d n(o[1], o[2], o[3]);
-      const Eigen::Matrix3d nnT = n * n.transpose();
-      H += wt * nnT;
-      Hu += nnT;
-      b -= wt * o[0] * n;
+          std::clamp(half_alpha == 1.0 ? ratio : std::pow(ratio, half_alpha), cfg.weight_min, cfg.weight_max);
+      const double nx = o[1], ny = o[2], nz = o[3];
+      h[0] += wt * nx * nx, h[1] += wt * nx * ny, h[2] += wt * nx * nz;
+      h[3] += wt * ny * ny, h[4] += wt * ny * nz, h[5] += wt * nz * nz;
+      hu[0] += nx * nx, hu[1] += nx * ny, hu[2] += nx * nz, hu[3] += ny * ny, hu[4] += ny * nz,
+          hu[5] += nz * nz;
+      const double wr = wt * o[0];
+      b[0] -= wr * nx, b[1] -= wr * ny, b[2] -= wr * nz;
       wsum += wt;
-      wr2 += wt * o[0] * o[0];
+      wr2 += wr * o[0];
     }
+    H << h[0], h[1], h[2], h[1], h[3], h[4], h[2], h[4], h[5];
+    Hu << hu[0], hu[1], hu[2], hu[1], hu[3], hu[4], hu[2], hu[4], hu[5];
     const double wrmse = wsum > 0.0 ? std::sqrt(wr2 / wsum) : 0.0;
     if (it == 0) s.wrmse_first = wrmse;
     s.wrmse_last = wrmse;

@@ -47,7 +47,7 @@ struct GNSummary {
 struct GNWorkspace {
   std::vector<float> normals;       // organised normals of prev, 3 per pixel
   std::vector<float> src;           // per source pixel: R P (3), D/fx, D/fy, σ_u², σ_v², |P| (8 floats)
-  std::vector<float> res;           // per source pixel per iteration: r, ñ (3), unused, std (6 floats)
+  std::vector<float> res;           // per source pixel per iteration: r, ñ (3), unused, var_r (6 floats)
   std::vector<unsigned char> mask;  // per source pixel per iteration
   std::vector<float> scratch;       // medians
 };
