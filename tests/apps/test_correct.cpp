@@ -254,6 +254,7 @@ TEST_CASE("correct: bad input gives one line, exit code 2 and no output") {
   SUBCASE("non-empty output without --overwrite") {
     const fs::path dir = small_predictions("ok");
     const fs::path out = tmp_dir("apps_correct_bad") / "nonempty_out";
+    fs::remove_all(out);  // a previous test run left its --overwrite output here
     write_text(out / "keep.txt", "x");
     const AppRun r = run_suremap("correct --quiet --predictions " + dir.string() + " --out " + out.string(),
                                  out.string() + "_run");
