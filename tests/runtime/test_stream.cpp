@@ -170,25 +170,35 @@ TEST_CASE("session: memory is bounded by (n + k) frames, the trajectory specials
   o.scale_frames = 2;
   o.window = 2;
   o.threads = 2;
+  // A small resolution (the top-left 112×84 of each golden frame) keeps 300 frames quick.
+  constexpr int kW = 112, kH = 84;
+  std::vector<ImageU8> crops(c.frames.size());
+  for (size_t f = 0; f < c.frames.size(); ++f) {
+    crops[f].width = kW;
+    crops[f].height = kH;
+    for (int y = 0; y < kH; ++y)
+      crops[f].rgb.insert(crops[f].rgb.end(), c.frames[f].pixel(0, y), c.frames[f].pixel(0, y) + 3 * kW);
+  }
   std::unique_ptr<StreamingSession> s;
-  REQUIRE(StreamingSession::create(*m, 168, 224, o, &s).ok());
+  REQUIRE(StreamingSession::create(*m, kH, kW, o, &s).ok());
   const int64_t reserved = s->memory_bytes();
   const ModelConfig& mc = m->config();
-  const int64_t P = mc.special() + 12 * 16;
+  const int64_t P = mc.special() + (kH / mc.patch) * (kW / mc.patch);
   const int64_t frame_kv = 2 * static_cast<int64_t>(mc.depth) * P * mc.dim * 4;
   const int64_t special_kv = 2 * static_cast<int64_t>(mc.depth) * mc.special() * mc.dim * 4;
   const int64_t camera = 2 * static_cast<int64_t>(mc.cam_iters) * mc.cam_depth * mc.cam_dim * 4;
   std::vector<FrameOutput> out;
-  for (int i = 0; i < 30; ++i) {
-    REQUIRE(s->push(c.frames[i % c.frames.size()], &out).ok());
-    CHECK(s->memory_bytes() == reserved);  // nothing is allocated after create()
+  constexpr int kFrames = 300;  // the issue asks for at least 300 frames at a small resolution
+  for (int i = 0; i < kFrames; ++i) {
+    REQUIRE(s->push(crops[i % crops.size()], &out).ok());
+    CHECK(s->memory_bytes() == reserved);                   // nothing is allocated after create()
     const int cached = i + 1 < o.scale_frames ? 0 : i + 1;  // phase-1 frames are buffered until the n-th
     const int64_t evicted = std::max(0, cached - o.scale_frames - o.window);
     const int64_t expected_in_use = std::min<int64_t>(cached, o.scale_frames + o.window) * frame_kv +
                                     evicted * special_kv + cached * camera;
     CHECK(s->kv_cache_bytes_in_use() == expected_in_use);
   }
-  CHECK(out.size() == 30);
+  CHECK(out.size() == kFrames);
 }
 
 }  // namespace
