@@ -12,9 +12,9 @@
 #include <cstdint>
 #include <vector>
 
+#include "kernels/attention/attention.h"
 #include "runtime/kv_cache.h"
 #include "runtime/model.h"
-#include "kernels/attention/attention.h"
 #include "runtime/transformer_block.h"
 
 namespace sure {

@@ -14,8 +14,8 @@
 #include <memory>
 #include <vector>
 
-#include "runtime/model.h"
 #include "kernels/attention/attention.h"
+#include "runtime/model.h"
 #include "runtime/transformer_block.h"
 
 namespace sure {

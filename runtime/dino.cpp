@@ -4,8 +4,8 @@
 #include <cmath>
 #include <cstring>
 
-#include "kernels/resample/resample.h"
 #include "kernels/attention/attention.h"
+#include "kernels/resample/resample.h"
 
 namespace sure {
 
