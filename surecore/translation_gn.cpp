@@ -9,7 +9,7 @@ namespace sure::core {
 namespace {
 
 constexpr int kSrc = 8;  // floats per source pixel in GNWorkspace::src
-constexpr int kRes = 6;  // floats per source pixel in GNWorkspace::res
+constexpr int kRes = 5;  // floats per valid pixel in GNWorkspace::res
 
 float Median(std::vector<float>* v) {
   if (v->empty()) return 0.0f;
@@ -20,27 +20,41 @@ float Median(std::vector<float>* v) {
   return m;
 }
 
-// Bilinear sample (align_corners: pixel coordinates, zero padding) of the prev depth and normals.
+// Bilinear sample (align_corners: pixel coordinates, zero padding) of the packed prev (depth, normal) map.
+// The caller guarantees 0 ≤ u ≤ w − 1 and 0 ≤ v ≤ h − 1; the zero last row/column of the padded map stands
+// for the taps outside the image (their weight is 0 there anyway).
 struct Sample {
   float depth, nx, ny, nz;
 };
-inline Sample SampleBilinear(const DepthMap& d, const float* normals, float u, float v) {
-  const int x0 = static_cast<int>(std::floor(u)), y0 = static_cast<int>(std::floor(v));
-  const float ax = u - x0, ay = v - y0;
-  Sample s{0, 0, 0, 0};
-  const float wts[4] = {(1 - ax) * (1 - ay), ax * (1 - ay), (1 - ax) * ay, ax * ay};
-  const int xs[4] = {x0, x0 + 1, x0, x0 + 1}, ys[4] = {y0, y0, y0 + 1, y0 + 1};
-  for (int k = 0; k < 4; ++k) {
-    if (xs[k] < 0 || xs[k] >= d.w || ys[k] < 0 || ys[k] >= d.h || wts[k] == 0.0f) continue;
-    float z = d.at(xs[k], ys[k]);
-    if (!std::isfinite(z)) z = 0.0f;  // invalid depth samples as zero padding
-    const float* n = normals + 3 * (static_cast<long>(ys[k]) * d.w + xs[k]);
-    s.depth += wts[k] * z;
-    s.nx += wts[k] * n[0];
-    s.ny += wts[k] * n[1];
-    s.nz += wts[k] * n[2];
-  }
+inline Sample SampleBilinear(const float* prev4, int stride, float u, float v) {
+  const int x0 = static_cast<int>(u), y0 = static_cast<int>(v);  // u, v ≥ 0: truncation is floor
+  const float ax = u - static_cast<float>(x0), ay = v - static_cast<float>(y0);
+  const float w00 = (1 - ax) * (1 - ay), w01 = ax * (1 - ay), w10 = (1 - ax) * ay, w11 = ax * ay;
+  const float* p0 = prev4 + 4 * (static_cast<long>(y0) * stride + x0);
+  const float* p1 = p0 + 4 * static_cast<long>(stride);
+  Sample s;
+  s.depth = w00 * p0[0] + w01 * p0[4] + w10 * p1[0] + w11 * p1[4];
+  s.nx = w00 * p0[1] + w01 * p0[5] + w10 * p1[1] + w11 * p1[5];
+  s.ny = w00 * p0[2] + w01 * p0[6] + w10 * p1[2] + w11 * p1[6];
+  s.nz = w00 * p0[3] + w01 * p0[7] + w10 * p1[3] + w11 * p1[7];
   return s;
+}
+
+// Packs depth (non-finite as 0: zero padding) and normals per pixel into a (w+1)×(h+1) map, zero outside.
+void PackPrev(const DepthMap& d, const std::vector<float>& normals, std::vector<float>* prev4) {
+  const int stride = d.w + 1;
+  prev4->assign(4 * static_cast<size_t>(stride) * (d.h + 1), 0.0f);
+  for (int y = 0; y < d.h; ++y) {
+    float* o = prev4->data() + 4 * static_cast<size_t>(y) * stride;
+    const float* n = normals.data() + 3 * static_cast<size_t>(y) * d.w;
+    for (int x = 0; x < d.w; ++x, o += 4, n += 3) {
+      const float z = d.at(x, y);
+      o[0] = std::isfinite(z) ? z : 0.0f;
+      o[1] = n[0];
+      o[2] = n[1];
+      o[3] = n[2];
+    }
+  }
 }
 
 }  // namespace
@@ -94,9 +108,16 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
   const double lo = cfg.min_depth, hi = cfg.max_depth;
   const bool use_sigma = !sigma_cur.empty();
 
-  // Source pixels: R P, D/fx, D/fy, σ_u², σ_v² (variances from the log-variances).
-  ws->src.clear();
+  // Source pixels: R P, D/fx, D/fy, σ_u², σ_v² (variances from the log-variances). ws->src only grows (no
+  // zero fill per call); n_src counts the rows in use.
+  const size_t max_src = static_cast<size_t>((cur.w + cfg.pixel_stride - 1) / cfg.pixel_stride) *
+                         ((cur.h + cfg.pixel_stride - 1) / cfg.pixel_stride) * kSrc;
+  if (ws->src.size() < max_src) ws->src.resize(max_src);
+  ws->xn.resize(cur.w);
+  for (int x = 0; x < cur.w; ++x) ws->xn[x] = (x - K_cur.cx) / K_cur.fx;  // as Unproject: ((x − cx) / fx) z
+  size_t n_src = 0;
   for (int y = 0; y < cur.h; y += cfg.pixel_stride) {
+    const double yn = (y - K_cur.cy) / K_cur.fy;
     for (int x = 0; x < cur.w; x += cfg.pixel_stride) {
       const float D = cur.at(x, y);
       if (!ValidDepth(D, lo, hi)) continue;
@@ -106,46 +127,54 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
         vv = std::exp(sigma_cur.sv(x, y));
         if (!std::isfinite(vu) || !std::isfinite(vv)) continue;  // unknown uncertainty: not usable
       }
-      const Eigen::Vector3f P = K_cur.Unproject(x, y, D).cast<float>();
+      const Eigen::Vector3f P(static_cast<float>(ws->xn[x] * D), static_cast<float>(yn * D), D);
       const Eigen::Vector3f RP = R * P;
-      const float row[kSrc] = {
-          RP.x(), RP.y(), RP.z(),  static_cast<float>(D / K_cur.fx), static_cast<float>(D / K_cur.fy),
-          vu,     vv,     P.norm()};
-      ws->src.insert(ws->src.end(), row, row + kSrc);
+      float* row = &ws->src[n_src++ * kSrc];
+      row[0] = RP.x();
+      row[1] = RP.y();
+      row[2] = RP.z();
+      row[3] = static_cast<float>(D / K_cur.fx);
+      row[4] = static_cast<float>(D / K_cur.fy);
+      row[5] = vu;
+      row[6] = vv;
+      row[7] = P.norm();
     }
   }
-  if (ws->src.empty()) {
+  if (n_src == 0) {
     s.status = GNStatus::kNoValidPixels;
     s.reason = "no source pixel with a valid depth";
     return s;
   }
   // Range gate: keep source points closer than 3 × the median camera distance (drops far background).
   ws->scratch.clear();
-  for (size_t i = 0; i < ws->src.size(); i += kSrc) ws->scratch.push_back(ws->src[i + 7]);
+  for (size_t i = 0; i < n_src; ++i) ws->scratch.push_back(ws->src[i * kSrc + 7]);
   const float max_dist = static_cast<float>(cfg.max_dist_over_median) * Median(&ws->scratch);
   {
+    float* src = ws->src.data();
     size_t k = 0;
-    for (size_t i = 0; i < ws->src.size(); i += kSrc) {
-      if (!(ws->src[i + 7] < max_dist)) continue;
+    for (size_t i = 0; i < n_src; ++i) {
+      const float* p = src + i * kSrc;
+      if (!(p[7] < max_dist)) continue;
       if (k != i)
-        std::copy(ws->src.begin() + static_cast<long>(i), ws->src.begin() + static_cast<long>(i + kSrc),
-                  ws->src.begin() + static_cast<long>(k));
-      k += kSrc;
+        for (int j = 0; j < kSrc; ++j) src[k * kSrc + j] = p[j];
+      ++k;
     }
-    ws->src.resize(k);
+    n_src = k;
   }
-  const size_t n_src = ws->src.size() / kSrc;
   if (n_src == 0) {
     s.status = GNStatus::kNoValidPixels;
     s.reason = "no source pixel passed the range gate";
     return s;
   }
   OrganizedNormals(prev, K_prev, lo, hi, &ws->normals);
-  ws->res.resize(n_src * kRes);
-  ws->mask.resize(n_src);
+  PackPrev(prev, ws->normals, &ws->prev4);
+  const int stride4 = prev.w + 1;
+  if (ws->res.size() < n_src * kRes) ws->res.resize(n_src * kRes);
 
   const float fx = static_cast<float>(K_prev.fx), fy = static_cast<float>(K_prev.fy);
   const float cx = static_cast<float>(K_prev.cx), cy = static_cast<float>(K_prev.cy);
+  const float ifx = 1.0f / fx, ify = 1.0f / fy;
+  const float min_nn = static_cast<float>(cfg.min_normal_norm);
   const Eigen::Vector3f Rc0 = R.col(0), Rc1 = R.col(1);
   const float umax = static_cast<float>(prev.w - 1), vmax = static_cast<float>(prev.h - 1);
   const double sigma0_sq = cfg.sigma0 * cfg.sigma0;
@@ -156,23 +185,23 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
   for (int it = 0; it < cfg.iterations; ++it) {
     const float tx = static_cast<float>(t.x()), ty = static_cast<float>(t.y()),
                 tz = static_cast<float>(t.z());
-    // Pass 1: residuals, the geometric masks and the residual std of the survivors.
+    // Pass 1: residuals of the pixels that pass the geometric masks, packed in order, and their variances.
     ws->scratch.clear();
+    float* o = ws->res.data();
     for (size_t i = 0; i < n_src; ++i) {
       const float* p = &ws->src[i * kSrc];
-      float* o = &ws->res[i * kRes];
-      ws->mask[i] = 0;
       const float X = p[0] + tx, Y = p[1] + ty, Z = p[2] + tz;
       if (!(Z > 0.0f)) continue;
       const float iz = 1.0f / std::max(Z, 1e-6f);
       const float u = fx * X * iz + cx, v = fy * Y * iz + cy;
       if (!(u >= 0.0f && u <= umax && v >= 0.0f && v <= vmax)) continue;
-      const Sample q = SampleBilinear(prev, ws->normals.data(), u, v);
+      const Sample q = SampleBilinear(ws->prev4.data(), stride4, u, v);
       if (!ValidDepth(q.depth, lo, hi)) continue;
       const float nn = std::sqrt(q.nx * q.nx + q.ny * q.ny + q.nz * q.nz);
-      if (!(nn > cfg.min_normal_norm)) continue;
-      const float nx = q.nx / nn, ny = q.ny / nn, nz = q.nz / nn;
-      const float Qx = (u - cx) / fx * q.depth, Qy = (v - cy) / fy * q.depth, Qz = q.depth;
+      if (!(nn > min_nn)) continue;
+      const float inn = 1.0f / nn;
+      const float nx = q.nx * inn, ny = q.ny * inn, nz = q.nz * inn;
+      const float Qx = (u - cx) * ifx * q.depth, Qy = (v - cy) * ify * q.depth, Qz = q.depth;
       o[0] = nx * (X - Qx) + ny * (Y - Qy) + nz * (Z - Qz);
       o[1] = nx;
       o[2] = ny;
@@ -180,9 +209,9 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
       const float cu =
           (nx * Rc0.x() + ny * Rc0.y() + nz * Rc0.z()) * p[3];  // Eq. (7): c_u = (n^T R)_x D / f_x
       const float cv = (nx * Rc1.x() + ny * Rc1.y() + nz * Rc1.z()) * p[4];
-      o[5] = static_cast<float>(cu * cu * p[5] + cv * cv * p[6] + sigma0_sq);  // var_r (std² keeps the order)
-      ws->mask[i] = 1;
-      ws->scratch.push_back(o[5]);
+      o[4] = static_cast<float>(cu * cu * p[5] + cv * cv * p[6] + sigma0_sq);  // var_r (std² keeps the order)
+      ws->scratch.push_back(o[4]);
+      o += kRes;
     }
     const int valid = static_cast<int>(ws->scratch.size());
     if (it == 0) s.valid_first = valid;
@@ -195,11 +224,11 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
     Eigen::Vector3d b = Eigen::Vector3d::Zero();
     double h[6] = {0, 0, 0, 0, 0, 0}, hu[6] = {0, 0, 0, 0, 0, 0};
     double wsum = 0.0, wr2 = 0.0;
-    for (size_t i = 0; i < n_src; ++i) {
-      if (!ws->mask[i]) continue;
-      const float* o = &ws->res[i * kRes];
+    const float* rv = ws->res.data();
+    for (int i = 0; i < valid; ++i) {
+      const float* o = rv + static_cast<size_t>(i) * kRes;
       // w = (median(std) / std)^α = (median(var) / var)^(α/2); α = 2 (the default) needs no pow.
-      const double ratio = med_var / o[5];
+      const double ratio = med_var / o[4];
       const double wt =
           std::clamp(half_alpha == 1.0 ? ratio : std::pow(ratio, half_alpha), cfg.weight_min, cfg.weight_max);
       const double nx = o[1], ny = o[2], nz = o[3];

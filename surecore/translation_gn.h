@@ -45,11 +45,12 @@ struct GNSummary {
 
 // Reusable buffers: sized on first use, never shrunk, so steady-state calls allocate nothing.
 struct GNWorkspace {
-  std::vector<float> normals;       // organised normals of prev, 3 per pixel
-  std::vector<float> src;           // per source pixel: R P (3), D/fx, D/fy, σ_u², σ_v², |P| (8 floats)
-  std::vector<float> res;           // per source pixel per iteration: r, ñ (3), unused, var_r (6 floats)
-  std::vector<unsigned char> mask;  // per source pixel per iteration
-  std::vector<float> scratch;       // medians
+  std::vector<float> normals;  // organised normals of prev, 3 per pixel
+  std::vector<float> prev4;    // prev (depth, nx, ny, nz) per pixel, (w+1)×(h+1) with a zero last row/column
+  std::vector<double> xn;      // (x − cx) / fx per column of cur
+  std::vector<float> src;      // per source pixel: R P (3), D/fx, D/fy, σ_u², σ_v², |P| (8 floats)
+  std::vector<float> res;      // per valid pixel of the current iteration, in order: r, ñ (3), var_r
+  std::vector<float> scratch;  // medians
 };
 
 // Organised normals of a depth map: central differences of the back-projected points, n = normalise(dx × dy)
