@@ -40,19 +40,42 @@ inline Sample SampleBilinear(const float* prev4, int stride, float u, float v) {
   return s;
 }
 
-// Packs depth (non-finite as 0: zero padding) and normals per pixel into a (w+1)×(h+1) map, zero outside.
-void PackPrev(const DepthMap& d, const std::vector<float>& normals, std::vector<float>* prev4) {
-  const int stride = d.w + 1;
-  prev4->assign(4 * static_cast<size_t>(stride) * (d.h + 1), 0.0f);
-  for (int y = 0; y < d.h; ++y) {
+// Packs depth (non-finite as 0: zero padding) and the organised normals of OrganizedNormals (same
+// expressions, each back-projected point computed once into `points`: x, y, z, valid) per pixel into a
+// (w+1)×(h+1) map, zero outside.
+void PackPrev(const DepthMap& depth, const Pinhole& K, double min_depth, double max_depth,
+              std::vector<float>* points, std::vector<float>* prev4) {
+  const int w = depth.w, h = depth.h, stride = w + 1;
+  const float ifx = static_cast<float>(1.0 / K.fx), ify = static_cast<float>(1.0 / K.fy);
+  const float cx = static_cast<float>(K.cx), cy = static_cast<float>(K.cy);
+  points->resize(4 * static_cast<size_t>(w) * h);
+  for (int y = 0; y < h; ++y) {
+    float* p = points->data() + 4 * static_cast<size_t>(y) * w;
+    for (int x = 0; x < w; ++x, p += 4) {
+      const float z = depth.at(x, y);
+      p[0] = (x - cx) * ifx * z;
+      p[1] = (y - cy) * ify * z;
+      p[2] = z;
+      p[3] = ValidDepth(z, min_depth, max_depth) ? 1.0f : 0.0f;
+    }
+  }
+  prev4->assign(4 * static_cast<size_t>(stride) * (h + 1), 0.0f);
+  for (int y = 0; y < h; ++y) {
+    const float* c = points->data() + 4 * static_cast<size_t>(y) * w;
     float* o = prev4->data() + 4 * static_cast<size_t>(y) * stride;
-    const float* n = normals.data() + 3 * static_cast<size_t>(y) * d.w;
-    for (int x = 0; x < d.w; ++x, o += 4, n += 3) {
-      const float z = d.at(x, y);
-      o[0] = std::isfinite(z) ? z : 0.0f;
-      o[1] = n[0];
-      o[2] = n[1];
-      o[3] = n[2];
+    for (int x = 0; x < w; ++x, c += 4, o += 4) {
+      o[0] = std::isfinite(c[2]) ? c[2] : 0.0f;
+      if (y == 0 || y + 1 == h || x == 0 || x + 1 == w || c[3] == 0.0f) continue;
+      const float *l = c - 4, *r = c + 4, *u = c - 4 * w, *d = c + 4 * w;
+      if (l[3] == 0.0f || r[3] == 0.0f || u[3] == 0.0f || d[3] == 0.0f) continue;
+      const float dx[3] = {r[0] - l[0], r[1] - l[1], r[2] - l[2]};
+      const float dy[3] = {d[0] - u[0], d[1] - u[1], d[2] - u[2]};
+      const float n[3] = {dx[1] * dy[2] - dx[2] * dy[1], dx[2] * dy[0] - dx[0] * dy[2],
+                          dx[0] * dy[1] - dx[1] * dy[0]};
+      const float inv = 1.0f / (std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]) + 1e-9f);
+      o[1] = n[0] * inv;
+      o[2] = n[1] * inv;
+      o[3] = n[2] * inv;
     }
   }
 }
@@ -166,8 +189,7 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
     s.reason = "no source pixel passed the range gate";
     return s;
   }
-  OrganizedNormals(prev, K_prev, lo, hi, &ws->normals);
-  PackPrev(prev, ws->normals, &ws->prev4);
+  PackPrev(prev, K_prev, lo, hi, &ws->points, &ws->prev4);
   const int stride4 = prev.w + 1;
   if (ws->res.size() < n_src * kRes) ws->res.resize(n_src * kRes);
 

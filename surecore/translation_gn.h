@@ -45,7 +45,7 @@ struct GNSummary {
 
 // Reusable buffers: sized on first use, never shrunk, so steady-state calls allocate nothing.
 struct GNWorkspace {
-  std::vector<float> normals;  // organised normals of prev, 3 per pixel
+  std::vector<float> points;   // back-projected prev pixels: x, y, z, valid
   std::vector<float> prev4;    // prev (depth, nx, ny, nz) per pixel, (w+1)×(h+1) with a zero last row/column
   std::vector<double> xn;      // (x − cx) / fx per column of cur
   std::vector<float> src;      // per source pixel: R P (3), D/fx, D/fy, σ_u², σ_v², |P| (8 floats)
