@@ -26,7 +26,7 @@
 
 #include "surecore/corrector.h"
 #include "surecore/lie.h"
-#include "tests/surecore/local_ate.h"
+#include "tests/surecore/pose_ate.h"
 
 namespace sure::test {
 

@@ -11,7 +11,7 @@
 #include <thread>
 
 #include "surecore/corrector.h"
-#include "tests/surecore/local_ate.h"
+#include "tests/surecore/pose_ate.h"
 #include "tests/surecore/synthetic_room.h"
 
 using namespace sure::core;

@@ -7,7 +7,7 @@
 
 #include "surecore/corrector.h"
 #include "surecore/scale_recalibration.h"
-#include "tests/surecore/local_ate.h"
+#include "tests/surecore/pose_ate.h"
 #include "tests/surecore/synthetic_room.h"
 
 using namespace sure::core;
