@@ -7,10 +7,22 @@
 namespace sure::core {
 
 namespace {
-float SigmaOrInf(const SigmaMap& s, int x, int y) {
-  const float g = SigmaGeo(s.su(x, y), s.sv(x, y));
-  return std::isfinite(g) ? g : std::numeric_limits<float>::infinity();
-}
+// σ_geo (+inf when not finite) with a one-entry memo on (S^u, S^v): σ maps hold long runs of equal values
+// (constant heads, saturated regions), where a compare replaces two exp and a sqrt. Same values as SigmaGeo.
+struct SigmaOrInf {
+  const SigmaMap& s;
+  float su = 0.0f, sv = 0.0f, g = SigmaGeo(0.0f, 0.0f);
+  float operator()(int x, int y) {
+    const float a = s.su(x, y), b = s.sv(x, y);
+    if (a != su || b != sv) {  // NaN never compares equal: recomputed
+      su = a;
+      sv = b;
+      const float v = SigmaGeo(a, b);
+      g = std::isfinite(v) ? v : std::numeric_limits<float>::infinity();
+    }
+    return g;
+  }
+};
 }  // namespace
 
 FilterSummary FilterPoints(const DepthMap& depth, const SigmaMap& sigma, const Pinhole& K,
@@ -25,12 +37,13 @@ FilterSummary FilterPoints(const DepthMap& depth, const SigmaMap& sigma, const P
   }
   const bool use_sigma = !sigma.empty();
   float cut = std::numeric_limits<float>::infinity();
+  SigmaOrInf sigma_or_inf{sigma};
   if (use_sigma) ws->sigma.clear();
   for (int y = 0; y < depth.h; ++y) {
     for (int x = 0; x < depth.w; ++x) {
       if (!ValidDepth(depth.at(x, y), cfg.min_depth, cfg.max_depth)) continue;
       ++s.valid;
-      if (use_sigma) ws->sigma.push_back(SigmaOrInf(sigma, x, y));
+      if (use_sigma) ws->sigma.push_back(sigma_or_inf(x, y));
     }
   }
   if (s.valid == 0) {
@@ -52,7 +65,7 @@ FilterSummary FilterPoints(const DepthMap& depth, const SigmaMap& sigma, const P
     for (int x = 0; x < depth.w; x += cfg.stride) {
       const float d = depth.at(x, y);
       if (!ValidDepth(d, cfg.min_depth, cfg.max_depth)) continue;
-      if (use_sigma && !(SigmaOrInf(sigma, x, y) <= cut)) continue;
+      if (use_sigma && !(sigma_or_inf(x, y) <= cut)) continue;
       points->push_back(K.Unproject(x, y, d).cast<float>());
       if (pixels) pixels->push_back(y * depth.w + x);
     }

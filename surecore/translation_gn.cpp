@@ -11,12 +11,26 @@ namespace {
 constexpr int kSrc = 8;  // floats per source pixel in GNWorkspace::src
 constexpr int kRes = 5;  // floats per valid pixel in GNWorkspace::res
 
-float Median(std::vector<float>* v) {
-  if (v->empty()) return 0.0f;
-  const size_t k = v->size() / 2;
-  std::nth_element(v->begin(), v->begin() + static_cast<long>(k), v->end());
-  float m = (*v)[k];
-  if (v->size() % 2 == 0) m = 0.5f * (m + *std::max_element(v->begin(), v->begin() + static_cast<long>(k)));
+// exp with a one-entry memo: σ maps hold long runs of equal log-variances (constant heads, saturated
+// regions), and repeating the previous argument costs a compare instead of an exp. Same values as std::exp.
+struct ExpMemo {
+  float arg = 0.0f, value = 1.0f;  // exp(0) = 1 exactly
+  float operator()(float v) {
+    if (v != arg) {  // NaN never compares equal: recomputed, stays NaN
+      arg = v;
+      value = std::exp(v);
+    }
+    return value;
+  }
+};
+
+// Median of v[0, n) (mean of the middle two for even n); reorders v.
+float Median(float* v, size_t n) {
+  if (n == 0) return 0.0f;
+  const size_t k = n / 2;
+  std::nth_element(v, v + k, v + n);
+  float m = v[k];
+  if (n % 2 == 0) m = 0.5f * (m + *std::max_element(v, v + k));
   return m;
 }
 
@@ -59,12 +73,14 @@ void PackPrev(const DepthMap& depth, const Pinhole& K, double min_depth, double 
       p[3] = ValidDepth(z, min_depth, max_depth) ? 1.0f : 0.0f;
     }
   }
-  prev4->assign(4 * static_cast<size_t>(stride) * (h + 1), 0.0f);
+  prev4->resize(4 * static_cast<size_t>(stride) * (h + 1));  // every entry is written below
+  std::fill(prev4->begin() + 4 * static_cast<long>(stride) * h, prev4->end(), 0.0f);  // padding row
   for (int y = 0; y < h; ++y) {
     const float* c = points->data() + 4 * static_cast<size_t>(y) * w;
     float* o = prev4->data() + 4 * static_cast<size_t>(y) * stride;
     for (int x = 0; x < w; ++x, c += 4, o += 4) {
       o[0] = std::isfinite(c[2]) ? c[2] : 0.0f;
+      o[1] = o[2] = o[3] = 0.0f;
       if (y == 0 || y + 1 == h || x == 0 || x + 1 == w || c[3] == 0.0f) continue;
       const float *l = c - 4, *r = c + 4, *u = c - 4 * w, *d = c + 4 * w;
       if (l[3] == 0.0f || r[3] == 0.0f || u[3] == 0.0f || d[3] == 0.0f) continue;
@@ -77,6 +93,7 @@ void PackPrev(const DepthMap& depth, const Pinhole& K, double min_depth, double 
       o[2] = n[1] * inv;
       o[3] = n[2] * inv;
     }
+    o[0] = o[1] = o[2] = o[3] = 0.0f;  // padding column
   }
 }
 
@@ -139,6 +156,7 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
   ws->xn.resize(cur.w);
   for (int x = 0; x < cur.w; ++x) ws->xn[x] = (x - K_cur.cx) / K_cur.fx;  // as Unproject: ((x − cx) / fx) z
   size_t n_src = 0;
+  ExpMemo exp_u, exp_v;
   for (int y = 0; y < cur.h; y += cfg.pixel_stride) {
     const double yn = (y - K_cur.cy) / K_cur.fy;
     for (int x = 0; x < cur.w; x += cfg.pixel_stride) {
@@ -146,8 +164,8 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
       if (!ValidDepth(D, lo, hi)) continue;
       float vu = 0.0f, vv = 0.0f;
       if (use_sigma) {
-        vu = std::exp(sigma_cur.su(x, y));
-        vv = std::exp(sigma_cur.sv(x, y));
+        vu = exp_u(sigma_cur.su(x, y));
+        vv = exp_v(sigma_cur.sv(x, y));
         if (!std::isfinite(vu) || !std::isfinite(vv)) continue;  // unknown uncertainty: not usable
       }
       const Eigen::Vector3f P(static_cast<float>(ws->xn[x] * D), static_cast<float>(yn * D), D);
@@ -169,9 +187,10 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
     return s;
   }
   // Range gate: keep source points closer than 3 × the median camera distance (drops far background).
-  ws->scratch.clear();
-  for (size_t i = 0; i < n_src; ++i) ws->scratch.push_back(ws->src[i * kSrc + 7]);
-  const float max_dist = static_cast<float>(cfg.max_dist_over_median) * Median(&ws->scratch);
+  if (ws->scratch.size() < n_src) ws->scratch.resize(n_src);
+  float* scratch = ws->scratch.data();
+  for (size_t i = 0; i < n_src; ++i) scratch[i] = ws->src[i * kSrc + 7];
+  const float max_dist = static_cast<float>(cfg.max_dist_over_median) * Median(scratch, n_src);
   {
     float* src = ws->src.data();
     size_t k = 0;
@@ -208,7 +227,7 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
     const float tx = static_cast<float>(t.x()), ty = static_cast<float>(t.y()),
                 tz = static_cast<float>(t.z());
     // Pass 1: residuals of the pixels that pass the geometric masks, packed in order, and their variances.
-    ws->scratch.clear();
+    size_t valid = 0;
     float* o = ws->res.data();
     for (size_t i = 0; i < n_src; ++i) {
       const float* p = &ws->src[i * kSrc];
@@ -232,14 +251,14 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
           (nx * Rc0.x() + ny * Rc0.y() + nz * Rc0.z()) * p[3];  // Eq. (7): c_u = (n^T R)_x D / f_x
       const float cv = (nx * Rc1.x() + ny * Rc1.y() + nz * Rc1.z()) * p[4];
       o[4] = static_cast<float>(cu * cu * p[5] + cv * cv * p[6] + sigma0_sq);  // var_r (std² keeps the order)
-      ws->scratch.push_back(o[4]);
+      scratch[valid++] = o[4];
       o += kRes;
     }
-    const int valid = static_cast<int>(ws->scratch.size());
-    if (it == 0) s.valid_first = valid;
-    s.valid_last = valid;
-    if (valid == 0) break;
-    const double med_var = Median(&ws->scratch);  // median(std)² (std ↦ std² is monotonic)
+    const int n_valid = static_cast<int>(valid);
+    if (it == 0) s.valid_first = n_valid;
+    s.valid_last = n_valid;
+    if (n_valid == 0) break;
+    const double med_var = Median(scratch, valid);  // median(std)² (std ↦ std² is monotonic)
     const double half_alpha = 0.5 * cfg.weight_alpha;
     // Pass 3: weights w = clamp((median(std)/std)^α), normal equations.
     Eigen::Matrix3d H = Eigen::Matrix3d::Zero(), Hu = Eigen::Matrix3d::Zero();
@@ -247,7 +266,7 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
     double h[6] = {0, 0, 0, 0, 0, 0}, hu[6] = {0, 0, 0, 0, 0, 0};
     double wsum = 0.0, wr2 = 0.0;
     const float* rv = ws->res.data();
-    for (int i = 0; i < valid; ++i) {
+    for (int i = 0; i < n_valid; ++i) {
       const float* o = rv + static_cast<size_t>(i) * kRes;
       // w = (median(std) / std)^α = (median(var) / var)^(α/2); α = 2 (the default) needs no pow.
       const double ratio = med_var / o[4];
