@@ -1,10 +1,12 @@
 #include "apps/suremap/cli_util.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
-#include "apps/suremap/file_formats.h"
 #include "runtime/json.h"
+#include "surecore/eval/eval_ate.h"
+#include "surecore/io/atomic_file.h"
 
 namespace sure::app {
 
@@ -49,11 +51,40 @@ int BadInput(const char* command, const Status& st) {
 
 std::string ReportCommand(const std::string& report_path) {
   std::string text;
-  if (!ReadFile(report_path, &text).ok()) return "";
+  if (!core::ReadFileToString(report_path, &text).ok()) return "";
   JsonValue v;
   if (!json_parse(text, &v).ok() || !v.is_object()) return "";
   const JsonValue* c = v.find("command");
   return c && c->is_string() ? c->as_string() : "";
+}
+
+Status FromCore(const core::Status& st) {
+  return st.ok() ? Status::Ok() : Status::Error(st.message());
+}
+
+StageAte AteSim3(const std::vector<double>& stamps, const std::vector<Eigen::Isometry3d>& est,
+                 const core::Trajectory& gt, double first_stamp) {
+  const size_t n = std::min(stamps.size(), est.size());
+  const core::Association pairs =
+      core::AssociateTimestamps(gt.stamps, std::vector<double>(stamps.begin(), stamps.begin() + n));
+  std::vector<Eigen::Vector3d> a, b;
+  for (size_t k = 0; k < pairs.est_index.size(); ++k) {
+    const int i = pairs.est_index[k];
+    if (stamps[i] < first_stamp) continue;
+    a.push_back(est[i].translation());
+    b.push_back(gt.poses[pairs.ref_index[k]].translation());
+  }
+  StageAte r;
+  if (a.size() < 3) return r;
+  Eigen::Matrix3Xd x(3, a.size()), y(3, b.size());
+  for (size_t k = 0; k < a.size(); ++k) x.col(k) = a[k], y.col(k) = b[k];
+  core::AteResult ate;
+  if (!core::ComputeAtePositions(x, y, core::Alignment::kSim3, &ate).ok() || !std::isfinite(ate.stats.rmse))
+    return r;
+  r.ok = true;
+  r.pairs = ate.pairs;
+  r.rmse = ate.stats.rmse;
+  return r;
 }
 
 }  // namespace sure::app

@@ -2,9 +2,13 @@
 // (exit 2 for bad usage or bad input, exit 1 for a failure while running).
 #pragma once
 
+#include <Eigen/Geometry>
 #include <string>
+#include <vector>
 
 #include "runtime/status.h"
+#include "surecore/io/trajectory_io.h"
+#include "surecore/status.h"
 
 namespace sure::app {
 
@@ -15,5 +19,19 @@ int Fail(const char* command, const Status& st);                  // prints the 
 int BadInput(const char* command, const Status& st);              // prints the status, returns 2
 // The "command" member of a previous report.json ("" when unreadable).
 std::string ReportCommand(const std::string& report_path);
+
+// surecore's Status (surecore/status.h) as the apps' Status, message unchanged.
+Status FromCore(const core::Status& st);
+
+// Sim(3) ATE-RMSE of a stamped estimate against `gt` through surecore/eval/eval_ate.h: evo's timestamp
+// association (0.01 s), pairs whose estimate stamp is < first_stamp dropped (frame 0 excluded), Umeyama.
+// ok needs at least 3 pairs and a non-degenerate alignment; rmse is 0 when not ok.
+struct StageAte {
+  bool ok = false;
+  int pairs = 0;
+  double rmse = 0.0;  // [m]
+};
+StageAte AteSim3(const std::vector<double>& stamps, const std::vector<Eigen::Isometry3d>& est,
+                 const core::Trajectory& gt, double first_stamp);
 
 }  // namespace sure::app

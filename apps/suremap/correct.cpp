@@ -7,9 +7,7 @@
 #include <string>
 
 #include "apps/command.h"
-#include "apps/suremap/ate.h"
 #include "apps/suremap/cli_util.h"
-#include "apps/suremap/file_formats.h"
 #include "apps/suremap/outputs.h"
 #include "apps/suremap/pipeline.h"
 #include "apps/suremap/predictions_io.h"
@@ -73,10 +71,9 @@ int RunCorrect(int argc, char** argv) {
   if (Status st = OpenPredictions(dir, &pred); !st.ok()) return BadInput("correct", st);
   if (save_unc && !pred.has_sigma())
     return UsageError("correct", "--save-uncertainty needs " + dir + "/sigma (log-variance maps)");
-  std::vector<double> gt_stamps;
-  std::vector<Eigen::Isometry3d> gt;
+  core::Trajectory gt;
   if (!gt_path.empty())
-    if (Status st = ReadTum(gt_path, &gt_stamps, &gt); !st.ok()) return BadInput("correct", st);
+    if (Status st = FromCore(core::ReadTumTrajectory(gt_path, &gt)); !st.ok()) return BadInput("correct", st);
   if (Status st = ValidatePredictions(pred); !st.ok()) return BadInput("correct", st);
   OutputDir out;
   if (Status st = out.Open(out_dir, overwrite); !st.ok()) return UsageError("correct", st.message());
@@ -131,13 +128,11 @@ int RunCorrect(int argc, char** argv) {
   j.integer("scale_anchors", pipe.scale_anchors()).integer("gn_edges_accepted", pipe.gn_edges_accepted());
   j.integer("gn_edges_run", pipe.gn_edges_run()).integer("loops", 0);
   j.str("loop_closure", pred.has_descriptors() ? "descriptors given, loop closure not in this build" : "off");
-  if (!gt.empty()) {
+  if (!gt.poses.empty()) {
     const double first = pred.frames.size() > 1 ? stamps[1] : stamps[0];  // frame 0 excluded
-    auto ate = [&](Stage s) {
-      return AteRmseStamped(stamps, pipe.Trajectory(s), gt_stamps, gt, true, first);
-    };
-    const AteResult raw = ate(Stage::raw), gn = ate(Stage::gn), sc = ate(Stage::scale),
-                    full = ate(Stage::full);
+    auto ate = [&](Stage s) { return AteSim3(stamps, pipe.Trajectory(s), gt, first); };
+    const StageAte raw = ate(Stage::raw), gn = ate(Stage::gn), sc = ate(Stage::scale),
+                   full = ate(Stage::full);
     if (!full.ok)
       return BadInput("correct",
                       Status::Error("--gt " + gt_path + ": fewer than 3 poses match the frame indices"));
@@ -166,7 +161,7 @@ int RunCorrect(int argc, char** argv) {
   std::printf(
       "corrected %d frames in %.1f s: %d of %d GN edges accepted, %d scale anchors from %zu windows\n", n,
       secs, pipe.gn_edges_accepted(), pipe.gn_edges_run(), pipe.scale_anchors(), pred.windows.size());
-  if (!gt.empty()) {
+  if (!gt.poses.empty()) {
     const JsonValue* v = nullptr;
     JsonValue root;
     if (json_parse(body, &root).ok()) v = root.find("ate_stages_sim3");

@@ -10,14 +10,13 @@
 #include <string>
 
 #include "apps/command.h"
-#include "apps/suremap/ate.h"
 #include "apps/suremap/cli_util.h"
 #include "apps/suremap/demo_scene.h"
 #include "apps/suremap/demo_stream.h"
-#include "apps/suremap/file_formats.h"
 #include "apps/suremap/outputs.h"
 #include "apps/suremap/pipeline.h"
 #include "apps/suremap/progress.h"
+#include "surecore/eval/eval_ate.h"
 
 namespace sure::app {
 namespace {
@@ -41,10 +40,14 @@ constexpr const char* kHelp =
     "  --quiet               no progress on stderr\n";
 
 double Ate(const std::vector<Eigen::Isometry3d>& est, const std::vector<Eigen::Isometry3d>& gt) {
-  std::vector<Eigen::Vector3d> a, b;
-  for (size_t i = 1; i < est.size() && i < gt.size(); ++i)
-    a.push_back(est[i].translation()), b.push_back(gt[i].translation());
-  return AteRmse(a, b, true).rmse;
+  // Sim(3), frame 0 excluded; 0 when too few poses (or degenerate), as before.
+  const size_t n = std::min(est.size(), gt.size());
+  if (n < 4) return 0.0;
+  Eigen::Matrix3Xd a(3, n - 1), b(3, n - 1);
+  for (size_t i = 1; i < n; ++i) a.col(i - 1) = est[i].translation(), b.col(i - 1) = gt[i].translation();
+  core::AteResult r;
+  if (!core::ComputeAtePositions(a, b, core::Alignment::kSim3, &r).ok()) return 0.0;
+  return r.stats.rmse;
 }
 
 int RunDemo(int argc, char** argv) {
@@ -129,7 +132,7 @@ int RunDemo(int argc, char** argv) {
   if (Status st = WriteTrajectories(out, pipe, stamps); !st.ok()) return Fail("demo", st);
   if (!no_map)
     if (Status st = WritePointCloud(out, pipe); !st.ok()) return Fail("demo", st);
-  if (Status st = out.Write("trajectory_gt.tum", EncodeTum(stamps, gt)); !st.ok()) return Fail("demo", st);
+  if (Status st = WriteTum(out, "trajectory_gt.tum", stamps, gt); !st.ok()) return Fail("demo", st);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   const std::string stages = Json()

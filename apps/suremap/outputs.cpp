@@ -1,14 +1,20 @@
 #include "apps/suremap/outputs.h"
 
+#include <stb_image_write.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 
-#include "apps/suremap/file_formats.h"
+#include "apps/suremap/cli_util.h"
 #include "runtime/json.h"
 #include "surecore/camera.h"
+#include "surecore/io/atomic_file.h"
+#include "surecore/io/image_io.h"
+#include "surecore/io/ply_io.h"
+#include "surecore/io/trajectory_io.h"
 
 namespace sure::app {
 
@@ -27,42 +33,68 @@ Status OutputDir::Open(const std::string& dir, bool overwrite) {
   return Status::Ok();
 }
 
-Status OutputDir::Write(const std::string& rel, const std::string& bytes) const {
+std::string OutputDir::Path(const std::string& rel) const {
   const fs::path path = fs::path(dir_) / rel;
   std::error_code ec;
   fs::create_directories(path.parent_path(), ec);
-  const std::string tmp = path.string() + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) return Status::Error("cannot write " + tmp);
-    f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    f.flush();
-    if (!f) {
-      f.close();
-      fs::remove(tmp, ec);
-      return Status::Error("write failed: " + tmp);
-    }
+  return path.string();
+}
+
+Status OutputDir::Write(const std::string& rel, const std::string& bytes) const {
+  return FromCore(core::WriteFileAtomic(Path(rel), bytes));
+}
+
+namespace {
+
+// 8-bit RGB PNG in memory (stb_image_write; surecore/io/image_io.h writes only 16-bit grey PNGs).
+void StbAppend(void* ctx, void* data, int size) {
+  static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), static_cast<size_t>(size));
+}
+
+std::string EncodePngRgb(int w, int h, const std::vector<uint8_t>& rgb) {
+  std::string png;
+  stbi_write_png_to_func(StbAppend, &png, w, h, 3, rgb.data(), 3 * w);
+  return png;
+}
+
+}  // namespace
+
+// The apps' TUM files keep their own encoder: surecore's WriteTumTrajectory adds a "# timestamp ..." header
+// line and prints 17 digits, while these files (and what reads them) have one pose per line, "%.6f" stamps.
+Status WriteTum(const OutputDir& out, const std::string& rel, const std::vector<double>& stamps,
+                const std::vector<Eigen::Isometry3d>& world_T_cam) {
+  std::string text;
+  char line[256];
+  for (size_t i = 0; i < world_T_cam.size(); ++i) {
+    const Eigen::Quaterniond q(world_T_cam[i].linear());
+    const Eigen::Vector3d t = world_T_cam[i].translation();
+    const double stamp = i < stamps.size() ? stamps[i] : static_cast<double>(i);
+    std::snprintf(line, sizeof line, "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", stamp, t.x(), t.y(), t.z(),
+                  q.x(), q.y(), q.z(), q.w());
+    text += line;
   }
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    return Status::Error("cannot rename " + tmp + " to " + path.string());
-  }
-  return Status::Ok();
+  return out.Write(rel, text);
 }
 
 Status WriteTrajectories(const OutputDir& out, const Pipeline& p, const std::vector<double>& stamps) {
   const auto full = p.Trajectory(Stage::full), raw = p.Trajectory(Stage::raw);
-  SURE_RETURN_IF_ERROR(out.Write("trajectory_raw.tum", EncodeTum(stamps, raw)));
-  SURE_RETURN_IF_ERROR(out.Write("trajectory.kitti", EncodeKitti(full)));
-  return out.Write("trajectory.tum", EncodeTum(stamps, full));
+  SURE_RETURN_IF_ERROR(WriteTum(out, "trajectory_raw.tum", stamps, raw));
+  core::Trajectory kitti;
+  kitti.poses = full;
+  SURE_RETURN_IF_ERROR(FromCore(core::WriteKittiTrajectory(out.Path("trajectory.kitti"), kitti)));
+  return WriteTum(out, "trajectory.tum", stamps, full);
 }
 
 Status WritePointCloud(const OutputDir& out, const Pipeline& p) {
   std::vector<Eigen::Vector3f> pts;
   std::vector<std::array<uint8_t, 3>> rgb;
   p.Map(&pts, &rgb);
-  return out.Write("points.ply", EncodePly(pts, rgb));
+  core::PointCloud cloud;
+  cloud.points.reserve(pts.size());
+  for (const Eigen::Vector3f& q : pts) cloud.points.push_back(q.cast<double>());  // written back as float
+  cloud.colors = rgb;
+  cloud.colors.resize(pts.size(), {200, 200, 200});  // uncoloured points grey
+  return FromCore(core::WritePly(out.Path("points.ply"), cloud));
 }
 
 Status WriteDepthPng(const OutputDir& out, int frame, int w, int h, const std::vector<float>& depth) {
@@ -72,7 +104,8 @@ Status WriteDepthPng(const OutputDir& out, int frame, int w, int h, const std::v
       mm[i] = static_cast<uint16_t>(std::min(65535.0, std::round(depth[i] * 1000.0)));
   char name[64];
   std::snprintf(name, sizeof name, "depth/%06d.png", frame);
-  return out.Write(name, EncodePng16(w, h, mm));
+  if (mm.size() < static_cast<size_t>(w) * h) mm.resize(static_cast<size_t>(w) * h, 0);
+  return FromCore(core::WritePng16(out.Path(name), mm.data(), w, h));
 }
 
 Status WriteUncertaintyPng(const OutputDir& out, int frame, int w, int h, const std::vector<float>& su,

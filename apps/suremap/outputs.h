@@ -25,6 +25,8 @@ class OutputDir {
   // Creates `dir` (and parents). A non-empty existing folder is an error unless `overwrite`.
   Status Open(const std::string& dir, bool overwrite);
   const std::string& dir() const { return dir_; }
+  // dir/rel, its sub-folders created (for surecore's atomic writers).
+  std::string Path(const std::string& rel) const;
   // Atomic write of dir/rel (sub-folders created).
   Status Write(const std::string& rel, const std::string& bytes) const;
 
@@ -32,6 +34,10 @@ class OutputDir {
   std::string dir_;
 };
 
+// TUM file of c2w poses, one "stamp tx ty tz qx qy qz qw" line each (no header), stamp i = stamps[i] (the
+// frame index where `stamps` is shorter), atomic.
+Status WriteTum(const OutputDir& out, const std::string& rel, const std::vector<double>& stamps,
+                const std::vector<Eigen::Isometry3d>& world_T_cam);
 // Writes the three trajectories and (when asked) points.ply of the pipeline's current state.
 Status WriteTrajectories(const OutputDir& out, const Pipeline& p, const std::vector<double>& stamps);
 Status WritePointCloud(const OutputDir& out, const Pipeline& p);

@@ -6,15 +6,38 @@
 #include <filesystem>
 #include <sstream>
 
-#include "apps/suremap/file_formats.h"
+#include "apps/suremap/cli_util.h"
 #include "runtime/image.h"
 #include "runtime/json.h"
+#include "surecore/io/atomic_file.h"
+#include "surecore/io/image_io.h"
+#include "surecore/io/trajectory_io.h"
 
 namespace sure::app {
 
 namespace fs = std::filesystem;
 
 namespace {
+
+// A greyscale PFM (rows top to bottom); a colour "PF" file is an error.
+Status ReadGreyPfm(const std::string& path, int* w, int* h, std::vector<float>* data) {
+  core::ImageF img;
+  SURE_RETURN_IF_ERROR(FromCore(core::ReadPfm(path, &img)));
+  if (img.channels != 1) return Status::Error(path + ": not a greyscale PFM (magic 'Pf')");
+  *w = img.w;
+  *h = img.h;
+  *data = std::move(img.data);
+  return Status::Ok();
+}
+
+Status ReadTumPoses(const std::string& path, std::vector<double>* stamps,
+                    std::vector<Eigen::Isometry3d>* poses) {
+  core::Trajectory t;
+  SURE_RETURN_IF_ERROR(FromCore(core::ReadTumTrajectory(path, &t)));
+  *stamps = std::move(t.stamps);
+  *poses = std::move(t.poses);
+  return Status::Ok();
+}
 
 std::string Indexed(const std::string& dir, int index, const char* suffix) {
   char name[64];
@@ -35,7 +58,7 @@ std::string FindIndexed(const std::string& dir, int index, std::initializer_list
 Status ReadMeta(const std::string& path, PredictionsMeta* m) {
   std::string text;
   if (!fs::is_regular_file(path)) return Status::Error("missing " + path);
-  SURE_RETURN_IF_ERROR(ReadFile(path, &text));
+  SURE_RETURN_IF_ERROR(FromCore(core::ReadFileToString(path, &text)));
   JsonValue v;
   if (Status st = json_parse(text, &v); !st.ok())
     return Status::Error(path + ": invalid JSON: " + st.message());
@@ -91,7 +114,7 @@ Status CheckSize(const std::string& path, int w, int h, const PredictionsMeta& m
 
 Status LoadSigma(const std::string& path, const PredictionsMeta& m, std::vector<float>* s) {
   int w = 0, h = 0;
-  SURE_RETURN_IF_ERROR(ReadPfm(path, &w, &h, s));
+  SURE_RETURN_IF_ERROR(ReadGreyPfm(path, &w, &h, s));
   SURE_RETURN_IF_ERROR(CheckSize(path, w, h, m));
   // Non-finite log-variances: the map's median of the finite values (the official runner's rule).
   std::vector<float> finite;
@@ -125,7 +148,7 @@ Status OpenPredictions(const std::string& dir, PredictionsDir* out) {
   const std::string poses = (fs::path(dir) / "poses.tum").string();
   if (!fs::is_regular_file(poses, ec)) return Status::Error("missing " + poses);
   std::vector<double> stamps;
-  SURE_RETURN_IF_ERROR(ReadTum(poses, &stamps, &p.world_T_cam));
+  SURE_RETURN_IF_ERROR(ReadTumPoses(poses, &stamps, &p.world_T_cam));
   SURE_RETURN_IF_ERROR(StampsToFrames(poses, stamps, &p.frames));
 
   const std::string depth_dir = (fs::path(dir) / "depth").string();
@@ -169,7 +192,7 @@ Status OpenPredictions(const std::string& dir, PredictionsDir* out) {
   const std::string intr = (fs::path(dir) / "intrinsics.txt").string();
   if (fs::is_regular_file(intr, ec)) {
     std::string text;
-    SURE_RETURN_IF_ERROR(ReadFile(intr, &text));
+    SURE_RETURN_IF_ERROR(FromCore(core::ReadFileToString(intr, &text)));
     std::istringstream in(text);
     std::string line;
     for (int lineno = 1; std::getline(in, line); ++lineno) {
@@ -200,7 +223,7 @@ Status OpenPredictions(const std::string& dir, PredictionsDir* out) {
       const std::string wp = (wd / "poses.tum").string();
       if (!fs::is_regular_file(wp, ec)) return Status::Error("missing " + wp);
       std::vector<double> ws;
-      SURE_RETURN_IF_ERROR(ReadTum(wp, &ws, &w.world_T_cam));
+      SURE_RETURN_IF_ERROR(ReadTumPoses(wp, &ws, &w.world_T_cam));
       SURE_RETURN_IF_ERROR(StampsToFrames(wp, ws, &w.frames));
       if (w.frames.size() < 2) return Status::Error(wp + ": a window needs at least 2 frames");
       for (int f : w.frames) {
@@ -225,7 +248,7 @@ Status LoadDepth(const std::string& path, const PredictionsMeta& m, std::vector<
   int w = 0, h = 0;
   const bool pfm = path.size() > 4 && path.compare(path.size() - 4, 4, ".pfm") == 0;
   if (pfm) {
-    SURE_RETURN_IF_ERROR(ReadPfm(path, &w, &h, depth));
+    SURE_RETURN_IF_ERROR(ReadGreyPfm(path, &w, &h, depth));
     SURE_RETURN_IF_ERROR(CheckSize(path, w, h, m));
     for (size_t i = 0; i < depth->size(); ++i) {
       float& d = (*depth)[i];
@@ -236,8 +259,11 @@ Status LoadDepth(const std::string& path, const PredictionsMeta& m, std::vector<
     }
     return Status::Ok();
   }
-  std::vector<uint16_t> raw;
-  SURE_RETURN_IF_ERROR(ReadPng16(path, &w, &h, &raw));
+  core::Image16 png;
+  SURE_RETURN_IF_ERROR(FromCore(core::ReadPng16(path, &png)));
+  w = png.w;
+  h = png.h;
+  const std::vector<uint16_t>& raw = png.data;
   SURE_RETURN_IF_ERROR(CheckSize(path, w, h, m));
   depth->resize(raw.size());
   const float inv = static_cast<float>(1.0 / m.depth_scale);

@@ -15,10 +15,8 @@
 #include <vector>
 
 #include "apps/command.h"
-#include "apps/suremap/ate.h"
 #include "apps/suremap/cli_util.h"
 #include "apps/suremap/consistency_uncertainty.h"
-#include "apps/suremap/file_formats.h"
 #include "apps/suremap/outputs.h"
 #include "apps/suremap/pipeline.h"
 #include "apps/suremap/progress.h"
@@ -27,6 +25,7 @@
 #include "runtime/preprocess.h"
 #include "runtime/session.h"
 #include "runtime/window.h"
+#include "surecore/io/atomic_file.h"
 
 namespace sure::app {
 namespace {
@@ -79,7 +78,7 @@ Status ListImages(const std::string& src, std::vector<std::string>* files) {
   if (!fs::is_regular_file(src, ec))
     return Status::Error("--images " + src + " is neither a folder nor a list file");
   std::string text;
-  SURE_RETURN_IF_ERROR(ReadFile(src, &text));
+  SURE_RETURN_IF_ERROR(FromCore(core::ReadFileToString(src, &text)));
   const fs::path base = fs::path(src).parent_path();
   size_t pos = 0;
   for (int lineno = 1; pos < text.size(); ++lineno) {
@@ -162,10 +161,9 @@ int RunRun(int argc, char** argv) {
   // Inputs first: nothing is written before the model and the frame list are known good.
   std::vector<std::string> files;
   if (Status st = ListImages(images, &files); !st.ok()) return BadInput("run", st);
-  std::vector<double> gt_stamps;
-  std::vector<Eigen::Isometry3d> gt;
+  core::Trajectory gt;
   if (!gt_path.empty())
-    if (Status st = ReadTum(gt_path, &gt_stamps, &gt); !st.ok()) return BadInput("run", st);
+    if (Status st = FromCore(core::ReadTumTrajectory(gt_path, &gt)); !st.ok()) return BadInput("run", st);
   std::unique_ptr<Model> model;
   if (Status st = Model::open(model_path, so.precision, &model); !st.ok()) return BadInput("run", st);
   Sigma sigma = Sigma::none;
@@ -364,10 +362,8 @@ int RunRun(int argc, char** argv) {
   j.num("backbone_ms_per_frame", b_sum / n).num("correction_ms_per_frame", c_sum / n);
   j.num("correction_overhead", b_sum > 0 ? c_sum / b_sum : 0.0);
   j.integer("session_bytes", session->memory_bytes()).integer("peak_rss_bytes", PeakRssBytes());
-  if (!gt.empty()) {
-    auto ate = [&](Stage s) {
-      return AteRmseStamped(stamps, pipe.Trajectory(s), gt_stamps, gt, true, 1.0).rmse;
-    };
+  if (!gt.poses.empty()) {
+    auto ate = [&](Stage s) { return AteSim3(stamps, pipe.Trajectory(s), gt, 1.0).rmse; };
     j.num("ate_raw_sim3", ate(Stage::raw))
         .num("ate_gn_sim3", ate(Stage::gn))
         .num("ate_scale_sim3", ate(Stage::scale));
