@@ -43,7 +43,10 @@ if(SURE_NATIVE)
   target_compile_options(sure_flags INTERFACE -march=native)
 endif()
 if(SURE_OPENMP)
-  target_link_libraries(sure_flags INTERFACE OpenMP::OpenMP_CXX)
+  # -fopenmp on the command line rather than OpenMP::OpenMP_CXX (which names libgomp.so), so that a static link
+  # picks libgomp.a.
+  target_compile_options(sure_flags INTERFACE ${OpenMP_CXX_FLAGS})
+  target_link_options(sure_flags INTERFACE ${OpenMP_CXX_FLAGS})
   target_compile_definitions(sure_flags INTERFACE SURE_HAVE_OPENMP=1)
 endif()
 if(SURE_SANITIZE)
