@@ -50,8 +50,8 @@ void put_chunk(std::string* png, const char type[4], const std::string& data) {
 
 }  // namespace
 
-// PNG: signature, IHDR (16-bit greyscale), one IDAT holding a zlib stream of stored (uncompressed) deflate blocks of
-// at most 65535 bytes over the filtered scanlines (filter byte 0, big-endian samples), IEND.
+// PNG: signature, IHDR (16-bit greyscale), one IDAT holding a zlib stream of stored (uncompressed) deflate
+// blocks of at most 65535 bytes over the filtered scanlines (filter byte 0, big-endian samples), IEND.
 std::string EncodePng16(const uint16_t* data, int w, int h) {
   std::string raw;
   raw.reserve(size_t(h) * (1 + 2 * size_t(w)));
@@ -63,7 +63,8 @@ std::string EncodePng16(const uint16_t* data, int w, int h) {
       raw.push_back(char(v & 0xFF));
     }
   }
-  std::string z = {char(0x78), char(0x01)};  // CMF/FLG: deflate, 32K window, no dictionary, (CMF·256+FLG) % 31 = 0
+  std::string z = {char(0x78),
+                   char(0x01)};  // CMF/FLG: deflate, 32K window, no dictionary, (CMF·256+FLG) % 31 = 0
   size_t pos = 0;
   do {
     const size_t n = std::min<size_t>(65535, raw.size() - pos);
@@ -82,7 +83,8 @@ std::string EncodePng16(const uint16_t* data, int w, int h) {
   std::string ihdr;
   put_be32(&ihdr, uint32_t(w));
   put_be32(&ihdr, uint32_t(h));
-  ihdr += std::string{char(16), char(0), char(0), char(0), char(0)};  // depth 16, grey, deflate, filter 0, no interlace
+  ihdr += std::string{char(16), char(0), char(0), char(0),
+                      char(0)};  // depth 16, grey, deflate, filter 0, no interlace
   put_chunk(&png, "IHDR", ihdr);
   put_chunk(&png, "IDAT", z);
   put_chunk(&png, "IEND", "");
@@ -90,7 +92,8 @@ std::string EncodePng16(const uint16_t* data, int w, int h) {
 }
 
 Status WritePng16(const std::string& path, const uint16_t* data, int w, int h) {
-  if (w <= 0 || h <= 0 || !data) return Status::Error(strformat("PNG '%s': empty image %dx%d", path.c_str(), w, h));
+  if (w <= 0 || h <= 0 || !data)
+    return Status::Error(strformat("PNG '%s': empty image %dx%d", path.c_str(), w, h));
   return WriteFileAtomic(path, EncodePng16(data, w, h));
 }
 
@@ -103,9 +106,10 @@ Status ReadPng16(const std::string& path, Image16* out) {
   if (!stbi_info_from_memory(p, n, &w, &h, &c))
     return Status::Error(strformat("'%s' is not a readable image: %s", path.c_str(), stbi_failure_reason()));
   if (!stbi_is_16_bit_from_memory(p, n) || c != 1)
-    return Status::Error(strformat("'%s': expected a 16-bit single-channel PNG, got %d channel(s) of %s", path.c_str(),
-                                   c, stbi_is_16_bit_from_memory(p, n) ? "16 bit" : "8 bit"));
-  std::unique_ptr<stbi_us, void (*)(void*)> pix(stbi_load_16_from_memory(p, n, &w, &h, &c, 1), stbi_image_free);
+    return Status::Error(strformat("'%s': expected a 16-bit single-channel PNG, got %d channel(s) of %s",
+                                   path.c_str(), c, stbi_is_16_bit_from_memory(p, n) ? "16 bit" : "8 bit"));
+  std::unique_ptr<stbi_us, void (*)(void*)> pix(stbi_load_16_from_memory(p, n, &w, &h, &c, 1),
+                                                stbi_image_free);
   if (!pix) return Status::Error(strformat("cannot decode '%s': %s", path.c_str(), stbi_failure_reason()));
   out->w = w;
   out->h = h;
@@ -120,7 +124,8 @@ Status ReadImageRgb8(const std::string& path, ImageRgb8* out) {
   std::unique_ptr<stbi_uc, void (*)(void*)> pix(
       stbi_load_from_memory(reinterpret_cast<const stbi_uc*>(bytes.data()), int(bytes.size()), &w, &h, &c, 3),
       stbi_image_free);
-  if (!pix) return Status::Error(strformat("cannot decode image '%s': %s", path.c_str(), stbi_failure_reason()));
+  if (!pix)
+    return Status::Error(strformat("cannot decode image '%s': %s", path.c_str(), stbi_failure_reason()));
   out->w = w;
   out->h = h;
   out->data.assign(pix.get(), pix.get() + size_t(w) * h * 3);
@@ -130,7 +135,8 @@ Status ReadImageRgb8(const std::string& path, ImageRgb8* out) {
 Status WritePfm(const std::string& path, const float* data, int w, int h, int channels) {
   if (channels != 1 && channels != 3)
     return Status::Error(strformat("PFM '%s': %d channels (expected 1 or 3)", path.c_str(), channels));
-  if (w <= 0 || h <= 0 || !data) return Status::Error(strformat("PFM '%s': empty image %dx%d", path.c_str(), w, h));
+  if (w <= 0 || h <= 0 || !data)
+    return Status::Error(strformat("PFM '%s': empty image %dx%d", path.c_str(), w, h));
   std::string out = strformat("%s\n%d %d\n-1.0\n", channels == 1 ? "Pf" : "PF", w, h);
   const size_t row = size_t(w) * channels;
   for (int y = h - 1; y >= 0; --y)  // bottom to top, little endian (x86)
@@ -158,9 +164,10 @@ Status ReadPfm(const std::string& path, ImageF* out) {
   char* e3;
   const long w = std::strtol(ws.c_str(), &e1, 10), h = std::strtol(hs.c_str(), &e2, 10);
   const double scale = std::strtod(ss.c_str(), &e3);
-  if (*e1 || *e2 || *e3 || w <= 0 || h <= 0 || w > (1 << 16) || h > (1 << 16) || scale == 0 || !std::isfinite(scale))
-    return Status::Error(strformat("'%s': bad PFM header (size '%s x %s', scale '%s')", path.c_str(), ws.c_str(),
-                                   hs.c_str(), ss.c_str()));
+  if (*e1 || *e2 || *e3 || w <= 0 || h <= 0 || w > (1 << 16) || h > (1 << 16) || scale == 0 ||
+      !std::isfinite(scale))
+    return Status::Error(strformat("'%s': bad PFM header (size '%s x %s', scale '%s')", path.c_str(),
+                                   ws.c_str(), hs.c_str(), ss.c_str()));
   ++pos;  // the single whitespace byte after the scale
   const int channels = magic == "PF" ? 3 : 1;
   const size_t row = size_t(w) * channels, need = row * size_t(h) * sizeof(float);

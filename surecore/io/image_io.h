@@ -1,6 +1,6 @@
-// Images: 16-bit greyscale PNG (depth maps; written by a minimal encoder: stored deflate blocks, CRC-32, Adler-32,
-// no zlib), 8-bit RGB from any format stb_image decodes (JPEG, PNG), and PFM float maps ("Pf" grey / "PF" RGB,
-// rows bottom to top, negative scale = little endian). Writers are atomic.
+// Images: 16-bit greyscale PNG (depth maps; written by a minimal encoder: stored deflate blocks, CRC-32,
+// Adler-32, no zlib), 8-bit RGB from any format stb_image decodes (JPEG, PNG), and PFM float maps ("Pf" grey
+// / "PF" RGB, rows bottom to top, negative scale = little endian). Writers are atomic.
 #pragma once
 
 #include <cstdint>
