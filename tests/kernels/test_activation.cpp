@@ -11,10 +11,14 @@
 #include "kernels/activation/activation.h"
 #include "kernels/cpu.h"
 #include "kernels/math/vmath_arrays.h"
+#include "tests/kernels/isa_scope.h"
 
 namespace sk = sure::kernels;
 
 namespace {
+
+using sure::test::available_isas;
+using sure::test::IsaScope;
 
 // Documented bounds of vmath.h (max ulp error against the exact value, measured in double).
 constexpr double kExpMaxUlp = 2.0;
@@ -30,11 +34,6 @@ constexpr double kActAbs = 2e-7;
 constexpr double kActRel = 4e-7;
 
 const sk::Isa kAllIsas[] = {sk::Isa::scalar, sk::Isa::avx2, sk::Isa::avx512};
-
-struct IsaRestore {
-  sk::Isa saved = sk::active_isa();
-  ~IsaRestore() { sk::set_isa(saved); }
-};
 
 // ulp of the float nearest to v (for normal numbers; subnormals use the subnormal spacing).
 double ulp_of(double v) {
@@ -84,7 +83,7 @@ ErrStats measure(const std::vector<float>& xs, Fn fn, Exact exact) {
 }  // namespace
 
 TEST_CASE("vmath: exp, erf, sigmoid within their documented error on every ISA") {
-  IsaRestore restore;
+  IsaScope restore;
   const std::vector<float> exp_x = sample_range(-87.3f, 88.7f, 200000);
   const std::vector<float> exp2_x = sample_range(-126.0f, 127.9f, 200000);
   const std::vector<float> erf_x = sample_range(-6.0f, 6.0f, 200000);
@@ -166,7 +165,7 @@ TEST_CASE("vmath: exp, erf, sigmoid within their documented error on every ISA")
 
 TEST_CASE("vmath: AVX2 and AVX-512 give bit-identical results") {
   if (!sk::isa_available(sk::Isa::avx512)) return;
-  IsaRestore restore;
+  IsaScope restore;
   const std::vector<float> xs = sample_range(-110.0f, 110.0f, 100000);
   const int64_t n = static_cast<int64_t>(xs.size());
   for (auto fn : {sk::vexp, sk::vexp2, sk::verf, sk::vtanh, sk::vsigmoid}) {
@@ -180,7 +179,7 @@ TEST_CASE("vmath: AVX2 and AVX-512 give bit-identical results") {
 }
 
 TEST_CASE("activate: every variant against activate_reference") {
-  IsaRestore restore;
+  IsaScope restore;
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> dist(-8.0f, 8.0f);
   const struct {

@@ -12,10 +12,14 @@
 
 #include "kernels/attention/attention.h"
 #include "kernels/cpu.h"
+#include "tests/kernels/isa_scope.h"
 
 namespace sk = sure::kernels;
 
 namespace {
+
+using sure::test::available_isas;
+using sure::test::IsaScope;
 
 // Outputs are convex combinations of V values in [-1, 1]: fp32 scores/exp/sums vs double.
 constexpr double kAttnTolAbs = 2e-5, kAttnTolRel = 1e-4;
@@ -23,11 +27,6 @@ constexpr double kAttnTolAbs = 2e-5, kAttnTolRel = 1e-4;
 constexpr double kRefTol = 1e-6;
 
 const sk::Isa kAllIsas[] = {sk::Isa::scalar, sk::Isa::avx2, sk::Isa::avx512};
-
-struct IsaRestore {
-  sk::Isa saved = sk::active_isa();
-  ~IsaRestore() { sk::set_isa(saved); }
-};
 
 uint16_t to_bf16(float f) {  // round to nearest even (test data has no NaN)
   uint32_t b;
@@ -217,7 +216,7 @@ TEST_CASE("attention_reference matches a naive double softmax(QK^T)V") {
 }
 
 TEST_CASE("attention: every variant against attention_reference") {
-  IsaRestore restore;
+  IsaScope restore;
   std::mt19937 rng(32);
   const std::vector<std::vector<int64_t>> seg_sets = {{1}, {37}, {200}, {5, 0, 131}, {64, 64, 1}, {0}};
   for (int d : {64, 128, 32, 96, 256, 40}) {  // 40: reference fallback
@@ -253,7 +252,7 @@ TEST_CASE("attention: every variant against attention_reference") {
 }
 
 TEST_CASE("attention: results do not depend on the thread count") {
-  IsaRestore restore;
+  IsaScope restore;
   std::mt19937 rng(33);
   for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
     const Problem p = make_problem(300, {100, 0, 333}, 4, 64, type, MaskKind::block_causal, rng);
@@ -277,7 +276,7 @@ TEST_CASE("attention: bf16_dot path (AVX512-BF16) against attention_reference") 
   // With bf16-representable Q the only rounding the path adds is gone: it must meet the fp32 tolerance.
   // With arbitrary Q the scores carry Q's bf16 rounding (2^-9 relative per term): a loose sanity bound.
   constexpr double kBf16DotTolAbs = 1e-2;
-  IsaRestore restore;
+  IsaScope restore;
   sk::set_isa(sk::Isa::avx512);
   REQUIRE(sk::bf16_native());
   std::mt19937 rng(34);

@@ -13,26 +13,18 @@
 
 #include "kernels/conv/conv.h"
 #include "kernels/cpu.h"
+#include "tests/kernels/isa_scope.h"
 
 namespace sk = sure::kernels;
 
 namespace {
 
+using sure::test::available_isas;
+using sure::test::IsaScope;
+
 // Named tolerances, relative to Σ|w|·|x| + |b| of each output (the natural scale of its rounding error).
 constexpr double kConvF32Rel = 1e-5;   // fp32 GEMM: reordered fp32 sums over K <= 600 (observed ~1e-7)
 constexpr double kConvBf16Rel = 8e-3;  // weights and activations rounded to bf16 (RNE, 2 × 2^-8) + fp32 sums
-
-struct IsaScope {
-  sk::Isa saved = sk::active_isa();
-  ~IsaScope() { sk::set_isa(saved); }
-};
-
-std::vector<sk::Isa> available_isas() {
-  std::vector<sk::Isa> out;
-  for (sk::Isa isa : {sk::Isa::scalar, sk::Isa::avx2, sk::Isa::avx512})
-    if (sk::isa_available(isa)) out.push_back(isa);
-  return out;
-}
 
 std::vector<float> random_vec(size_t n, uint32_t seed) {
   std::mt19937 rng(seed);

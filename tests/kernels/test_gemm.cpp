@@ -10,10 +10,14 @@
 
 #include "kernels/cpu.h"
 #include "kernels/gemm/gemm.h"
+#include "tests/kernels/isa_scope.h"
 
 using namespace sure::kernels;
 
 namespace {
+
+using sure::test::available_isas;
+using sure::test::IsaScope;
 
 // Error bound per element: kTol × Σ_k |x_ik w_jk| (the conditioning of the dot product), plus epilogue
 // rounding.
@@ -30,18 +34,6 @@ std::vector<float> bf16_round(std::vector<float> v) {
   for (auto& x : v) x = bf16_to_f32(f32_to_bf16(x));
   return v;
 }
-
-std::vector<Isa> available_isas() {
-  std::vector<Isa> out;
-  for (Isa i : {Isa::scalar, Isa::avx2, Isa::avx512})
-    if (isa_available(i)) out.push_back(i);
-  return out;
-}
-
-struct IsaGuard {
-  Isa saved = active_isa();
-  ~IsaGuard() { set_isa(saved); }
-};
 
 void check_case(Isa isa, WType type, int m, int n, int k, int variant, std::mt19937& rng) {
   CAPTURE(isa_name(isa));
@@ -95,7 +87,7 @@ void check_case(Isa isa, WType type, int m, int n, int k, int variant, std::mt19
 }  // namespace
 
 TEST_CASE("gemm: every ISA matches the reference on edge shapes") {
-  IsaGuard guard;
+  IsaScope guard;
   std::mt19937 rng(7);
   for (Isa isa : available_isas()) {
     REQUIRE(set_isa(isa));
@@ -107,7 +99,7 @@ TEST_CASE("gemm: every ISA matches the reference on edge shapes") {
 }
 
 TEST_CASE("gemm: larger blocks and all epilogues on a model-like shape") {
-  IsaGuard guard;
+  IsaScope guard;
   std::mt19937 rng(11);
   for (Isa isa : available_isas()) {
     REQUIRE(set_isa(isa));
@@ -117,7 +109,7 @@ TEST_CASE("gemm: larger blocks and all epilogues on a model-like shape") {
 }
 
 TEST_CASE("gemm: in-place residual (y aliases the residual) equals the out-of-place result") {
-  IsaGuard guard;
+  IsaScope guard;
   std::mt19937 rng(3);
   const int m = 37, n = 70, k = 50;
   auto x = random_vec(size_t(m) * k, rng), w = random_vec(size_t(n) * k, rng), g = random_vec(n, rng);

@@ -9,10 +9,14 @@
 
 #include "kernels/cpu.h"
 #include "kernels/norm/norm.h"
+#include "tests/kernels/isa_scope.h"
 
 namespace sk = sure::kernels;
 
 namespace {
+
+using sure::test::available_isas;
+using sure::test::IsaScope;
 
 // fp32 two-pass sums vs double: |d| <= kTolAbs + kTolRel·|ref|.
 constexpr double kLayerNormTolAbs = 2e-6, kLayerNormTolRel = 1e-5;
@@ -20,11 +24,6 @@ constexpr double kSoftmaxTolAbs = 1e-9, kSoftmaxTolRel = 4e-6;
 
 const sk::Isa kAllIsas[] = {sk::Isa::scalar, sk::Isa::avx2, sk::Isa::avx512};
 const int64_t kSizes[] = {1, 15, 16, 17, 35, 1000, 1024};
-
-struct IsaRestore {
-  sk::Isa saved = sk::active_isa();
-  ~IsaRestore() { sk::set_isa(saved); }
-};
 
 double worst_ratio(const float* got, const float* ref, int64_t rows, int64_t n, int64_t ld, double atol,
                    double rtol) {
@@ -41,7 +40,7 @@ double worst_ratio(const float* got, const float* ref, int64_t rows, int64_t n, 
 }  // namespace
 
 TEST_CASE("layernorm: every variant against layernorm_reference") {
-  IsaRestore restore;
+  IsaScope restore;
   std::mt19937 rng(11);
   std::normal_distribution<float> nd(0.0f, 1.0f);
   for (bool affine : {true, false}) {
@@ -84,7 +83,7 @@ TEST_CASE("layernorm: every variant against layernorm_reference") {
 }
 
 TEST_CASE("softmax_rows: every variant against softmax_reference") {
-  IsaRestore restore;
+  IsaScope restore;
   std::mt19937 rng(12);
   std::normal_distribution<float> nd(0.0f, 4.0f);
   const float ninf = -std::numeric_limits<float>::infinity();
@@ -113,7 +112,7 @@ TEST_CASE("softmax_rows: every variant against softmax_reference") {
 }
 
 TEST_CASE("norm: results do not depend on the thread count") {
-  IsaRestore restore;
+  IsaScope restore;
   std::mt19937 rng(13);
   std::normal_distribution<float> nd(0.0f, 1.0f);
   const int64_t rows = 37, dim = 1000;

@@ -17,11 +17,15 @@
 
 #include "kernels/cpu.h"
 #include "kernels/resample/resample.h"
+#include "tests/kernels/isa_scope.h"
 #include "tests/test_support.h"
 
 namespace sk = sure::kernels;
 
 namespace {
+
+using sure::test::available_isas;
+using sure::test::IsaScope;
 
 // Named tolerances.
 constexpr float kBilinearTol = 0.0f;  // every variant is bit-identical to the reference (no FMA, same order)
@@ -35,18 +39,6 @@ constexpr double kPosEmbedF32Tol = 2.4e-7;  // torch-order fp32 path: 2 ulp at t
 constexpr int kJpegDecoderTol = 4;
 constexpr double kJpegDecoderMeanTol = 0.25;
 constexpr int kPillowVsFloatTol = 2;  // uint8 Pillow vs rounded double resize (intermediate rounding)
-
-struct IsaScope {  // restores the level active before the test
-  sk::Isa saved = sk::active_isa();
-  ~IsaScope() { sk::set_isa(saved); }
-};
-
-std::vector<sk::Isa> available_isas() {
-  std::vector<sk::Isa> out;
-  for (sk::Isa isa : {sk::Isa::scalar, sk::Isa::avx2, sk::Isa::avx512})
-    if (sk::isa_available(isa)) out.push_back(isa);
-  return out;
-}
 
 std::vector<float> random_vec(size_t n, uint32_t seed, float lo = -1.0f, float hi = 1.0f) {
   std::mt19937 rng(seed);

@@ -7,20 +7,19 @@
 
 #include "kernels/cpu.h"
 #include "kernels/rope/rope.h"
+#include "tests/kernels/isa_scope.h"
 
 namespace sk = sure::kernels;
 
 namespace {
 
+using sure::test::available_isas;
+using sure::test::IsaScope;
+
 // FMA vs separate multiply/subtract on O(1) values: a few ulp of the larger product.
 constexpr double kRopeTol = 1e-6;
 
 const sk::Isa kAllIsas[] = {sk::Isa::scalar, sk::Isa::avx2, sk::Isa::avx512};
-
-struct IsaRestore {
-  sk::Isa saved = sk::active_isa();
-  ~IsaRestore() { sk::set_isa(saved); }
-};
 
 struct Case {
   int64_t tokens;
@@ -84,7 +83,7 @@ TEST_CASE("rope: references follow the formulas (double)") {
 }
 
 TEST_CASE("rope: every variant against the references") {
-  IsaRestore restore;
+  IsaScope restore;
   std::mt19937 rng(22);
   for (int head_dim : {4, 8, 20, 32, 36, 64, 68, 128}) {
     for (int heads : {1, 3}) {
