@@ -105,6 +105,7 @@ struct IcpConfig {
   double max_depth = 10.0;         //
   double convergence_step = 1e-6;  // stop when |Δξ| < this
   int normal_radius = 2;           // organised normals from central differences ±radius pixels
+  int finest_stride = 4;           // pixel stride of the finest level (level k: finest_stride · 2^k)
 };
 
 struct PgoConfig {
@@ -117,8 +118,20 @@ struct PgoConfig {
   double step_tolerance = 1e-12;      // ... or the largest step component is below this
 };
 
+// The Corrector's online loop closure (corrector.h): retrieval at every fixed keyframe that carries a
+// descriptor, verification of each candidate (ICP on the stored keyframe depths, or a measurement the runner
+// supplies), accepted loops as Sim(3) pose-graph edges.
 struct LoopConfig {
   bool enabled = false;
+  bool verify_by_icp = true;  // the corrector verifies candidates itself (ICP between the two keyframes'
+                              // stored depths); false: candidates become requests the runner answers with
+                              // Corrector::AddLoopMeasurement (e.g. from a backbone window)
+  int depth_subsample = 4;    // stored keyframe depth for verification: every 4th pixel in both axes (1/16 of
+                              // the memory); ICP then uses strides max(1, icp.finest_stride / 4) · 2^k
+  bool icp_identity_init = true;  // ICP also from the identity (a revisit is a nearby view) besides the
+                                  // current corrected relative pose; when both converge they must agree ...
+  double icp_agree_translation = 0.05;  // ... within this [depth units] ...
+  double icp_agree_rotation = 0.05;     // ... and this [rad], else the candidate is ambiguous (rejected)
   RetrievalConfig retrieval;
   LoopVerifyConfig verify;
   IcpConfig icp;

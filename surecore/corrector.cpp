@@ -18,9 +18,22 @@ std::shared_ptr<const std::vector<float>> CopyDepth(const DepthMap& d) {
 bool FinitePose(const Eigen::Isometry3d& T) {
   return T.matrix().allFinite();
 }
+bool FiniteSim3(const Sim3& T) {
+  return T.R.allFinite() && T.t.allFinite() && std::isfinite(T.s) && T.s > 0;
+}
+// Every step-th pixel in both axes, starting at 0 (the matching intrinsics: Pinhole::Subsampled).
+std::shared_ptr<const std::vector<float>> SubsampleDepth(const DepthMap& d, int step, int* w, int* h) {
+  *w = (d.w + step - 1) / step;
+  *h = (d.h + step - 1) / step;
+  auto v = std::make_shared<std::vector<float>>(static_cast<size_t>(*w) * *h);
+  for (int y = 0; y < *h; ++y)
+    for (int x = 0; x < *w; ++x) (*v)[static_cast<size_t>(y) * *w + x] = d.at(x * step, y * step);
+  return v;
+}
 }  // namespace
 
-Corrector::Corrector(const Config& cfg) : cfg_(cfg), selector_(cfg.keyframes) {}
+Corrector::Corrector(const Config& cfg)
+    : cfg_(cfg), selector_(cfg.keyframes), retriever_(cfg.loop.retrieval) {}
 
 FrameReport Corrector::AddFrame(const FrameInput& in) {
   FrameReport rep;
@@ -98,30 +111,210 @@ FrameReport Corrector::AddFrame(const FrameInput& in) {
     rep.keyframe = selector_.Update(frame, flow_ptr);
   }
 
-  std::lock_guard<std::mutex> lock(mu_);
-  edges_.push_back(e);
-  if (cfg_.corrector.recalibrate_scale) {
-    if (rep.keyframe.fixed && cur.data) keyframe_depths_[frame] = cur;
-    if (rep.keyframe.midpoint >= 0) {
-      for (const auto& [id, d] : recent_)
-        if (id == rep.keyframe.midpoint && d.data) keyframe_depths_[id] = d;
-    }
-    if (rep.keyframe.window_due) {
-      std::vector<StoredDepth>& pin = pinned_[rep.keyframe.window];
-      for (int id : rep.keyframe.window) {
-        auto it = keyframe_depths_.find(id);
-        pin.push_back(it != keyframe_depths_.end() ? it->second : StoredDepth{});
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    edges_.push_back(e);
+    if (cfg_.corrector.recalibrate_scale) {
+      if (rep.keyframe.fixed && cur.data) keyframe_depths_[frame] = cur;
+      if (rep.keyframe.midpoint >= 0) {
+        for (const auto& [id, d] : recent_)
+          if (id == rep.keyframe.midpoint && d.data) keyframe_depths_[id] = d;
       }
+      if (rep.keyframe.window_due) {
+        std::vector<StoredDepth>& pin = pinned_[rep.keyframe.window];
+        for (int id : rep.keyframe.window) {
+          auto it = keyframe_depths_.find(id);
+          pin.push_back(it != keyframe_depths_.end() ? it->second : StoredDepth{});
+        }
+      }
+      while (static_cast<int>(keyframe_depths_.size()) > std::max(1, cfg_.corrector.keyframe_depth_cache))
+        keyframe_depths_.erase(keyframe_depths_.begin());
     }
-    while (static_cast<int>(keyframe_depths_.size()) > std::max(1, cfg_.corrector.keyframe_depth_cache))
-      keyframe_depths_.erase(keyframe_depths_.begin());
+    recent_.emplace_back(frame, cur);
+    // Keep the frames since the last keyframe (midpoint candidates); at least the current one (next GN's
+    // prev).
+    const int last_kf = selector_.last_keyframe();
+    const int keep_from = cfg_.corrector.recalibrate_scale && last_kf >= 0 ? std::min(last_kf, frame) : frame;
+    while (recent_.size() > 1 && recent_.front().first < keep_from) recent_.pop_front();
   }
-  recent_.emplace_back(frame, cur);
-  // Keep the frames since the last keyframe (midpoint candidates); at least the current one (next GN's prev).
-  const int last_kf = selector_.last_keyframe();
-  const int keep_from = cfg_.corrector.recalibrate_scale && last_kf >= 0 ? std::min(last_kf, frame) : frame;
-  while (recent_.size() > 1 && recent_.front().first < keep_from) recent_.pop_front();
+  if (cfg_.loop.enabled) LoopStage(frame, in, &rep);
   return rep;
+}
+
+// §6 online: retrieval at fixed keyframes, verification by ICP (or a request for the runner).
+void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
+  const LoopConfig& lc = cfg_.loop;
+  if (in.descriptor.size() == 0 || !selector_.IsFixed(frame)) return;
+  const std::vector<LoopCandidate> cands = retriever_.Query(frame, in.descriptor);
+  retriever_.Add(frame, in.descriptor);
+  const int step = std::max(1, lc.depth_subsample);
+  StoredDepth cur;
+  if (!in.depth.empty()) {
+    cur.data = SubsampleDepth(in.depth, step, &cur.w, &cur.h);
+    cur.K = in.K.Subsampled(step);
+  }
+  struct Job {
+    LoopCandidate c;
+    StoredDepth di, dj;
+    Sim3 est;
+  };
+  std::vector<Job> jobs;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (cur.data) loop_depths_[frame] = cur;
+    if (!lc.verify_by_icp) {
+      for (const LoopCandidate& c : cands) {
+        LoopRecord r;
+        r.i = c.match;
+        r.j = c.query;
+        r.similarity = c.similarity;
+        r.reason = "pending";
+        loops_.push_back(r);
+      }
+      rep->loop_requests = cands;
+      return;
+    }
+    if (cands.empty()) return;
+    const std::vector<Sim3> poses = CorrectedLocked();
+    for (const LoopCandidate& c : cands) {
+      Job jb{c, {}, cur, poses[c.match].inverse() * poses[c.query]};
+      if (auto it = loop_depths_.find(c.match); it != loop_depths_.end()) jb.di = it->second;
+      jobs.push_back(jb);
+    }
+  }
+  // ICP outside the lock: j's depth (source) onto i's (target), both at the stored resolution.
+  IcpConfig ic = lc.icp;
+  ic.finest_stride = std::max(1, lc.icp.finest_stride / step);
+  for (const Job& jb : jobs) {
+    const int i = jb.c.match, j = jb.c.query;
+    LoopMeasurement m;
+    m.i = i;
+    m.j = j;
+    const char* ambiguous = nullptr;
+    if (jb.di.data && jb.dj.data) {
+      IcpResult best = PointToPlaneIcp(jb.dj.view(), jb.dj.K, jb.di.view(), jb.di.K, jb.est.isometry(), ic);
+      if (lc.icp_identity_init) {
+        const IcpResult r =
+            PointToPlaneIcp(jb.dj.view(), jb.dj.K, jb.di.view(), jb.di.K, Eigen::Isometry3d::Identity(), ic);
+        if (r.converged && best.converged) {
+          const Eigen::Isometry3d d = best.target_T_source.inverse() * r.target_T_source;
+          if (d.translation().norm() > lc.icp_agree_translation ||
+              so3_log(d.linear()).norm() > lc.icp_agree_rotation)
+            ambiguous = "ICP from the estimate and from the identity disagree (ambiguous)";
+          else if (r.inliers > best.inliers)
+            best = r;
+        } else if (r.converged) {
+          best = r;
+        }
+      }
+      m = MeasurementFromIcp(i, j, best);
+    }
+    std::lock_guard<std::mutex> lock(mu_);
+    const char* reject = !jb.di.data || !jb.dj.data ? "no stored depth at one end" : ambiguous;
+    rep->loops.push_back(DecideLocked(m, jb.c.similarity, reject));
+  }
+}
+
+LoopRecord Corrector::AddLoopMeasurement(const LoopMeasurement& m) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return DecideLocked(m, 0.0);
+}
+
+LoopRecord Corrector::DecideLocked(const LoopMeasurement& m, double similarity, const char* reject) {
+  LoopRecord r;
+  r.i = m.i;
+  r.j = m.j;
+  r.similarity = similarity;
+  r.decided = true;
+  r.inliers = m.inliers;
+  r.rmse = m.rmse;
+  r.i_T_j = m.i_T_j;
+  const int n = static_cast<int>(edges_.size());
+  if (reject) {
+    r.reason = reject;
+  } else if (!cfg_.loop.enabled) {
+    r.reason = "loop closure disabled";
+  } else if (m.i < 0 || m.i >= m.j || m.j >= n) {
+    r.reason = "loop must join frames 0 <= i < j < frames fed";
+  } else {
+    const std::vector<Sim3> poses = CorrectedLocked();
+    const LoopDecision d = VerifyLoop(m, poses[m.i].inverse() * poses[m.j], cfg_.loop.verify);
+    r.accepted = d.accepted;
+    r.reason = d.reason;
+    if (d.accepted) {
+      loop_edges_.push_back(d.edge);
+      ++chain_version_;
+    }
+  }
+  // A pending request for the same pair is answered in place.
+  for (LoopRecord& x : loops_)
+    if (!x.decided && x.i == r.i && x.j == r.j) {
+      if (similarity == 0.0) r.similarity = x.similarity;
+      x = r;
+      return r;
+    }
+  loops_.push_back(r);
+  return r;
+}
+
+bool Corrector::LoopDepth(int frame, std::vector<float>* depth, int* w, int* h, Pinhole* K) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = loop_depths_.find(frame);
+  if (it == loop_depths_.end() || !it->second.data) return false;
+  *depth = *it->second.data;
+  *w = it->second.w;
+  *h = it->second.h;
+  *K = it->second.K;
+  return true;
+}
+
+std::vector<LoopRecord> Corrector::loops() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return loops_;
+}
+
+int Corrector::loops_accepted() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return static_cast<int>(loop_edges_.size());
+}
+
+PgoSummary Corrector::last_pgo() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (pgo_.version < 0) {
+    PgoSummary s;
+    s.status = PgoStatus::kNoFreeNodes;
+    s.message = "no pose-graph optimisation run (no accepted loop)";
+    return s;
+  }
+  return pgo_.summary;
+}
+
+std::vector<Sim3> Corrector::CorrectedLocked() const {
+  const std::vector<Eigen::Isometry3d> edges = EdgesLocked();
+  const int n = static_cast<int>(edges.size());
+  std::vector<Sim3> chain(n);
+  for (int k = 0; k < n; ++k) chain[k] = k == 0 ? Sim3(edges[0]) : chain[k - 1] * Sim3(edges[k]);
+  if (loop_edges_.empty() || n == 0) return chain;
+  if (pgo_.version != chain_version_) {
+    PoseGraph g;
+    for (const Sim3& T : chain) g.AddNode(T);
+    const Matrix7d info = IsotropicInformation(cfg_.loop.verify.sequential_weight);
+    for (int k = 1; k < n; ++k) g.AddEdge({k - 1, k, Sim3(edges[k]), info});
+    for (const PoseGraphEdge& e : loop_edges_) g.AddEdge(e);
+    pgo_.summary = g.Optimize(cfg_.loop.pgo);
+    pgo_.nodes = g.nodes();
+    for (const Sim3& T : pgo_.nodes)
+      if (!FiniteSim3(T)) {
+        pgo_.nodes = chain;
+        break;
+      }
+    pgo_.version = chain_version_;
+  }
+  // Frames streamed since the last optimisation are chained from the last optimised node.
+  std::vector<Sim3> out(n);
+  const int m = std::min(n, static_cast<int>(pgo_.nodes.size()));
+  for (int k = 0; k < n; ++k) out[k] = k < m ? pgo_.nodes[k] : out[k - 1] * Sim3(edges[k]);
+  return out;
 }
 
 WindowReport Corrector::AddWindow(const WindowInput& in) {
@@ -189,6 +382,7 @@ WindowReport Corrector::AddWindow(const WindowInput& in) {
     auto pos = std::upper_bound(anchors_.begin(), anchors_.end(), rep.anchor.frame,
                                 [](double f, const ScaleAnchor& a) { return f < a.frame; });
     anchors_.insert(pos, rep.anchor);
+    ++chain_version_;  // the corrected chain changed: the loop PGO (if any) is re-run
   }
   rep.accepted = true;
   rep.reason = "accepted";
@@ -247,9 +441,17 @@ std::vector<Eigen::Isometry3d> Corrector::CorrectedEdges() const {
 }
 
 std::vector<Eigen::Isometry3d> Corrector::CorrectedPoses() const {
-  std::vector<Eigen::Isometry3d> edges = CorrectedEdges();
-  for (size_t i = 1; i < edges.size(); ++i) edges[i] = edges[i - 1] * edges[i];
-  return edges;
+  std::lock_guard<std::mutex> lock(mu_);
+  if (loop_edges_.empty()) {
+    std::vector<Eigen::Isometry3d> edges = EdgesLocked();
+    for (size_t i = 1; i < edges.size(); ++i) edges[i] = edges[i - 1] * edges[i];
+    return edges;
+  }
+  const std::vector<Sim3> poses = CorrectedLocked();
+  std::vector<Eigen::Isometry3d> out;
+  out.reserve(poses.size());
+  for (const Sim3& T : poses) out.push_back(T.isometry());
+  return out;
 }
 
 }  // namespace sure::core

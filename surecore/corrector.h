@@ -11,6 +11,18 @@
 //   12,
 //                 accepted edges) or s_i t_raw, rotation kept, re-chained from the first raw pose.
 //
+// Loop closure (§6, cfg.loop.enabled): every fixed keyframe with a descriptor is a retrieval query over the
+// earlier ones (LoopRetriever) and keeps a down-sampled copy of its depth (every loop.depth_subsample-th
+// pixel, matching Pinhole). Each candidate (i older, j) is verified either here, by point-to-plane ICP of j's
+// stored depth onto i's, initialised from the current corrected relative pose T_i^{-1} T_j (and, with
+// loop.icp_identity_init, from the identity; the better-supported result is kept), or, with
+// !loop.verify_by_icp, returned in FrameReport::loop_requests for the runner to answer with
+// AddLoopMeasurement (thread-safe). VerifyLoop decides against the current corrected estimate; accepted loops
+// become Sim(3) pose-graph edges and CorrectedPoses() is then the PGO of the corrected chain (sequential
+// edges = the corrected relative edges, weight loop.verify.sequential_weight) with the loop edges. The PGO
+// result is cached and re-run only after an accepted loop or an accepted window; frames streamed since are
+// chained from the last optimised node.
+//
 // The corrector copies what it needs (the previous depth, keyframe depths for late windows); input views are
 // only read during the call. Degenerate input never produces a non-finite pose: a non-finite input pose is
 // replaced by the previous raw pose and the report says so.
@@ -22,21 +34,44 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "surecore/camera.h"
 #include "surecore/config.h"
 #include "surecore/keyframes.h"
+#include "surecore/lie.h"
+#include "surecore/loop_closure.h"
+#include "surecore/pose_graph.h"
 #include "surecore/scale_recalibration.h"
 #include "surecore/translation_gn.h"
 
 namespace sure::core {
 
 struct FrameInput {
+  FrameInput() = default;
+  FrameInput(const Eigen::Isometry3d& world_T_cam_, const Pinhole& K_, const DepthMap& depth_,
+             const SigmaMap& sigma_ = {}, Eigen::VectorXf descriptor_ = {})
+      : world_T_cam(world_T_cam_), K(K_), depth(depth_), sigma(sigma_), descriptor(std::move(descriptor_)) {}
+
   Eigen::Isometry3d world_T_cam = Eigen::Isometry3d::Identity();  // the stream's raw c2w prediction
   Pinhole K;
-  DepthMap depth;  // stream depth (z, metres or the model's units); copied
-  SigmaMap sigma;  // optional log-variances of the backward flow; read during the call only
+  DepthMap depth;              // stream depth (z, metres or the model's units); copied
+  SigmaMap sigma;              // optional log-variances of the backward flow; read during the call only
+  Eigen::VectorXf descriptor;  // optional global descriptor for loop retrieval (any length; empty = none)
+};
+
+// One loop candidate and what became of it.
+struct LoopRecord {
+  int i = 0, j = 0;         // the loop joins frames i (older) and j
+  double similarity = 0.0;  // retrieval similarity (0 for a measurement without a candidate)
+  bool decided = false;     // verified (ICP here, or a measurement arrived)
+  bool accepted = false;    //
+  std::string reason;       // "pending", "accepted" or why it was rejected
+  int inliers = 0;          // of the measurement
+  double rmse = 0.0;        //
+  Sim3 i_T_j;               // the measured relative pose T_i^{-1} T_j (when decided)
 };
 
 struct FrameReport {
@@ -47,6 +82,10 @@ struct FrameReport {
   KeyframeDecision
       keyframe;           // keyframe.window_due: run the window model over keyframe.window, then AddWindow
   const char* note = "";  // why GN was not run, when it was not
+  // Loop closure (cfg.loop.enabled): candidates retrieved at this frame that wait for AddLoopMeasurement
+  // (!loop.verify_by_icp), and the loops decided during this call (ICP verification).
+  std::vector<LoopCandidate> loop_requests;
+  std::vector<LoopRecord> loops;
 };
 
 struct WindowInput {
@@ -70,6 +109,11 @@ class Corrector {
 
   FrameReport AddFrame(const FrameInput& in);
   WindowReport AddWindow(const WindowInput& in);  // callable from any thread
+  // A measured loop i_T_j (i < j, both fed already), e.g. from backbone window inference around both ends;
+  // verified against the current corrected estimate. Callable from any thread.
+  LoopRecord AddLoopMeasurement(const LoopMeasurement& m);
+  // The stored (down-sampled) loop depth of keyframe `frame`: false when none is kept.
+  bool LoopDepth(int frame, std::vector<float>* depth, int* w, int* h, Pinhole* K) const;
 
   int num_frames() const;
   std::vector<Eigen::Isometry3d> RawPoses() const;
@@ -78,6 +122,9 @@ class Corrector {
   std::vector<Eigen::Isometry3d> CorrectedEdges() const;
   std::vector<double> EdgeFactors() const;
   std::vector<ScaleAnchor> anchors() const;
+  std::vector<LoopRecord> loops() const;  // every candidate / measurement so far, in arrival order
+  int loops_accepted() const;
+  PgoSummary last_pgo() const;  // of the cached pose-graph optimisation (status kNoFreeNodes before any)
   const Config& config() const { return cfg_; }
 
  private:
@@ -95,6 +142,9 @@ class Corrector {
     bool gn_accepted = false;
   };
   std::vector<Eigen::Isometry3d> EdgesLocked() const;
+  std::vector<Sim3> CorrectedLocked() const;  // PGO'd (when loops exist) corrected poses, Sim(3)
+  LoopRecord DecideLocked(const LoopMeasurement& m, double similarity, const char* reject = nullptr);
+  void LoopStage(int frame, const FrameInput& in, FrameReport* rep);
 
   Config cfg_;
   // Streaming-thread state (only AddFrame touches it).
@@ -108,6 +158,18 @@ class Corrector {
   std::map<std::vector<int>, std::vector<StoredDepth>>
       pinned_;                        // stream depths of requested, unanswered windows
   std::vector<ScaleAnchor> anchors_;  // sorted by frame
+  // Loop closure.
+  LoopRetriever retriever_{RetrievalConfig{}};  // streaming thread only
+  std::map<int, StoredDepth> loop_depths_;      // down-sampled depths of the retrievable keyframes
+  std::vector<LoopRecord> loops_;
+  std::vector<PoseGraphEdge> loop_edges_;
+  long chain_version_ = 0;  // bumped by accepted loops and accepted windows
+  struct PgoCache {
+    long version = -1;
+    std::vector<Sim3> nodes;  // optimised poses of frames [0, nodes.size())
+    PgoSummary summary;
+  };
+  mutable PgoCache pgo_;
 };
 
 }  // namespace sure::core

@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -124,9 +125,10 @@ IcpResult PointToPlaneIcp(const DepthMap& source, const Pinhole& Ks, const Depth
   const Surface src = make_surface(source, Ks, cfg), tgt = make_surface(target, Kt, cfg);
   Eigen::Isometry3d T = init;
   double gate = cfg.max_distance;
-  int stride = 4;
+  const int finest = std::max(1, cfg.finest_stride);
+  int stride = finest;
   for (int level = cfg.levels - 1; level >= 0; --level) {
-    stride = 4 << level;
+    stride = finest << level;
     for (int it = 0; it < cfg.max_iterations; ++it) {
       const Accum a = accumulate(src, tgt, Kt, T, stride, std::max(gate, cfg.min_distance), cfg);
       ++res.iterations;

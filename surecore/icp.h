@@ -5,7 +5,8 @@
 //                normal compatibility; organised normals from central differences of the back-projected depth
 //   residual:    r = n_t · (T p_s − q_t);  Huber weights with δ = huber_delta
 //   update:      T ← exp(δξ) T, δξ = (ρ, ω) from J = [n_tᵀ, (T p_s × n_t)ᵀ]  (6×6 normal equations)
-//   schedule:    coarse to fine over pixel strides, the association gate halving per level
+//   schedule:    coarse to fine over pixel strides finest_stride · 2^k, the association gate halving per
+//   level
 // Quality for verification: inliers (|r| ≤ 2δ at the final estimate, finest level), their fraction of the
 // valid source samples, their RMSE, and the smallest eigenvalue of the normalised Hessian (degenerate
 // geometry).
