@@ -127,14 +127,19 @@ struct LoopConfig {
                               // stored depths); false: candidates become requests the runner answers with
                               // Corrector::AddLoopMeasurement (e.g. from a backbone window)
   int depth_subsample = 4;    // stored keyframe depth for verification: every 4th pixel in both axes (1/16 of
-                              // the memory); ICP then uses strides max(1, icp.finest_stride / 4) · 2^k
+                              // the memory) ...
+  int min_stored_width = 160;     // ... but never below this width: step = clamp(w / 160, 1, depth_subsample)
   bool icp_identity_init = true;  // ICP also from the identity (a revisit is a nearby view) besides the
                                   // current corrected relative pose; when both converge they must agree ...
   double icp_agree_translation = 0.05;  // ... within this [depth units] ...
   double icp_agree_rotation = 0.05;     // ... and this [rad], else the candidate is ambiguous (rejected)
   RetrievalConfig retrieval;
   LoopVerifyConfig verify;
-  IcpConfig icp;
+  IcpConfig icp = [] {  // on the stored (down-sampled) depths: strides 1, 2, 4 there = 4, 8, 16 at full size
+    IcpConfig c;
+    c.finest_stride = 1;
+    return c;
+  }();
   PgoConfig pgo;
 };
 

@@ -147,7 +147,8 @@ void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
   if (in.descriptor.size() == 0 || !selector_.IsFixed(frame)) return;
   const std::vector<LoopCandidate> cands = retriever_.Query(frame, in.descriptor);
   retriever_.Add(frame, in.descriptor);
-  const int step = std::max(1, lc.depth_subsample);
+  const int step =
+      std::clamp(in.depth.w / std::max(1, lc.min_stored_width), 1, std::max(1, lc.depth_subsample));
   StoredDepth cur;
   if (!in.depth.empty()) {
     cur.data = SubsampleDepth(in.depth, step, &cur.w, &cur.h);
@@ -183,8 +184,7 @@ void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
     }
   }
   // ICP outside the lock: j's depth (source) onto i's (target), both at the stored resolution.
-  IcpConfig ic = lc.icp;
-  ic.finest_stride = std::max(1, lc.icp.finest_stride / step);
+  const IcpConfig& ic = lc.icp;
   for (const Job& jb : jobs) {
     const int i = jb.c.match, j = jb.c.query;
     LoopMeasurement m;

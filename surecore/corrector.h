@@ -12,16 +12,18 @@
 //                 accepted edges) or s_i t_raw, rotation kept, re-chained from the first raw pose.
 //
 // Loop closure (§6, cfg.loop.enabled): every fixed keyframe with a descriptor is a retrieval query over the
-// earlier ones (LoopRetriever) and keeps a down-sampled copy of its depth (every loop.depth_subsample-th
-// pixel, matching Pinhole). Each candidate (i older, j) is verified either here, by point-to-plane ICP of j's
-// stored depth onto i's, initialised from the current corrected relative pose T_i^{-1} T_j (and, with
-// loop.icp_identity_init, from the identity; the better-supported result is kept), or, with
+// earlier ones (LoopRetriever) and keeps a down-sampled copy of its depth (every step-th pixel, step =
+// clamp(w / loop.min_stored_width, 1, loop.depth_subsample), with the matching Pinhole; bounded memory: no
+// full-resolution depth is kept for loops). Each candidate (i older, j) is verified either here, by
+// point-to-plane ICP of j's stored depth onto i's, initialised from the current corrected relative pose
+// T_i^{-1} T_j and, with loop.icp_identity_init, also from the identity (both converged results must agree,
+// else the candidate is rejected as ambiguous; the better-supported one is the measurement), or, with
 // !loop.verify_by_icp, returned in FrameReport::loop_requests for the runner to answer with
 // AddLoopMeasurement (thread-safe). VerifyLoop decides against the current corrected estimate; accepted loops
 // become Sim(3) pose-graph edges and CorrectedPoses() is then the PGO of the corrected chain (sequential
 // edges = the corrected relative edges, weight loop.verify.sequential_weight) with the loop edges. The PGO
 // result is cached and re-run only after an accepted loop or an accepted window; frames streamed since are
-// chained from the last optimised node.
+// chained from the last optimised node. CorrectedEdges() stays the un-optimised chain's edges.
 //
 // The corrector copies what it needs (the previous depth, keyframe depths for late windows); input views are
 // only read during the call. Degenerate input never produces a non-finite pose: a non-finite input pose is

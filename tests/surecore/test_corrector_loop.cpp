@@ -82,6 +82,7 @@ Config LoopOnlyConfig() {
   cfg.corrector.refine_translation = false;  // isolate the loop stage
   cfg.corrector.recalibrate_scale = false;
   cfg.loop.enabled = true;
+  cfg.loop.min_stored_width = 48;  // store every 4th pixel of these 192 × 144 maps (48 × 36)
   return cfg;
 }
 
@@ -243,10 +244,8 @@ TEST_CASE("corrector loop: 7-Scenes online loop closure lowers the ATE of the si
     cfg.loop.retrieval.nms_radius = 10;
     cfg.loop.retrieval.top_k = 3;
     cfg.loop.retrieval.min_similarity = 0.8;
-    // The simulated depth is already 160×120 (every 4th pixel of 640×480): keep it as is and run ICP with
-    // strides 1, 2, 4 on it, i.e. the offline recipe's 4, 8, 16 on full resolution.
-    cfg.loop.depth_subsample = 1;
-    cfg.loop.icp.finest_stride = 1;
+    // The simulated depth is already 160×120 (every 4th pixel of 640×480): the corrector stores it as is
+    // (min_stored_width) and ICP runs with strides 1, 2, 4 on it, the offline recipe's 4, 8, 16 at 640×480.
     auto corr = std::make_unique<Corrector>(cfg);
     std::vector<std::pair<int, std::vector<int>>> pending;
     std::vector<std::vector<float>> storage;
