@@ -13,6 +13,7 @@
 #include "apps/suremap/predictions_io.h"
 #include "apps/suremap/progress.h"
 #include "runtime/json.h"
+#include "surecore/loop_closure.h"
 
 namespace sure::app {
 namespace {
@@ -20,7 +21,7 @@ namespace {
 constexpr const char* kHelp =
     "usage: suremap correct --predictions DIR --out OUT [options]\n"
     "  Applies the SURE-Map correction (uncertainty-weighted GN per edge, keyframe-window scale\n"
-    "  recalibration) to predictions exported by any model. DIR layout (see README):\n"
+    "  recalibration, optional loop closure) to predictions exported by any model. DIR layout (see README):\n"
     "    meta.json {\"width\",\"height\",\"fx\",\"fy\",\"cx\",\"cy\",\"depth_scale\"}, [intrinsics.txt],\n"
     "    poses.tum (stamp = frame index), depth/%06d.png|pfm, [images/%06d.jpg|png],\n"
     "    [sigma/%06d_u.pfm, %06d_v.pfm], [windows/<name>/poses.tum + depth/], [descriptors/%06d.bin]\n"
@@ -36,6 +37,11 @@ constexpr const char* kHelp =
     "  --hessian-check       gate GN with the Hessian check and fuse with mu = 0.2 (official KITTI setting)\n"
     "  --scale-damping D     applied scale phi^D (default 0.8; 0.5 for VBR-like data)\n"
     "  --drop-fraction F     map: drop the least confident fraction of valid pixels (default 0.10)\n"
+    "  --loop-closure        online loop closure: retrieval at every fixed keyframe over DIR/descriptors\n"
+    "                        (float32 .bin) or, without them, colour histograms of DIR/images; candidates\n"
+    "                        verified by ICP on the stored keyframe depths; accepted loops -> Sim(3) PGO\n"
+    "  --loop-min-similarity S  retrieval threshold (cosine, default 0.85)\n"
+    "  --loop-min-gap N      a loop joins frames more than N stream positions apart (default 30)\n"
     "  --json                print one JSON object on stdout (frames, ate_raw_sim3, ate_sim3, "
     "scale_anchors,\n"
     "                        gn_edges_accepted, loops, ...)\n"
@@ -51,12 +57,16 @@ int RunCorrect(int argc, char** argv) {
   const bool overwrite = args.flag("overwrite"), json = args.flag("json"), quiet = args.flag("quiet");
   const bool save_depth = args.flag("save-depth"), save_unc = args.flag("save-uncertainty"),
              no_map = args.flag("no-map"), no_gn = args.flag("no-gn"), no_scale = args.flag("no-scale"),
-             hessian = args.flag("hessian-check");
+             hessian = args.flag("hessian-check"), loop_closure = args.flag("loop-closure");
   PipelineOptions po;
   if (!ParseDouble(args.get("scale-damping", "0.8"), 0.0, 1.0, &po.cfg.scale.damping))
     return UsageError("correct", "--scale-damping must be a number in [0, 1]");
   if (!ParseDouble(args.get("drop-fraction", "0.10"), 0.0, 0.99, &po.cfg.filter.drop_fraction))
     return UsageError("correct", "--drop-fraction must be a number in [0, 0.99]");
+  if (!ParseDouble(args.get("loop-min-similarity", "0.85"), -1.0, 1.0, &po.cfg.loop.retrieval.min_similarity))
+    return UsageError("correct", "--loop-min-similarity must be a number in [-1, 1]");
+  if (!ParseInt(args.get("loop-min-gap", "30"), 1, 1 << 20, &po.cfg.loop.retrieval.min_gap))
+    return UsageError("correct", "--loop-min-gap must be an integer >= 1");
   if (const std::string left = args.leftover(); !left.empty()) return UsageError("correct", left);
   if (dir.empty() || out_dir.empty())
     return UsageError("correct", "--predictions and --out are required (see --help)");
@@ -69,6 +79,13 @@ int RunCorrect(int argc, char** argv) {
   // Everything is read and checked before anything is written.
   PredictionsDir pred;
   if (Status st = OpenPredictions(dir, &pred); !st.ok()) return BadInput("correct", st);
+  if (loop_closure && !pred.has_descriptors() && !pred.has_images())
+    return UsageError("correct", "--loop-closure needs " + dir + "/descriptors/%06d.bin or " + dir +
+                                     "/images/ (retrieval descriptors)");
+  po.cfg.loop.enabled = loop_closure;
+  const char* loop_source = !loop_closure            ? "off"
+                            : pred.has_descriptors() ? "descriptors (DIR/descriptors), ICP verification"
+                                                     : "colour histograms of DIR/images, ICP verification";
   if (save_unc && !pred.has_sigma())
     return UsageError("correct", "--save-uncertainty needs " + dir + "/sigma (log-variance maps)");
   core::Trajectory gt;
@@ -91,6 +108,13 @@ int RunCorrect(int argc, char** argv) {
     const auto l0 = std::chrono::steady_clock::now();
     if (Status st = LoadFrame(pred, k, &f); !st.ok()) return BadInput("correct", st);
     const auto c0 = std::chrono::steady_clock::now();
+    if (!loop_closure) {
+      f.descriptor.clear();
+    } else if (!pred.has_descriptors() && k % po.cfg.keyframes.regular_interval == 0) {
+      // Model-free retrieval: only fixed keyframes are queries / matches, so only they need a descriptor.
+      const Eigen::VectorXf d = core::ColorHistogramDescriptor(f.rgb.data(), f.w, f.h);
+      f.descriptor.assign(d.data(), d.data() + d.size());
+    }
     pipe.Push(f);
     // Windows whose last frame is this one (or earlier: a window ending at a skipped frame).
     for (; next_window < pred.windows.size() && pred.windows[next_window].frames.back() <= pred.frames[k];
@@ -126,8 +150,9 @@ int RunCorrect(int argc, char** argv) {
   j.str("uncertainty_source", pred.has_sigma() ? "predictions (sigma/*.pfm)" : "none (unit weights)");
   j.integer("windows_given", static_cast<int>(pred.windows.size()));
   j.integer("scale_anchors", pipe.scale_anchors()).integer("gn_edges_accepted", pipe.gn_edges_accepted());
-  j.integer("gn_edges_run", pipe.gn_edges_run()).integer("loops", 0);
-  j.str("loop_closure", pred.has_descriptors() ? "descriptors given, loop closure not in this build" : "off");
+  j.integer("gn_edges_run", pipe.gn_edges_run()).integer("loops", pipe.loops_accepted());
+  j.str("loop_closure", loop_source).integer("loop_candidates", static_cast<int>(pipe.loops().size()));
+  j.raw("loop_list", LoopListJson(pipe, stamps));
   if (!gt.poses.empty()) {
     const double first = pred.frames.size() > 1 ? stamps[1] : stamps[0];  // frame 0 excluded
     auto ate = [&](Stage s) { return AteSim3(stamps, pipe.Trajectory(s), gt, first); };
@@ -161,6 +186,9 @@ int RunCorrect(int argc, char** argv) {
   std::printf(
       "corrected %d frames in %.1f s: %d of %d GN edges accepted, %d scale anchors from %zu windows\n", n,
       secs, pipe.gn_edges_accepted(), pipe.gn_edges_run(), pipe.scale_anchors(), pred.windows.size());
+  if (loop_closure)
+    std::printf("  loop closure (%s): %d of %zu candidates accepted\n", loop_source, pipe.loops_accepted(),
+                pipe.loops().size());
   if (!gt.poses.empty()) {
     const JsonValue* v = nullptr;
     JsonValue root;

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "apps/suremap/outputs.h"
+
 namespace sure::app {
 
 const char* StageName(Stage s) {
@@ -27,6 +29,9 @@ const core::FrameReport& Pipeline::Push(const StreamFrame& f) {
   in.depth = {f.depth.data(), f.w, f.h, f.w};
   const bool sigma = f.log_var_u.size() == f.depth.size() && f.log_var_v.size() == f.depth.size();
   if (sigma) in.sigma = {f.log_var_u.data(), f.log_var_v.data(), f.w};
+  if (!f.descriptor.empty())
+    in.descriptor =
+        Eigen::Map<const Eigen::VectorXf>(f.descriptor.data(), static_cast<long>(f.descriptor.size()));
   reports_.push_back(corrector_.AddFrame(in));
 
   FramePoints fp;
@@ -90,6 +95,22 @@ int Pipeline::keyframes() const {
   int n = 0;
   for (const auto& r : reports_) n += (r.keyframe.fixed ? 1 : 0) + (r.keyframe.midpoint >= 0 ? 1 : 0);
   return n;
+}
+
+std::string LoopListJson(const Pipeline& p, const std::vector<double>& stamps) {
+  std::vector<std::string> items;
+  auto stamp = [&](int k) { return k >= 0 && k < static_cast<int>(stamps.size()) ? stamps[k] : k; };
+  for (const core::LoopRecord& l : p.loops())
+    items.push_back(Json()
+                        .num("i", stamp(l.i))
+                        .num("j", stamp(l.j))
+                        .num("similarity", l.similarity)
+                        .boolean("accepted", l.accepted)
+                        .str("reason", l.reason)
+                        .integer("inliers", l.inliers)
+                        .num("rmse", l.rmse)
+                        .done());
+  return JsonArray(items);
 }
 
 int Pipeline::map_points() const {

@@ -2,6 +2,9 @@
 // incremental surecore::Corrector, keeps what the outputs need (raw/GN/scale bookkeeping for the per-stage
 // trajectories, filtered camera-frame points for the map, per-frame timings) and records the window reports.
 //
+// With cfg.loop.enabled the full trajectory is the Corrector's loop-closed one (Sim(3) PGO over the
+// corrected chain); the raw / gn / scale stage trajectories never include loops.
+//
 // Stage trajectories (all re-chained from the first raw pose, rotations from the raw stream):
 //   raw    t_i = t_raw
 //   gn     t_i = (1 − μ) t_raw + μ t_gn on accepted edges (Eq. 12 with s = 1)
@@ -30,6 +33,7 @@ struct StreamFrame {
   std::vector<float> depth;                 // [h·w] z-depth
   std::vector<float> log_var_u, log_var_v;  // optional [h·w] log σ² of the backward flow
   std::vector<uint8_t> rgb;                 // optional [h·w·3] colour for the map
+  std::vector<float> descriptor;            // optional global descriptor for loop retrieval (cfg.loop)
 };
 
 // A keyframe-window prediction (poses in the window's own frame and scale).
@@ -72,6 +76,13 @@ class Pipeline {
   int gn_edges_run() const;
   int scale_anchors() const { return static_cast<int>(corrector_.anchors().size()); }
   int keyframes() const;
+  // Loop closure (cfg.loop.enabled): every candidate / measurement and its outcome, the accepted count.
+  std::vector<core::LoopRecord> loops() const { return corrector_.loops(); }
+  int loops_accepted() const { return corrector_.loops_accepted(); }
+  core::LoopRecord AddLoopMeasurement(const core::LoopMeasurement& m) {
+    return corrector_.AddLoopMeasurement(m);
+  }
+  const core::Corrector& corrector() const { return corrector_; }
 
   // Map points of the full trajectory (world frame), colours when frames carried rgb.
   void Map(std::vector<Eigen::Vector3f>* points, std::vector<std::array<uint8_t, 3>>* colours) const;
@@ -89,5 +100,9 @@ class Pipeline {
   std::vector<FramePoints> points_;
   core::FilterWorkspace filter_ws_;
 };
+
+// The loop list of report.json: [{"i", "j", "similarity", "accepted", "reason", "inliers"}], i and j as
+// frame indices (stamps[position]).
+std::string LoopListJson(const Pipeline& p, const std::vector<double>& stamps);
 
 }  // namespace sure::app

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <sstream>
 
@@ -271,6 +272,19 @@ Status LoadDepth(const std::string& path, const PredictionsMeta& m, std::vector<
   return Status::Ok();
 }
 
+Status LoadDescriptor(const std::string& path, std::vector<float>* d) {
+  std::string bytes;
+  SURE_RETURN_IF_ERROR(FromCore(core::ReadFileToString(path, &bytes)));
+  if (bytes.empty() || bytes.size() % sizeof(float) != 0)
+    return Status::Error(
+        strformat("%s: %zu bytes is not a non-empty float32 vector", path.c_str(), bytes.size()));
+  d->resize(bytes.size() / sizeof(float));
+  std::memcpy(d->data(), bytes.data(), bytes.size());
+  for (float v : *d)
+    if (!std::isfinite(v)) return Status::Error(path + ": descriptor holds a non-finite value");
+  return Status::Ok();
+}
+
 Status LoadFrame(const PredictionsDir& p, int k, StreamFrame* f) {
   const int index = p.frames[k];
   f->world_T_cam = p.world_T_cam[k];
@@ -291,6 +305,8 @@ Status LoadFrame(const PredictionsDir& p, int k, StreamFrame* f) {
     SURE_RETURN_IF_ERROR(CheckSize(p.image_files[k], img.width, img.height, p.meta));
     f->rgb = std::move(img.rgb);
   }
+  f->descriptor.clear();
+  if (p.has_descriptors()) SURE_RETURN_IF_ERROR(LoadDescriptor(p.descriptor_files[k], &f->descriptor));
   return Status::Ok();
 }
 

@@ -9,7 +9,8 @@
 //   DIR/windows/<name>/poses.tum    optional keyframe-window predictions: timestamps = global frame indices,
 //   DIR/windows/<name>/depth/%06d.png|pfm  poses in the window's own frame and scale; applied as if the
 //                                   window inference completed when its last frame was streamed
-//   DIR/descriptors/%06d.bin        optional float32 vectors for loop-closure retrieval
+//   DIR/descriptors/%06d.bin        optional float32 vectors for loop-closure retrieval (raw little-endian,
+//                                   any length; LoadFrame fills StreamFrame::descriptor)
 // Open() checks the structure and every file's presence and size; Validate() also decodes every map (NaN or
 // infinite depth is an error) so a command can refuse bad input before it writes anything.
 #pragma once
@@ -59,6 +60,8 @@ Status ValidatePredictions(const PredictionsDir& p);
 // Frame k (position in p.frames).
 Status LoadFrame(const PredictionsDir& p, int k, StreamFrame* f);
 Status LoadWindow(const PredictionsDir& p, const WindowSpec& w, WindowPrediction* out);
+// A descriptor file: raw little-endian float32 values (≥ 1, all finite).
+Status LoadDescriptor(const std::string& path, std::vector<float>* d);
 // Depth map (PNG or PFM by extension) in metres; invalid pixels 0; non-finite values are an error.
 Status LoadDepth(const std::string& path, const PredictionsMeta& meta, std::vector<float>* depth);
 

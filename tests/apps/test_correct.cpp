@@ -3,6 +3,7 @@
 // noise; keyframe windows from the ground truth at another scale), and its refusal of bad input.
 #include <doctest/doctest.h>
 #include <stb_image.h>
+#include <stb_image_write.h>
 
 #include <cmath>
 #include <filesystem>
@@ -59,7 +60,7 @@ Built build_7scenes_predictions() {
   const fs::path src = shared_dir() / "data" / "7scenes-700";
   const fs::path root = tmp_dir("apps_correct");
   Built b{root / "pred", root / "gt.tum"};
-  if (fs::exists(b.dir / "done")) return b;
+  if (fs::exists(b.dir / "done_v3")) return b;
   fs::remove_all(b.dir);
   std::mt19937 rng(1234);
   std::normal_distribution<double> N(0, 1);
@@ -119,7 +120,9 @@ Built build_7scenes_predictions() {
         const size_t p = static_cast<size_t>(y) * w + x;
         const float z = gt_depth[k][p];
         const double bias = 0.02 * std::sin(2 * M_PI * x / w + ph) * std::cos(2 * M_PI * y / h);
-        const double noise = is_bad ? 0.10 : 0.01;
+        // Per-pixel white noise 0.2 % (as tests/surecore/sevenscenes_sim.h: a network's depth errors are
+        // mostly the smooth 2 % bias field above, not pixel noise); bad frames 10 %.
+        const double noise = is_bad ? 0.10 : 0.002;
         d[p] = z > 0 ? static_cast<float>(g * z * (is_bad ? 1.3 : 1.0) * (1 + bias) * (1 + noise * N(rng)))
                      : 0.0f;
         double edge = 0;
@@ -151,7 +154,24 @@ Built build_7scenes_predictions() {
     }
     write_text(wd / "poses.tum", tum_text(ids, poses));
   }
-  write_text(b.dir / "done", "");
+  // Colour images (every 4th pixel, as the depth): the map's colours and the model-free loop descriptors.
+  fs::create_directories(b.dir / "images");
+  for (int k = 0; k < kFrames; ++k) {
+    int W = 0, H = 0, c = 0;
+    const std::string src_img = (src / ("frame-" + frame_name(k * kStep, ".color.jpg"))).string();
+    unsigned char* px = stbi_load(src_img.c_str(), &W, &H, &c, 3);
+    REQUIRE(px);
+    std::vector<unsigned char> sub(static_cast<size_t>(w) * h * 3);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        for (int ch = 0; ch < 3; ++ch)
+          sub[(static_cast<size_t>(y) * w + x) * 3 + ch] =
+              px[(static_cast<size_t>(y * kSub) * W + x * kSub) * 3 + ch];
+    stbi_image_free(px);
+    REQUIRE(stbi_write_png((b.dir / "images" / frame_name(k, ".png")).string().c_str(), w, h, 3, sub.data(),
+                           w * 3));
+  }
+  write_text(b.dir / "done_v3", "");
   return b;
 }
 
@@ -206,6 +226,55 @@ TEST_CASE("correct: 7-Scenes predictions with simulated errors, ATE cut by each 
   // Raw trajectory = the input poses, stamps = the input's frame indices.
   const std::string first_raw = slurp(out / "trajectory_raw.tum").substr(0, 9);
   CHECK(first_raw == "0.000000 ");
+  CHECK(v.find("loop_list") != nullptr);
+  CHECK(v.find("loop_list")->items().empty());  // loop closure off by default
+}
+
+TEST_CASE(
+    "correct --loop-closure: 7-Scenes predictions (colour-histogram retrieval, ICP), loops lower the ATE") {
+  if (!have_shared("data/7scenes-700")) return;
+  const Built b = build_7scenes_predictions();
+  auto run = [&](const std::string& extra, const char* name, sure::JsonValue* v) {
+    const fs::path out = tmp_dir("apps_correct") / name;
+    fs::remove_all(out);
+    const AppRun r = run_suremap("correct --json --quiet --overwrite --no-map " + extra + " --predictions " +
+                                     b.dir.string() + " --gt " + b.gt.string() + " --out " + out.string(),
+                                 tmp_dir("apps_correct") / (std::string(name) + "_run"));
+    INFO("stderr: " << r.err);
+    REQUIRE(r.exit_code == 0);
+    REQUIRE(sure::json_parse(r.out, v).ok());
+    sure::JsonValue report;
+    REQUIRE(sure::json_parse(slurp(out / "report.json"), &report).ok());
+    CHECK(json_number(report, "loops") == json_number(*v, "loops"));
+    CHECK(count_lines(slurp(out / "trajectory.tum")) == kFrames);
+  };
+  sure::JsonValue off, on;
+  run("", "loops_off", &off);
+  run("--loop-closure", "loops_on", &on);
+  const double ate_off = json_number(off, "ate_sim3"), ate_on = json_number(on, "ate_sim3");
+  const int loops = static_cast<int>(json_number(on, "loops"));
+  const sure::JsonValue* list = on.find("loop_list");
+  REQUIRE(list != nullptr);
+  int accepted = 0, reasons = 0;
+  for (const sure::JsonValue& l : list->items()) {
+    const double i = json_number(l, "i"), j = json_number(l, "j");
+    CHECK(i < j);
+    CHECK(j - i > 30);  // the default --loop-min-gap
+    const sure::JsonValue* acc = l.find("accepted");
+    REQUIRE(acc != nullptr);
+    accepted += acc->as_bool();
+    const sure::JsonValue* why = l.find("reason");
+    REQUIRE(why != nullptr);
+    reasons += !why->as_string().empty();
+  }
+  MESSAGE("7-Scenes correct: ATE " << ate_off << " m without loop closure, " << ate_on << " m with (" << loops
+                                   << " of " << list->items().size() << " loops accepted)");
+  CHECK(json_number(off, "loops") == 0);
+  CHECK(loops > 0);
+  CHECK(accepted == loops);
+  CHECK(reasons == static_cast<int>(list->items().size()));
+  CHECK(json_number(on, "loop_candidates") == static_cast<double>(list->items().size()));
+  CHECK(ate_on < ate_off);
 }
 
 TEST_CASE("correct: bad input gives one line, exit code 2 and no output") {
@@ -269,6 +338,48 @@ TEST_CASE("correct: bad input gives one line, exit code 2 and no output") {
     CAPTURE(ok.err);
     CHECK(ok.exit_code == 0);
     CHECK(count_lines(slurp(out / "trajectory.tum")) == 8);
+  }
+  SUBCASE("--loop-closure without descriptors or images") {
+    const fs::path dir = small_predictions("no_desc");
+    const fs::path out = tmp_dir("apps_correct_bad") / "no_desc_out";
+    fs::remove_all(out);
+    const AppRun r =
+        run_suremap("correct --quiet --loop-closure --predictions " + dir.string() + " --out " + out.string(),
+                    out.string() + "_run");
+    CAPTURE(r.err);
+    CHECK(r.exit_code == 2);
+    CHECK(count_lines(r.err) == 1);
+    CHECK(r.err.find("--loop-closure needs") != std::string::npos);
+    CHECK(!fs::exists(out));
+  }
+  SUBCASE("--loop-closure with descriptor files (a truncated one is refused)") {
+    const fs::path dir = small_predictions("desc");
+    for (int k = 0; k < 8; ++k) {
+      const std::vector<float> d = {1.0f, 0.5f * k, 0.25f, -1.0f};
+      write_text(dir / "descriptors" / frame_name(k, ".bin"),
+                 std::string(reinterpret_cast<const char*>(d.data()), d.size() * sizeof(float)));
+    }
+    const fs::path out = tmp_dir("apps_correct_bad") / "desc_out";
+    fs::remove_all(out);
+    const AppRun ok = run_suremap("correct --quiet --json --loop-closure --loop-min-gap 2 --predictions " +
+                                      dir.string() + " --out " + out.string(),
+                                  out.string() + "_run");
+    CAPTURE(ok.err);
+    REQUIRE(ok.exit_code == 0);
+    sure::JsonValue v;
+    REQUIRE(sure::json_parse(ok.out, &v).ok());
+    CHECK(v.find("loop_closure")->as_string().find("descriptors") != std::string::npos);
+    CHECK(v.find("loop_list") != nullptr);
+    write_text(dir / "descriptors" / frame_name(3, ".bin"), "abcde");  // 5 bytes: not float32
+    fs::remove_all(out);
+    const AppRun bad =
+        run_suremap("correct --quiet --loop-closure --predictions " + dir.string() + " --out " + out.string(),
+                    out.string() + "_run2");
+    CAPTURE(bad.err);
+    CHECK(bad.exit_code == 2);
+    CHECK(count_lines(bad.err) == 1);
+    CHECK(bad.err.find("float32") != std::string::npos);
+    CHECK(!fs::exists(out));
   }
   SUBCASE("--help") {
     const AppRun r = run_suremap("correct --help", tmp_dir("apps_correct_bad") / "help");
