@@ -220,6 +220,14 @@ LoopRecord Corrector::AddLoopMeasurement(const LoopMeasurement& m) {
   return DecideLocked(m, 0.0);
 }
 
+LoopRecord Corrector::RejectLoop(int i, int j, const std::string& reason) {
+  LoopMeasurement m;
+  m.i = i;
+  m.j = j;
+  std::lock_guard<std::mutex> lock(mu_);
+  return DecideLocked(m, 0.0, reason.empty() ? "rejected by the runner" : reason.c_str());
+}
+
 LoopRecord Corrector::DecideLocked(const LoopMeasurement& m, double similarity, const char* reject) {
   LoopRecord r;
   r.i = m.i;

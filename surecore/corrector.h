@@ -114,6 +114,8 @@ class Corrector {
   // A measured loop i_T_j (i < j, both fed already), e.g. from backbone window inference around both ends;
   // verified against the current corrected estimate. Callable from any thread.
   LoopRecord AddLoopMeasurement(const LoopMeasurement& m);
+  // The runner could not measure loop (i, j) (e.g. the window failed): answers the request as rejected.
+  LoopRecord RejectLoop(int i, int j, const std::string& reason);
   // The stored (down-sampled) loop depth of keyframe `frame`: false when none is kept.
   bool LoopDepth(int frame, std::vector<float>* depth, int* w, int* h, Pinhole* K) const;
 

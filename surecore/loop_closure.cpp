@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "surecore/scale_recalibration.h"
 #include "surecore/status.h"
 
 namespace sure::core {
@@ -131,6 +132,59 @@ LoopMeasurement MeasurementFromIcp(int i, int j, const IcpResult& icp) {
   m.rmse = icp.rmse;
   m.min_eigenvalue = icp.min_eigenvalue;
   return m;
+}
+
+WindowLoopResult MeasurementFromWindow(const WindowLoopInput& in, const ScaleConfig& scale, double rel_tol) {
+  WindowLoopResult res;
+  const DepthMap s_maps[2] = {in.stream_i, in.stream_j}, w_maps[2] = {in.window_i, in.window_j};
+  for (int k = 0; k < 2; ++k)
+    if (s_maps[k].empty() || w_maps[k].empty() || s_maps[k].w != w_maps[k].w || s_maps[k].h != w_maps[k].h) {
+      res.reason = "window and stream depths of the loop ends missing or of different sizes";
+      return res;
+    }
+  if (!in.window_T_i.matrix().allFinite() || !in.window_T_j.matrix().allFinite()) {
+    res.reason = "non-finite window pose";
+    return res;
+  }
+  ScaleWorkspace ws;
+  const InverseDepthFit eta = FitInverseDepthScale(s_maps, w_maps, 2, scale, &ws);
+  if (!eta.ok) {
+    res.reason = std::string("window-vs-stream depth fit: ") + eta.reason;
+    return res;
+  }
+  res.eta = eta.scale;
+  Eigen::Isometry3d i_T_j = in.window_T_i.inverse() * in.window_T_j;
+  i_T_j.translation() /= eta.scale;
+  LoopMeasurement& m = res.measurement;
+  m.i = in.i;
+  m.j = in.j;
+  m.i_T_j = Sim3(i_T_j);
+  m.min_eigenvalue = 1.0;
+  int valid = 0;
+  double sq = 0.0;
+  const DepthMap& wj = in.window_j;
+  const DepthMap& si = in.stream_i;
+  for (int y = 0; y < wj.h; ++y)
+    for (int x = 0; x < wj.w; ++x) {
+      const double z = wj.at(x, y) / eta.scale;
+      if (!ValidDepth(static_cast<float>(z), scale.min_depth, scale.max_depth)) continue;
+      const Eigen::Vector3d p = i_T_j * in.K_j.Unproject(x, y, z);
+      if (!(p.z() > 0)) continue;
+      const Eigen::Vector2d uv = in.K_i.Project(p);
+      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+      if (u < 0 || v < 0 || u >= si.w || v >= si.h) continue;
+      const float zs = si.at(u, v);
+      if (!ValidDepth(zs, scale.min_depth, scale.max_depth)) continue;
+      ++valid;
+      const double r = p.z() - zs;
+      if (std::abs(r) > rel_tol * zs) continue;
+      ++m.inliers;
+      sq += r * r;
+    }
+  m.inlier_ratio = valid > 0 ? double(m.inliers) / valid : 0.0;
+  m.rmse = m.inliers > 0 ? std::sqrt(sq / m.inliers) : 0.0;
+  res.ok = true;
+  return res;
 }
 
 LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, const LoopVerifyConfig& cfg) {

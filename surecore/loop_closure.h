@@ -73,6 +73,28 @@ struct LoopMeasurement {
 
 LoopMeasurement MeasurementFromIcp(int i, int j, const IcpResult& icp);  // ICP with target = i, source = j
 
+// A loop measured by backbone window inference over a few frames around both ends: the window's relative
+// pose of the two ends (window scale) is brought to the stream's scale by η, the window-vs-stream inverse
+// depth fit over both ends (FitInverseDepthScale, as the scale recalibration of §5: window ≈ η · stream).
+// Support: the pixels of j whose window depth / η, moved into i by the measured pose, land on i's stream
+// depth within rel_tol (relative); inliers = those pixels, inlier_ratio = inliers / pixels of j that project
+// onto a valid depth of i, rmse = their RMS depth difference, min_eigenvalue = 1 (not measured).
+struct WindowLoopInput {
+  int i = 0, j = 0;
+  Eigen::Isometry3d window_T_i = Eigen::Isometry3d::Identity(), window_T_j = Eigen::Isometry3d::Identity();
+  DepthMap window_i, window_j;  // window depths at the resolution of the stream depths below
+  DepthMap stream_i, stream_j;  // the stream's depths of i and j (e.g. Corrector::LoopDepth)
+  Pinhole K_i, K_j;             // intrinsics of those maps
+};
+struct WindowLoopResult {
+  bool ok = false;
+  std::string reason;  // why no measurement could be formed
+  double eta = 1.0;    // window / stream depth ratio
+  LoopMeasurement measurement;
+};
+WindowLoopResult MeasurementFromWindow(const WindowLoopInput& in, const ScaleConfig& scale,
+                                       double rel_tol = 0.05);
+
 struct LoopDecision {
   bool accepted = false;
   std::string reason;  // why it was rejected, or "accepted"

@@ -82,6 +82,9 @@ class Pipeline {
   core::LoopRecord AddLoopMeasurement(const core::LoopMeasurement& m) {
     return corrector_.AddLoopMeasurement(m);
   }
+  core::LoopRecord RejectLoop(int i, int j, const std::string& why) {
+    return corrector_.RejectLoop(i, j, why);
+  }
   const core::Corrector& corrector() const { return corrector_; }
 
   // Map points of the full trajectory (world frame), colours when frames carried rgb.

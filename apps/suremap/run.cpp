@@ -2,7 +2,9 @@
 // (runtime/session.h), σ from the model's uncertainty head (or the consistency proxy, or none), then the
 // Pipeline (GN per edge, keyframes); a due keyframe window runs on one worker thread with full attention
 // (runtime/window.h, sharing the immutable Model) while streaming continues, and its result feeds the scale
-// recalibration when it completes (checked after every frame, waited for at the end).
+// recalibration when it completes (checked after every frame, waited for at the end). With --loop-closure the
+// backbone's per-frame descriptor feeds retrieval; each loop candidate is verified by a short window over
+// frames around both ends (re-read from disk) on the same worker queue, or by ICP in the Corrector.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -26,6 +28,7 @@
 #include "runtime/session.h"
 #include "runtime/window.h"
 #include "surecore/io/atomic_file.h"
+#include "surecore/loop_closure.h"
 
 namespace sure::app {
 namespace {
@@ -51,6 +54,18 @@ constexpr const char* kHelp =
     "  --kf-interval I         a fixed keyframe every I frames (default 5, the authors' value)\n"
     "  --kf-window-size K      keyframes per window inference (default 20)\n"
     "  --kf-window-every E     a window every E fixed keyframes once K exist (default 10)\n"
+    "  --loop-closure          online loop closure: retrieval over the backbone's per-frame DINO descriptor "
+    "at\n"
+    "                          fixed keyframes; a candidate (i, j) is verified by window inference over a "
+    "few\n"
+    "                          frames around both ends (re-read from disk; on the window worker), the "
+    "window's\n"
+    "                          relative pose brought to the stream's scale by the depth ratio eta; accepted\n"
+    "                          loops -> Sim(3) pose-graph optimisation of the corrected trajectory\n"
+    "  --loop-verify window|icp  verification by the backbone window (default) or by ICP on the stored "
+    "depths\n"
+    "  --loop-min-similarity S  retrieval threshold (cosine, default 0.85)\n"
+    "  --loop-min-gap N        a loop joins frames more than N frames apart (default 30)\n"
     "  --allow-resize          resize frames whose size differs from the first one instead of failing\n"
     "  --gt FILE               TUM ground truth with stamps = frame positions: ATE per stage in report.json\n"
     "  --overwrite             write into a non-empty OUT\n"
@@ -116,7 +131,29 @@ enum class Sigma { head, consistency, none };
 struct WindowJob {
   std::vector<int> frames;  // stream positions
   std::future<std::pair<Status, WindowPrediction>> result;
+  int loop_i = -1, loop_j = -1;  // a loop-verification window for the loop (i, j); −1: a scale window
 };
+
+// Frames of a loop-verification window: around the older end i (i − 2, i, i + 2) and before the newer end j
+// (j − 4, j − 2, j; j is the latest frame streamed), ascending, unique, inside [0, j].
+std::vector<int> LoopWindowFrames(int i, int j) {
+  std::vector<int> ids;
+  for (int id : {i - 2, i, i + 2, j - 4, j - 2, j})
+    if (id >= 0 && id <= j) ids.push_back(id);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  return ids;
+}
+
+// The stored (down-sampled) map of every step-th pixel of a full-resolution one.
+std::vector<float> Subsample(const std::vector<float>& full, int w, int step, int sw, int sh) {
+  std::vector<float> out(static_cast<size_t>(sw) * sh, 0.0f);
+  const int h = static_cast<int>(full.size()) / std::max(1, w);
+  for (int y = 0; y < sh && y * step < h; ++y)
+    for (int x = 0; x < sw && x * step < w; ++x)
+      out[static_cast<size_t>(y) * sw + x] = full[static_cast<size_t>(y * step) * w + x * step];
+  return out;
+}
 
 int RunRun(int argc, char** argv) {
   cli::Args args(argc, argv);
@@ -126,7 +163,7 @@ int RunRun(int argc, char** argv) {
   }
   const std::string model_path = args.get("model"), images = args.get("images"), out_dir = args.get("out"),
                     gt_path = args.get("gt"), unc = args.get("uncertainty", "auto"),
-                    prec_s = args.get("precision", "fp32");
+                    prec_s = args.get("precision", "fp32"), loop_verify = args.get("loop-verify", "window");
   const bool overwrite = args.flag("overwrite"), json = args.flag("json"), quiet = args.flag("quiet"),
              save_depth = args.flag("save-depth"), save_unc = args.flag("save-uncertainty"),
              no_map = args.flag("no-map"), no_windows = args.flag("no-windows"),
@@ -151,12 +188,17 @@ int RunRun(int argc, char** argv) {
     return UsageError("run", "--kf-window-size must be an integer >= 2");
   if (!ParseInt(args.get("kf-window-every", "10"), 1, 100000, &po.cfg.keyframes.window_every))
     return UsageError("run", "--kf-window-every must be an integer >= 1");
+  if (!ParseDouble(args.get("loop-min-similarity", "0.85"), -1.0, 1.0, &po.cfg.loop.retrieval.min_similarity))
+    return UsageError("run", "--loop-min-similarity must be a number in [-1, 1]");
+  if (!ParseInt(args.get("loop-min-gap", "30"), 1, 1 << 20, &po.cfg.loop.retrieval.min_gap))
+    return UsageError("run", "--loop-min-gap must be an integer >= 1");
+  if (loop_verify != "window" && loop_verify != "icp")
+    return UsageError("run", "--loop-verify must be window or icp");
   if (const std::string left = args.leftover(); !left.empty()) return UsageError("run", left);
   if (model_path.empty() || images.empty() || out_dir.empty())
     return UsageError("run", "--model, --images and --out are required (see --help)");
   if (unc != "auto" && unc != "head" && unc != "consistency" && unc != "none")
     return UsageError("run", "--uncertainty must be auto, head, consistency or none");
-  if (loop_closure) return UsageError("run", "--loop-closure is not available in this build yet");
 
   // Inputs first: nothing is written before the model and the frame list are known good.
   std::vector<std::string> files;
@@ -192,6 +234,12 @@ int RunRun(int argc, char** argv) {
   po.build_map = !no_map;
   po.cfg.filter.max_depth = 80.0;
   po.cfg.corrector.recalibrate_scale = !no_windows;
+  po.cfg.loop.enabled = loop_closure;
+  po.cfg.loop.verify_by_icp = loop_verify == "icp";
+  const std::string loop_source =
+      !loop_closure ? "off"
+                    : std::string("backbone DINO descriptors, ") +
+                          (loop_verify == "icp" ? "ICP on the stored keyframe depths" : "window inference");
   Pipeline pipe(po);
   WindowOptions wo;
   wo.threads = so.threads;
@@ -211,8 +259,15 @@ int RunRun(int argc, char** argv) {
   auto start_job = [&](WindowJob& job) {
     std::vector<ImageU8> frames;
     std::vector<int> ids;
-    for (int id : job.frames)  // a keyframe whose image is gone (never expected) is left out of the window
-      if (auto it = held.find(id); it != held.end()) frames.push_back(it->second), ids.push_back(id);
+    if (job.loop_i >= 0) {  // loop windows re-read their (old) frames from disk: no image is kept for them
+      for (int id : job.frames) {
+        ImageU8 im;
+        if (pre.load_and_process(files[id], &im).ok()) frames.push_back(std::move(im)), ids.push_back(id);
+      }
+    } else {
+      for (int id : job.frames)  // a keyframe whose image is gone (never expected) is left out of the window
+        if (auto it = held.find(id); it != held.end()) frames.push_back(it->second), ids.push_back(id);
+    }
     job.result = std::async(std::launch::async, [&model, wo, frames = std::move(frames), ids]() {
       if (ids.size() < 2) return std::pair<Status, WindowPrediction>{Status::Ok(), {}};
       std::pair<Status, WindowPrediction> r;
@@ -233,6 +288,39 @@ int RunRun(int argc, char** argv) {
       return r;
     });
   };
+  // A finished loop window becomes a LoopMeasurement (or a rejected loop with the reason).
+  auto apply_loop = [&](const WindowJob& job, const std::pair<Status, WindowPrediction>& r) {
+    const int i = job.loop_i, j = job.loop_j;
+    if (!r.first.ok()) return (void)pipe.RejectLoop(i, j, "window inference: " + r.first.message());
+    const WindowPrediction& w = r.second;
+    const auto at = [&](int id) {
+      const auto it = std::find(w.frames.begin(), w.frames.end(), id);
+      return it == w.frames.end() ? -1 : static_cast<int>(it - w.frames.begin());
+    };
+    const int ki = at(i), kj = at(j);
+    if (ki < 0 || kj < 0) return (void)pipe.RejectLoop(i, j, "loop window lacks an end frame");
+    std::vector<float> si, sj;
+    int wi = 0, hi = 0, wj = 0, hj = 0;
+    core::WindowLoopInput in;
+    if (!pipe.corrector().LoopDepth(i, &si, &wi, &hi, &in.K_i) ||
+        !pipe.corrector().LoopDepth(j, &sj, &wj, &hj, &in.K_j) || wi != wj || hi != hj)
+      return (void)pipe.RejectLoop(i, j, "no stored stream depth at a loop end");
+    int step = 1;  // the corrector's down-sampling: stored width = ceil(w / step)
+    while (step < 64 && (w.w + step - 1) / step > wi) ++step;
+    const std::vector<float> di = Subsample(w.depth[ki], w.w, step, wi, hi),
+                             dj = Subsample(w.depth[kj], w.w, step, wj, hj);
+    in.i = i;
+    in.j = j;
+    in.window_T_i = w.world_T_cam[ki];
+    in.window_T_j = w.world_T_cam[kj];
+    in.window_i = {di.data(), wi, hi, wi};
+    in.window_j = {dj.data(), wj, hj, wj};
+    in.stream_i = {si.data(), wi, hi, wi};
+    in.stream_j = {sj.data(), wj, hj, wj};
+    const core::WindowLoopResult m = core::MeasurementFromWindow(in, po.cfg.scale);
+    if (!m.ok) return (void)pipe.RejectLoop(i, j, m.reason);
+    (void)pipe.AddLoopMeasurement(m.measurement);
+  };
   // Applies finished windows (blocking: wait for all); starts the next queued one.
   auto drain = [&](bool block, int frame) -> Status {
     while (!jobs.empty()) {
@@ -240,6 +328,11 @@ int RunRun(int argc, char** argv) {
       if (!j.result.valid()) start_job(j);
       if (!block && j.result.wait_for(std::chrono::seconds(0)) != std::future_status::ready) break;
       auto r = j.result.get();
+      if (j.loop_i >= 0) {
+        apply_loop(j, r);
+        jobs.pop_front();
+        continue;
+      }
       if (!r.first.ok()) return Status::Error("window inference: " + r.first.message());
       if (r.second.frames.size() >= 2) {
         pipe.AddWindow(r.second, frame);
@@ -270,8 +363,20 @@ int RunRun(int argc, char** argv) {
     }
     const ImageU8& img = held.at(fo.index);
     f.rgb = img.rgb;
+    if (loop_closure) f.descriptor = fo.descriptor;
     const core::FrameReport& rep = pipe.Push(f);
-    if (rep.keyframe.window_due) jobs.push_back({rep.keyframe.window, {}});
+    if (rep.keyframe.window_due) {
+      WindowJob sj;
+      sj.frames = rep.keyframe.window;
+      jobs.push_back(std::move(sj));
+    }
+    for (const core::LoopCandidate& c : rep.loop_requests) {  // --loop-verify window
+      WindowJob lj;
+      lj.frames = LoopWindowFrames(c.match, c.query);
+      lj.loop_i = c.match;
+      lj.loop_j = c.query;
+      jobs.push_back(std::move(lj));
+    }
     // Keep the keyframes' images (fixed and midpoints) for the windows. Once a fixed keyframe arrives, no
     // earlier frame can become a midpoint: drop the other images before it, and keyframes no window will
     // reach.
@@ -288,7 +393,8 @@ int RunRun(int argc, char** argv) {
             std::binary_search(keyframes.begin(), keyframes.end(), it->first) && it->first >= oldest_kf;
         bool queued = false;
         for (const WindowJob& jb : jobs)
-          queued |= std::find(jb.frames.begin(), jb.frames.end(), it->first) != jb.frames.end();
+          queued |=
+              jb.loop_i < 0 && std::find(jb.frames.begin(), jb.frames.end(), it->first) != jb.frames.end();
         it = kf || queued ? std::next(it) : held.erase(it);
       }
     }
@@ -357,7 +463,9 @@ int RunRun(int argc, char** argv) {
                        .done());
   j.str("uncertainty_source", sigma_name);
   j.integer("windows_run", windows_run).integer("scale_anchors", pipe.scale_anchors());
-  j.integer("gn_edges_accepted", pipe.gn_edges_accepted()).integer("loops", 0).str("loop_closure", "off");
+  j.integer("gn_edges_accepted", pipe.gn_edges_accepted()).integer("loops", pipe.loops_accepted());
+  j.str("loop_closure", loop_source).integer("loop_candidates", static_cast<int>(pipe.loops().size()));
+  j.raw("loop_list", LoopListJson(pipe, stamps));
   j.num("seconds", secs).num("fps", n / std::max(secs, 1e-9));
   j.num("backbone_ms_per_frame", b_sum / n).num("correction_ms_per_frame", c_sum / n);
   j.num("correction_overhead", b_sum > 0 ? c_sum / b_sum : 0.0);
@@ -382,6 +490,9 @@ int RunRun(int argc, char** argv) {
               precision_name(so.precision), so.threads, secs, n / std::max(secs, 1e-9));
   std::printf("  uncertainty: %s; %d of %d GN edges accepted; %d windows -> %d scale anchors\n", sigma_name,
               pipe.gn_edges_accepted(), pipe.gn_edges_run(), windows_run, pipe.scale_anchors());
+  if (loop_closure)
+    std::printf("  loop closure (%s): %d of %zu candidates accepted\n", loop_source.c_str(),
+                pipe.loops_accepted(), pipe.loops().size());
   std::printf("  backbone %.1f ms/frame, correction %.2f ms/frame (%.1f %% overhead); outputs in %s\n",
               b_sum / n, c_sum / n, b_sum > 0 ? 100.0 * c_sum / b_sum : 0.0, out_dir.c_str());
   return 0;

@@ -142,6 +142,63 @@ TEST_CASE("run: golden tiny model, every output valid, raw trajectory = suremap 
   CHECK(max_r < 1e-5);  // float32 rotation -> quaternion -> rotation
 }
 
+TEST_CASE("run --loop-closure: golden tiny model, loops retrieved, verified (window or ICP), outputs valid") {
+  if (!have_shared("golden/lingbot-tiny-a")) return;
+  const fs::path model = tiny_model(), frames = frames_dir();
+  // The frames play 0..11, 10..1, 0, 1: frame 22 shows image 0 again, 20 image 2, ... (revisits > 8 apart).
+  for (const char* verify : {"window", "icp"}) {
+    CAPTURE(std::string(verify));
+    const fs::path out = tmp_dir("apps_run") / (std::string("loop_") + verify);
+    fs::remove_all(out);
+    const AppRun r = run_suremap("run --json --quiet --loop-closure --loop-min-gap 8 --loop-verify " +
+                                     std::string(verify) + " --model " + model.string() + " --images " +
+                                     frames.string() + " --out " + out.string() + kStreamOpts + kKeyframeOpts,
+                                 tmp_dir("apps_run") / (std::string("loop_run_") + verify));
+    INFO("stderr: " << r.err);
+    REQUIRE(r.exit_code == 0);
+    sure::JsonValue v;
+    REQUIRE(sure::json_parse(r.out, &v).ok());
+    CHECK(json_number(v, "frames") == kFrames);
+    const sure::JsonValue* src = v.find("loop_closure");
+    REQUIRE(src);
+    CHECK(src->as_string().find(std::string(verify) == "icp" ? "ICP" : "window") != std::string::npos);
+    const sure::JsonValue* list = v.find("loop_list");
+    REQUIRE(list);
+    MESSAGE(std::string(verify) << ": " << json_number(v, "loops") << " of " << list->items().size()
+                                << " loop candidates accepted");
+    CHECK(!list->items().empty());  // the revisits are retrieved
+    CHECK(json_number(v, "loop_candidates") == static_cast<double>(list->items().size()));
+    int accepted = 0;
+    for (const sure::JsonValue& l : list->items()) {
+      CHECK(json_number(l, "j") - json_number(l, "i") > 8);
+      const std::string why = l.find("reason")->as_string();
+      CAPTURE(why);
+      CHECK(!why.empty());
+      CHECK(why != "pending");  // every request was answered by the end of the stream
+      accepted += l.find("accepted")->as_bool();
+    }
+    CHECK(accepted == json_number(v, "loops"));
+    const std::string tum = slurp(out / "trajectory.tum");
+    CHECK(count_lines(tum) == kFrames);
+    CHECK(tum.find("nan") == std::string::npos);
+    CHECK(count_lines(slurp(out / "trajectory_raw.tum")) == kFrames);
+    sure::JsonValue report;
+    REQUIRE(sure::json_parse(slurp(out / "report.json"), &report).ok());
+    CHECK(json_number(report, "loops") == json_number(v, "loops"));
+    for (const auto& e : fs::recursive_directory_iterator(out)) CHECK(e.path().extension() != ".tmp");
+  }
+  // Bad option values are refused before anything is written.
+  const fs::path out = tmp_dir("apps_run") / "loop_bad";
+  fs::remove_all(out);
+  const AppRun bad = run_suremap("run --quiet --loop-closure --loop-verify magic --model " + model.string() +
+                                     " --images " + frames.string() + " --out " + out.string(),
+                                 tmp_dir("apps_run") / "loop_bad_run");
+  CHECK(bad.exit_code == 2);
+  CHECK(count_lines(bad.err) == 1);
+  CHECK(bad.err.find("--loop-verify") != std::string::npos);
+  CHECK(!fs::exists(out));
+}
+
 TEST_CASE("run: bad input gives one line and exit code 2") {
   const fs::path s = tmp_dir("apps_run") / "bad";
   const fs::path out = tmp_dir("apps_run") / "bad_out";
