@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "surecore/select.h"
+
 namespace sure::core {
 
 namespace {
@@ -56,8 +58,7 @@ FilterSummary FilterPoints(const DepthMap& depth, const SigmaMap& sigma, const P
     auto& v = ws->sigma;
     const double q = std::clamp(1.0 - cfg.drop_fraction, 0.0, 1.0);
     const size_t k = std::min(v.size() - 1, static_cast<size_t>(std::floor(q * (v.size() - 1))));
-    std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
-    cut = v[k];
+    cut = KthAndNextSmallest(v.data(), v.size(), k, &ws->keys).first;
   }
   if (use_sigma && cfg.max_sigma > 0.0) cut = std::min(cut, static_cast<float>(cfg.max_sigma));
   s.sigma_cut = cut;

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <vector>
 
 #include "surecore/camera.h"
@@ -22,7 +23,8 @@ struct FilterSummary {
 
 // Reusable scratch so repeated calls allocate nothing once warmed up.
 struct FilterWorkspace {
-  std::vector<float> sigma;  // σ_geo of the valid pixels, for the percentile
+  std::vector<float> sigma;    // σ_geo of the valid pixels, for the percentile
+  std::vector<uint32_t> keys;  // selection scratch (select.h)
 };
 
 // Writes the kept points in the camera frame (and, if `pixels` is given, their pixel index y·w + x). Without

@@ -53,14 +53,17 @@ const char* ToString(PgoStatus status) {
 struct PoseGraph::Solver {
   std::vector<int> var_of_node;  // block column of each node, −1 when fixed
   int num_vars = 0;
-  Eigen::SparseMatrix<double> H;
+  // 64-bit indices and the upper triangle: the type and view SimplicialLDLT factorises in place (with 32-bit
+  // indices Eigen takes the reordering path and copies the matrix on every analyse and factorise).
+  using SpMat = Eigen::SparseMatrix<double, Eigen::ColMajor, Eigen::Index>;
+  SpMat H;
   std::vector<std::array<int, 7>> block_start;  // per block: index in valuePtr() of (row 0, col k)
   struct EdgeBlocks {
     int ii = -1, jj = -1, ij = -1, ji = -1;  // block ids (−1 when a node is fixed)
   };
   std::vector<EdgeBlocks> edge_blocks;
   std::vector<int> diag_index;  // valuePtr() index of each diagonal entry
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::NaturalOrdering<int>> ldlt;
+  Eigen::SimplicialLDLT<SpMat, Eigen::Upper, Eigen::NaturalOrdering<Eigen::Index>> ldlt;
   Eigen::VectorXd g, h_diag;
 
   void Build(const std::vector<PoseGraphEdge>& edges, const std::vector<bool>& fixed) {
@@ -120,8 +123,8 @@ struct PoseGraph::Solver {
     H.resize(n, n);
     H.makeCompressed();
     H.resizeNonZeros(49 * first_block[num_vars]);
-    int* outer = H.outerIndexPtr();
-    int* inner = H.innerIndexPtr();
+    Eigen::Index* outer = H.outerIndexPtr();
+    Eigen::Index* inner = H.innerIndexPtr();
     block_start.assign(first_block[num_vars], {});
     int pos = 0;
     for (int cb = 0; cb < num_vars; ++cb)

@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "surecore/select.h"
+
 namespace sure::core {
 
-namespace {
-template <typename T>
-double QuantileT(std::vector<T>* v, double q) {
+double Quantile(std::vector<double>* v, double q) {
   if (v->empty()) return 0.0;
   const double pos = std::clamp(q, 0.0, 1.0) * static_cast<double>(v->size() - 1);
   const size_t k = static_cast<size_t>(std::floor(pos));
@@ -17,21 +17,49 @@ double QuantileT(std::vector<T>* v, double q) {
   const double hi = *std::min_element(v->begin() + static_cast<long>(k) + 1, v->end());
   return lo + (pos - static_cast<double>(k)) * (hi - lo);
 }
-}  // namespace
 
-double Quantile(std::vector<float>* v, double q) {
-  return QuantileT(v, q);
+namespace {
+
+// Σ w ρ_w ρ_s and Σ w ρ_w² with the Huber weights w = 1 (r ≤ δ) or δ / r of r = |ρ_s − s ρ_w| (given in
+// `r`): float sums over blocks of kBlock pixels in kLanes independent lanes (vectorisable without
+// reassociation), each block added to the double totals.
+void HuberSums(const float* rho_s, const float* rho_w, const float* r, size_t m, float delta, double* num,
+               double* den) {
+  constexpr size_t kLanes = 8, kBlock = 256;
+  float acc_n[kLanes], acc_d[kLanes];
+  auto add = [&](size_t i, size_t l) {
+    const float w = r[i] > delta ? delta / r[i] : 1.0f;
+    const float wr = w * rho_w[i];
+    acc_n[l] += wr * rho_s[i];
+    acc_d[l] += wr * rho_w[i];
+  };
+  *num = *den = 0.0;
+  for (size_t i0 = 0; i0 < m; i0 += kBlock) {
+    std::fill(acc_n, acc_n + kLanes, 0.0f);
+    std::fill(acc_d, acc_d + kLanes, 0.0f);
+    const size_t i1 = std::min(m, i0 + kBlock);
+    size_t i = i0;
+    for (; i + kLanes <= i1; i += kLanes)
+      for (size_t l = 0; l < kLanes; ++l) add(i + l, l);
+    for (; i < i1; ++i) add(i, 0);
+    for (size_t l = 0; l < kLanes; ++l) *num += acc_n[l], *den += acc_d[l];
+  }
 }
-double Quantile(std::vector<double>* v, double q) {
-  return QuantileT(v, q);
-}
+
+}  // namespace
 
 InverseDepthFit FitInverseDepthScale(const DepthMap* stream, const DepthMap* window, int n,
                                      const ScaleConfig& cfg, ScaleWorkspace* ws) {
   InverseDepthFit f;
-  ws->rho_s.clear();
-  ws->rho_w.clear();
   const int step = std::max(1, cfg.sample_stride);
+  size_t capacity = 0;
+  for (int k = 0; k < n; ++k)
+    capacity += static_cast<size_t>((stream[k].w + step - 1) / step) * ((stream[k].h + step - 1) / step);
+  ws->rho_s.resize(capacity);
+  ws->rho_w.resize(capacity);
+  float* const rho_s = ws->rho_s.data();
+  float* const rho_w = ws->rho_w.data();
+  size_t m = 0;
   for (int k = 0; k < n; ++k) {
     const DepthMap& s = stream[k];
     const DepthMap& w = window[k];
@@ -41,11 +69,10 @@ InverseDepthFit FitInverseDepthScale(const DepthMap* stream, const DepthMap* win
         const float ds = s.at(x, y), dw = w.at(x, y);
         if (!ValidDepth(ds, cfg.min_depth, cfg.max_depth) || !ValidDepth(dw, cfg.min_depth, cfg.max_depth))
           continue;
-        ws->rho_s.push_back(1.0f / ds);
-        ws->rho_w.push_back(1.0f / dw);
+        rho_s[m] = 1.0f / ds;
+        rho_w[m++] = 1.0f / dw;
       }
   }
-  const size_t m = ws->rho_s.size();
   f.valid = static_cast<int>(m);
   if (f.valid < cfg.min_valid) {
     f.reason = "too few pixels valid in both the stream and the window depths";
@@ -54,21 +81,17 @@ InverseDepthFit FitInverseDepthScale(const DepthMap* stream, const DepthMap* win
   // s0 = median(clamp(ρ_s / ρ_w, 0.1, 10)).
   auto& tmp = ws->scratch;
   tmp.resize(m);
-  for (size_t i = 0; i < m; ++i)
-    tmp[i] = std::clamp(ws->rho_s[i] / ws->rho_w[i], static_cast<float>(cfg.init_ratio_clamp_lo),
-                        static_cast<float>(cfg.init_ratio_clamp_hi));
-  double s = Quantile(&tmp, 0.5);
+  const float clo = static_cast<float>(cfg.init_ratio_clamp_lo),
+              chi = static_cast<float>(cfg.init_ratio_clamp_hi);
+  for (size_t i = 0; i < m; ++i) tmp[i] = std::min(std::max(rho_s[i] / rho_w[i], clo), chi);
+  double s = Quantile(tmp.data(), m, 0.5, &ws->keys);
   // Huber IRLS: δ = 70th percentile of |r|, w = 1 or δ/|r|, s = Σ w ρ_w ρ_s / Σ w ρ_w².
   for (int it = 0; it < cfg.irls_iterations; ++it) {
-    for (size_t i = 0; i < m; ++i) tmp[i] = std::abs(ws->rho_s[i] - static_cast<float>(s) * ws->rho_w[i]);
-    const double delta = Quantile(&tmp, cfg.huber_quantile);
+    const float sf = static_cast<float>(s);
+    for (size_t i = 0; i < m; ++i) tmp[i] = std::abs(rho_s[i] - sf * rho_w[i]);
+    const float delta = static_cast<float>(Quantile(tmp.data(), m, cfg.huber_quantile, &ws->keys));
     double num = 0.0, den = 0.0;
-    for (size_t i = 0; i < m; ++i) {
-      const double r = std::abs(ws->rho_s[i] - s * ws->rho_w[i]);
-      const double w = (r <= delta || r == 0.0) ? 1.0 : delta / r;
-      num += w * ws->rho_w[i] * ws->rho_s[i];
-      den += w * ws->rho_w[i] * ws->rho_w[i];
-    }
+    HuberSums(rho_s, rho_w, tmp.data(), m, delta, &num, &den);
     f.iterations = it + 1;
     if (!(den > 0.0)) break;
     const double s_new = std::clamp(num / den, cfg.scale_lo, cfg.scale_hi);

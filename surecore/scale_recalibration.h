@@ -13,6 +13,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <vector>
 
 #include "surecore/camera.h"
@@ -30,6 +31,7 @@ struct InverseDepthFit {
 
 struct ScaleWorkspace {
   std::vector<float> rho_s, rho_w, scratch;
+  std::vector<uint32_t> keys;  // selection scratch (select.h)
 };
 
 // Fits η over n pairs of same-sized maps (stream[k], window[k]); a pair whose sizes differ is skipped.
@@ -57,8 +59,8 @@ struct ScaleAnchor {
 // factors[i] for edge i (frame i−1 → i), i in [0, n_frames); anchors sorted by frame. No anchors: all 1.
 void EdgeScaleFactors(const std::vector<ScaleAnchor>& anchors, int n_frames, std::vector<double>* factors);
 
-// Linear-interpolation quantile (numpy's default) of v, q in [0, 1]; reorders v. Empty: 0.
-double Quantile(std::vector<float>* v, double q);
+// Linear-interpolation quantile (numpy's default) of v, q in [0, 1]; reorders v. Empty: 0. For the short
+// per-window lists; the pixel arrays use select.h.
 double Quantile(std::vector<double>* v, double q);
 
 }  // namespace sure::core

@@ -4,12 +4,14 @@
 #include <algorithm>
 #include <cmath>
 
+#include "surecore/select.h"
+
 namespace sure::core {
 
 namespace {
 
 constexpr int kSrc = 8;  // floats per source pixel in GNWorkspace::src
-constexpr int kRes = 5;  // floats per valid pixel in GNWorkspace::res
+constexpr int kRes = 5;  // floats per source pixel in GNWorkspace::res (five arrays: r, ñ, var_r)
 
 // exp with a one-entry memo: σ maps hold long runs of equal log-variances (constant heads, saturated
 // regions), and repeating the previous argument costs a compare instead of an exp. Same values as std::exp.
@@ -23,16 +25,6 @@ struct ExpMemo {
     return value;
   }
 };
-
-// Median of v[0, n) (mean of the middle two for even n); reorders v.
-float Median(float* v, size_t n) {
-  if (n == 0) return 0.0f;
-  const size_t k = n / 2;
-  std::nth_element(v, v + k, v + n);
-  float m = v[k];
-  if (n % 2 == 0) m = 0.5f * (m + *std::max_element(v, v + k));
-  return m;
-}
 
 // Bilinear sample (align_corners: pixel coordinates, zero padding) of the packed prev (depth, normal) map.
 // The caller guarantees 0 ≤ u ≤ w − 1 and 0 ≤ v ≤ h − 1; the zero last row/column of the padded map stands
@@ -190,7 +182,7 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
   if (ws->scratch.size() < n_src) ws->scratch.resize(n_src);
   float* scratch = ws->scratch.data();
   for (size_t i = 0; i < n_src; ++i) scratch[i] = ws->src[i * kSrc + 7];
-  const float max_dist = static_cast<float>(cfg.max_dist_over_median) * Median(scratch, n_src);
+  const float max_dist = static_cast<float>(cfg.max_dist_over_median) * Median(scratch, n_src, &ws->keys);
   {
     float* src = ws->src.data();
     size_t k = 0;
@@ -211,6 +203,11 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
   PackPrev(prev, K_prev, lo, hi, &ws->points, &ws->prev4);
   const int stride4 = prev.w + 1;
   if (ws->res.size() < n_src * kRes) ws->res.resize(n_src * kRes);
+  float* const r_res = ws->res.data();  // structure of arrays: r, n_x, n_y, n_z, var_r, n_src each
+  float* const r_nx = r_res + n_src;
+  float* const r_ny = r_nx + n_src;
+  float* const r_nz = r_ny + n_src;
+  float* const r_var = r_nz + n_src;
 
   const float fx = static_cast<float>(K_prev.fx), fy = static_cast<float>(K_prev.fy);
   const float cx = static_cast<float>(K_prev.cx), cy = static_cast<float>(K_prev.cy);
@@ -228,7 +225,6 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
                 tz = static_cast<float>(t.z());
     // Pass 1: residuals of the pixels that pass the geometric masks, packed in order, and their variances.
     size_t valid = 0;
-    float* o = ws->res.data();
     for (size_t i = 0; i < n_src; ++i) {
       const float* p = &ws->src[i * kSrc];
       const float X = p[0] + tx, Y = p[1] + ty, Z = p[2] + tz;
@@ -243,45 +239,67 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
       const float inn = 1.0f / nn;
       const float nx = q.nx * inn, ny = q.ny * inn, nz = q.nz * inn;
       const float Qx = (u - cx) * ifx * q.depth, Qy = (v - cy) * ify * q.depth, Qz = q.depth;
-      o[0] = nx * (X - Qx) + ny * (Y - Qy) + nz * (Z - Qz);
-      o[1] = nx;
-      o[2] = ny;
-      o[3] = nz;
+      r_res[valid] = nx * (X - Qx) + ny * (Y - Qy) + nz * (Z - Qz);
+      r_nx[valid] = nx;
+      r_ny[valid] = ny;
+      r_nz[valid] = nz;
       const float cu =
           (nx * Rc0.x() + ny * Rc0.y() + nz * Rc0.z()) * p[3];  // Eq. (7): c_u = (n^T R)_x D / f_x
       const float cv = (nx * Rc1.x() + ny * Rc1.y() + nz * Rc1.z()) * p[4];
-      o[4] = static_cast<float>(cu * cu * p[5] + cv * cv * p[6] + sigma0_sq);  // var_r (std² keeps the order)
-      scratch[valid++] = o[4];
-      o += kRes;
+      r_var[valid++] =
+          static_cast<float>(cu * cu * p[5] + cv * cv * p[6] + sigma0_sq);  // var_r (std² keeps the order)
     }
     const int n_valid = static_cast<int>(valid);
     if (it == 0) s.valid_first = n_valid;
     s.valid_last = n_valid;
     if (n_valid == 0) break;
-    const double med_var = Median(scratch, valid);  // median(std)² (std ↦ std² is monotonic)
-    const double half_alpha = 0.5 * cfg.weight_alpha;
-    // Pass 3: weights w = clamp((median(std)/std)^α), normal equations.
-    Eigen::Matrix3d H = Eigen::Matrix3d::Zero(), Hu = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d b = Eigen::Vector3d::Zero();
-    double h[6] = {0, 0, 0, 0, 0, 0}, hu[6] = {0, 0, 0, 0, 0, 0};
+    const double med_var = Median(r_var, valid, &ws->keys);  // median(std)² (std ↦ std² is monotonic)
+    // Pass 3: weights w = clamp((median(std)/std)^α) = clamp((median(var)/var)^(α/2)) (α = 2, the default,
+    // needs no pow), normal equations. Float sums over blocks of kBlock pixels in kLanes independent lanes
+    // (vectorisable without reassociation), each block added to double totals.
+    const float half_alpha = static_cast<float>(0.5 * cfg.weight_alpha), mv = static_cast<float>(med_var);
+    const float wmin = static_cast<float>(cfg.weight_min), wmax = static_cast<float>(cfg.weight_max);
+    double h[6] = {0, 0, 0, 0, 0, 0}, hu[6] = {0, 0, 0, 0, 0, 0}, bt[3] = {0, 0, 0};
     double wsum = 0.0, wr2 = 0.0;
-    const float* rv = ws->res.data();
-    for (int i = 0; i < n_valid; ++i) {
-      const float* o = rv + static_cast<size_t>(i) * kRes;
-      // w = (median(std) / std)^α = (median(var) / var)^(α/2); α = 2 (the default) needs no pow.
-      const double ratio = med_var / o[4];
-      const double wt =
-          std::clamp(half_alpha == 1.0 ? ratio : std::pow(ratio, half_alpha), cfg.weight_min, cfg.weight_max);
-      const double nx = o[1], ny = o[2], nz = o[3];
-      h[0] += wt * nx * nx, h[1] += wt * nx * ny, h[2] += wt * nx * nz;
-      h[3] += wt * ny * ny, h[4] += wt * ny * nz, h[5] += wt * nz * nz;
-      hu[0] += nx * nx, hu[1] += nx * ny, hu[2] += nx * nz, hu[3] += ny * ny, hu[4] += ny * nz,
-          hu[5] += nz * nz;
-      const double wr = wt * o[0];
-      b[0] -= wr * nx, b[1] -= wr * ny, b[2] -= wr * nz;
-      wsum += wt;
-      wr2 += wr * o[0];
+    constexpr int kLanes = 8, kBlock = 128, kSums = 17;
+    float* const wts = scratch;  // this iteration's weights
+    if (half_alpha == 1.0f) {
+      for (int k = 0; k < n_valid; ++k) wts[k] = std::min(std::max(mv / r_var[k], wmin), wmax);
+    } else {
+      for (int k = 0; k < n_valid; ++k)
+        wts[k] = std::min(std::max(std::pow(mv / r_var[k], half_alpha), wmin), wmax);
     }
+    float acc[kSums][kLanes];
+    auto add = [&](int k, int l) {
+      const float wt = wts[k];
+      const float nx = r_nx[k], ny = r_ny[k], nz = r_nz[k], r = r_res[k];
+      const float wx = wt * nx, wy = wt * ny, wz = wt * nz, wr = wt * r;
+      acc[0][l] += wx * nx, acc[1][l] += wx * ny, acc[2][l] += wx * nz;
+      acc[3][l] += wy * ny, acc[4][l] += wy * nz, acc[5][l] += wz * nz;
+      acc[6][l] += nx * nx, acc[7][l] += nx * ny, acc[8][l] += nx * nz;
+      acc[9][l] += ny * ny, acc[10][l] += ny * nz, acc[11][l] += nz * nz;
+      acc[12][l] += wr * nx, acc[13][l] += wr * ny, acc[14][l] += wr * nz;
+      acc[15][l] += wt, acc[16][l] += wr * r;
+    };
+    for (int i0 = 0; i0 < n_valid; i0 += kBlock) {
+      std::fill(&acc[0][0], &acc[0][0] + kSums * kLanes, 0.0f);
+      const int i1 = std::min(n_valid, i0 + kBlock);
+      int i = i0;
+      for (; i + kLanes <= i1; i += kLanes)
+        for (int l = 0; l < kLanes; ++l) add(i + l, l);
+      for (; i < i1; ++i) add(i, 0);
+      double blk[kSums];
+      for (int j = 0; j < kSums; ++j) {
+        blk[j] = 0.0;
+        for (int l = 0; l < kLanes; ++l) blk[j] += acc[j][l];
+      }
+      for (int j = 0; j < 6; ++j) h[j] += blk[j], hu[j] += blk[6 + j];
+      for (int j = 0; j < 3; ++j) bt[j] -= blk[12 + j];
+      wsum += blk[15];
+      wr2 += blk[16];
+    }
+    Eigen::Matrix3d H, Hu;
+    const Eigen::Vector3d b(bt[0], bt[1], bt[2]);
     H << h[0], h[1], h[2], h[1], h[3], h[4], h[2], h[4], h[5];
     Hu << hu[0], hu[1], hu[2], hu[1], hu[3], hu[4], hu[2], hu[4], hu[5];
     const double wrmse = wsum > 0.0 ? std::sqrt(wr2 / wsum) : 0.0;

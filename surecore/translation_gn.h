@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cstdint>
 #include <vector>
 
 #include "surecore/camera.h"
@@ -51,6 +52,7 @@ struct GNWorkspace {
   std::vector<float> src;      // per source pixel: R P (3), D/fx, D/fy, σ_u², σ_v², |P| (8 floats)
   std::vector<float> res;      // per valid pixel of the current iteration, in order: r, ñ (3), var_r
   std::vector<float> scratch;  // medians
+  std::vector<uint32_t> keys;  // selection scratch (select.h)
 };
 
 // Organised normals of a depth map: central differences of the back-projected points, n = normalise(dx × dy)
