@@ -171,10 +171,18 @@ WindowLoopResult MeasurementFromWindow(const WindowLoopInput& in, const ScaleCon
       const Eigen::Vector3d p = i_T_j * in.K_j.Unproject(x, y, z);
       if (!(p.z() > 0)) continue;
       const Eigen::Vector2d uv = in.K_i.Project(p);
-      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
-      if (u < 0 || v < 0 || u >= si.w || v >= si.h) continue;
-      const float zs = si.at(u, v);
-      if (!ValidDepth(zs, scale.min_depth, scale.max_depth)) continue;
+      // Bilinear lookup of i's stream depth (all four neighbours valid and within rel_tol of each other).
+      const int u0 = static_cast<int>(std::floor(uv.x())), v0 = static_cast<int>(std::floor(uv.y()));
+      if (u0 < 0 || v0 < 0 || u0 + 1 >= si.w || v0 + 1 >= si.h) continue;
+      const float z00 = si.at(u0, v0), z10 = si.at(u0 + 1, v0), z01 = si.at(u0, v0 + 1),
+                  z11 = si.at(u0 + 1, v0 + 1);
+      bool ok = true;
+      for (float zz : {z00, z10, z01, z11}) ok = ok && ValidDepth(zz, scale.min_depth, scale.max_depth);
+      if (!ok) continue;
+      const float lo = std::min({z00, z10, z01, z11}), hi = std::max({z00, z10, z01, z11});
+      if (hi - lo > rel_tol * lo) continue;  // a depth edge: no reliable interpolation
+      const double a = uv.x() - u0, b = uv.y() - v0;
+      const double zs = (1 - b) * ((1 - a) * z00 + a * z10) + b * ((1 - a) * z01 + a * z11);
       ++valid;
       const double r = p.z() - zs;
       if (std::abs(r) > rel_tol * zs) continue;

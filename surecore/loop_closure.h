@@ -77,8 +77,9 @@ LoopMeasurement MeasurementFromIcp(int i, int j, const IcpResult& icp);  // ICP 
 // pose of the two ends (window scale) is brought to the stream's scale by η, the window-vs-stream inverse
 // depth fit over both ends (FitInverseDepthScale, as the scale recalibration of §5: window ≈ η · stream).
 // Support: the pixels of j whose window depth / η, moved into i by the measured pose, land on i's stream
-// depth within rel_tol (relative); inliers = those pixels, inlier_ratio = inliers / pixels of j that project
-// onto a valid depth of i, rmse = their RMS depth difference, min_eigenvalue = 1 (not measured).
+// depth within rel_tol (relative; bilinear lookup away from depth edges); inliers = those pixels,
+// inlier_ratio = inliers / pixels of j that project onto a valid depth of i, rmse = their RMS depth
+// difference, min_eigenvalue = 1 (not measured).
 struct WindowLoopInput {
   int i = 0, j = 0;
   Eigen::Isometry3d window_T_i = Eigen::Isometry3d::Identity(), window_T_j = Eigen::Isometry3d::Identity();

@@ -216,6 +216,60 @@ TEST_CASE("corrector loop: runner-supplied measurements: a true one is accepted,
   CHECK(corr.CorrectedPoses().size() == before.size());
 }
 
+TEST_CASE("corrector loop: a window measurement (relative pose / eta, depth support) is exact on truth") {
+  const Revisit s = MakeRevisit();
+  const int i = 5, j = 200;
+  const double g = 1.7;  // the window's unknown global scale
+  const Eigen::Isometry3d A = MakePose({0.3, -0.8, 0.2}, {1.0, 2.0, -0.5});  // the window's world frame
+  auto window_pose = [&](int k) {
+    Eigen::Isometry3d T = A * s.truth[k];
+    T.translation() *= g;
+    return T;
+  };
+  std::vector<float> wi = s.depth[i], wj = s.depth[j];
+  for (float& z : wi) z *= static_cast<float>(g);
+  for (float& z : wj) z *= static_cast<float>(g);
+  WindowLoopInput in;
+  in.i = i;
+  in.j = j;
+  in.window_T_i = window_pose(i);
+  in.window_T_j = window_pose(j);
+  in.window_i = {wi.data(), kW, kH, kW};
+  in.window_j = {wj.data(), kW, kH, kW};
+  in.stream_i = {s.depth[i].data(), kW, kH, kW};
+  in.stream_j = {s.depth[j].data(), kW, kH, kW};
+  in.K_i = in.K_j = kK;
+  const ScaleConfig sc;
+  const WindowLoopResult r = MeasurementFromWindow(in, sc);
+  REQUIRE_MESSAGE(r.ok, r.reason);
+  CHECK(r.eta == doctest::Approx(g).epsilon(1e-4));
+  const Eigen::Isometry3d t_i_T_j = s.truth[i].inverse() * s.truth[j];
+  CHECK((r.measurement.i_T_j.t - t_i_T_j.translation()).norm() < 1e-4);
+  CHECK(so3_log(r.measurement.i_T_j.R.transpose() * t_i_T_j.linear()).norm() < 1e-6);
+  CHECK(r.measurement.inliers > kW * kH / 2);
+  CHECK(r.measurement.inlier_ratio > 0.95);
+  CHECK(r.measurement.rmse < 1e-3);  // bilinear lookup on planar walls: exact up to interpolation
+  CHECK(VerifyLoop(r.measurement, Sim3(t_i_T_j), LoopVerifyConfig{}).accepted);
+  // A wrong window pose of j (0.2 rad off) finds less support and is rejected.
+  WindowLoopInput bad = in;
+  bad.window_T_j.linear() = bad.window_T_j.linear() * Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitY());
+  const WindowLoopResult rb = MeasurementFromWindow(bad, sc);
+  REQUIRE(rb.ok);
+  CAPTURE(rb.measurement.inlier_ratio);
+  CHECK(rb.measurement.inlier_ratio <
+        0.7 * r.measurement.inlier_ratio);  // a box room: big planes still overlap
+  const LoopDecision db = VerifyLoop(rb.measurement, Sim3(t_i_T_j), LoopVerifyConfig{});
+  MESSAGE("window measurement 0.2 rad off: inlier ratio ", rb.measurement.inlier_ratio, " vs ",
+          r.measurement.inlier_ratio, ", rmse ", rb.measurement.rmse, ": ", db.reason);
+  CHECK_FALSE(db.accepted);
+  // Mismatched sizes give a reason, no measurement.
+  WindowLoopInput odd = in;
+  odd.window_j.w = kW / 2;
+  const WindowLoopResult ro = MeasurementFromWindow(odd, sc);
+  CHECK_FALSE(ro.ok);
+  CHECK(!ro.reason.empty());
+}
+
 TEST_CASE("corrector loop: 7-Scenes online loop closure lowers the ATE of the simulated stream") {
   const std::string rel = "data/7scenes-700";
   if (!sure::test::have_shared(rel + "/frame-000699.color.jpg")) return;
