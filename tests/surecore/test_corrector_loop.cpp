@@ -270,6 +270,58 @@ TEST_CASE("corrector loop: a window measurement (relative pose / eta, depth supp
   CHECK(!ro.reason.empty());
 }
 
+TEST_CASE("corrector loop: requests answered from window predictions on the stored depths close the loop") {
+  // What `suremap run --loop-closure` does: a window (here the truth at scale 1.7 in another frame) over the
+  // two ends, sub-sampled to the stored loop depth, η-scaled relative pose -> AddLoopMeasurement.
+  const Revisit s = MakeRevisit();
+  Config cfg = LoopOnlyConfig();
+  cfg.loop.verify_by_icp = false;
+  Corrector corr(cfg);
+  const double g = 1.7;
+  const Eigen::Isometry3d A = MakePose({0.3, -0.8, 0.2}, {1.0, 2.0, -0.5});
+  int answered = 0;
+  for (int f = 0; f < kFrames; ++f) {
+    const FrameReport r = corr.AddFrame(Input(s, f));
+    for (const LoopCandidate& c : r.loop_requests) {
+      WindowLoopInput in;
+      in.i = c.match;
+      in.j = c.query;
+      std::vector<float> si, sj, wi, wj;
+      int w = 0, h = 0;
+      REQUIRE(corr.LoopDepth(c.match, &si, &w, &h, &in.K_i));
+      REQUIRE(corr.LoopDepth(c.query, &sj, &w, &h, &in.K_j));
+      const int step = kW / w;
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+          wi.push_back(static_cast<float>(g * s.depth[c.match][(y * step) * kW + x * step]));
+          wj.push_back(static_cast<float>(g * s.depth[c.query][(y * step) * kW + x * step]));
+        }
+      in.window_T_i = A * s.truth[c.match];
+      in.window_T_j = A * s.truth[c.query];
+      in.window_T_i.translation() *= g;
+      in.window_T_j.translation() *= g;
+      in.window_i = {wi.data(), w, h, w};
+      in.window_j = {wj.data(), w, h, w};
+      in.stream_i = {si.data(), w, h, w};
+      in.stream_j = {sj.data(), w, h, w};
+      const WindowLoopResult m = MeasurementFromWindow(in, cfg.scale);
+      REQUIRE_MESSAGE(m.ok, m.reason);
+      const LoopRecord rec = corr.AddLoopMeasurement(m.measurement);
+      CAPTURE(rec.reason);
+      CHECK(rec.accepted);
+      ++answered;
+    }
+  }
+  REQUIRE(answered > 0);
+  CHECK(corr.loops_accepted() == answered);
+  for (const LoopRecord& l : corr.loops()) CHECK(l.decided);
+  const double ate_raw = sure::test::AteSim3(s.raw, s.truth, 1);
+  const double ate_loop = sure::test::AteSim3(corr.CorrectedPoses(), s.truth, 1);
+  std::printf("synthetic revisit, window-verified loops: %d accepted; ATE %.4f -> %.4f m\n", answered,
+              ate_raw, ate_loop);
+  CHECK(ate_loop < 0.5 * ate_raw);
+}
+
 TEST_CASE("corrector loop: 7-Scenes online loop closure lowers the ATE of the simulated stream") {
   const std::string rel = "data/7scenes-700";
   if (!sure::test::have_shared(rel + "/frame-000699.color.jpg")) return;
