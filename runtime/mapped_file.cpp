@@ -34,6 +34,15 @@ void MappedFile::reset() {
   size_ = 0;
 }
 
+void MappedFile::release(const void* p, uint64_t n) const {
+  const uint64_t page = static_cast<uint64_t>(sysconf(_SC_PAGESIZE));
+  const uint64_t begin = reinterpret_cast<uint64_t>(p), end = begin + n;
+  const uint64_t lo = (begin + page - 1) / page * page, hi = end / page * page;  // whole pages inside
+  const uint64_t map_lo = reinterpret_cast<uint64_t>(data_), map_hi = map_lo + size_;
+  if (!data_ || hi <= lo || lo < map_lo || hi > map_hi) return;
+  madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_DONTNEED);  // advisory: failure changes nothing
+}
+
 Status MappedFile::open(const std::string& path, MappedFile* out) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) return Status::Error(strformat("cannot open %s: %s", path.c_str(), std::strerror(errno)));

@@ -22,6 +22,10 @@ class MappedFile {
   const uint8_t* data() const { return data_; }
   uint64_t size() const { return size_; }
   const std::string& path() const { return path_; }
+  // Drops the resident pages wholly inside [p, p + n) from this process (madvise MADV_DONTNEED). The mapping
+  // stays valid: a later read faults the pages back in from the file. Lets a loader that copies what it
+  // needs keep the peak resident size near one copy of the weights instead of two.
+  void release(const void* p, uint64_t n) const;
 
  private:
   void reset();

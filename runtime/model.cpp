@@ -42,6 +42,7 @@ class Loader {
     const TensorView* t = nullptr;
     SURE_RETURN_IF_ERROR(view(name, shape, &t));
     *out = to_f32(*t);
+    f_.release(*t);
     *bytes_ += static_cast<int64_t>(out->size()) * 4;
     return Status::Ok();
   }
@@ -58,6 +59,7 @@ class Loader {
       const std::vector<float> f = to_f32(*w);
       l->w = kernels::PackedMatrix::pack(f.data(), in, out, in, type);
     }
+    f_.release(*w);
     *bytes_ += l->w.bytes();
     l->in = in;
     l->out = out;
@@ -103,6 +105,7 @@ Status Model::open(const std::string& path, Precision precision, std::unique_ptr
   m->precision_ = precision;
   Status st = m->load();
   if (!st.ok()) return Status::Error(path + ": " + st.message());
+  m->file_.release_all();  // everything is copied or packed: the file's pages need not stay resident
   *out = std::move(m);
   return Status::Ok();
 }

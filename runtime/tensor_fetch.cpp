@@ -10,6 +10,7 @@ TensorFetch tensor_fetch(const WeightsFile& wf) {
     if (!t) return false;
     *shape = t->shape;
     *data = to_f32(*t);
+    wf.release(*t);
     return true;
   };
 }

@@ -41,6 +41,9 @@ class WeightsFile {
   const std::vector<TensorView>& tensors() const { return tensors_; }
   int64_t file_bytes() const { return static_cast<int64_t>(map_.size()); }
   const std::string& path() const { return map_.path(); }
+  // Drops the tensor's (or every) resident page once its contents have been copied; views stay valid.
+  void release(const TensorView& t) const { map_.release(t.data, static_cast<uint64_t>(t.nbytes())); }
+  void release_all() const { map_.release(map_.data(), map_.size()); }
 
  private:
   MappedFile map_;

@@ -103,6 +103,19 @@ TEST_CASE("a valid small file opens; views are aligned and typed") {
   CHECK(moved.file_bytes() == static_cast<int64_t>(std::filesystem::file_size(p)));
 }
 
+TEST_CASE("released pages read back unchanged (the mapping stays valid after release)") {
+  const std::string p = make_small("release.surew");
+  WeightsFile w;
+  REQUIRE(WeightsFile::open(p, &w).ok());
+  std::vector<std::vector<float>> before;
+  for (const TensorView& t : w.tensors()) before.push_back(to_f32(t));
+  for (const TensorView& t : w.tensors()) w.release(t);
+  w.release_all();
+  size_t differing = 0;
+  for (size_t i = 0; i < w.tensors().size(); ++i) differing += to_f32(w.tensors()[i]) != before[i];
+  CHECK(differing == 0);
+}
+
 TEST_CASE("header and size corruptions") {
   const std::string good = test::read_bytes(make_small("base.surew"));
   REQUIRE(open_bytes(good).ok());
