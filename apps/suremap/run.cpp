@@ -134,6 +134,8 @@ struct WindowJob {
   int loop_i = -1, loop_j = -1;  // a loop-verification window for the loop (i, j); −1: a scale window
 };
 
+constexpr long kMaxLoopJobs = 8;  // loop-verification windows waiting at most
+
 // Frames of a loop-verification window: around the older end i (i − 2, i, i + 2) and before the newer end j
 // (j − 4, j − 2, j; j is the latest frame streamed), ascending, unique, inside [0, j].
 std::vector<int> LoopWindowFrames(int i, int j) {
@@ -370,7 +372,18 @@ int RunRun(int argc, char** argv) {
       sj.frames = rep.keyframe.window;
       jobs.push_back(std::move(sj));
     }
-    for (const core::LoopCandidate& c : rep.loop_requests) {  // --loop-verify window
+    // --loop-verify window: one loop window per keyframe (the best candidate) and at most kMaxLoopJobs
+    // waiting, so loop verification cannot starve the scale windows; the others are answered as skipped.
+    for (const core::LoopCandidate& c : rep.loop_requests) {
+      const long waiting =
+          std::count_if(jobs.begin(), jobs.end(), [](const WindowJob& jb) { return jb.loop_i >= 0; });
+      if (&c != &rep.loop_requests.front() || waiting >= kMaxLoopJobs) {
+        pipe.RejectLoop(c.match, c.query,
+                        waiting >= kMaxLoopJobs
+                            ? "not verified: loop-window queue full"
+                            : "not verified: one loop window per keyframe (best candidate)");
+        continue;
+      }
       WindowJob lj;
       lj.frames = LoopWindowFrames(c.match, c.query);
       lj.loop_i = c.match;
