@@ -322,6 +322,69 @@ TEST_CASE("corrector loop: requests answered from window predictions on the stor
   CHECK(ate_loop < 0.5 * ate_raw);
 }
 
+TEST_CASE("corrector loop: a late window re-runs the PGO: same result as windows applied in line") {
+  const Revisit s = MakeRevisit();
+  auto truth_loop = [&](const LoopCandidate& c) {
+    LoopMeasurement m;
+    m.i = c.match;
+    m.j = c.query;
+    m.i_T_j = Sim3(s.truth[c.match].inverse() * s.truth[c.query]);
+    m.inliers = 3000;
+    m.inlier_ratio = 0.8;
+    m.rmse = 0.005;
+    m.min_eigenvalue = 0.01;
+    return m;
+  };
+  std::vector<std::vector<float>> storage;
+  auto window = [&](const std::vector<int>& ids) {
+    WindowInput w;
+    storage.clear();
+    for (int id : ids) {
+      Eigen::Isometry3d T = s.truth[id];
+      T.translation() *= 2.0;
+      w.frame_ids.push_back(id);
+      w.world_T_cam.push_back(T);
+      storage.push_back(s.depth[id]);
+      for (float& z : storage.back()) z *= 2.0f;
+    }
+    for (const auto& d : storage) w.depth.push_back({d.data(), kW, kH, kW});
+    return w;
+  };
+  Config cfg = LoopOnlyConfig();
+  cfg.corrector.recalibrate_scale = true;
+  cfg.loop.verify_by_icp = false;
+  Corrector inline_corr(cfg), late_corr(cfg);
+  std::vector<std::vector<int>> late_windows;
+  int windows_accepted = 0, loops = 0;
+  bool changed_by_late_window = false;
+  for (int f = 0; f < kFrames; ++f) {
+    const FrameReport a = inline_corr.AddFrame(Input(s, f));
+    if (a.keyframe.window_due) windows_accepted += inline_corr.AddWindow(window(a.keyframe.window)).accepted;
+    for (const LoopCandidate& c : a.loop_requests)
+      loops += inline_corr.AddLoopMeasurement(truth_loop(c)).accepted;
+    const FrameReport b = late_corr.AddFrame(Input(s, f));
+    if (b.keyframe.window_due) late_windows.push_back(b.keyframe.window);
+    for (const LoopCandidate& c : b.loop_requests) (void)late_corr.AddLoopMeasurement(truth_loop(c));
+  }
+  REQUIRE(loops > 0);
+  REQUIRE(windows_accepted > 0);
+  CHECK(late_corr.loops_accepted() == loops);
+  for (const auto& ids : late_windows) {  // all windows arrive after the loops were accepted
+    const std::vector<Eigen::Isometry3d> before = late_corr.CorrectedPoses();
+    const WindowReport r = late_corr.AddWindow(window(ids));
+    CHECK(r.accepted);
+    const std::vector<Eigen::Isometry3d> after = late_corr.CorrectedPoses();
+    changed_by_late_window |= (after.back().translation() - before.back().translation()).norm() > 1e-6;
+  }
+  CHECK(changed_by_late_window);
+  CHECK(late_corr.last_pgo().ok());
+  const auto a = inline_corr.CorrectedPoses(), b = late_corr.CorrectedPoses();
+  REQUIRE(a.size() == b.size());
+  double worst = 0;
+  for (size_t k = 0; k < a.size(); ++k) worst = std::max(worst, (a[k].matrix() - b[k].matrix()).norm());
+  CHECK(worst < 1e-6);  // the same graph, optimised from the same chain (PGO tolerance 1e-12)
+}
+
 TEST_CASE("corrector loop: 7-Scenes online loop closure lowers the ATE of the simulated stream") {
   const std::string rel = "data/7scenes-700";
   if (!sure::test::have_shared(rel + "/frame-000699.color.jpg")) return;
