@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "kernels/attention/attention.h"
 #include "kernels/conv/conv.h"
 #include "kernels/gemm/gemm.h"
 #include "kernels/norm/norm.h"
@@ -49,8 +50,6 @@ struct SigmaWorkspace::Buffers {
   std::vector<float> q;        // [Np, D] projected queries
   std::vector<float> kv;       // [Np, 2D] K | V
   std::vector<float> attn;     // [Np, D] attention output (heads concatenated)
-  std::vector<float> scores;   // [Np, Np] one head's scores / probabilities
-  std::vector<float> vt;       // [hd, Np] one head's V transposed
   std::vector<float> tokens3;  // [P, ld] A3'(t): specials copied, patches = fused
   std::vector<float> hidden;   // [H, W, 32]
   std::vector<float> raw;      // [H, W, 2]
@@ -58,8 +57,8 @@ struct SigmaWorkspace::Buffers {
   const float* features = nullptr;
   int patch_start = 0, dim = 0;
   int64_t bytes() const {
-    return int64_t(qn.size() + kvn.size() + q.size() + kv.size() + attn.size() + scores.size() + vt.size() +
-                   tokens3.size() + hidden.size() + raw.size()) *
+    return int64_t(qn.size() + kvn.size() + q.size() + kv.size() + attn.size() + tokens3.size() +
+                   hidden.size() + raw.size()) *
                int64_t(sizeof(float)) +
            dpt.bytes();
   }
@@ -181,8 +180,6 @@ void FlowSigmaHead::forward(const float* const layers_t[4], const float* last_tm
     b.q.assign(size_t(np) * D, 0.0f);
     b.kv.assign(size_t(np) * 2 * D, 0.0f);
     b.attn.assign(size_t(np) * D, 0.0f);
-    b.scores.assign(size_t(np) * np, 0.0f);
-    b.vt.assign(size_t(np) * (D / c.num_heads), 0.0f);
     b.tokens3.assign(size_t(P) * ld, 0.0f);
     b.hidden.assign(size_t(H) * Wd * c.decoder_hidden, 0.0f);
     b.raw.assign(size_t(H) * Wd * 2, 0.0f);
@@ -203,24 +200,24 @@ void FlowSigmaHead::forward(const float* const layers_t[4], const float* last_tm
   kernels::Epilogue ekv;
   ekv.bias = W.bkv.data();
   kernels::gemm(np, b.kvn.data(), D, W.wkv, b.kv.data(), 2 * D, ekv, threads);
-  // torch 1.13 _scaled_dot_product_attention per head: q / √hd, S = q·Kᵀ, softmax over the keys, S·V. Done as
-  // packed GEMMs: the fused attention kernel has fast paths for head_dim 64 / 128 only, and this head's
-  // head_dim (256 at full size) would take its scalar reference (~8 s per frame). K_h and V_hᵀ are repacked
-  // per frame.
+  // torch 1.13 _scaled_dot_product_attention: q / √hd, softmax(q·Kᵀ)·V per head. The fused kernel (head_dim
+  // 256 at full size has a fast path) with Q pre-divided as torch does, so the scale is 1.
   const int hd = D / c.num_heads;
   const float qdiv = float(std::sqrt(double(hd)));
   for (size_t i = 0; i < b.q.size(); ++i) b.q[i] = b.q[i] / qdiv;
-  for (int h = 0; h < c.num_heads; ++h) {
-    const float* kh = b.kv.data() + int64_t(h) * hd;
-    const float* vh = b.kv.data() + D + int64_t(h) * hd;
-    const PackedMatrix kp = PackedMatrix::pack(kh, 2 * D, np, hd, WType::f32);  // [keys, hd]
-    kernels::gemm(np, b.q.data() + int64_t(h) * hd, D, kp, b.scores.data(), np, {}, threads);
-    kernels::softmax_rows(np, np, b.scores.data(), np, threads);
-    for (int j = 0; j < np; ++j)
-      for (int d = 0; d < hd; ++d) b.vt[size_t(d) * np + j] = vh[int64_t(j) * 2 * D + d];
-    const PackedMatrix vp = PackedMatrix::pack(b.vt.data(), np, hd, np, WType::f32);  // [hd, keys]
-    kernels::gemm(np, b.scores.data(), np, vp, b.attn.data() + int64_t(h) * hd, D, {}, threads);
-  }
+  const kernels::KvSegment seg{b.kv.data(), b.kv.data() + D, np, 2 * int64_t(D)};
+  kernels::AttentionArgs att;
+  att.q = b.q.data();
+  att.q_ld = D;
+  att.nq = np;
+  att.heads = c.num_heads;
+  att.head_dim = hd;
+  att.segments = &seg;
+  att.nseg = 1;
+  att.scale = 1.0f;
+  att.out = b.attn.data();
+  att.out_ld = D;
+  kernels::attention(att, threads);
   // A3'(t): specials as they are, patch rows = q + γ ⊙ (attn·Woᵀ + bo).
   for (int t = 0; t < ps; ++t)
     std::copy(layers_t[3] + t * ld, layers_t[3] + t * ld + D, b.tokens3.data() + t * ld);
