@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <functional>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -101,6 +102,18 @@ int run(int argc, char** argv) {
     return 0;
   }
   const bool quick = args.flag("quick"), json = args.flag("json");
+  std::vector<int> thread_list;  // --threads 1,2 (default): the thread counts of every row
+  std::stringstream thread_spec(args.get("threads", "1,2"));
+  for (std::string item; std::getline(thread_spec, item, ',');) {
+    char* end = nullptr;
+    const long t = std::strtol(item.c_str(), &end, 10);
+    if (item.empty() || *end != 0 || t < 1 || t > 256) {
+      std::fprintf(stderr, "suremap bench kernels: --threads expects a list like 1,2; got '%s'\n",
+                   item.c_str());
+      return 2;
+    }
+    thread_list.push_back(static_cast<int>(t));
+  }
   if (std::string err = args.leftover(); !err.empty()) {
     std::fprintf(stderr, "suremap bench kernels: %s\n", err.c_str());
     return 2;
@@ -140,7 +153,7 @@ int run(int argc, char** argv) {
       const PackedMatrix pb = PackedMatrix::pack(w.data(), k, n, k, WType::bf16);
       const double flops = 2.0 * m * n * k;
       const std::string shape = std::to_string(m) + "x" + std::to_string(n) + "x" + std::to_string(k);
-      for (int t : {1, 2}) {
+      for (int t : thread_list) {
         Timing tf = time_it([&] { gemm(m, x.data(), k, pf, y.data(), n, {}, t); }, reps, min_s);
         double ob = -1;
         if (blas.ok()) {
@@ -169,7 +182,7 @@ int run(int argc, char** argv) {
     std::vector<float> out(size_t(nq) * dim);
     const double flops = 4.0 * nq * nk * hd * heads;
     const std::string shape = "q" + std::to_string(nq) + "_kv" + std::to_string(nk) + "_h16x64";
-    for (int t : {1, 2})
+    for (int t : thread_list)
       for (KvType kt : {KvType::f32, KvType::bf16}) {
         KvSegment seg = kt == KvType::f32 ? KvSegment{kf.data(), vf.data(), nk, dim}
                                           : KvSegment{kb.data(), vb.data(), nk, dim};
@@ -199,7 +212,7 @@ int run(int argc, char** argv) {
     std::vector<float> y(size_t(h) * w * c);
     const Conv2d conv = pack_conv2d(wt.data(), b.data(), c, c, 3, 3, 1, 1, WType::f32);
     const double flops = 2.0 * h * w * c * c * 9;
-    for (int t : {1, 2}) {
+    for (int t : thread_list) {
       Timing tc = time_it([&] { conv2d(conv, x.data(), h, w, y.data(), Act::none, t); }, reps, min_s);
       report({"conv3x3_f32", "256x256_108x148", t, flops / tc.median_s * 1e-9, -1, tc});
     }
