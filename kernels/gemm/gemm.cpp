@@ -2,6 +2,7 @@
 #include "kernels/gemm/gemm.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -19,8 +20,9 @@ namespace {
 
 constexpr int kPanelsPerTask = 8;       // N block = 8 panels = 256 columns
 constexpr int kMicroPanelsPerTask = 8;  // M block = 8 micro-panels (112 rows at MR = 14)
-constexpr int kKcF32 = 256;             // K block: a panel slice of 256 × 32 floats (32 KiB) stays in L1
-constexpr int kKcBf16 = 512;            // the same 32 KiB in bf16
+constexpr int kKcF32 = 512;             // K block: 512 × 32 floats per panel slice (64 KiB, L2); measured
+                                        // 0.88–0.94 → 1.01–1.02× OpenBLAS at K = 2048 vs kc = 256
+constexpr int kKcBf16 = 512;            // 512 × 32 bf16 = 32 KiB per panel slice
 
 template <class T>
 struct AlignedAlloc {
@@ -51,11 +53,16 @@ gd::MicroKernels micro_kernels(Isa isa) {
   }
 }
 
-// Per-thread scratch: packed A block and the task's C accumulator; grows to the largest task once, then
-// reused.
+// Per-thread scratch: the packed A block (all of K) and the task's C accumulator; grows to the largest task
+// once, then reused. A thread's consecutive tasks of one gemm call usually share their M block (the static
+// split hands out contiguous task ranges, N blocks innermost), so the packed A block is kept and reused
+// while (call, m0) stays the same instead of being repacked for every N block.
 struct Scratch {
   std::vector<float, AlignedAlloc<float>> a, c;
+  uint64_t a_call = 0;  // gemm call whose A block is packed in `a` (0: none)
+  int a_m0 = -1;
 };
+std::atomic<uint64_t> g_gemm_calls{0};
 Scratch& scratch() {
   thread_local Scratch s;
   return s;
@@ -185,32 +192,44 @@ void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, i
   const int m_blocks = (m + mc - 1) / mc;
   const int n_blocks = (w.panels() + kPanelsPerTask - 1) / kPanelsPerTask;
   constexpr int ldt = kPanelsPerTask * kNr;
+  const uint64_t call = ++g_gemm_calls;
 
   parallel_for(int64_t(m_blocks) * n_blocks, threads, [&](int64_t task) {
     const int mb = int(task / n_blocks), nb = int(task % n_blocks);
     const int m0 = mb * mc, rows = std::min(mc, m - m0);
     const int p0 = nb * kPanelsPerTask, p1 = std::min(w.panels(), p0 + kPanelsPerTask);
     Scratch& s = scratch();
-    s.a.resize(size_t(mc) * kc_max);
+    const int k_blocks = (kp + kc_max - 1) / kc_max;
+    const size_t a_block = size_t(mc) * kc_max;  // floats per packed K block
     s.c.resize(size_t(mc) * ldt);
+    if (s.a_call != call || s.a_m0 != m0) {
+      s.a.resize(a_block * k_blocks);
+      for (int pc = 0; pc < kp; pc += kc_max) {
+        const int kc = std::min(kc_max, kp - pc);
+        float* dst = s.a.data() + a_block * (pc / kc_max);
+        if (!bf16)
+          pack_a_f32(x + m0 * ldx + pc, ldx, rows, kc, mr, dst);
+        else
+          pack_a_bf16(x + m0 * ldx + pc, ldx, rows, std::min(kc, k - pc), kc, mr,
+                      reinterpret_cast<uint32_t*>(dst));
+      }
+      s.a_call = call;
+      s.a_m0 = m0;
+    }
     // K blocks outermost: the A block (mc × kc) stays in L2 and each panel's kc × 32 slice in L1 while the
     // micro-rows sweep it; partial sums live in the task's C buffer, so Y is written once, by the epilogue.
     for (int pc = 0; pc < kp; pc += kc_max) {
       const int kc = std::min(kc_max, kp - pc);
-      if (!bf16)
-        pack_a_f32(x + m0 * ldx + pc, ldx, rows, kc, mr, s.a.data());
-      else
-        pack_a_bf16(x + m0 * ldx + pc, ldx, rows, std::min(kc, k - pc), kc, mr,
-                    reinterpret_cast<uint32_t*>(s.a.data()));
+      const float* a_pc = s.a.data() + a_block * (pc / kc_max);
       for (int p = p0; p < p1; ++p) {
         float* ct = s.c.data() + (p - p0) * kNr;
         for (int r0 = 0; r0 < rows; r0 += mr) {
           if (!bf16) {
             const float* b = static_cast<const float*>(w.data()) + (int64_t(p) * kp + pc) * kNr;
-            mk.f32(kc, s.a.data() + int64_t(r0) * kc, b, ct + int64_t(r0) * ldt, ldt, pc > 0);
+            mk.f32(kc, a_pc + int64_t(r0) * kc, b, ct + int64_t(r0) * ldt, ldt, pc > 0);
           } else {
             const uint16_t* b = static_cast<const uint16_t*>(w.data()) + (int64_t(p) * kp + pc) * kNr;
-            const uint32_t* a = reinterpret_cast<const uint32_t*>(s.a.data()) + int64_t(r0) * (kc / 2);
+            const uint32_t* a = reinterpret_cast<const uint32_t*>(a_pc) + int64_t(r0) * (kc / 2);
             mk.bf16(kc / 2, a, b, ct + int64_t(r0) * ldt, ldt, pc > 0);
           }
         }
