@@ -365,7 +365,8 @@ WindowReport Corrector::AddWindow(const WindowInput& in) {
   }
   std::vector<DepthMap> s_maps, w_maps;
   for (int k = 0; k < n; ++k) {
-    const DepthMap sv = stream[k].view();
+    DepthMap sv = stream[k].view();
+    if (sv.empty() && k < static_cast<int>(in.stream_depth.size())) sv = in.stream_depth[k];
     if (sv.empty() || in.depth[k].empty() || sv.w != in.depth[k].w || sv.h != in.depth[k].h) continue;
     s_maps.push_back(sv);
     w_maps.push_back(in.depth[k]);

@@ -94,6 +94,9 @@ struct WindowInput {
   std::vector<int> frame_ids;                  // the requested keyframe ids, ascending
   std::vector<Eigen::Isometry3d> world_T_cam;  // window poses (any world frame and scale)
   std::vector<DepthMap> depth;  // window depths at the stream's resolution; read during the call
+  // Optional, per frame: the stream's own depth of that frame, used where the corrector kept none (offline
+  // input whose windows were chosen by another system, not by this corrector's keyframe selection).
+  std::vector<DepthMap> stream_depth;
 };
 
 struct WindowReport {

@@ -121,9 +121,16 @@ int RunCorrect(int argc, char** argv) {
          ++next_window) {
       if (Status st = LoadWindow(pred, pred.windows[next_window], &w); !st.ok())
         return BadInput("correct", st);
-      for (int& id : w.frames)  // global frame index -> stream position
-        id = static_cast<int>(std::lower_bound(pred.frames.begin(), pred.frames.end(), id) -
-                              pred.frames.begin());
+      w.stream_depth.resize(w.frames.size());
+      for (size_t j = 0; j < w.frames.size(); ++j) {  // global frame index -> stream position
+        const int pos = static_cast<int>(
+            std::lower_bound(pred.frames.begin(), pred.frames.end(), w.frames[j]) - pred.frames.begin());
+        w.frames[j] = pos;
+        // The stream depth of every window frame, so windows chosen by another system pair with the stream
+        // even where this corrector kept no keyframe depth.
+        if (Status st = LoadDepth(pred.depth_files[pos], pred.meta, &w.stream_depth[j]); !st.ok())
+          return BadInput("correct", st);
+      }
       pipe.AddWindow(w, k);
     }
     const auto c1 = std::chrono::steady_clock::now();

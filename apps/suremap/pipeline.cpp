@@ -52,6 +52,7 @@ void Pipeline::AddWindow(const WindowPrediction& w, int arrived_at) {
   in.frame_ids = w.frames;
   in.world_T_cam = w.world_T_cam;
   for (const auto& d : w.depth) in.depth.push_back({d.data(), w.w, w.h, w.w});
+  for (const auto& d : w.stream_depth) in.stream_depth.push_back({d.data(), w.w, w.h, w.w});
   WindowRecord rec;
   rec.name = w.name;
   rec.first = w.frames.empty() ? 0 : w.frames.front();

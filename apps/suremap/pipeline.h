@@ -42,7 +42,8 @@ struct WindowPrediction {
   std::vector<int> frames;  // global frame indices, ascending
   std::vector<Eigen::Isometry3d> world_T_cam;
   int w = 0, h = 0;
-  std::vector<std::vector<float>> depth;  // [h·w] each
+  std::vector<std::vector<float>> depth;         // [h·w] each
+  std::vector<std::vector<float>> stream_depth;  // optional [h·w] each: the stream's depth of these frames
 };
 
 struct WindowRecord {

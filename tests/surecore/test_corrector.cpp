@@ -1,6 +1,7 @@
 // The incremental Corrector: GN inside the stream, late windows from another thread, degenerate input.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
@@ -219,4 +220,31 @@ TEST_CASE("corrector: degenerate input never produces a non-finite pose") {
     const auto after = corr.CorrectedPoses();
     for (size_t i = 0; i < after.size(); ++i) CHECK(after[i].matrix() == before[i].matrix());
   }
+}
+
+TEST_CASE("corrector: a window over frames it kept no depth for pairs with the stream depths given with it") {
+  const int n = 320;
+  const Stream s = MakeStream(n, 0.0, 1.3);
+  Config cfg;
+  cfg.corrector.refine_translation = false;
+  Corrector corr(cfg);
+  std::vector<int> ids;  // frames next to the corrector's keyframes, never keyframes themselves
+  for (int i = 0; i < n; ++i) {
+    const FrameReport r = corr.AddFrame({s.raw[i], kK, {s.depth[i].data(), kW, kH, kW}, {}});
+    if (r.keyframe.window_due && ids.empty())
+      for (int id : r.keyframe.window) ids.push_back(id - 1 >= 0 ? id - 1 : id + 1);
+  }
+  REQUIRE(ids.size() >= 8);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  std::vector<std::vector<float>> st;
+  WindowInput w = MakeWindow(s, ids, 2.0, &st);
+  const WindowReport without = corr.AddWindow(w);
+  CHECK_FALSE(without.accepted);
+  CHECK(without.pairs < static_cast<int>(ids.size()));
+  for (int id : ids) w.stream_depth.push_back({s.depth[id].data(), kW, kH, kW});
+  const WindowReport with = corr.AddWindow(w);
+  CHECK(with.pairs == static_cast<int>(ids.size()));
+  CHECK(with.accepted);
+  CHECK(std::abs(with.eta.scale - 2.0) < 2e-3);  // window depths = 2 × stream depths: η = 2
 }
