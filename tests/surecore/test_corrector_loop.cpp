@@ -94,6 +94,19 @@ FrameInput Input(const Revisit& s, int i) {
   in.descriptor = s.desc[i];
   return in;
 }
+// The exact relative pose of a candidate's two ends, reported with strong support.
+LoopMeasurement TrueLoop(const Revisit& s, const LoopCandidate& c) {
+  LoopMeasurement m;
+  m.i = c.match;
+  m.j = c.query;
+  m.i_T_j = Sim3(s.truth[c.match].inverse() * s.truth[c.query]);
+  m.inliers = 3000;
+  m.inlier_ratio = 0.8;
+  m.rmse = 0.005;
+  m.min_eigenvalue = 0.01;
+  return m;
+}
+
 }  // namespace
 
 TEST_CASE("corrector loop: the online corrector closes a synthetic revisit by ICP and lowers the ATE") {
@@ -173,14 +186,7 @@ TEST_CASE("corrector loop: runner-supplied measurements: a true one is accepted,
   const std::vector<Eigen::Isometry3d> before = corr.CorrectedPoses();
 
   const LoopCandidate c = requests.front();
-  LoopMeasurement truth;
-  truth.i = c.match;
-  truth.j = c.query;
-  truth.i_T_j = Sim3(s.truth[c.match].inverse() * s.truth[c.query]);
-  truth.inliers = 3000;
-  truth.inlier_ratio = 0.8;
-  truth.rmse = 0.005;
-  truth.min_eigenvalue = 0.01;
+  const LoopMeasurement truth = TrueLoop(s, c);
 
   // Wrong measurements: the relative pose rotated by 1 rad, or shifted by 1 m, or joining unfed frames.
   LoopMeasurement rotated = truth;
@@ -324,17 +330,6 @@ TEST_CASE("corrector loop: requests answered from window predictions on the stor
 
 TEST_CASE("corrector loop: a late window re-runs the PGO: same result as windows applied in line") {
   const Revisit s = MakeRevisit();
-  auto truth_loop = [&](const LoopCandidate& c) {
-    LoopMeasurement m;
-    m.i = c.match;
-    m.j = c.query;
-    m.i_T_j = Sim3(s.truth[c.match].inverse() * s.truth[c.query]);
-    m.inliers = 3000;
-    m.inlier_ratio = 0.8;
-    m.rmse = 0.005;
-    m.min_eigenvalue = 0.01;
-    return m;
-  };
   std::vector<std::vector<float>> storage;
   auto window = [&](const std::vector<int>& ids) {
     WindowInput w;
@@ -361,10 +356,10 @@ TEST_CASE("corrector loop: a late window re-runs the PGO: same result as windows
     const FrameReport a = inline_corr.AddFrame(Input(s, f));
     if (a.keyframe.window_due) windows_accepted += inline_corr.AddWindow(window(a.keyframe.window)).accepted;
     for (const LoopCandidate& c : a.loop_requests)
-      loops += inline_corr.AddLoopMeasurement(truth_loop(c)).accepted;
+      loops += inline_corr.AddLoopMeasurement(TrueLoop(s, c)).accepted;
     const FrameReport b = late_corr.AddFrame(Input(s, f));
     if (b.keyframe.window_due) late_windows.push_back(b.keyframe.window);
-    for (const LoopCandidate& c : b.loop_requests) (void)late_corr.AddLoopMeasurement(truth_loop(c));
+    for (const LoopCandidate& c : b.loop_requests) (void)late_corr.AddLoopMeasurement(TrueLoop(s, c));
   }
   REQUIRE(loops > 0);
   REQUIRE(windows_accepted > 0);
