@@ -83,6 +83,8 @@ void Aggregator::global_block(int layer, const BlockW& b, int frames, float* x, 
   a.segments = segs_.data();
   a.nseg = nseg;
   a.kv_type = cache.type();
+  // bf16 mode: QKᵀ with vdpbf16ps on bf16-rounded Q where the CPU has AVX512-BF16 (the keys are bf16 already).
+  a.bf16_dot = cache.type() == kernels::KvType::bf16;
   a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
   a.out = s_.attn.data();
   a.out_ld = C;

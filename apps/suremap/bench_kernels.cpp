@@ -202,6 +202,11 @@ int run(int argc, char** argv) {
         Timing ta = time_it([&] { attention(a, t); }, quick ? 1 : 3, min_s);
         report({kt == KvType::f32 ? "attention_f32" : "attention_bf16", shape, t, flops / ta.median_s * 1e-9,
                 -1, ta});
+        if (kt == KvType::bf16 && bf16_native()) {  // the bf16 sessions' global attention: QKᵀ in vdpbf16ps
+          a.bf16_dot = true;
+          Timing td = time_it([&] { attention(a, t); }, quick ? 1 : 3, min_s);
+          report({"attention_bf16dot", shape, t, flops / td.median_s * 1e-9, -1, td});
+        }
       }
   }
 
