@@ -10,11 +10,11 @@
 #include <cstdlib>
 #include <functional>
 #include <random>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "apps/command.h"
+#include "apps/suremap/cli_util.h"
 #include "kernels/attention/attention.h"
 #include "kernels/conv/conv.h"
 #include "kernels/cpu.h"
@@ -103,16 +103,9 @@ int run(int argc, char** argv) {
   }
   const bool quick = args.flag("quick"), json = args.flag("json");
   std::vector<int> thread_list;  // --threads 1,2 (default): the thread counts of every row
-  std::stringstream thread_spec(args.get("threads", "1,2"));
-  for (std::string item; std::getline(thread_spec, item, ',');) {
-    char* end = nullptr;
-    const long t = std::strtol(item.c_str(), &end, 10);
-    if (item.empty() || *end != 0 || t < 1 || t > 256) {
-      std::fprintf(stderr, "suremap bench kernels: --threads expects a list like 1,2; got '%s'\n",
-                   item.c_str());
-      return 2;
-    }
-    thread_list.push_back(static_cast<int>(t));
+  if (!sure::app::ParseIntList(args.get("threads", "1,2"), 1, 256, &thread_list) || thread_list.empty()) {
+    std::fprintf(stderr, "suremap bench kernels: --threads expects a list like 1,2\n");
+    return 2;
   }
   if (std::string err = args.leftover(); !err.empty()) {
     std::fprintf(stderr, "suremap bench kernels: %s\n", err.c_str());

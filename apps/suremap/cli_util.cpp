@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <sstream>
 
 #include "runtime/json.h"
 #include "surecore/eval/eval_ate.h"
@@ -20,6 +21,17 @@ bool ParseInt(const std::string& s, long lo, long hi, int* out) {
   } catch (...) {
     return false;
   }
+}
+
+bool ParseIntList(const std::string& s, long lo, long hi, std::vector<int>* out) {
+  out->clear();
+  std::stringstream ss(s);
+  for (std::string item; std::getline(ss, item, ',');) {
+    int v = 0;
+    if (!ParseInt(item, lo, hi, &v)) return false;
+    out->push_back(v);
+  }
+  return true;
 }
 
 bool ParseDouble(const std::string& s, double lo, double hi, double* out) {

@@ -13,6 +13,8 @@
 namespace sure::app {
 
 bool ParseInt(const std::string& s, long lo, long hi, int* out);
+// A comma-separated list of integers in [lo, hi] ("1,2"); false on an empty item or any bad one.
+bool ParseIntList(const std::string& s, long lo, long hi, std::vector<int>* out);
 bool ParseDouble(const std::string& s, double lo, double hi, double* out);
 int UsageError(const char* command, const std::string& message);  // prints "suremap CMD: message", returns 2
 int Fail(const char* command, const Status& st);                  // prints the status, returns 1

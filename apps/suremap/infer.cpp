@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "apps/command.h"
+#include "apps/suremap/cli_util.h"
 #include "kernels/parallel.h"
 #include "runtime/model.h"
 #include "runtime/preprocess.h"
@@ -107,18 +108,6 @@ void add_outputs(const std::string& prefix, const std::vector<FrameOutput>& fram
   if (sigma) out->push_back(std::move(sig));
 }
 
-bool parse_int(const std::string& s, int lo, int* out) {
-  try {
-    size_t used = 0;
-    const long v = std::stol(s, &used);
-    if (used != s.size() || v < lo || v > 1 << 24) return false;
-    *out = static_cast<int>(v);
-    return true;
-  } catch (...) {
-    return false;
-  }
-}
-
 int fail(const Status& st) {
   std::fprintf(stderr, "suremap infer: %s\n", st.message().c_str());
   return 1;
@@ -145,22 +134,17 @@ int run_infer(int argc, char** argv) {
     return usage_error("--model, --frames and --dump are required");
   SessionOptions so;
   int width = 0;
-  if (!parse_int(width_s, 14, &width)) return usage_error("--width must be an integer >= 14");
-  if (!parse_int(n_s, 1, &so.scale_frames)) return usage_error("--scale-frames must be an integer >= 1");
-  if (!parse_int(k_s, 1, &so.window)) return usage_error("--window must be an integer >= 1");
-  if (!parse_int(kf_s, 1, &so.keyframe_interval))
+  if (!app::ParseInt(width_s, 14, 1 << 24, &width)) return usage_error("--width must be an integer >= 14");
+  if (!app::ParseInt(n_s, 1, 1 << 24, &so.scale_frames))
+    return usage_error("--scale-frames must be an integer >= 1");
+  if (!app::ParseInt(k_s, 1, 1 << 24, &so.window)) return usage_error("--window must be an integer >= 1");
+  if (!app::ParseInt(kf_s, 1, 1 << 24, &so.keyframe_interval))
     return usage_error("--keyframe-interval must be an integer >= 1");
-  if (!parse_int(thr_s, 1, &so.threads)) return usage_error("--threads must be an integer >= 1");
+  if (!app::ParseInt(thr_s, 1, 1 << 24, &so.threads)) return usage_error("--threads must be an integer >= 1");
   if (!parse_precision(prec_s, &so.precision)) return usage_error("--precision must be fp32 or bf16");
   std::vector<int> window;
-  if (!win_s.empty()) {
-    std::stringstream ss(win_s);
-    for (std::string item; std::getline(ss, item, ',');) {
-      int v = 0;
-      if (!parse_int(item, 0, &v)) return usage_error("--full-window takes 0-based frame positions i,j,...");
-      window.push_back(v);
-    }
-  }
+  if (!win_s.empty() && !app::ParseIntList(win_s, 0, 1 << 24, &window))
+    return usage_error("--full-window takes 0-based frame positions i,j,...");
 
   // The frames: every regular file of DIR, sorted by name.
   std::vector<std::string> files;
