@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "surecore/lane_sums.h"
 #include "surecore/select.h"
 
 namespace sure::core {
@@ -17,36 +18,6 @@ double Quantile(std::vector<double>* v, double q) {
   const double hi = *std::min_element(v->begin() + static_cast<long>(k) + 1, v->end());
   return lo + (pos - static_cast<double>(k)) * (hi - lo);
 }
-
-namespace {
-
-// Σ w ρ_w ρ_s and Σ w ρ_w² with the Huber weights w = 1 (r ≤ δ) or δ / r of r = |ρ_s − s ρ_w| (given in
-// `r`): float sums over blocks of kBlock pixels in kLanes independent lanes (vectorisable without
-// reassociation), each block added to the double totals.
-void HuberSums(const float* rho_s, const float* rho_w, const float* r, size_t m, float delta, double* num,
-               double* den) {
-  constexpr size_t kLanes = 8, kBlock = 256;
-  float acc_n[kLanes], acc_d[kLanes];
-  auto add = [&](size_t i, size_t l) {
-    const float w = r[i] > delta ? delta / r[i] : 1.0f;
-    const float wr = w * rho_w[i];
-    acc_n[l] += wr * rho_s[i];
-    acc_d[l] += wr * rho_w[i];
-  };
-  *num = *den = 0.0;
-  for (size_t i0 = 0; i0 < m; i0 += kBlock) {
-    std::fill(acc_n, acc_n + kLanes, 0.0f);
-    std::fill(acc_d, acc_d + kLanes, 0.0f);
-    const size_t i1 = std::min(m, i0 + kBlock);
-    size_t i = i0;
-    for (; i + kLanes <= i1; i += kLanes)
-      for (size_t l = 0; l < kLanes; ++l) add(i + l, l);
-    for (; i < i1; ++i) add(i, 0);
-    for (size_t l = 0; l < kLanes; ++l) *num += acc_n[l], *den += acc_d[l];
-  }
-}
-
-}  // namespace
 
 InverseDepthFit FitInverseDepthScale(const DepthMap* stream, const DepthMap* window, int n,
                                      const ScaleConfig& cfg, ScaleWorkspace* ws) {
@@ -90,8 +61,19 @@ InverseDepthFit FitInverseDepthScale(const DepthMap* stream, const DepthMap* win
     const float sf = static_cast<float>(s);
     for (size_t i = 0; i < m; ++i) tmp[i] = std::abs(rho_s[i] - sf * rho_w[i]);
     const float delta = static_cast<float>(Quantile(tmp.data(), m, cfg.huber_quantile, &ws->keys));
-    double num = 0.0, den = 0.0;
-    HuberSums(rho_s, rho_w, tmp.data(), m, delta, &num, &den);
+    // Σ w ρ_w ρ_s and Σ w ρ_w² with w = 1 (r ≤ δ) or δ / r, r = |ρ_s − s ρ_w| in tmp (lane_sums.h).
+    const float* r = tmp.data();
+    double sums[2];
+    LaneBlockSums(
+        m,
+        [&](size_t i, float(&acc)[2][8], size_t l) {
+          const float w = r[i] > delta ? delta / r[i] : 1.0f;
+          const float wr = w * rho_w[i];
+          acc[0][l] += wr * rho_s[i];
+          acc[1][l] += wr * rho_w[i];
+        },
+        sums);
+    const double num = sums[0], den = sums[1];
     f.iterations = it + 1;
     if (!(den > 0.0)) break;
     const double s_new = std::clamp(num / den, cfg.scale_lo, cfg.scale_hi);

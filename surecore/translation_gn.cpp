@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "surecore/lane_sums.h"
 #include "surecore/select.h"
 
 namespace sure::core {
@@ -255,13 +256,9 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
     if (n_valid == 0) break;
     const double med_var = Median(r_var, valid, &ws->keys);  // median(std)² (std ↦ std² is monotonic)
     // Pass 3: weights w = clamp((median(std)/std)^α) = clamp((median(var)/var)^(α/2)) (α = 2, the default,
-    // needs no pow), normal equations. Float sums over blocks of kBlock pixels in kLanes independent lanes
-    // (vectorisable without reassociation), each block added to double totals.
+    // needs no pow), normal equations (lane_sums.h).
     const float half_alpha = static_cast<float>(0.5 * cfg.weight_alpha), mv = static_cast<float>(med_var);
     const float wmin = static_cast<float>(cfg.weight_min), wmax = static_cast<float>(cfg.weight_max);
-    double h[6] = {0, 0, 0, 0, 0, 0}, hu[6] = {0, 0, 0, 0, 0, 0}, bt[3] = {0, 0, 0};
-    double wsum = 0.0, wr2 = 0.0;
-    constexpr int kLanes = 8, kBlock = 128, kSums = 17;
     float* const wts = scratch;  // this iteration's weights
     if (half_alpha == 1.0f) {
       for (int k = 0; k < n_valid; ++k) wts[k] = std::min(std::max(mv / r_var[k], wmin), wmax);
@@ -269,37 +266,27 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
       for (int k = 0; k < n_valid; ++k)
         wts[k] = std::min(std::max(std::pow(mv / r_var[k], half_alpha), wmin), wmax);
     }
-    float acc[kSums][kLanes];
-    auto add = [&](int k, int l) {
-      const float wt = wts[k];
-      const float nx = r_nx[k], ny = r_ny[k], nz = r_nz[k], r = r_res[k];
-      const float wx = wt * nx, wy = wt * ny, wz = wt * nz, wr = wt * r;
-      acc[0][l] += wx * nx, acc[1][l] += wx * ny, acc[2][l] += wx * nz;
-      acc[3][l] += wy * ny, acc[4][l] += wy * nz, acc[5][l] += wz * nz;
-      acc[6][l] += nx * nx, acc[7][l] += nx * ny, acc[8][l] += nx * nz;
-      acc[9][l] += ny * ny, acc[10][l] += ny * nz, acc[11][l] += nz * nz;
-      acc[12][l] += wr * nx, acc[13][l] += wr * ny, acc[14][l] += wr * nz;
-      acc[15][l] += wt, acc[16][l] += wr * r;
-    };
-    for (int i0 = 0; i0 < n_valid; i0 += kBlock) {
-      std::fill(&acc[0][0], &acc[0][0] + kSums * kLanes, 0.0f);
-      const int i1 = std::min(n_valid, i0 + kBlock);
-      int i = i0;
-      for (; i + kLanes <= i1; i += kLanes)
-        for (int l = 0; l < kLanes; ++l) add(i + l, l);
-      for (; i < i1; ++i) add(i, 0);
-      double blk[kSums];
-      for (int j = 0; j < kSums; ++j) {
-        blk[j] = 0.0;
-        for (int l = 0; l < kLanes; ++l) blk[j] += acc[j][l];
-      }
-      for (int j = 0; j < 6; ++j) h[j] += blk[j], hu[j] += blk[6 + j];
-      for (int j = 0; j < 3; ++j) bt[j] -= blk[12 + j];
-      wsum += blk[15];
-      wr2 += blk[16];
-    }
+    // Sums: H (6 unique entries), the unit-weight H (6), Σ w r ñ (3), Σ w, Σ w r².
+    double sums[17];
+    LaneBlockSums(
+        static_cast<size_t>(n_valid),
+        [&](size_t k, float(&acc)[17][8], size_t l) {
+          const float wt = wts[k];
+          const float nx = r_nx[k], ny = r_ny[k], nz = r_nz[k], r = r_res[k];
+          const float wx = wt * nx, wy = wt * ny, wz = wt * nz, wr = wt * r;
+          acc[0][l] += wx * nx, acc[1][l] += wx * ny, acc[2][l] += wx * nz;
+          acc[3][l] += wy * ny, acc[4][l] += wy * nz, acc[5][l] += wz * nz;
+          acc[6][l] += nx * nx, acc[7][l] += nx * ny, acc[8][l] += nx * nz;
+          acc[9][l] += ny * ny, acc[10][l] += ny * nz, acc[11][l] += nz * nz;
+          acc[12][l] += wr * nx, acc[13][l] += wr * ny, acc[14][l] += wr * nz;
+          acc[15][l] += wt, acc[16][l] += wr * r;
+        },
+        sums);
+    const double* h = sums;
+    const double* hu = sums + 6;
+    const double wsum = sums[15], wr2 = sums[16];
     Eigen::Matrix3d H, Hu;
-    const Eigen::Vector3d b(bt[0], bt[1], bt[2]);
+    const Eigen::Vector3d b(-sums[12], -sums[13], -sums[14]);
     H << h[0], h[1], h[2], h[1], h[3], h[4], h[2], h[4], h[5];
     Hu << hu[0], hu[1], hu[2], hu[1], hu[3], hu[4], hu[2], hu[4], hu[5];
     const double wrmse = wsum > 0.0 ? std::sqrt(wr2 / wsum) : 0.0;
