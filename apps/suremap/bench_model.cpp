@@ -14,6 +14,7 @@
 #include "kernels/cpu.h"
 #include "kernels/flops.h"
 #include "kernels/peak/peak.h"
+#include "kernels/profile/profile.h"
 #include "runtime/image.h"
 #include "runtime/model.h"
 #include "runtime/session.h"
@@ -44,13 +45,34 @@ double peak_rss_mib() {
   return ru.ru_maxrss / 1024.0;
 }
 
+// One frame's kernel time by operator; "runtime" is the frame's time outside the timed kernel calls.
+void print_profile(int frame, double seconds, const kernels::OpProfile& ops, double peak) {
+  std::printf("profile of frame %d (%.3f s):\n  %-10s %7s %10s %7s %9s %9s %7s\n", frame, seconds, "operator",
+              "calls", "ms", "share", "GFLOP", "GFLOP/s", "peak");
+  double kernel_s = 0;
+  for (int i = 0; i < kernels::kOps; ++i) {
+    const kernels::OpTotals& t = ops[i];
+    if (t.calls == 0) continue;
+    const double s = t.ns * 1e-9, gf = t.flops * 1e-9;
+    kernel_s += s;
+    std::printf("  %-10s %7llu %10.1f %6.1f%% %9.1f %9.1f", kernels::op_name(static_cast<kernels::Op>(i)),
+                (unsigned long long)t.calls, 1e3 * s, 100 * s / seconds, gf, s > 0 ? gf / s : 0);
+    if (gf > 0)
+      std::printf(" %6.1f%%\n", 100 * gf / s / peak);
+    else
+      std::printf(" %7s\n", "-");
+  }
+  std::printf("  %-10s %7s %10.1f %6.1f%%\n", "runtime", "", 1e3 * (seconds - kernel_s),
+              100 * (seconds - kernel_s) / seconds);
+}
+
 int run(int argc, char** argv) {
   cli::Args args(argc, argv);
   if (args.flag("help")) {
     std::printf(
         "usage: suremap bench model --model M.surew [--frames F] [--width 518] [--height 294]\n"
         "                           [--scale-frames 8] [--window 8] [--keyframe-interval 1]\n"
-        "                           [--precision fp32|bf16] [--threads 2] [--json]\n"
+        "                           [--precision fp32|bf16] [--threads 2] [--profile] [--json]\n"
         "  Streams F synthetic frames (default n + k + 2, so the cache reaches its steady state) and prints "
         "per\n"
         "  frame: seconds, GFLOP counted by the kernels (every GEMM, convolution and attention), GFLOP/s and "
@@ -59,7 +81,10 @@ int run(int argc, char** argv) {
         "summary, the\n"
         "  KV-cache bytes, the session's reserved bytes and the peak RSS. Make a full-size random model "
         "with\n"
-        "  `surew random full.surew` (official architecture).\n");
+        "  `surew random full.surew` (official architecture).\n"
+        "  --profile  also time every kernel call and print, for the median steady frame, each operator's\n"
+        "             calls, milliseconds, share of the frame, GFLOP and GFLOP/s; the rest of the frame is\n"
+        "             the runtime's own code (copies, cache bookkeeping, small heads) and waiting.\n");
     return 0;
   }
   const std::string model_path = args.get("model");
@@ -77,6 +102,7 @@ int run(int argc, char** argv) {
   }
   opt.precision = precision;
   const bool json = args.flag("json");
+  const bool profile = args.flag("profile");
   if (std::string err = args.leftover(); !err.empty() || model_path.empty()) {
     std::fprintf(stderr, "suremap bench model: %s\n", err.empty() ? "--model is required" : err.c_str());
     return 2;
@@ -102,12 +128,15 @@ int run(int argc, char** argv) {
   struct Step {
     int frame;
     double seconds, gflop;
+    kernels::OpProfile ops;
   };
+  kernels::set_profiling(profile);
   std::vector<Step> steps;
   std::vector<FrameOutput> out;
   for (int i = 0; i < frames; ++i) {
     const ImageU8 img = synthetic_frame(width, height, i);
     const uint64_t f0 = kernels::flops_counted();
+    const kernels::OpProfile p0 = kernels::profile_snapshot();
     const auto t0 = std::chrono::steady_clock::now();
     out.clear();
     if (Status st = session->push(img, &out); !st.ok()) {
@@ -116,7 +145,7 @@ int run(int argc, char** argv) {
     }
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const double gf = double(kernels::flops_counted() - f0) * 1e-9;
-    if (!out.empty()) steps.push_back({i, dt, gf});
+    if (!out.empty()) steps.push_back({i, dt, gf, kernels::profile_delta(p0, kernels::profile_snapshot())});
     if (!json && !out.empty())
       std::printf("frame %3d%s  %8.3f s  %9.1f GFLOP  %7.1f GFLOP/s  %5.1f%% of peak  kv %.0f MiB in use\n",
                   i, i + 1 == opt.scale_frames ? " (phase 1)" : "", dt, gf, gf / dt, 100 * gf / dt / peak,
@@ -129,7 +158,7 @@ int run(int argc, char** argv) {
     if (s.frame >= opt.scale_frames + opt.window) steady.push_back(s);
   if (steady.empty() && !steps.empty()) steady.push_back(steps.back());
   std::sort(steady.begin(), steady.end(), [](const Step& a, const Step& b) { return a.seconds < b.seconds; });
-  const Step med = steady.empty() ? Step{-1, 0, 0} : steady[steady.size() / 2];
+  const Step med = steady.empty() ? Step{-1, 0, 0, {}} : steady[steady.size() / 2];
   const double frac = med.seconds > 0 ? med.gflop / med.seconds / peak : 0;
   if (json) {
     std::printf(
@@ -147,6 +176,7 @@ int run(int argc, char** argv) {
         steady.size(), med.seconds, med.gflop, med.seconds > 0 ? med.gflop / med.seconds : 0, 100 * frac,
         opt.threads, session->kv_cache_bytes() / 1048576.0, session->kv_cache_bytes_in_use() / 1048576.0,
         session->memory_bytes() / 1048576.0, peak_rss_mib());
+    if (profile && med.seconds > 0) print_profile(med.frame, med.seconds, med.ops, peak);
   }
   return 0;
 }

@@ -8,6 +8,7 @@
 #include "kernels/cpu.h"
 #include "kernels/flops.h"
 #include "kernels/parallel.h"
+#include "kernels/profile/profile.h"
 
 namespace sure::kernels {
 namespace {
@@ -39,6 +40,7 @@ void check_args(const AttentionArgs& a) {
 }  // namespace
 
 void attention(const AttentionArgs& a, int threads) {
+  ScopedOp timed(Op::attention);
   if (a.nq <= 0 || a.heads <= 0) return;
   check_args(a);
   int64_t nk = 0;

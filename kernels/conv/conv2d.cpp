@@ -9,6 +9,7 @@
 
 #include "kernels/conv/conv.h"
 #include "kernels/parallel.h"
+#include "kernels/profile/profile.h"
 
 namespace sure::kernels {
 namespace {
@@ -99,6 +100,7 @@ void conv2d(const Conv2d& conv, const float* x, int h, int w, float* y, Act act,
 }
 
 void conv2d(const Conv2d& c, const float* x, int h, int w, float* y, const ConvParams& p, int threads) {
+  ScopedOp timed(Op::conv);
   require(!c.w.empty() && c.w.n() == c.cout && c.w.k() == c.kh * c.kw * c.cin, "conv2d: not a packed Conv2d");
   require(h >= 0 && w >= 0, "conv2d: negative input size");
   const int oh = conv2d_out_size(h, c.kh, c.stride, c.pad), ow = conv2d_out_size(w, c.kw, c.stride, c.pad);

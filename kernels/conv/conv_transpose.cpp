@@ -9,6 +9,7 @@
 
 #include "kernels/conv/conv.h"
 #include "kernels/parallel.h"
+#include "kernels/profile/profile.h"
 
 namespace sure::kernels {
 namespace {
@@ -54,6 +55,7 @@ ConvTranspose2d pack_conv_transpose2d(const float* w_iohw, const float* bias, in
 
 void conv_transpose2d(const ConvTranspose2d& c, const float* x, int h, int w, float* y, Act act,
                       int threads) {
+  ScopedOp timed(Op::conv);
   require(!c.w.empty() && c.w.n() == c.k * c.k * c.cout && c.w.k() == c.cin,
           "conv_transpose2d: not a packed ConvTranspose2d");
   require(h >= 0 && w >= 0, "conv_transpose2d: negative input size");

@@ -13,6 +13,7 @@
 #include "kernels/flops.h"
 #include "kernels/gemm/gemm_kernels.h"
 #include "kernels/parallel.h"
+#include "kernels/profile/profile.h"
 
 namespace sure::kernels {
 namespace gd = gemm_detail;
@@ -41,15 +42,16 @@ gd::MicroKernels micro_kernels(Isa isa) {
     case Isa::avx512:
       // Without AVX512-BF16 hardware the bf16 path falls back to the AVX2 widening kernel (and its MR).
       if (cpu_features().avx512_bf16)
-        return {14, gd::f32_gemm_14x32__avx512, gd::bf16_gemm_14x32__avx512bf16};
-      return {14, gd::f32_gemm_14x32__avx512, nullptr};
+        return {14, gd::f32_gemm_14x32__avx512, gd::bf16_gemm_14x32__avx512bf16, gd::f32_pack_a_14__avx512,
+                gd::bf16_pack_a_14__avx512bf16};
+      return {14, gd::f32_gemm_14x32__avx512, nullptr, gd::f32_pack_a_14__avx512, nullptr};
 #endif
 #if defined(SURE_KERNELS_AVX2)
     case Isa::avx2:
-      return {6, gd::f32_gemm_6x32__avx2, gd::bf16_gemm_6x32__avx2};
+      return {6, gd::f32_gemm_6x32__avx2, gd::bf16_gemm_6x32__avx2, nullptr, nullptr};
 #endif
     default:
-      return {4, gd::f32_gemm_4x32__scalar, gd::bf16_gemm_4x32__scalar};
+      return {4, gd::f32_gemm_4x32__scalar, gd::bf16_gemm_4x32__scalar, nullptr, nullptr};
   }
 }
 
@@ -68,35 +70,48 @@ Scratch& scratch() {
   return s;
 }
 
-// Packs rows [m0, m0+rows) of X (all K) into ceil(rows/mr) micro-panels a[k*mr + r], zero-padding missing
-// rows.
-void pack_a_f32(const float* x, int64_t ldx, int rows, int k, int mr, float* out) {
+// Packs rows [m0, m0+rows) of X (k columns) into ceil(rows/mr) micro-panels a[p*mr + r], zero-padding
+// missing rows: with the ISA's panel packer when it has one, else row by row (contiguous reads; the strided
+// writes stay in L1).
+void pack_a_f32(const gd::MicroKernels& mk, const float* x, int64_t ldx, int rows, int k, float* out) {
+  const int mr = mk.mr;
   for (int r0 = 0; r0 < rows; r0 += mr) {
     const int nr = std::min(mr, rows - r0);
-    for (int64_t p = 0; p < k; ++p) {
-      float* dst = out + p * mr;
-      for (int r = 0; r < nr; ++r) dst[r] = x[(r0 + r) * ldx + p];
-      for (int r = nr; r < mr; ++r) dst[r] = 0.f;
+    if (mk.pack_f32) {
+      mk.pack_f32(x + r0 * ldx, ldx, nr, k, out);
+    } else {
+      for (int r = 0; r < nr; ++r) {
+        const float* src = x + (r0 + r) * ldx;
+        for (int64_t p = 0; p < k; ++p) out[p * mr + r] = src[p];
+      }
+      for (int r = nr; r < mr; ++r)
+        for (int64_t p = 0; p < k; ++p) out[p * mr + r] = 0.f;
     }
     out += int64_t(k) * mr;
   }
 }
 
-// kvalid columns are real, the rest of the (even) kc are zero padding.
-void pack_a_bf16(const float* x, int64_t ldx, int rows, int kvalid, int kc, int mr, uint32_t* out) {
+// The bf16 pairs a[q*mr + r] = (x[r][2q], x[r][2q+1]); kvalid columns are real, the rest of the (even) kc
+// are zero padding. ISA packer when there is one, else row by row.
+void pack_a_bf16(const gd::MicroKernels& mk, const float* x, int64_t ldx, int rows, int kvalid, int kc,
+                 uint32_t* out) {
+  const int mr = mk.mr;
   const int64_t kp = kc / 2;
-  const int k = kvalid;
   for (int r0 = 0; r0 < rows; r0 += mr) {
     const int nr = std::min(mr, rows - r0);
-    for (int64_t q = 0; q < kp; ++q) {
-      uint32_t* dst = out + q * mr;
+    if (mk.pack_bf16) {
+      mk.pack_bf16(x + r0 * ldx, ldx, nr, kvalid, kp, out);
+    } else {
       for (int r = 0; r < nr; ++r) {
         const float* row = x + (r0 + r) * ldx;
-        const uint32_t lo = f32_to_bf16(row[2 * q]);
-        const uint32_t hi = 2 * q + 1 < k ? f32_to_bf16(row[2 * q + 1]) : 0u;
-        dst[r] = lo | (hi << 16);
+        for (int64_t q = 0; q < kp; ++q) {
+          const uint32_t lo = f32_to_bf16(row[2 * q]);  // 2q < kvalid: kc is even, kvalid >= kc − 1
+          const uint32_t hi = 2 * q + 1 < kvalid ? f32_to_bf16(row[2 * q + 1]) : 0u;
+          out[q * mr + r] = lo | (hi << 16);
+        }
       }
-      for (int r = nr; r < mr; ++r) dst[r] = 0u;
+      for (int r = nr; r < mr; ++r)
+        for (int64_t q = 0; q < kp; ++q) out[q * mr + r] = 0u;
     }
     out += kp * mr;
   }
@@ -181,6 +196,7 @@ PackedMatrix PackedMatrix::pack_bf16(const uint16_t* w, int64_t ldw, int n, int 
 
 void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, int64_t ldy,
           const Epilogue& ep, int threads) {
+  ScopedOp timed(Op::gemm);
   if (m <= 0 || w.n() <= 0) return;
   count_flops(2.0 * m * w.n() * w.k());
   gd::MicroKernels mk = micro_kernels(active_isa());
@@ -208,9 +224,9 @@ void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, i
         const int kc = std::min(kc_max, kp - pc);
         float* dst = s.a.data() + a_block * (pc / kc_max);
         if (!bf16)
-          pack_a_f32(x + m0 * ldx + pc, ldx, rows, kc, mr, dst);
+          pack_a_f32(mk, x + m0 * ldx + pc, ldx, rows, kc, dst);
         else
-          pack_a_bf16(x + m0 * ldx + pc, ldx, rows, std::min(kc, k - pc), kc, mr,
+          pack_a_bf16(mk, x + m0 * ldx + pc, ldx, rows, std::min(kc, k - pc), kc,
                       reinterpret_cast<uint32_t*>(dst));
       }
       s.a_call = call;

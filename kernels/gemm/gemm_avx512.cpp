@@ -1,4 +1,5 @@
-// f32_gemm_14x32__avx512: 14 rows × 2 zmm columns = 28 accumulators, 2 panel loads and 14 broadcasts per k.
+// f32_gemm_14x32__avx512: 14 rows × 2 zmm columns = 28 accumulators, 2 panel loads and 14 broadcasts per k;
+// f32_pack_a_14__avx512: its A micro-panel packer.
 #include <immintrin.h>
 
 #include "kernels/gemm/gemm_kernels.h"
@@ -23,6 +24,20 @@ void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, float* ti
 #undef SURE_FMA
   }
   SURE_TILE_STORE_14X32()
+}
+
+// 16 columns at a time: 14 row loads, an in-register transpose, 16 stores of 14 floats; the k % 16 tail
+// element by element.
+void f32_pack_a_14__avx512(const float* x, int64_t ldx, int rows, int64_t k, float* out) {
+  int64_t p = 0;
+  for (; p + 16 <= k; p += 16) {
+    __m512 r[16];
+    for (int i = 0; i < 16; ++i) r[i] = i < rows ? _mm512_loadu_ps(x + i * ldx + p) : _mm512_setzero_ps();
+    transpose16(r);
+    for (int c = 0; c < 16; ++c) _mm512_mask_storeu_ps(out + (p + c) * 14, 0x3FFF, r[c]);
+  }
+  for (; p < k; ++p)
+    for (int i = 0; i < 14; ++i) out[p * 14 + i] = i < rows ? x[i * ldx + p] : 0.0f;
 }
 
 }  // namespace sure::kernels::gemm_detail

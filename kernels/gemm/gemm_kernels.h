@@ -23,10 +23,17 @@ using F32Kernel = void (*)(int64_t k, const float* a, const float* b, float* til
 using Bf16Kernel = void (*)(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile, int64_t ldt,
                             bool accumulate);
 
+// Packs one A micro-panel: rows (<= MR) rows of X, k columns, into a[p*MR + r], rows past `rows` zero. The
+// bf16 form packs kpairs pairs of which the first kvalid columns are real (the rest zero).
+using F32PackA = void (*)(const float* x, int64_t ldx, int rows, int64_t k, float* a);
+using Bf16PackA = void (*)(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs, uint32_t* a);
+
 struct MicroKernels {
   int mr;
   F32Kernel f32;
   Bf16Kernel bf16;
+  F32PackA pack_f32;  // null: the generic packers
+  Bf16PackA pack_bf16;
 };
 
 void f32_gemm_4x32__scalar(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
@@ -43,8 +50,11 @@ void bf16_gemm_6x32__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, 
 #if defined(SURE_KERNELS_AVX512)
 void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
                             bool accumulate);
+void f32_pack_a_14__avx512(const float* x, int64_t ldx, int rows, int64_t k, float* a);
 void bf16_gemm_14x32__avx512bf16(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile,
                                  int64_t ldt, bool accumulate);
+void bf16_pack_a_14__avx512bf16(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs,
+                                uint32_t* a);
 #endif
 
 }  // namespace sure::kernels::gemm_detail

@@ -3,6 +3,7 @@
 #include "kernels/cpu.h"
 #include "kernels/norm/norm_kernels.h"
 #include "kernels/parallel.h"
+#include "kernels/profile/profile.h"
 
 namespace sure::kernels {
 namespace {
@@ -46,6 +47,7 @@ int64_t row_block(int64_t n) {
 
 void layernorm(int64_t rows, int64_t dim, const float* x, int64_t ldx, const float* gamma, const float* beta,
                float eps, float* y, int64_t ldy, int threads) {
+  ScopedOp timed(Op::layernorm);
   if (rows <= 0 || dim <= 0) return;
   const detail::LayerNormRowFn fn = layernorm_fn();
   const int64_t rb = row_block(dim), tasks = (rows + rb - 1) / rb;

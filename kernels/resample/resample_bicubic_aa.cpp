@@ -10,6 +10,7 @@
 #include <cstring>
 #include <vector>
 
+#include "kernels/profile/profile.h"
 #include "kernels/resample/resample.h"
 
 namespace sure::kernels {
@@ -161,6 +162,7 @@ void separable(const float* x, int h, int w, int c, float* y, int oh, int ow, Ma
 }  // namespace
 
 void resize_bicubic_aa(const float* x, int h, int w, int c, float* y, int oh, int ow) {
+  ScopedOp timed(Op::resize);
   separable<float>(x, h, w, c, y, oh, ow, taps_torch_f32);
 }
 

@@ -7,6 +7,7 @@
 
 #include "kernels/cpu.h"
 #include "kernels/parallel.h"
+#include "kernels/profile/profile.h"
 #include "kernels/resample/resample.h"
 #include "kernels/resample/resample_kernels.h"
 
@@ -41,6 +42,7 @@ RowFn pick_row_kernel() {
 
 void resize_bilinear_align_corners(const float* x, int h, int w, int c, float* y, int oh, int ow,
                                    int threads) {
+  ScopedOp timed(Op::resize);
   require(h >= 0 && w >= 0 && c >= 0 && oh >= 0 && ow >= 0, "negative size");
   if (oh == 0 || ow == 0 || c == 0) return;
   require(h > 0 && w > 0, "empty input with a non-empty output");

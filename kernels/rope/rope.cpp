@@ -4,6 +4,7 @@
 #include <cstdlib>
 
 #include "kernels/cpu.h"
+#include "kernels/profile/profile.h"
 #include "kernels/rope/rope_kernels.h"
 
 namespace sure::kernels {
@@ -26,6 +27,7 @@ void run(detail::RopeTokenFn fn, float* x, int64_t tokens, int heads, int head_d
 
 void rope_rotate_half_2d(float* x, int64_t tokens, int heads, int head_dim, int64_t ld_token,
                          const float* cos, const float* sin) {
+  ScopedOp timed(Op::rope);
   require_multiple("rope_rotate_half_2d", head_dim, 4);
   detail::RopeTokenFn fn = detail::rope_rotate_half_2d_token__ref;
   switch (active_isa()) {
@@ -47,6 +49,7 @@ void rope_rotate_half_2d(float* x, int64_t tokens, int heads, int head_dim, int6
 
 void rope_interleaved(float* x, int64_t tokens, int heads, int head_dim, int64_t ld_token, const float* cos,
                       const float* sin) {
+  ScopedOp timed(Op::rope);
   require_multiple("rope_interleaved", head_dim, 2);
   detail::RopeTokenFn fn = detail::rope_interleaved_token__ref;
   switch (active_isa()) {
