@@ -1,5 +1,6 @@
 #include "kernels/attention/attention.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <vector>
@@ -70,11 +71,18 @@ void attention(const AttentionArgs& a, int threads) {
   if (!fn) return attention_reference(a);
   std::vector<int64_t> key_start(a.nseg + 1, 0);
   for (int s = 0; s < a.nseg; ++s) key_start[s + 1] = key_start[s] + a.segments[s].tokens;
-  const int64_t qblocks = (a.nq + detail::kQueriesPerTask - 1) / detail::kQueriesPerTask;
+  // Query ranges per head: as few as fit kMaxQueriesPerTask, but enough tasks for every thread twice; sizes
+  // rounded to 32 queries (whole query groups). A query's result does not depend on the split.
+  const int64_t min_blocks =
+      std::max<int64_t>((a.nq + detail::kMaxQueriesPerTask - 1) / detail::kMaxQueriesPerTask,
+                        (2 * threads + a.heads - 1) / a.heads);
+  const int64_t qpt =
+      std::min<int64_t>(detail::kMaxQueriesPerTask, ((a.nq + min_blocks - 1) / min_blocks + 31) / 32 * 32);
+  const int64_t qblocks = (a.nq + qpt - 1) / qpt;
   parallel_for(a.heads * qblocks, threads, [&](int64_t task) {
     const int h = static_cast<int>(task / qblocks);
-    const int64_t q0 = (task % qblocks) * detail::kQueriesPerTask;
-    const int64_t q1 = q0 + detail::kQueriesPerTask < a.nq ? q0 + detail::kQueriesPerTask : a.nq;
+    const int64_t q0 = (task % qblocks) * qpt;
+    const int64_t q1 = std::min(a.nq, q0 + qpt);
     fn(a, key_start.data(), h, q0, q1);
   });
 }

@@ -3,7 +3,7 @@
 //
 // head_dim must be a multiple of W (the fast paths instantiate D = 32, 64, 96, 128, 256).
 //
-// One task = one head × up to kQueriesPerTask (256) queries, cut into groups of G = 2·W queries (two
+// One task = one head × up to kMaxQueriesPerTask (1024) queries, cut into groups of G = 2·W queries (two
 // vectors); lane i of the group's vectors belongs to query i, so the online-softmax bookkeeping (running max
 // m, running sum l, rescale alpha) is plain lane-wise vector code. Keys are processed in blocks of BK (96 at
 // D = 64, 48 at 128):
@@ -49,7 +49,7 @@ struct FlashShape {
   static constexpr int R = W == 16 ? 4 : 2;  // PV: query rows per micro-tile (R·CP accumulators)
   static constexpr bool kPrefetch = true;    // prefetch the next key block's K/V rows
   static constexpr bool kBf16Dot = false;    // QKᵀ with vdpbf16ps on bf16 Q and K (FlashShapeBf16Dot)
-  static_assert(detail::kQueriesPerTask % G == 0 && BK % NK == 0 && G % R == 0 && D % (CP * W) == 0);
+  static_assert(detail::kMaxQueriesPerTask % G == 0 && BK % NK == 0 && G % R == 0 && D % (CP * W) == 0);
 };
 
 // AVX512-BF16 variant (AttentionArgs::bf16_dot with bf16 K/V): Q is rounded to bf16 once per task and QKᵀ
@@ -220,7 +220,7 @@ template <class S, int D, class Sh = FlashShape<S, D>>
 void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t q0, int64_t q1) {
   using V = typename S::V;
   constexpr int W = Sh::W, GV = Sh::GV, G = Sh::G, BK = Sh::BK, NK = Sh::NK, R = Sh::R, CP = Sh::CP;
-  constexpr int QT = detail::kQueriesPerTask;
+  constexpr int QT = detail::kMaxQueriesPerTask;
   constexpr float kNegInf = -std::numeric_limits<float>::infinity();
   const int64_t nk = key_start[a.nseg];
   const int nqt = static_cast<int>(q1 - q0);

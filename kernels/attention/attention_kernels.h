@@ -1,5 +1,5 @@
-// Registry of the attention variants and the helpers they share. attention.cpp splits the work into fixed
-// tasks of (head, kQueriesPerTask queries) and runs each with the variant of the active ISA.
+// Registry of the attention variants and the helpers they share. attention.cpp splits the work into tasks of
+// (head, up to kMaxQueriesPerTask queries) and runs each with the variant of the active ISA.
 #pragma once
 
 #include <cstdint>
@@ -9,7 +9,9 @@
 
 namespace sure::kernels::detail {
 
-inline constexpr int kQueriesPerTask = 256;
+// Few, long query ranges: a task reads all of its head's keys and values once (from DRAM when the cache is
+// large), so one task per head and frame reads them once instead of once per 256 queries.
+inline constexpr int kMaxQueriesPerTask = 1024;
 
 // One task: queries [q0, q1) of head `head`. key_start[s] = first concatenated key index of segment s
 // (key_start[nseg] = total keys).
