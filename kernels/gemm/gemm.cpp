@@ -42,16 +42,21 @@ gd::MicroKernels micro_kernels(Isa isa) {
     case Isa::avx512:
       // Without AVX512-BF16 hardware the bf16 path falls back to the AVX2 widening kernel (and its MR).
       if (cpu_features().avx512_bf16)
-        return {14, gd::f32_gemm_14x32__avx512, gd::bf16_gemm_14x32__avx512bf16, gd::f32_pack_a_14__avx512,
-                gd::bf16_pack_a_14__avx512bf16};
-      return {14, gd::f32_gemm_14x32__avx512, nullptr, gd::f32_pack_a_14__avx512, nullptr};
+        return {14,
+                gd::f32_gemm_14x32__avx512,
+                gd::bf16_gemm_14x32__avx512bf16,
+                gd::f32_pack_a_14__avx512,
+                gd::bf16_pack_a_14__avx512bf16,
+                gd::f32_gemm_1x32__avx512};
+      return {14,      gd::f32_gemm_14x32__avx512, nullptr, gd::f32_pack_a_14__avx512,
+              nullptr, gd::f32_gemm_1x32__avx512};
 #endif
 #if defined(SURE_KERNELS_AVX2)
     case Isa::avx2:
-      return {6, gd::f32_gemm_6x32__avx2, gd::bf16_gemm_6x32__avx2, nullptr, nullptr};
+      return {6, gd::f32_gemm_6x32__avx2, gd::bf16_gemm_6x32__avx2, nullptr, nullptr, nullptr};
 #endif
     default:
-      return {4, gd::f32_gemm_4x32__scalar, gd::bf16_gemm_4x32__scalar, nullptr, nullptr};
+      return {4, gd::f32_gemm_4x32__scalar, gd::bf16_gemm_4x32__scalar, nullptr, nullptr, nullptr};
   }
 }
 
@@ -209,6 +214,8 @@ void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, i
   const int n_blocks = (w.panels() + kPanelsPerTask - 1) / kPanelsPerTask;
   constexpr int ldt = kPanelsPerTask * kNr;
   const uint64_t call = ++g_gemm_calls;
+  // A single row needs no packing: its packed one-row panel is the row itself.
+  const bool row_kernel = m == 1 && !bf16 && mk.f32_row;
 
   parallel_for(int64_t(m_blocks) * n_blocks, threads, [&](int64_t task) {
     const int mb = int(task / n_blocks), nb = int(task % n_blocks);
@@ -218,7 +225,7 @@ void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, i
     const int k_blocks = (kp + kc_max - 1) / kc_max;
     const size_t a_block = size_t(mc) * kc_max;  // floats per packed K block
     s.c.resize(size_t(mc) * ldt);
-    if (s.a_call != call || s.a_m0 != m0) {
+    if (!row_kernel && (s.a_call != call || s.a_m0 != m0)) {
       s.a.resize(a_block * k_blocks);
       for (int pc = 0; pc < kp; pc += kc_max) {
         const int kc = std::min(kc_max, kp - pc);
@@ -236,13 +243,14 @@ void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, i
     // micro-rows sweep it; partial sums live in the task's C buffer, so Y is written once, by the epilogue.
     for (int pc = 0; pc < kp; pc += kc_max) {
       const int kc = std::min(kc_max, kp - pc);
-      const float* a_pc = s.a.data() + a_block * (pc / kc_max);
+      const float* a_pc = row_kernel ? x + pc : s.a.data() + a_block * (pc / kc_max);
       for (int p = p0; p < p1; ++p) {
         float* ct = s.c.data() + (p - p0) * kNr;
         for (int r0 = 0; r0 < rows; r0 += mr) {
           if (!bf16) {
             const float* b = static_cast<const float*>(w.data()) + (int64_t(p) * kp + pc) * kNr;
-            mk.f32(kc, a_pc + int64_t(r0) * kc, b, ct + int64_t(r0) * ldt, ldt, pc > 0);
+            (row_kernel ? mk.f32_row : mk.f32)(kc, a_pc + int64_t(r0) * kc, b, ct + int64_t(r0) * ldt, ldt,
+                                               pc > 0);
           } else {
             const uint16_t* b = static_cast<const uint16_t*>(w.data()) + (int64_t(p) * kp + pc) * kNr;
             const uint32_t* a = reinterpret_cast<const uint32_t*>(a_pc) + int64_t(r0) * (kc / 2);

@@ -1,5 +1,6 @@
 // f32_gemm_14x32__avx512: 14 rows × 2 zmm columns = 28 accumulators, 2 panel loads and 14 broadcasts per k;
-// f32_pack_a_14__avx512: its A micro-panel packer.
+// f32_pack_a_14__avx512: its A micro-panel packer; f32_gemm_1x32__avx512: the one-row form (matrix-vector
+// products: the camera head's single token), the same per-element FMA chain as row 0 of the 14-row kernel.
 #include <immintrin.h>
 
 #include "kernels/gemm/gemm_kernels.h"
@@ -28,6 +29,23 @@ void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, float* ti
 
 // 16 columns at a time: 14 row loads, an in-register transpose, 16 stores of 14 floats; the k % 16 tail
 // element by element.
+void f32_gemm_1x32__avx512(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+                           bool accumulate) {
+  (void)ldt;
+  __m512 c0 = _mm512_setzero_ps(), c1 = _mm512_setzero_ps();
+  for (int64_t p = 0; p < k; ++p, b += 32) {
+    const __m512 ar = _mm512_set1_ps(a[p]);
+    c0 = _mm512_fmadd_ps(ar, _mm512_load_ps(b), c0);
+    c1 = _mm512_fmadd_ps(ar, _mm512_load_ps(b + 16), c1);
+  }
+  if (accumulate) {
+    c0 = _mm512_add_ps(c0, _mm512_load_ps(tile));
+    c1 = _mm512_add_ps(c1, _mm512_load_ps(tile + 16));
+  }
+  _mm512_store_ps(tile, c0);
+  _mm512_store_ps(tile + 16, c1);
+}
+
 void f32_pack_a_14__avx512(const float* x, int64_t ldx, int rows, int64_t k, float* out) {
   int64_t p = 0;
   for (; p + 16 <= k; p += 16) {

@@ -34,6 +34,7 @@ struct MicroKernels {
   Bf16Kernel bf16;
   F32PackA pack_f32;  // null: the generic packers
   Bf16PackA pack_bf16;
+  F32Kernel f32_row;  // one-row f32 kernel for m == 1 (a = the row itself), or null
 };
 
 void f32_gemm_4x32__scalar(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
@@ -50,6 +51,8 @@ void bf16_gemm_6x32__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, 
 #if defined(SURE_KERNELS_AVX512)
 void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
                             bool accumulate);
+void f32_gemm_1x32__avx512(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+                           bool accumulate);
 void f32_pack_a_14__avx512(const float* x, int64_t ldx, int rows, int64_t k, float* a);
 void bf16_gemm_14x32__avx512bf16(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile,
                                  int64_t ldt, bool accumulate);
