@@ -20,11 +20,14 @@ Status KvCache::init(const KvCacheLimits& l) {
   mem_k_.clear();
   mem_v_.clear();
   for (int i = 0; i < stored_layers(); ++i) {
-    // new[] without value-initialisation: the pages are only touched when a frame is written.
-    k_.emplace_back(new uint8_t[slots() * frame_bytes]);
-    v_.emplace_back(new uint8_t[slots() * frame_bytes]);
-    mem_k_.emplace_back(new uint8_t[mem_bytes]);
-    mem_v_.emplace_back(new uint8_t[mem_bytes]);
+    // Uninitialised (the pages are only touched when a frame is written), on 2 MiB pages where possible.
+    k_.push_back(kernels::make_huge_buffer<uint8_t>(slots() * frame_bytes));
+    v_.push_back(kernels::make_huge_buffer<uint8_t>(slots() * frame_bytes));
+    mem_k_.push_back(kernels::make_huge_buffer<uint8_t>(mem_bytes));
+    mem_v_.push_back(kernels::make_huge_buffer<uint8_t>(mem_bytes));
+    if (!k_.back() || !v_.back() || !mem_k_.back() || !mem_v_.back())
+      return Status::Error(strformat("kv cache: out of memory (%lld bytes per layer)",
+                                     static_cast<long long>(2 * (slots() * frame_bytes + mem_bytes))));
   }
   reset();
   return Status::Ok();
@@ -84,7 +87,7 @@ Status KvCache::begin_step(int frames, bool keep, Step* st) {
   return Status::Ok();
 }
 
-const uint8_t* KvCache::slot_ptr(const std::unique_ptr<uint8_t[]>& base, int slot) const {
+const uint8_t* KvCache::slot_ptr(const kernels::HugeBuffer<uint8_t>& base, int slot) const {
   return base.get() + static_cast<int64_t>(slot) * limits_.tokens_per_frame * limits_.dim * elem();
 }
 

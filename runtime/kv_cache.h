@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "kernels/attention/attention.h"
+#include "kernels/huge_pages.h"
 #include "runtime/status.h"
 
 namespace sure {
@@ -67,19 +68,19 @@ class KvCache {
   int64_t bytes_in_use() const;  // held by the frames currently cached
 
  private:
-  const uint8_t* slot_ptr(const std::unique_ptr<uint8_t[]>& base, int slot) const;
+  const uint8_t* slot_ptr(const kernels::HugeBuffer<uint8_t>& base, int slot) const;
   int64_t elem() const { return limits_.type == kernels::KvType::bf16 ? 2 : 4; }
   int slots() const { return limits_.anchors + limits_.window + 1; }
   int store_index(int layer) const { return limits_.share_layers ? 0 : layer; }
   int stored_layers() const { return limits_.share_layers ? 1 : limits_.layers; }
 
   KvCacheLimits limits_;
-  int memory_capacity_ = 0;                                // trajectory frames per layer
-  std::vector<std::unique_ptr<uint8_t[]>> k_, v_;          // [layer] slots × P × dim
-  std::vector<std::unique_ptr<uint8_t[]>> mem_k_, mem_v_;  // [layer] capacity × special × dim
-  int anchors_ = 0;                                        // anchor frames cached (slots 0 .. anchors_−1)
-  std::vector<int> window_;                                // window slots, oldest first
-  std::vector<int> free_;                                  // free window slots
+  int memory_capacity_ = 0;                                  // trajectory frames per layer
+  std::vector<kernels::HugeBuffer<uint8_t>> k_, v_;          // [layer] slots × P × dim
+  std::vector<kernels::HugeBuffer<uint8_t>> mem_k_, mem_v_;  // [layer] capacity × special × dim
+  int anchors_ = 0;                                          // anchor frames cached (slots 0 .. anchors_−1)
+  std::vector<int> window_;                                  // window slots, oldest first
+  std::vector<int> free_;                                    // free window slots
   int memory_frames_ = 0;
   int cached_ = 0;
 };

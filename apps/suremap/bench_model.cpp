@@ -73,15 +73,14 @@ int run(int argc, char** argv) {
         "usage: suremap bench model --model M.surew [--frames F] [--width 518] [--height 294]\n"
         "                           [--scale-frames 8] [--window 8] [--keyframe-interval 1]\n"
         "                           [--precision fp32|bf16] [--threads 2] [--profile] [--json]\n"
-        "  Streams F synthetic frames (default n + k + 2, so the cache reaches its steady state) and prints "
-        "per\n"
-        "  frame: seconds, GFLOP counted by the kernels (every GEMM, convolution and attention), GFLOP/s and "
-        "the\n"
-        "  fraction of the fp32 FMA peak measured in this run at that thread count; then the steady-state "
-        "summary, the\n"
-        "  KV-cache bytes, the session's reserved bytes and the peak RSS. Make a full-size random model "
-        "with\n"
-        "  `surew random full.surew` (official architecture).\n"
+        "  Streams F synthetic frames (default n + (k + 1)·N + 2: two frames after every cache slot has\n"
+        "  been written once) and prints per frame: seconds, GFLOP counted by the kernels (every GEMM,\n"
+        "  convolution and attention), GFLOP/s and the fraction of the fp32 FMA peak measured in this run "
+        "at\n"
+        "  that thread count; then the steady-state summary, the KV-cache bytes, the session's reserved "
+        "bytes\n"
+        "  and the peak RSS. Make a full-size random model with `surew random full.surew` (official\n"
+        "  architecture).\n"
         "  --profile  also time every kernel call and print, for the median steady frame, each operator's\n"
         "             calls, milliseconds, share of the frame, GFLOP and GFLOP/s; the rest of the frame is\n"
         "             the runtime's own code (copies, cache bookkeeping, small heads) and waiting.\n");
@@ -94,7 +93,10 @@ int run(int argc, char** argv) {
   opt.window = std::stoi(args.get("window", "8"));
   opt.keyframe_interval = std::stoi(args.get("keyframe-interval", "1"));
   opt.threads = std::stoi(args.get("threads", "2"));
-  const int frames = std::stoi(args.get("frames", std::to_string(opt.scale_frames + opt.window + 2)));
+  // Steady state: every cache slot written once (the n anchors, then k + 1 window slots in turn, one per
+  // keyframe), so later frames neither grow the cache nor touch fresh pages.
+  const int steady_from = opt.scale_frames + (opt.window + 1) * opt.keyframe_interval;
+  const int frames = std::stoi(args.get("frames", std::to_string(steady_from + 2)));
   Precision precision;
   if (!parse_precision(args.get("precision", "fp32"), &precision)) {
     std::fprintf(stderr, "suremap bench model: --precision must be fp32 or bf16\n");
@@ -152,10 +154,10 @@ int run(int argc, char** argv) {
                   session->kv_cache_bytes_in_use() / 1048576.0);
     std::fflush(stdout);
   }
-  // Steady state: the frames after the cache filled (n + k cached), or else the last frame streamed.
+  // Steady-state frames (from steady_from), or else the last frame streamed.
   std::vector<Step> steady;
   for (const Step& s : steps)
-    if (s.frame >= opt.scale_frames + opt.window) steady.push_back(s);
+    if (s.frame >= steady_from) steady.push_back(s);
   if (steady.empty() && !steps.empty()) steady.push_back(steps.back());
   std::sort(steady.begin(), steady.end(), [](const Step& a, const Step& b) { return a.seconds < b.seconds; });
   const Step med = steady.empty() ? Step{-1, 0, 0, {}} : steady[steady.size() / 2];

@@ -12,6 +12,7 @@
 #include "kernels/cpu.h"
 #include "kernels/flops.h"
 #include "kernels/gemm/gemm_kernels.h"
+#include "kernels/huge_pages.h"
 #include "kernels/parallel.h"
 #include "kernels/profile/profile.h"
 
@@ -147,7 +148,7 @@ void store_block(float* c, int64_t ldc, int rows, int cols, int n0, float* y, in
 }  // namespace
 
 void PackedMatrix::Free::operator()(void* p) const {
-  std::free(p);
+  huge_free(p);
 }
 
 PackedMatrix PackedMatrix::allocate(int n, int k, WType type) {
@@ -158,7 +159,7 @@ PackedMatrix PackedMatrix::allocate(int n, int k, WType type) {
   const int64_t elem = type == WType::bf16 ? 2 : 4;
   pm.bytes_ = int64_t(pm.panels()) * kNr * pm.k_padded() * elem;
   const int64_t rounded = (std::max<int64_t>(pm.bytes_, 64) + 63) / 64 * 64;
-  pm.data_.reset(std::aligned_alloc(64, rounded));
+  pm.data_.reset(huge_alloc(rounded));  // 2 MiB pages for the large matrices
   std::memset(pm.data_.get(), 0, rounded);
   return pm;
 }

@@ -1,0 +1,24 @@
+#include "kernels/huge_pages.h"
+
+#include <sys/mman.h>
+
+#include <cstdlib>
+
+namespace sure::kernels {
+
+void* huge_alloc(size_t bytes) {
+  constexpr size_t kHuge = size_t{2} << 20;
+  if (bytes < kHuge) return std::aligned_alloc(64, (bytes + 63) / 64 * 64 + (bytes == 0 ? 64 : 0));
+  const size_t rounded = (bytes + kHuge - 1) / kHuge * kHuge;
+  void* p = std::aligned_alloc(kHuge, rounded);
+#if defined(MADV_HUGEPAGE)
+  if (p) madvise(p, rounded, MADV_HUGEPAGE);  // advisory: without THP the pages stay 4 KiB
+#endif
+  return p;
+}
+
+void huge_free(void* p) {
+  std::free(p);
+}
+
+}  // namespace sure::kernels
