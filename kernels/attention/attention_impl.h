@@ -53,7 +53,9 @@ struct FlashShape {
 };
 
 // AVX512-BF16 variant (AttentionArgs::bf16_dot with bf16 K/V): Q is rounded to bf16 once per task and QKᵀ
-// runs on vdpbf16ps, two dims per instruction, straight from the bf16 key rows; V is widened as usual.
+// runs on vdpbf16ps, two dims per instruction, straight from the bf16 key rows. PV runs on vdpbf16ps too, two
+// keys per instruction: the probabilities are rounded to bf16 pairs (as FlashAttention does before its PV
+// product; the running sums stay fp32) and the value rows are gathered pair-interleaved.
 template <class S, int D>
 struct FlashShapeBf16Dot : FlashShape<S, D> {
   static constexpr bool kBf16Dot = true;
@@ -63,6 +65,10 @@ struct FlashShapeBf16Dot : FlashShape<S, D> {
 // (element 2p in the low half). Defined only where AVX512-BF16 is enabled (attention_avx512bf16.cpp).
 template <class S, int D, int NK, int GV>
 void qk_tile_bf16(const uint32_t* qt16, const uint16_t* kb16, float* st, float qscale);
+template <int G>
+void pair_probs_bf16(const float* st, int npairs, uint32_t* pp);
+template <int D, int G, int R, int CP>
+void pv_tile_bf16(const uint32_t* pp, int npairs, const uint32_t* vp, int c0, const float* alpha, float* o);
 
 #if defined(__AVX512BF16__)
 template <class S, int D, int NK, int GV>
@@ -92,6 +98,49 @@ inline void qk_tile_bf16(const uint32_t* qt16, const uint16_t* kb16, float* st, 
   for (int k = 0; k < NK; ++k)
 #pragma GCC unroll 2
     for (int v = 0; v < GV; ++v) _mm512_storeu_ps(st + k * G + v * W, _mm512_mul_ps(acc[k][v], sc));
+}
+
+// pp[q·G + i] = bf16(st[2q·G + i]) | bf16(st[(2q+1)·G + i]) << 16 for q < npairs, i < G.
+template <int G>
+inline void pair_probs_bf16(const float* st, int npairs, uint32_t* pp) {
+  for (int q = 0; q < npairs; ++q)
+#pragma GCC unroll 2
+    for (int v = 0; v < G / 16; ++v) {
+      const __m256i lo = (__m256i)_mm512_cvtneps_pbh(_mm512_loadu_ps(st + 2 * q * G + v * 16));
+      const __m256i hi = (__m256i)_mm512_cvtneps_pbh(_mm512_loadu_ps(st + (2 * q + 1) * G + v * 16));
+      _mm512_storeu_si512(
+          pp + q * G + v * 16,
+          _mm512_or_si512(_mm512_cvtepu16_epi32(lo), _mm512_slli_epi32(_mm512_cvtepu16_epi32(hi), 16)));
+    }
+}
+
+// o[r][c0 .. c0 + CP·16) = alpha[r]·o[r][..] + Σ_{q < npairs} dot2(pp[q·G + r], vp[q·D + c0 ..]) for r < R;
+// vp holds the value rows 2q, 2q+1 interleaved per dim (element 2d = row 2q).
+template <int D, int G, int R, int CP>
+inline void pv_tile_bf16(const uint32_t* pp, int npairs, const uint32_t* vp, int c0, const float* alpha,
+                         float* o) {
+  __m512 acc[R][CP];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r) {
+    const __m512 al = _mm512_set1_ps(alpha[r]);
+#pragma GCC unroll 4
+    for (int c = 0; c < CP; ++c) acc[r][c] = _mm512_mul_ps(_mm512_loadu_ps(o + r * D + c0 + c * 16), al);
+  }
+  for (int q = 0; q < npairs; ++q) {
+    __m512bh v[CP];
+#pragma GCC unroll 4
+    for (int c = 0; c < CP; ++c) v[c] = (__m512bh)_mm512_loadu_si512(vp + q * D + c0 + c * 16);
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) {
+      const __m512bh p = (__m512bh)_mm512_set1_epi32(static_cast<int>(pp[q * G + r]));
+#pragma GCC unroll 4
+      for (int c = 0; c < CP; ++c) acc[r][c] = _mm512_dpbf16_ps(acc[r][c], p, v[c]);
+    }
+  }
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r)
+#pragma GCC unroll 4
+    for (int c = 0; c < CP; ++c) _mm512_storeu_ps(o + r * D + c0 + c * 16, acc[r][c]);
 }
 #endif  // __AVX512BF16__
 
@@ -171,10 +220,12 @@ inline void prefetch_kv(const AttentionArgs& a, const int64_t* key_start, int h,
 }
 
 // Copies bf16 key rows [j0, j0 + nb) of head h into kb16 (row stride D) and widens the value rows into vb;
-// rows nb .. npad are zeroed.
+// rows nb .. npad (even) are zeroed. The value rows go pair-interleaved into vp16: row i, dim d at
+// ((i / 2)·D + d)·2 + i % 2.
 template <int D>
 inline void gather_kv_bf16dot(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb,
-                              int npad, uint16_t* kb16, float* vb) {
+                              int npad, uint16_t* kb16, uint16_t* vp16) {
+  std::memset(vp16 + (nb & ~1) * D, 0, sizeof(uint16_t) * D * (npad - (nb & ~1)));
   int s = 0;
   for (int i = 0; i < nb; ++i) {
     const int64_t j = j0 + i;
@@ -183,10 +234,10 @@ inline void gather_kv_bf16dot(const AttentionArgs& a, const int64_t* key_start, 
     const int64_t off = (j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D;
     std::memcpy(kb16 + i * D, static_cast<const uint16_t*>(seg.k) + off, D * sizeof(uint16_t));
     const uint16_t* v16 = static_cast<const uint16_t*>(seg.v) + off;
-    for (int d = 0; d < D; ++d) vb[i * D + d] = detail::bf16_bits_to_f32(v16[d]);
+    uint16_t* dst = vp16 + (i / 2) * 2 * D + (i & 1);
+    for (int d = 0; d < D; ++d) dst[2 * d] = v16[d];
   }
   std::memset(kb16 + nb * D, 0, sizeof(uint16_t) * D * (npad - nb));
-  std::memset(vb + nb * D, 0, sizeof(float) * D * (npad - nb));
 }
 
 // Copies keys/values [j0, j0 + nb) of head h into kb/vb (fp32, row stride D); rows nb .. npad are zeroed.
@@ -227,7 +278,7 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
   const int ng = (nqt + G - 1) / G;
 
   thread_local std::vector<float> buf;
-  const size_t need = static_cast<size_t>(2 * BK * D + 2 * ng * G * D + BK * G + 2 * QT + G);
+  const size_t need = static_cast<size_t>(2 * BK * D + 2 * ng * G * D + BK * G + 2 * QT + G + BK * G / 2);
   if (buf.size() < need) buf.resize(need);
   float* kb = buf.data();
   float* vb = kb + BK * D;
@@ -237,6 +288,8 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
   float* m = st + BK * G;      // [QT] running max
   float* l = m + QT;           // [QT] running sum
   float* alpha = l + QT;       // [G]
+  // bf16-dot: the probability pairs of one group, [BK/2][G].
+  uint32_t* pp = reinterpret_cast<uint32_t*>(alpha + G);
 
   // Pack (scale·log2(e)·Q)ᵀ per group, so scores come out in base 2 and the softmax uses exp2; lanes past q1
   // are zero.
@@ -280,7 +333,8 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
     const int nb = static_cast<int>(std::min<int64_t>(BK, task_lim - j0));
     const int npad = (nb + NK - 1) / NK * NK;
     if constexpr (Sh::kBf16Dot)
-      gather_kv_bf16dot<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<uint16_t*>(kb), vb);
+      gather_kv_bf16dot<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<uint16_t*>(kb),
+                           reinterpret_cast<uint16_t*>(vb));
     else
       gather_kv<D>(a, key_start, h, j0, nb, npad, kb, vb);
     if (Sh::kPrefetch && j0 + BK < task_lim)
@@ -344,9 +398,18 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
         S::store(alpha + v * W, al);
       }
       float* og = o + g * G * D;
-      for (int r = 0; r < G; r += R)
-        for (int c0 = 0; c0 < D; c0 += CP * W)
-          pv_tile<S, D, G, R, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
+      if constexpr (Sh::kBf16Dot) {
+        static_assert(NK % 2 == 0, "key pairs: npad must be even");
+        pair_probs_bf16<G>(st, npad / 2, pp);
+        const uint32_t* vp = reinterpret_cast<const uint32_t*>(vb);
+        for (int r = 0; r < G; r += R)
+          for (int c0 = 0; c0 < D; c0 += CP * W)
+            pv_tile_bf16<D, G, R, CP>(pp + r, npad / 2, vp, c0, alpha + r, og + r * D);
+      } else {
+        for (int r = 0; r < G; r += R)
+          for (int c0 = 0; c0 < D; c0 += CP * W)
+            pv_tile<S, D, G, R, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
+      }
     }
   }
 

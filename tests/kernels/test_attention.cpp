@@ -3,6 +3,7 @@
 // masks, bf16).
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -273,8 +274,9 @@ TEST_CASE("attention: bf16_dot path (AVX512-BF16) against attention_reference") 
     std::printf("SKIP: AVX512-BF16 not available, bf16_dot path not tested\n");
     return;
   }
-  // With bf16-representable Q the only rounding the path adds is gone: it must meet the fp32 tolerance.
-  // With arbitrary Q the scores carry Q's bf16 rounding (2^-9 relative per term): a loose sanity bound.
+  // With bf16-representable Q the only rounding left is the probabilities' (2^-9 relative each, weights that
+  // sum to 1, normalised by the fp32 sum): |Δout| <= 2^-9·max|V| + fp32 error; bound 2^-8·max|V|. With
+  // arbitrary Q the scores also carry Q's rounding: a loose sanity bound.
   constexpr double kBf16DotTolAbs = 1e-2;
   IsaScope restore;
   sk::set_isa(sk::Isa::avx512);
@@ -294,9 +296,13 @@ TEST_CASE("attention: bf16_dot path (AVX512-BF16) against attention_reference") 
         sk::AttentionArgs a = p.args(got.data());
         a.bf16_dot = true;
         sk::attention(a, 2);
-        if (exact_q)
-          CHECK(worst(got, ref, kAttnTolAbs, kAttnTolRel) <= 1.0);
-        else {
+        if (exact_q) {
+          double vmax = 0;
+          for (const auto& seg : p.vf)
+            for (float v : seg) vmax = std::max(vmax, double(std::fabs(v)));
+          CHECK(worst(got, ref, std::ldexp(vmax, -8), 0) <= 1.0);
+          CHECK(worst(got, ref, kAttnTolAbs, kAttnTolRel) > 1.0);  // P was rounded: the bf16 PV ran
+        } else {
           CHECK(worst(got, ref, kBf16DotTolAbs, 0) <= 1.0);
           CHECK(worst(got, ref, 1e-7, 0) > 1.0);  // Q was rounded: proves the bf16_dot path ran
         }
