@@ -262,12 +262,12 @@ int64_t DptHead::flops(int ph, int pw) const {
 }
 
 Status DptHead::load(const WeightsFile& wf, std::string_view prefix, const Arch& arch, DptHead* out,
-                     DptMode mode) {
-  return load(tensor_fetch(wf), prefix, arch, out, mode);
+                     DptMode mode, WType type) {
+  return load(tensor_fetch(wf), prefix, arch, out, mode, type);
 }
 
 Status DptHead::load(const TensorFetch& fetch, std::string_view prefix, const Arch& arch, DptHead* out,
-                     DptMode mode) {
+                     DptMode mode, WType type) {
   auto w = std::make_unique<Weights>();
   DptConfig& c = w->cfg;
   c.mode = mode;
@@ -280,7 +280,7 @@ Status DptHead::load(const TensorFetch& fetch, std::string_view prefix, const Ar
     SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + name + ".weight", {cout, cin, k, k}, &a, &shape));
     if (has_bias) SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + name + ".bias", {shape[0]}, &bias));
     *dst = kernels::pack_conv2d(a.data(), has_bias ? bias.data() : nullptr, int(shape[0]), int(shape[1]), k,
-                                k, stride, pad, WType::f32);
+                                k, stride, pad, type);
     w->bytes += dst->w.bytes() + int64_t(dst->bias.size() * sizeof(float));
     return Status::Ok();
   };
@@ -296,7 +296,7 @@ Status DptHead::load(const TensorFetch& fetch, std::string_view prefix, const Ar
     SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".weight", {-1, c.dim_in, 1, 1}, &a, &shape));
     c.out_channels[k] = int(shape[0]);
     SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".bias", {shape[0]}, &w->proj_b[k]));
-    w->proj_w[k] = PackedMatrix::pack(a.data(), c.dim_in, c.out_channels[k], c.dim_in, WType::f32);
+    w->proj_w[k] = PackedMatrix::pack(a.data(), c.dim_in, c.out_channels[k], c.dim_in, type);
     w->bytes += w->proj_w[k].bytes() + int64_t(w->proj_b[k].size() * sizeof(float));
   }
   const auto& oc = c.out_channels;
@@ -306,7 +306,7 @@ Status DptHead::load(const TensorFetch& fetch, std::string_view prefix, const Ar
     SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".weight", {oc[k], oc[k], kk, kk}, &a));
     SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".bias", {oc[k]}, &bias));
     ConvTranspose2d& t = k == 0 ? w->resize0 : w->resize1;
-    t = kernels::pack_conv_transpose2d(a.data(), bias.data(), oc[k], oc[k], kk, WType::f32);
+    t = kernels::pack_conv_transpose2d(a.data(), bias.data(), oc[k], oc[k], kk, type);
     w->bytes += t.w.bytes() + int64_t(t.bias.size() * sizeof(float));
   }
   SURE_RETURN_IF_ERROR(conv("resize_layers.3", oc[3], oc[3], 3, true, 2, 1, &w->resize3));

@@ -28,6 +28,7 @@
 #include <memory>
 #include <string_view>
 
+#include "kernels/gemm/gemm.h"
 #include "runtime/status.h"
 #include "runtime/tensor_fetch.h"
 
@@ -82,11 +83,13 @@ class DptHead {
   // Loads "<prefix>norm.*", "<prefix>projects.{0..3}.*", "<prefix>resize_layers.{0,1,3}.*",
   // "<prefix>scratch.*" (prefix e.g. "depth_head." or "sigma_head.dpt."). Shapes determine DptConfig; in
   // depth mode they must agree with arch.dpt and 2·arch.embed_dim. Errors name the tensor.
+  // `type` is the precision of the packed projection and convolution weights (bf16: bf16 products with
+  // fp32 accumulation, like the official bf16 deployment's autocast convolutions).
   static Status load(const WeightsFile& wf, std::string_view prefix, const Arch& arch, DptHead* out,
-                     DptMode mode = DptMode::depth);
+                     DptMode mode = DptMode::depth, kernels::WType type = kernels::WType::f32);
   // The same from any named-tensor source (tests read golden safetensors files through this).
   static Status load(const TensorFetch& fetch, std::string_view prefix, const Arch& arch, DptHead* out,
-                     DptMode mode = DptMode::depth);
+                     DptMode mode = DptMode::depth, kernels::WType type = kernels::WType::f32);
 
   const DptConfig& config() const;
   bool loaded() const { return w_ != nullptr; }

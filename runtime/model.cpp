@@ -197,7 +197,9 @@ Status Model::load() {
   SURE_RETURN_IF_ERROR(ld.linear(h + "pose_branch.fc2", {9, D / 2}, WType::f32, &cam_.pose_fc2));
 
   // Heads.
-  SURE_RETURN_IF_ERROR(DptHead::load(file_, "depth_head.", a, &dpt_));
+  // bf16 mode: the depth head's convolutions in bf16 too (the official deployment runs the heads' weights in
+  // fp32 but under bf16 autocast, which computes convolutions in bf16); the camera head stays fp32.
+  SURE_RETURN_IF_ERROR(DptHead::load(file_, "depth_head.", a, &dpt_, DptMode::depth, agg_type));
   packed_bytes_ += dpt_.weight_bytes();
   if (FlowSigmaHead::present(file_)) {
     SURE_RETURN_IF_ERROR(FlowSigmaHead::load(file_, "sigma_head.", a, &sigma_));
