@@ -99,9 +99,7 @@ void put(const float* src, int64_t ld, int rows, int dim, kernels::KvType type, 
     return;
   }
   auto* d = reinterpret_cast<uint16_t*>(dst);
-  for (int r = 0; r < rows; ++r)
-    for (int i = 0; i < dim; ++i)
-      d[static_cast<int64_t>(r) * dim + i] = kernels::f32_to_bf16(src[r * ld + i]);
+  for (int r = 0; r < rows; ++r) kernels::f32_to_bf16_n(src + r * ld, d + static_cast<int64_t>(r) * dim, dim);
 }
 }  // namespace
 

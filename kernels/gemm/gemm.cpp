@@ -293,6 +293,15 @@ uint16_t f32_to_bf16(float v) {
   return static_cast<uint16_t>(u >> 16);
 }
 
+void f32_to_bf16_n(const float* x, uint16_t* y, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) {  // branch-free form of f32_to_bf16, so the loop vectorises
+    uint32_t u;
+    std::memcpy(&u, x + i, 4);
+    const uint32_t rounded = (u + 0x7fffu + ((u >> 16) & 1u)) >> 16;
+    y[i] = static_cast<uint16_t>((u & 0x7fffffffu) > 0x7f800000u ? (u >> 16) | 0x40u : rounded);
+  }
+}
+
 float bf16_to_f32(uint16_t v) {
   const uint32_t u = uint32_t(v) << 16;
   float f;

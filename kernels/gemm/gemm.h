@@ -77,6 +77,7 @@ void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const floa
 
 // fp32 -> bf16 with round-to-nearest-even (NaN stays NaN); bf16 -> fp32 exact.
 uint16_t f32_to_bf16(float v);
+void f32_to_bf16_n(const float* x, uint16_t* y, int64_t n);  // y[i] = f32_to_bf16(x[i]), vectorised
 float bf16_to_f32(uint16_t v);
 
 }  // namespace sure::kernels

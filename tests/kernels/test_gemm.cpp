@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -133,4 +134,19 @@ TEST_CASE("bf16 conversion rounds to nearest even and keeps NaN") {
   CHECK(f32_to_bf16(1.01171875f) == 0x3f82);
   CHECK(std::isnan(bf16_to_f32(f32_to_bf16(std::nanf("")))));
   CHECK(bf16_to_f32(f32_to_bf16(-2.5f)) == -2.5f);
+}
+
+TEST_CASE("bf16 array conversion equals the scalar one bit for bit") {
+  std::mt19937 rng(5);
+  std::vector<float> x = random_vec(1000, rng, 100.f);
+  x[0] = std::nanf("");
+  x[1] = -std::numeric_limits<float>::infinity();
+  x[2] = std::numeric_limits<float>::denorm_min();
+  x[3] = 1.00390625f;
+  x[4] = -0.0f;
+  x[5] = std::numeric_limits<float>::max();
+  std::vector<uint16_t> y(x.size() + 1, 0xdead);
+  f32_to_bf16_n(x.data(), y.data(), int64_t(x.size()));
+  for (size_t i = 0; i < x.size(); ++i) REQUIRE(y[i] == f32_to_bf16(x[i]));
+  CHECK(y.back() == 0xdead);  // writes exactly n values
 }
