@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <exception>
+#include <new>
 
 namespace sure::cli {
 namespace {
@@ -49,7 +51,16 @@ int dispatch(const char* program, int argc, char** argv) {
     for (const Command* c : cmds) std::fprintf(out, "  %-18s %s\n", c->name.c_str(), c->summary.c_str());
     return help ? 0 : 2;
   }
-  return best->fn(argc - 1 - best_words, argv + 1 + best_words);
+  // Last line of defence: an exception escaping a command (out of memory, above all) is one line and exit 1,
+  // not an abort.
+  try {
+    return best->fn(argc - 1 - best_words, argv + 1 + best_words);
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "%s %s: out of memory\n", program, best->name.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s %s: %s\n", program, best->name.c_str(), e.what());
+  }
+  return 1;
 }
 
 Args::Args(int argc, char** argv) {

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "apps/command.h"
+#include "apps/suremap/cli_util.h"
 #include "kernels/cpu.h"
 #include "kernels/flops.h"
 #include "kernels/peak/peak.h"
@@ -87,16 +88,27 @@ int run(int argc, char** argv) {
     return 0;
   }
   const std::string model_path = args.get("model");
-  const int width = std::stoi(args.get("width", "518")), height = std::stoi(args.get("height", "294"));
+  int width = 0, height = 0, frames = 0;
   SessionOptions opt;
-  opt.scale_frames = std::stoi(args.get("scale-frames", "8"));
-  opt.window = std::stoi(args.get("window", "8"));
-  opt.keyframe_interval = std::stoi(args.get("keyframe-interval", "1"));
-  opt.threads = std::stoi(args.get("threads", "2"));
+  const struct {
+    const char* flag;
+    const char* fallback;
+    long lo;
+    int* out;
+  } ints[] = {{"width", "518", 14, &width},
+              {"height", "294", 14, &height},
+              {"scale-frames", "8", 1, &opt.scale_frames},
+              {"window", "8", 1, &opt.window},
+              {"keyframe-interval", "1", 1, &opt.keyframe_interval},
+              {"threads", "2", 1, &opt.threads}};
+  for (const auto& f : ints)
+    if (!app::ParseInt(args.get(f.flag, f.fallback), f.lo, 1 << 24, f.out))
+      return app::UsageError("bench model", strformat("--%s must be an integer >= %ld", f.flag, f.lo));
   // Steady state: every cache slot written once (the n anchors, then k + 1 window slots in turn, one per
   // keyframe), so later frames neither grow the cache nor touch fresh pages.
   const int steady_from = opt.scale_frames + (opt.window + 1) * opt.keyframe_interval;
-  const int frames = std::stoi(args.get("frames", std::to_string(steady_from + 2)));
+  if (!app::ParseInt(args.get("frames", std::to_string(steady_from + 2)), 1, 1 << 24, &frames))
+    return app::UsageError("bench model", "--frames must be an integer >= 1");
   Precision precision;
   if (!parse_precision(args.get("precision", "fp32"), &precision)) {
     std::fprintf(stderr, "suremap bench model: --precision must be fp32 or bf16\n");

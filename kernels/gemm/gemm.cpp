@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <new>
 #include <vector>
 
 #include "kernels/activation/activation.h"
@@ -160,6 +161,7 @@ PackedMatrix PackedMatrix::allocate(int n, int k, WType type) {
   pm.bytes_ = int64_t(pm.panels()) * kNr * pm.k_padded() * elem;
   const int64_t rounded = (std::max<int64_t>(pm.bytes_, 64) + 63) / 64 * 64;
   pm.data_.reset(huge_alloc(rounded));  // 2 MiB pages for the large matrices
+  if (!pm.data_) throw std::bad_alloc();
   std::memset(pm.data_.get(), 0, rounded);
   return pm;
 }

@@ -1,11 +1,12 @@
 // suremap run end to end on the golden tiny LingBot-Map (random weights, with the tiny σ head merged): every
 // output kind is written and valid, a keyframe window runs, and the raw trajectory equals `suremap infer`'s
-// c2w for the same frames and streaming options.
+// c2w for the same frames and streaming options. Also: bench model's number flags fail cleanly.
 #include <doctest/doctest.h>
 #include <stb_image.h>
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -218,4 +219,19 @@ TEST_CASE("run: bad input gives one line and exit code 2") {
   const AppRun h = run_suremap("run --help", s);
   CHECK(h.exit_code == 0);
   CHECK(h.out.find("--uncertainty") != std::string::npos);
+}
+
+TEST_CASE("bench model: a malformed number is one line and exit code 2, not an abort") {
+  const fs::path s = tmp_dir("apps_run") / "bench_bad";
+  if (run_suremap("bench model --help", s).exit_code != 0) {
+    std::printf("SKIP: suremap built without the benchmarks (SURE_BENCH=OFF)\n");
+    return;
+  }
+  for (const char* flags : {"--width abc", "--threads 0", "--frames -3", "--window 1x"}) {
+    CAPTURE(flags);
+    const AppRun a = run_suremap(std::string("bench model --model /nonexistent.surew ") + flags, s);
+    CHECK(a.exit_code == 2);
+    CHECK(count_lines(a.err) == 1);
+    CHECK(a.err.find("must be an integer") != std::string::npos);
+  }
 }
