@@ -287,21 +287,22 @@ void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const floa
   }
 }
 
-uint16_t f32_to_bf16(float v) {
+namespace {
+// Round to nearest even; a NaN stays a (quiet) NaN. Branch-free, so loops over it vectorise.
+inline uint16_t round_to_bf16(float v) {
   uint32_t u;
   std::memcpy(&u, &v, 4);
-  if ((u & 0x7fffffffu) > 0x7f800000u) return static_cast<uint16_t>((u >> 16) | 0x40);  // quiet NaN
-  u += 0x7fffu + ((u >> 16) & 1u);
-  return static_cast<uint16_t>(u >> 16);
+  const uint32_t rounded = (u + 0x7fffu + ((u >> 16) & 1u)) >> 16;
+  return static_cast<uint16_t>((u & 0x7fffffffu) > 0x7f800000u ? (u >> 16) | 0x40u : rounded);
+}
+}  // namespace
+
+uint16_t f32_to_bf16(float v) {
+  return round_to_bf16(v);
 }
 
 void f32_to_bf16_n(const float* x, uint16_t* y, int64_t n) {
-  for (int64_t i = 0; i < n; ++i) {  // branch-free form of f32_to_bf16, so the loop vectorises
-    uint32_t u;
-    std::memcpy(&u, x + i, 4);
-    const uint32_t rounded = (u + 0x7fffu + ((u >> 16) & 1u)) >> 16;
-    y[i] = static_cast<uint16_t>((u & 0x7fffffffu) > 0x7f800000u ? (u >> 16) | 0x40u : rounded);
-  }
+  for (int64_t i = 0; i < n; ++i) y[i] = round_to_bf16(x[i]);
 }
 
 float bf16_to_f32(uint16_t v) {
