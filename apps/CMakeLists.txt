@@ -5,7 +5,7 @@ if(NOT SURE_BENCH)
 endif()
 file(GLOB SURE_SUREW_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/surew/*.cpp)
 add_library(sure_cli STATIC command.cpp)
-target_link_libraries(sure_cli PUBLIC sure_flags)
+target_link_libraries(sure_cli PUBLIC sure_flags sure_kernels)
 
 add_executable(suremap ${SURE_SUREMAP_SOURCES})
 target_link_libraries(suremap PRIVATE sure_cli sure_runtime sure_core sure_kernels)

@@ -2,8 +2,13 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
+#include <fstream>
 #include <new>
+#include <sstream>
+
+#include "kernels/tuning.h"
 
 namespace sure::cli {
 namespace {
@@ -11,6 +16,21 @@ namespace {
 std::vector<const Command*>& registry() {
   static std::vector<const Command*> commands;
   return commands;
+}
+
+// SURE_TUNING=FILE (kernels/tuning.h): applied before any command runs; "" when unset or applied, else the
+// one-line error.
+std::string apply_tuning_env() {
+  const char* path = std::getenv("SURE_TUNING");
+  if (!path || !*path) return "";
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return std::string("SURE_TUNING=") + path + ": cannot read the file";
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (text.str().size() > (1 << 20)) return std::string("SURE_TUNING=") + path + ": larger than 1 MiB";
+  std::string error;
+  if (!kernels::apply_tuning(text.str(), &error)) return std::string("SURE_TUNING=") + path + ": " + error;
+  return "";
 }
 
 }  // namespace
@@ -50,6 +70,10 @@ int dispatch(const char* program, int argc, char** argv) {
                  program);
     for (const Command* c : cmds) std::fprintf(out, "  %-18s %s\n", c->name.c_str(), c->summary.c_str());
     return help ? 0 : 2;
+  }
+  if (std::string err = apply_tuning_env(); !err.empty()) {
+    std::fprintf(stderr, "%s: %s\n", program, err.c_str());
+    return 2;
   }
   // Last line of defence: an exception escaping a command (out of memory, above all) is one line and exit 1,
   // not an abort.

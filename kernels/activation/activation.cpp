@@ -1,24 +1,29 @@
 #include "kernels/activation/activation.h"
 
 #include "kernels/activation/activation_kernels.h"
-#include "kernels/cpu.h"
 
 namespace sure::kernels {
+namespace {
+
+constexpr FnVariant<ActivationFn> kVariants[] = {
+#if defined(SURE_KERNELS_AVX512)
+    {{"f32_activation__avx512", Isa::avx512}, detail::activate__avx512},
+#endif
+#if defined(SURE_KERNELS_AVX2)
+    {{"f32_activation__avx2", Isa::avx2}, detail::activate__avx2},
+#endif
+    {{"f32_activation__scalar", Isa::scalar}, activate_reference},
+};
+
+}  // namespace
+
+std::span<const FnVariant<ActivationFn>> activation_variants() {
+  return kVariants;
+}
 
 void activate(Act act, float* x, int64_t n) {
   if (act == Act::none || n <= 0) return;
-  switch (active_isa()) {
-#if defined(SURE_KERNELS_AVX512)
-    case Isa::avx512:
-      return detail::activate__avx512(act, x, n);
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    case Isa::avx2:
-      return detail::activate__avx2(act, x, n);
-#endif
-    default:
-      return activate_reference(act, x, n);
-  }
+  select_fn(activation_variants())(act, x, n);
 }
 
 }  // namespace sure::kernels

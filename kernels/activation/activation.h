@@ -9,7 +9,7 @@
 
 namespace sure::kernels {
 
-void activate(Act act, float* x, int64_t n);            // dispatched on active_isa()
+void activate(Act act, float* x, int64_t n);            // the selected variant (activation_kernels.h)
 void activate_reference(Act act, float* x, int64_t n);  // scalar reference (std::erf, std::exp)
 
 }  // namespace sure::kernels

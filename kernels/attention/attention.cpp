@@ -6,7 +6,6 @@
 #include <vector>
 
 #include "kernels/attention/attention_kernels.h"
-#include "kernels/cpu.h"
 #include "kernels/flops.h"
 #include "kernels/parallel.h"
 #include "kernels/profile/profile.h"
@@ -38,7 +37,35 @@ void check_args(const AttentionArgs& a) {
   if (a.mask && a.mask->dense) require(a.mask->ld >= nk, "dense mask ld must be >= the total key count");
 }
 
+bool fast_head_dim(const AttentionArgs& a) {
+  return detail::attention_fast_head_dim(a.head_dim);
+}
+bool bf16_dot_call(const AttentionArgs& a) {
+  return a.bf16_dot && a.kv_type == KvType::bf16 && (a.head_dim == 64 || a.head_dim == 128);
+}
+bool any_call(const AttentionArgs&) {
+  return true;
+}
+
+constexpr AttentionVariant kVariants[] = {
+#if defined(SURE_KERNELS_AVX512)
+    {{"attention_bf16dot__avx512bf16", Isa::avx512, Feature::avx512_bf16},
+     detail::attention_task__avx512bf16,
+     bf16_dot_call,
+     true},
+    {{"attention_flash__avx512", Isa::avx512}, detail::attention_task__avx512, fast_head_dim, false},
+#endif
+#if defined(SURE_KERNELS_AVX2)
+    {{"attention_flash__avx2", Isa::avx2}, detail::attention_task__avx2, fast_head_dim, false},
+#endif
+    {{"attention__scalar", Isa::scalar}, nullptr, any_call, false},
+};
+
 }  // namespace
+
+std::span<const AttentionVariant> attention_variants() {
+  return kVariants;
+}
 
 void attention(const AttentionArgs& a, int threads) {
   ScopedOp timed(Op::attention);
@@ -47,28 +74,10 @@ void attention(const AttentionArgs& a, int threads) {
   int64_t nk = 0;
   for (int i = 0; i < a.nseg; ++i) nk += a.segments[i].tokens;
   count_flops(4.0 * double(a.nq) * double(nk) * a.head_dim * a.heads);
-  detail::AttentionTaskFn fn = nullptr;
-  if (detail::attention_fast_head_dim(a.head_dim)) {
-    switch (active_isa()) {
-#if defined(SURE_KERNELS_AVX512)
-      case Isa::avx512:
-        fn = detail::attention_task__avx512;
-        break;
-#endif
-#if defined(SURE_KERNELS_AVX2)
-      case Isa::avx2:
-        fn = detail::attention_task__avx2;
-        break;
-#endif
-      default:
-        break;
-    }
-  }
-#if defined(SURE_KERNELS_AVX512)
-  if (a.bf16_dot && a.kv_type == KvType::bf16 && bf16_native() && (a.head_dim == 64 || a.head_dim == 128))
-    fn = detail::attention_task__avx512bf16;
-#endif
-  if (!fn) return attention_reference(a);
+  const AttentionVariant* v =
+      select_variant(attention_variants(), [&](const AttentionVariant& c) { return c.accepts(a); });
+  if (!v->task) return attention_reference(a);
+  const detail::AttentionTaskFn fn = v->task;
   std::vector<int64_t> key_start(a.nseg + 1, 0);
   for (int s = 0; s < a.nseg; ++s) key_start[s + 1] = key_start[s] + a.segments[s].tokens;
   // Query ranges per head: as few as fit kMaxQueriesPerTask, but enough tasks for every thread twice; sizes

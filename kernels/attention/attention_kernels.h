@@ -1,11 +1,13 @@
-// Registry of the attention variants and the helpers they share. attention.cpp splits the work into tasks of
-// (head, up to kMaxQueriesPerTask queries) and runs each with the variant of the active ISA.
+// The attention variant table and the helpers the variants share. attention.cpp splits the work into tasks
+// of (head, up to kMaxQueriesPerTask queries) and runs each with the selected variant (kernels/registry.h).
 #pragma once
 
 #include <cstdint>
 #include <cstring>
+#include <span>
 
 #include "kernels/attention/attention.h"
+#include "kernels/registry.h"
 
 namespace sure::kernels::detail {
 
@@ -29,6 +31,24 @@ void attention_task__avx512bf16(const AttentionArgs& a, const int64_t* key_start
 inline bool attention_fast_head_dim(int d) {
   return d == 32 || d == 64 || d == 96 || d == 128 || d == 256;
 }
+
+}  // namespace sure::kernels::detail
+
+namespace sure::kernels {
+
+struct AttentionVariant {
+  VariantInfo info;
+  detail::AttentionTaskFn task;  // null: attention_reference runs the whole call
+  bool (*accepts)(const AttentionArgs&);
+  bool bf16_dot;  // computes QKᵀ and PV in bf16 (the AttentionArgs::bf16_dot trade)
+};
+
+// Every attention variant, best first, the reference last (it accepts every call).
+std::span<const AttentionVariant> attention_variants();
+
+}  // namespace sure::kernels
+
+namespace sure::kernels::detail {
 
 // Keys [0, key_limit(q)) may be visible to query q under the block-causal part of the mask (all keys without
 // it).

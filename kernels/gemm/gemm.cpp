@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <new>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "kernels/activation/activation.h"
@@ -16,16 +18,11 @@
 #include "kernels/huge_pages.h"
 #include "kernels/parallel.h"
 #include "kernels/profile/profile.h"
+#include "kernels/tuning.h"
 
 namespace sure::kernels {
 namespace gd = gemm_detail;
 namespace {
-
-constexpr int kPanelsPerTask = 8;       // N block = 8 panels = 256 columns
-constexpr int kMicroPanelsPerTask = 8;  // M block = 8 micro-panels (112 rows at MR = 14)
-constexpr int kKcF32 = 512;             // K block: 512 × 32 floats per panel slice (64 KiB, L2); measured
-                                        // 0.88–0.94 → 1.01–1.02× OpenBLAS at K = 2048 vs kc = 256
-constexpr int kKcBf16 = 512;            // 512 × 32 bf16 = 32 KiB per panel slice
 
 template <class T>
 struct AlignedAlloc {
@@ -38,29 +35,84 @@ struct AlignedAlloc {
   bool operator==(const AlignedAlloc&) const { return true; }
 };
 
-gd::MicroKernels micro_kernels(Isa isa) {
-  switch (isa) {
+// The one list of GEMM variants, best first per weight type. Default blockings are the measured best of
+// each ISA (`suremap bench kernels --sweep`): AVX-512 on AMD Zen 5, AVX2 on AMD Zen 3.
+constexpr GemmVariant kVariants[] = {
 #if defined(SURE_KERNELS_AVX512)
-    case Isa::avx512:
-      // Without AVX512-BF16 hardware the bf16 path falls back to the AVX2 widening kernel (and its MR).
-      if (cpu_features().avx512_bf16)
-        return {14,
-                gd::f32_gemm_14x32__avx512,
-                gd::bf16_gemm_14x32__avx512bf16,
-                gd::f32_pack_a_14__avx512,
-                gd::bf16_pack_a_14__avx512bf16,
-                gd::f32_gemm_1x32__avx512};
-      return {14,      gd::f32_gemm_14x32__avx512, nullptr, gd::f32_pack_a_14__avx512,
-              nullptr, gd::f32_gemm_1x32__avx512};
+    {{"f32_gemm_14x32__avx512", Isa::avx512},
+     WType::f32,
+     14,
+     32,
+     32,
+     gd::f32_gemm_14x32__avx512,
+     nullptr,
+     gd::f32_pack_a_14__avx512,
+     nullptr,
+     gd::f32_gemm_1x32__avx512,
+     {512, 112, 256}},
 #endif
 #if defined(SURE_KERNELS_AVX2)
-    case Isa::avx2:
-      return {6, gd::f32_gemm_6x32__avx2, gd::bf16_gemm_6x32__avx2, nullptr, nullptr, nullptr};
+    {{"f32_gemm_6x16__avx2", Isa::avx2},
+     WType::f32,
+     6,
+     16,
+     16,
+     gd::f32_gemm_6x16__avx2,
+     nullptr,
+     nullptr,
+     nullptr,
+     nullptr,
+     {512, 396, 256}},
 #endif
-    default:
-      return {4, gd::f32_gemm_4x32__scalar, gd::bf16_gemm_4x32__scalar, nullptr, nullptr, nullptr};
-  }
-}
+    {{"f32_gemm_4x16__scalar", Isa::scalar},
+     WType::f32,
+     4,
+     16,
+     16,
+     gd::f32_gemm_4x16__scalar,
+     nullptr,
+     nullptr,
+     nullptr,
+     nullptr,
+     {512, 32, 256}},
+#if defined(SURE_KERNELS_AVX512)
+    {{"bf16_gemm_14x32__avx512bf16", Isa::avx512, Feature::avx512_bf16},
+     WType::bf16,
+     14,
+     32,
+     32,
+     nullptr,
+     gd::bf16_gemm_14x32__avx512bf16,
+     nullptr,
+     gd::bf16_pack_a_14__avx512bf16,
+     nullptr,
+     {512, 112, 256}},
+#endif
+#if defined(SURE_KERNELS_AVX2)
+    {{"bf16_gemm_6x16__avx2", Isa::avx2},
+     WType::bf16,
+     6,
+     16,
+     16,
+     nullptr,
+     gd::bf16_gemm_6x16__avx2,
+     nullptr,
+     nullptr,
+     nullptr,
+     {512, 396, 256}},
+#endif
+    {{"bf16_gemm_4x16__scalar", Isa::scalar},
+     WType::bf16,
+     4,
+     16,
+     16,
+     nullptr,
+     gd::bf16_gemm_4x16__scalar,
+     nullptr,
+     nullptr,
+     nullptr,
+     {512, 32, 256}},
+};
 
 // Per-thread scratch: the packed A block (all of K) and the task's C accumulator; grows to the largest task
 // once, then reused. A thread's consecutive tasks of one gemm call usually share their M block (the static
@@ -78,14 +130,14 @@ Scratch& scratch() {
 }
 
 // Packs rows [m0, m0+rows) of X (k columns) into ceil(rows/mr) micro-panels a[p*mr + r], zero-padding
-// missing rows: with the ISA's panel packer when it has one, else row by row (contiguous reads; the strided
-// writes stay in L1).
-void pack_a_f32(const gd::MicroKernels& mk, const float* x, int64_t ldx, int rows, int k, float* out) {
-  const int mr = mk.mr;
+// missing rows: with the variant's panel packer when it has one, else row by row (contiguous reads; the
+// strided writes stay in L1).
+void pack_a_f32(const GemmVariant& v, const float* x, int64_t ldx, int rows, int k, float* out) {
+  const int mr = v.mr;
   for (int r0 = 0; r0 < rows; r0 += mr) {
     const int nr = std::min(mr, rows - r0);
-    if (mk.pack_f32) {
-      mk.pack_f32(x + r0 * ldx, ldx, nr, k, out);
+    if (v.pack_f32) {
+      v.pack_f32(x + r0 * ldx, ldx, nr, k, out);
     } else {
       for (int r = 0; r < nr; ++r) {
         const float* src = x + (r0 + r) * ldx;
@@ -99,15 +151,15 @@ void pack_a_f32(const gd::MicroKernels& mk, const float* x, int64_t ldx, int row
 }
 
 // The bf16 pairs a[q*mr + r] = (x[r][2q], x[r][2q+1]); kvalid columns are real, the rest of the (even) kc
-// are zero padding. ISA packer when there is one, else row by row.
-void pack_a_bf16(const gd::MicroKernels& mk, const float* x, int64_t ldx, int rows, int kvalid, int kc,
+// are zero padding. The variant's packer when it has one, else row by row.
+void pack_a_bf16(const GemmVariant& v, const float* x, int64_t ldx, int rows, int kvalid, int kc,
                  uint32_t* out) {
-  const int mr = mk.mr;
+  const int mr = v.mr;
   const int64_t kp = kc / 2;
   for (int r0 = 0; r0 < rows; r0 += mr) {
     const int nr = std::min(mr, rows - r0);
-    if (mk.pack_bf16) {
-      mk.pack_bf16(x + r0 * ldx, ldx, nr, kvalid, kp, out);
+    if (v.pack_bf16) {
+      v.pack_bf16(x + r0 * ldx, ldx, nr, kvalid, kp, out);
     } else {
       for (int r = 0; r < nr; ++r) {
         const float* row = x + (r0 + r) * ldx;
@@ -146,19 +198,90 @@ void store_block(float* c, int64_t ldc, int rows, int cols, int n0, float* y, in
   }
 }
 
+// One call's fixed facts, shared by its tasks.
+struct Call {
+  const GemmVariant& v;
+  GemmBlocking b;
+  int m;
+  const float* x;
+  int64_t ldx;
+  const PackedMatrix& w;
+  bool row_kernel;  // m == 1 with a one-row kernel: A needs no packing, its panel is the row itself
+  uint64_t id;
+  bool bf16() const { return w.type() == WType::bf16; }
+  size_t a_block() const { return size_t(b.mc) * b.kc; }  // floats (or bf16 pairs) per packed K block
+};
+
+// Packs the task's A block (rows [m0, m0 + rows), all of K) into s.a unless it is there already.
+void pack_a_block(const Call& c, int m0, int rows, Scratch& s) {
+  if (c.row_kernel || (s.a_call == c.id && s.a_m0 == m0)) return;
+  const int k = c.w.k(), kp = c.w.k_padded();
+  s.a.resize(c.a_block() * ((kp + c.b.kc - 1) / c.b.kc));
+  for (int pc = 0; pc < kp; pc += c.b.kc) {
+    const int kc = std::min(c.b.kc, kp - pc);
+    float* dst = s.a.data() + c.a_block() * (pc / c.b.kc);
+    if (!c.bf16())
+      pack_a_f32(c.v, c.x + m0 * c.ldx + pc, c.ldx, rows, kc, dst);
+    else
+      pack_a_bf16(c.v, c.x + m0 * c.ldx + pc, c.ldx, rows, std::min(kc, k - pc), kc,
+                  reinterpret_cast<uint32_t*>(dst));
+  }
+  s.a_call = c.id;
+  s.a_m0 = m0;
+}
+
+// One K block of a task: every panel of the N block, each NR slice of it, every micro-panel of the M block.
+// The slice of B stays in L1 while the micro-panels sweep it.
+void run_k_block(const Call& c, int pc, int kc, int rows, int p0, int p1, const float* a_pc, float* ct,
+                 int64_t ldt) {
+  const GemmVariant& v = c.v;
+  const int L = c.w.panel(), kp = c.w.k_padded();
+  for (int p = p0; p < p1; ++p)
+    for (int s = 0; s < L / v.nr; ++s) {
+      float* tile = ct + (p - p0) * L + s * v.nr;
+      const int64_t b_off = (int64_t(p) * kp + pc) * L;
+      for (int r0 = 0; r0 < rows; r0 += v.mr) {
+        if (!c.bf16()) {
+          const float* b = static_cast<const float*>(c.w.data()) + b_off + s * v.nr;
+          (c.row_kernel ? v.f32_row : v.f32)(kc, a_pc + int64_t(r0) * kc, b, L, tile + r0 * ldt, ldt, pc > 0);
+        } else {
+          const uint16_t* b = static_cast<const uint16_t*>(c.w.data()) + b_off + 2 * s * v.nr;
+          const uint32_t* a = reinterpret_cast<const uint32_t*>(a_pc) + int64_t(r0) * (kc / 2);
+          v.bf16(kc / 2, a, b, 2 * L, tile + r0 * ldt, ldt, pc > 0);
+        }
+      }
+    }
+}
+
 }  // namespace
+
+std::span<const GemmVariant> gemm_variants() {
+  return kVariants;
+}
+
+bool gemm_accepts(const GemmVariant& v, const PackedMatrix& w) {
+  return v.type == w.type() && w.panel() % v.nr == 0;
+}
 
 void PackedMatrix::Free::operator()(void* p) const {
   huge_free(p);
 }
 
-PackedMatrix PackedMatrix::allocate(int n, int k, WType type) {
+PackedMatrix PackedMatrix::allocate(int n, int k, WType type, int panel) {
+  if (panel == 0) {
+    const GemmVariant* v =
+        select_variant(gemm_variants(), [&](const GemmVariant& c) { return c.type == type; });
+    panel = v->panel;
+  }
+  if (panel <= 0 || panel % 16)
+    throw std::invalid_argument("PackedMatrix: panel width must be a multiple of 16");
   PackedMatrix pm;
   pm.n_ = n;
   pm.k_ = k;
+  pm.panel_ = panel;
   pm.type_ = type;
   const int64_t elem = type == WType::bf16 ? 2 : 4;
-  pm.bytes_ = int64_t(pm.panels()) * kNr * pm.k_padded() * elem;
+  pm.bytes_ = int64_t(pm.panels()) * panel * pm.k_padded() * elem;
   const int64_t rounded = (std::max<int64_t>(pm.bytes_, 64) + 63) / 64 * 64;
   pm.data_.reset(huge_alloc(rounded));  // 2 MiB pages for the large matrices
   if (!pm.data_) throw std::bad_alloc();
@@ -166,106 +289,78 @@ PackedMatrix PackedMatrix::allocate(int n, int k, WType type) {
   return pm;
 }
 
-PackedMatrix PackedMatrix::pack(const float* w, int64_t ldw, int n, int k, WType type) {
-  PackedMatrix pm = allocate(n, k, type);
-  const int kp = pm.k_padded();
+PackedMatrix PackedMatrix::pack(const float* w, int64_t ldw, int n, int k, WType type, int panel) {
+  PackedMatrix pm = allocate(n, k, type, panel);
+  const int L = pm.panel_, kp = pm.k_padded();
   for (int p = 0; p < pm.panels(); ++p) {
-    const int cols = std::min(kNr, n - p * kNr);
+    const int cols = std::min(L, n - p * L);
     if (type == WType::f32) {
-      float* dst = static_cast<float*>(pm.data_.get()) + int64_t(p) * kNr * kp;
+      float* dst = static_cast<float*>(pm.data_.get()) + int64_t(p) * L * kp;
       for (int j = 0; j < cols; ++j) {
-        const float* src = w + int64_t(p * kNr + j) * ldw;
-        for (int64_t q = 0; q < k; ++q) dst[q * kNr + j] = src[q];
+        const float* src = w + int64_t(p * L + j) * ldw;
+        for (int64_t q = 0; q < k; ++q) dst[q * L + j] = src[q];
       }
     } else {
-      uint16_t* dst = static_cast<uint16_t*>(pm.data_.get()) + int64_t(p) * kNr * kp;
+      uint16_t* dst = static_cast<uint16_t*>(pm.data_.get()) + int64_t(p) * L * kp;
       for (int j = 0; j < cols; ++j) {
-        const float* src = w + int64_t(p * kNr + j) * ldw;
-        for (int64_t q = 0; q < k; ++q) dst[(q / 2) * 2 * kNr + 2 * j + (q & 1)] = f32_to_bf16(src[q]);
+        const float* src = w + int64_t(p * L + j) * ldw;
+        for (int64_t q = 0; q < k; ++q) dst[(q / 2) * 2 * L + 2 * j + (q & 1)] = f32_to_bf16(src[q]);
       }
     }
   }
   return pm;
 }
 
-PackedMatrix PackedMatrix::pack_bf16(const uint16_t* w, int64_t ldw, int n, int k) {
-  PackedMatrix pm = allocate(n, k, WType::bf16);
-  const int kp = pm.k_padded();
+PackedMatrix PackedMatrix::pack_bf16(const uint16_t* w, int64_t ldw, int n, int k, int panel) {
+  PackedMatrix pm = allocate(n, k, WType::bf16, panel);
+  const int L = pm.panel_, kp = pm.k_padded();
   for (int p = 0; p < pm.panels(); ++p) {
-    const int cols = std::min(kNr, n - p * kNr);
-    uint16_t* dst = static_cast<uint16_t*>(pm.data_.get()) + int64_t(p) * kNr * kp;
+    const int cols = std::min(L, n - p * L);
+    uint16_t* dst = static_cast<uint16_t*>(pm.data_.get()) + int64_t(p) * L * kp;
     for (int j = 0; j < cols; ++j) {
-      const uint16_t* src = w + int64_t(p * kNr + j) * ldw;
-      for (int64_t q = 0; q < k; ++q) dst[(q / 2) * 2 * kNr + 2 * j + (q & 1)] = src[q];
+      const uint16_t* src = w + int64_t(p * L + j) * ldw;
+      for (int64_t q = 0; q < k; ++q) dst[(q / 2) * 2 * L + 2 * j + (q & 1)] = src[q];
     }
   }
   return pm;
+}
+
+void gemm_with(const GemmVariant& v, GemmBlocking b, int m, const float* x, int64_t ldx,
+               const PackedMatrix& w, float* y, int64_t ldy, const Epilogue& ep, int threads) {
+  if (m <= 0 || w.n() <= 0) return;
+  if (!gemm_accepts(v, w)) throw std::invalid_argument(std::string(v.info.name) + " cannot read this matrix");
+  count_flops(2.0 * m * w.n() * w.k());
+  // M blocks of equal size (at most b.mc rows, a multiple of mr): 783 rows at mc = 396 are 396 + 387 rows.
+  const int m_blocks = (m + b.mc - 1) / b.mc;
+  b.mc = std::min(b.mc, ((m + m_blocks - 1) / m_blocks + v.mr - 1) / v.mr * v.mr);
+  const Call c{v, b, m, x, ldx, w, m == 1 && v.f32_row != nullptr, ++g_gemm_calls};
+  const int panels_per_task = b.nc / w.panel();
+  const int n_blocks = (w.panels() + panels_per_task - 1) / panels_per_task;
+  const int kp = w.k_padded();
+  parallel_for(int64_t(m_blocks) * n_blocks, threads, [&](int64_t task) {
+    const int m0 = int(task / n_blocks) * b.mc, rows = std::min(b.mc, m - m0);
+    const int p0 = int(task % n_blocks) * panels_per_task, p1 = std::min(w.panels(), p0 + panels_per_task);
+    Scratch& s = scratch();
+    s.c.resize(size_t(b.mc) * b.nc);
+    pack_a_block(c, m0, rows, s);
+    // K blocks outermost: the A block (mc × kc) stays in L2; partial sums live in the task's C buffer, so Y
+    // is written once, by the epilogue.
+    for (int pc = 0; pc < kp; pc += b.kc) {
+      const float* a_pc = c.row_kernel ? x + pc : s.a.data() + c.a_block() * (pc / b.kc);
+      run_k_block(c, pc, std::min(b.kc, kp - pc), rows, p0, p1, a_pc, s.c.data(), b.nc);
+    }
+    const int n0 = p0 * w.panel(), cols = std::min(w.n(), p1 * w.panel()) - n0;
+    store_block(s.c.data(), b.nc, rows, cols, n0, y + m0 * ldy + n0, ldy, ep,
+                ep.residual ? ep.residual + m0 * ep.ldr + n0 : nullptr);
+  });
 }
 
 void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, int64_t ldy,
           const Epilogue& ep, int threads) {
   ScopedOp timed(Op::gemm);
-  if (m <= 0 || w.n() <= 0) return;
-  count_flops(2.0 * m * w.n() * w.k());
-  gd::MicroKernels mk = micro_kernels(active_isa());
-  if (w.type() == WType::bf16 && !mk.bf16) mk = micro_kernels(Isa::avx2);
-  const bool bf16 = w.type() == WType::bf16;
-  const int mr = mk.mr, k = w.k(), kp = w.k_padded();
-  const int kc_max = bf16 ? kKcBf16 : kKcF32;
-  const int mc = mr * kMicroPanelsPerTask;
-  const int m_blocks = (m + mc - 1) / mc;
-  const int n_blocks = (w.panels() + kPanelsPerTask - 1) / kPanelsPerTask;
-  constexpr int ldt = kPanelsPerTask * kNr;
-  const uint64_t call = ++g_gemm_calls;
-  // A single row needs no packing: its packed one-row panel is the row itself.
-  const bool row_kernel = m == 1 && !bf16 && mk.f32_row;
-
-  parallel_for(int64_t(m_blocks) * n_blocks, threads, [&](int64_t task) {
-    const int mb = int(task / n_blocks), nb = int(task % n_blocks);
-    const int m0 = mb * mc, rows = std::min(mc, m - m0);
-    const int p0 = nb * kPanelsPerTask, p1 = std::min(w.panels(), p0 + kPanelsPerTask);
-    Scratch& s = scratch();
-    const int k_blocks = (kp + kc_max - 1) / kc_max;
-    const size_t a_block = size_t(mc) * kc_max;  // floats per packed K block
-    s.c.resize(size_t(mc) * ldt);
-    if (!row_kernel && (s.a_call != call || s.a_m0 != m0)) {
-      s.a.resize(a_block * k_blocks);
-      for (int pc = 0; pc < kp; pc += kc_max) {
-        const int kc = std::min(kc_max, kp - pc);
-        float* dst = s.a.data() + a_block * (pc / kc_max);
-        if (!bf16)
-          pack_a_f32(mk, x + m0 * ldx + pc, ldx, rows, kc, dst);
-        else
-          pack_a_bf16(mk, x + m0 * ldx + pc, ldx, rows, std::min(kc, k - pc), kc,
-                      reinterpret_cast<uint32_t*>(dst));
-      }
-      s.a_call = call;
-      s.a_m0 = m0;
-    }
-    // K blocks outermost: the A block (mc × kc) stays in L2 and each panel's kc × 32 slice in L1 while the
-    // micro-rows sweep it; partial sums live in the task's C buffer, so Y is written once, by the epilogue.
-    for (int pc = 0; pc < kp; pc += kc_max) {
-      const int kc = std::min(kc_max, kp - pc);
-      const float* a_pc = row_kernel ? x + pc : s.a.data() + a_block * (pc / kc_max);
-      for (int p = p0; p < p1; ++p) {
-        float* ct = s.c.data() + (p - p0) * kNr;
-        for (int r0 = 0; r0 < rows; r0 += mr) {
-          if (!bf16) {
-            const float* b = static_cast<const float*>(w.data()) + (int64_t(p) * kp + pc) * kNr;
-            (row_kernel ? mk.f32_row : mk.f32)(kc, a_pc + int64_t(r0) * kc, b, ct + int64_t(r0) * ldt, ldt,
-                                               pc > 0);
-          } else {
-            const uint16_t* b = static_cast<const uint16_t*>(w.data()) + (int64_t(p) * kp + pc) * kNr;
-            const uint32_t* a = reinterpret_cast<const uint32_t*>(a_pc) + int64_t(r0) * (kc / 2);
-            mk.bf16(kc / 2, a, b, ct + int64_t(r0) * ldt, ldt, pc > 0);
-          }
-        }
-      }
-    }
-    const int n0 = p0 * kNr, cols = std::min(w.n(), p1 * kNr) - n0;
-    store_block(s.c.data(), ldt, rows, cols, n0, y + m0 * ldy + n0, ldy, ep,
-                ep.residual ? ep.residual + m0 * ep.ldr + n0 : nullptr);
-  });
+  const GemmVariant* v =
+      select_variant(gemm_variants(), [&](const GemmVariant& c) { return gemm_accepts(c, w); });
+  gemm_with(*v, gemm_blocking(*v), m, x, ldx, w, y, ldy, ep, threads);
 }
 
 void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const float* w, int64_t ldw, float* y,

@@ -1,23 +1,27 @@
 // GEMM with weights packed once at load: Y[M,N] = epilogue(X[M,K] · Wᵀ), W given as [N,K] (PyTorch Linear
 // layout).
 //
-// Packed layout (one layout for every ISA, fp32): N is cut into panels of kNr = 32 columns (the last one
-// zero- padded); panel p holds, for k = 0..K-1, the 32 values W[p*32 + j][k], j = 0..31, contiguously:
+// Packed layout (fp32): N is cut into panels of L columns (the last one zero-padded); panel p holds, for
+// k = 0..K-1, the L values W[p*L + j][k], j = 0..L-1, contiguously:
 //
-//     panel p:  k=0: w[p32+0][0] w[p32+1][0] ... w[p32+31][0] | k=1: ... | ... | k=K-1: ...
+//     panel p:  k=0: w[pL+0][0] w[pL+1][0] ... w[pL+L-1][0] | k=1: ... | ... | k=K-1: ...
 //
-// bf16 packing interleaves k pairs for vdpbf16ps: panel p, pair q holds (w[n][2q], w[n][2q+1]) for the 32 n,
-// i.e. 64 bf16 values; K is zero-padded to even. Activations are rounded to bf16 (RNE) on the fly and
+// The panel width L is chosen at packing time for the ISA that will run the matrix (the best GEMM variant's
+// panel: 32 for AVX-512, 16 for AVX2, gemm_kernels.h); every variant whose tile width divides L can read it,
+// so a matrix stays usable when the active level is lowered (tests, SURE_ISA).
+// bf16 packing interleaves k pairs for vdpbf16ps: panel p, pair q holds (w[n][2q], w[n][2q+1]) for the L n,
+// i.e. 2L bf16 values; K is zero-padded to even. Activations are rounded to bf16 (RNE) on the fly and
 // products are accumulated in fp32, at every ISA level (AVX512-BF16 natively, otherwise by widening).
 //
-// Micro-kernels (see gemm_kernels.h) keep a full MR×32 tile of accumulators in registers over the whole K
-// range, so C is written exactly once per tile, never read unless the epilogue adds a residual, and the
-// residual may alias Y (in-place x += gamma ⊙ f(x)). Edge tiles compute on zero-padded panels and store only
-// the valid part.
+// Micro-kernels (see gemm_kernels.h) keep a full MR×NR tile of accumulators in registers over a K block, so
+// Y is written exactly once per tile, by the epilogue, never read unless the epilogue adds a residual, and
+// the residual may alias Y (in-place x += gamma ⊙ f(x)). Edge tiles compute on zero-padded panels and store
+// only the valid part.
 //
 // Epilogue, in this order: z = acc + bias[n]; z = act(z); z *= gamma[n]; z += residual[m][n].
 // Threading: the (M-block × N-block) task grid is split statically; every output element is reduced in the
-// same order whatever the thread count, so results are bit-identical for any `threads`.
+// same order whatever the thread count, so results are bit-identical for any `threads` (the blocking,
+// kernels/tuning.h, sets the K order and so the bits; it never depends on `threads`).
 #pragma once
 
 #include <cstdint>
@@ -37,15 +41,14 @@ struct Epilogue {
 
 enum class WType : uint8_t { f32, bf16 };
 
-inline constexpr int kNr = 32;  // panel width of every packed layout
-
 class PackedMatrix {
  public:
   PackedMatrix() = default;
-  // w: [N, K] with row stride ldw (elements), fp32 source; packed to `type`.
-  static PackedMatrix pack(const float* w, int64_t ldw, int n, int k, WType type);
+  // w: [N, K] with row stride ldw (elements), fp32 source; packed to `type` with panel width `panel`
+  // (0: the panel of the GEMM variant the active ISA level runs for `type`).
+  static PackedMatrix pack(const float* w, int64_t ldw, int n, int k, WType type, int panel = 0);
   // w: [N, K] bf16 (raw uint16 bit patterns), packed as bf16.
-  static PackedMatrix pack_bf16(const uint16_t* w, int64_t ldw, int n, int k);
+  static PackedMatrix pack_bf16(const uint16_t* w, int64_t ldw, int n, int k, int panel = 0);
 
   int n() const { return n_; }
   int k() const { return k_; }
@@ -53,7 +56,8 @@ class PackedMatrix {
   bool empty() const { return !data_; }
   int64_t bytes() const { return bytes_; }
   const void* data() const { return data_.get(); }
-  int panels() const { return (n_ + kNr - 1) / kNr; }
+  int panel() const { return panel_; }  // panel width L
+  int panels() const { return (n_ + panel_ - 1) / panel_; }
   int k_padded() const { return type_ == WType::bf16 ? (k_ + 1) & ~1 : k_; }
 
  private:
@@ -62,9 +66,9 @@ class PackedMatrix {
   };
   std::unique_ptr<void, Free> data_;
   int64_t bytes_ = 0;
-  int n_ = 0, k_ = 0;
+  int n_ = 0, k_ = 0, panel_ = 16;
   WType type_ = WType::f32;
-  static PackedMatrix allocate(int n, int k, WType type);
+  static PackedMatrix allocate(int n, int k, WType type, int panel);
 };
 
 // Y[M, N] (row stride ldy) = epilogue(X[M, K] (row stride ldx) · Wᵀ). Y must not overlap X.

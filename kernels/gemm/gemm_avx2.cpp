@@ -1,5 +1,9 @@
-// AVX2+FMA micro-kernels: 6 rows × 32 columns as two 6×16 halves (12 ymm accumulators each), so every ISA
-// shares the 32-wide packed panel. bf16 weights are widened to fp32 in registers (no AVX2 bf16 dot product).
+// AVX2+FMA micro-kernels, 6 rows × 16 columns (BLIS's Haswell shape): 12 ymm accumulators, 2 panel loads and
+// 6 broadcasts per k, which leaves 2 of the 16 ymm registers for the panel and 1 for the broadcast. The
+// panel is 16 wide (one 64-byte line per k, read sequentially); on wider panels (a matrix packed for
+// AVX-512) the driver runs the kernel on each 16-column slice.
+// bf16 weights are widened to fp32 in registers (AVX2 has no bf16 dot product): the even elements of a pair
+// are the high half shifted down, the odd ones the high half masked.
 #include <immintrin.h>
 
 #include "kernels/gemm/gemm_kernels.h"
@@ -7,74 +11,73 @@
 namespace sure::kernels::gemm_detail {
 namespace {
 
-// Half tile: columns [col, col+16) of the panel.
-inline void f32_half(int64_t k, const float* a, const float* b, float* tile, int64_t ldt, bool accumulate) {
-  __m256 c[6][2];
-  for (int r = 0; r < 6; ++r) c[r][0] = c[r][1] = _mm256_setzero_ps();
-  for (int64_t p = 0; p < k; ++p, a += 6, b += 32) {
-    const __m256 b0 = _mm256_load_ps(b), b1 = _mm256_load_ps(b + 8);
-#pragma GCC unroll 6
-    for (int r = 0; r < 6; ++r) {
-      const __m256 ar = _mm256_broadcast_ss(a + r);
-      c[r][0] = _mm256_fmadd_ps(ar, b0, c[r][0]);
-      c[r][1] = _mm256_fmadd_ps(ar, b1, c[r][1]);
-    }
-  }
-  for (int r = 0; r < 6; ++r) {
-    if (accumulate) {
-      c[r][0] = _mm256_add_ps(c[r][0], _mm256_load_ps(tile + r * ldt));
-      c[r][1] = _mm256_add_ps(c[r][1], _mm256_load_ps(tile + r * ldt + 8));
-    }
-    _mm256_store_ps(tile + r * ldt, c[r][0]);
-    _mm256_store_ps(tile + r * ldt + 8, c[r][1]);
-  }
-}
-
-inline void bf16_half(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile, int64_t ldt,
-                      bool accumulate) {
-  __m256 c[6][2];
-  for (int r = 0; r < 6; ++r) c[r][0] = c[r][1] = _mm256_setzero_ps();
-  const __m256i hi_mask = _mm256_set1_epi32(static_cast<int>(0xffff0000u));
-  for (int64_t q = 0; q < kpairs; ++q, a += 6, b += 64) {
-    const __m256i v0 = _mm256_load_si256(reinterpret_cast<const __m256i*>(b));
-    const __m256i v1 = _mm256_load_si256(reinterpret_cast<const __m256i*>(b + 16));
-    const __m256 e0 = _mm256_castsi256_ps(_mm256_slli_epi32(v0, 16));
-    const __m256 o0 = _mm256_castsi256_ps(_mm256_and_si256(v0, hi_mask));
-    const __m256 e1 = _mm256_castsi256_ps(_mm256_slli_epi32(v1, 16));
-    const __m256 o1 = _mm256_castsi256_ps(_mm256_and_si256(v1, hi_mask));
-#pragma GCC unroll 6
-    for (int r = 0; r < 6; ++r) {
-      const __m256i ap = _mm256_set1_epi32(static_cast<int>(a[r]));
-      const __m256 ae = _mm256_castsi256_ps(_mm256_slli_epi32(ap, 16));
-      const __m256 ao = _mm256_castsi256_ps(_mm256_and_si256(ap, hi_mask));
-      c[r][0] = _mm256_fmadd_ps(ae, e0, c[r][0]);
-      c[r][0] = _mm256_fmadd_ps(ao, o0, c[r][0]);
-      c[r][1] = _mm256_fmadd_ps(ae, e1, c[r][1]);
-      c[r][1] = _mm256_fmadd_ps(ao, o1, c[r][1]);
-    }
-  }
-  for (int r = 0; r < 6; ++r) {
-    if (accumulate) {
-      c[r][0] = _mm256_add_ps(c[r][0], _mm256_load_ps(tile + r * ldt));
-      c[r][1] = _mm256_add_ps(c[r][1], _mm256_load_ps(tile + r * ldt + 8));
-    }
-    _mm256_store_ps(tile + r * ldt, c[r][0]);
-    _mm256_store_ps(tile + r * ldt + 8, c[r][1]);
-  }
-}
+#define SURE_ROWS_6(X) X(0) X(1) X(2) X(3) X(4) X(5)
+#define SURE_ZERO(r) __m256 c##r##0 = _mm256_setzero_ps(), c##r##1 = _mm256_setzero_ps();
+#define SURE_STORE(r)                                                     \
+  if (accumulate) {                                                       \
+    c##r##0 = _mm256_add_ps(c##r##0, _mm256_load_ps(tile + r * ldt));     \
+    c##r##1 = _mm256_add_ps(c##r##1, _mm256_load_ps(tile + r * ldt + 8)); \
+  }                                                                       \
+  _mm256_store_ps(tile + r * ldt, c##r##0);                               \
+  _mm256_store_ps(tile + r * ldt + 8, c##r##1);
 
 }  // namespace
 
-void f32_gemm_6x32__avx2(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+void f32_gemm_6x16__avx2(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                          bool accumulate) {
-  f32_half(k, a, b, tile, ldt, accumulate);
-  f32_half(k, a, b + 16, tile + 16, ldt, accumulate);
+  SURE_ROWS_6(SURE_ZERO)
+#pragma GCC unroll 4
+  for (int64_t p = 0; p < k; ++p, a += 6, b += ldb) {
+    const __m256 b0 = _mm256_load_ps(b), b1 = _mm256_load_ps(b + 8);
+#define SURE_FMA(r)                               \
+  {                                               \
+    const __m256 ar = _mm256_broadcast_ss(a + r); \
+    c##r##0 = _mm256_fmadd_ps(ar, b0, c##r##0);   \
+    c##r##1 = _mm256_fmadd_ps(ar, b1, c##r##1);   \
+  }
+    SURE_ROWS_6(SURE_FMA)
+#undef SURE_FMA
+  }
+  SURE_ROWS_6(SURE_STORE)
 }
 
-void bf16_gemm_6x32__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile, int64_t ldt,
-                          bool accumulate) {
-  bf16_half(kpairs, a, b, tile, ldt, accumulate);
-  bf16_half(kpairs, a, b + 32, tile + 16, ldt, accumulate);
+// Per k pair: the even products first (panel values shifted up, A's low halves), then the odd ones (panel
+// and A masked to their high halves), so only two widened panel vectors are live at a time.
+void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
+                          int64_t ldt, bool accumulate) {
+  SURE_ROWS_6(SURE_ZERO)
+  const __m256i hi_mask = _mm256_set1_epi32(static_cast<int>(0xffff0000u));
+  for (int64_t q = 0; q < kpairs; ++q, a += 6, b += ldb) {
+    const __m256i v0 = _mm256_load_si256(reinterpret_cast<const __m256i*>(b));
+    const __m256i v1 = _mm256_load_si256(reinterpret_cast<const __m256i*>(b + 16));
+    {
+      const __m256 e0 = _mm256_castsi256_ps(_mm256_slli_epi32(v0, 16));
+      const __m256 e1 = _mm256_castsi256_ps(_mm256_slli_epi32(v1, 16));
+#define SURE_EVEN(r)                                                                            \
+  {                                                                                             \
+    const __m256 ar = _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_set1_epi32(int(a[r])), 16)); \
+    c##r##0 = _mm256_fmadd_ps(ar, e0, c##r##0);                                                 \
+    c##r##1 = _mm256_fmadd_ps(ar, e1, c##r##1);                                                 \
+  }
+      SURE_ROWS_6(SURE_EVEN)
+#undef SURE_EVEN
+    }
+    const __m256 o0 = _mm256_castsi256_ps(_mm256_and_si256(v0, hi_mask));
+    const __m256 o1 = _mm256_castsi256_ps(_mm256_and_si256(v1, hi_mask));
+#define SURE_ODD(r)                                                                                 \
+  {                                                                                                 \
+    const __m256 ar = _mm256_castsi256_ps(_mm256_and_si256(_mm256_set1_epi32(int(a[r])), hi_mask)); \
+    c##r##0 = _mm256_fmadd_ps(ar, o0, c##r##0);                                                     \
+    c##r##1 = _mm256_fmadd_ps(ar, o1, c##r##1);                                                     \
+  }
+    SURE_ROWS_6(SURE_ODD)
+#undef SURE_ODD
+  }
+  SURE_ROWS_6(SURE_STORE)
 }
+
+#undef SURE_ROWS_6
+#undef SURE_ZERO
+#undef SURE_STORE
 
 }  // namespace sure::kernels::gemm_detail

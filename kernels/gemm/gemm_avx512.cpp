@@ -8,12 +8,12 @@
 
 namespace sure::kernels::gemm_detail {
 
-void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                             bool accumulate) {
   SURE_TILE_ZERO_14X32()
-  for (int64_t p = 0; p < k; ++p, a += 14, b += 32) {
-    _mm_prefetch(reinterpret_cast<const char*>(b + 32 * 8), _MM_HINT_T0);
-    _mm_prefetch(reinterpret_cast<const char*>(b + 32 * 8 + 16), _MM_HINT_T0);
+  for (int64_t p = 0; p < k; ++p, a += 14, b += ldb) {
+    _mm_prefetch(reinterpret_cast<const char*>(b + ldb * 8), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(b + ldb * 8 + 16), _MM_HINT_T0);
     const __m512 b0 = _mm512_load_ps(b), b1 = _mm512_load_ps(b + 16);
 #define SURE_FMA(r)                             \
   {                                             \
@@ -29,11 +29,11 @@ void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, float* ti
 
 // 16 columns at a time: 14 row loads, an in-register transpose, 16 stores of 14 floats; the k % 16 tail
 // element by element.
-void f32_gemm_1x32__avx512(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+void f32_gemm_1x32__avx512(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                            bool accumulate) {
   (void)ldt;
   __m512 c0 = _mm512_setzero_ps(), c1 = _mm512_setzero_ps();
-  for (int64_t p = 0; p < k; ++p, b += 32) {
+  for (int64_t p = 0; p < k; ++p, b += ldb) {
     const __m512 ar = _mm512_set1_ps(a[p]);
     c0 = _mm512_fmadd_ps(ar, _mm512_load_ps(b), c0);
     c1 = _mm512_fmadd_ps(ar, _mm512_load_ps(b + 16), c1);

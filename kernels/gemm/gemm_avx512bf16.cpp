@@ -8,12 +8,12 @@
 
 namespace sure::kernels::gemm_detail {
 
-void bf16_gemm_14x32__avx512bf16(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile,
-                                 int64_t ldt, bool accumulate) {
+void bf16_gemm_14x32__avx512bf16(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb,
+                                 float* tile, int64_t ldt, bool accumulate) {
   SURE_TILE_ZERO_14X32()
-  for (int64_t q = 0; q < kpairs; ++q, a += 14, b += 64) {
-    _mm_prefetch(reinterpret_cast<const char*>(b + 64 * 8), _MM_HINT_T0);
-    _mm_prefetch(reinterpret_cast<const char*>(b + 64 * 8 + 32), _MM_HINT_T0);
+  for (int64_t q = 0; q < kpairs; ++q, a += 14, b += ldb) {
+    _mm_prefetch(reinterpret_cast<const char*>(b + ldb * 8), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(b + ldb * 8 + 32), _MM_HINT_T0);
     const __m512bh b0 = (__m512bh)_mm512_load_si512(b), b1 = (__m512bh)_mm512_load_si512(b + 32);
 #define SURE_DP(r)                                                           \
   {                                                                          \

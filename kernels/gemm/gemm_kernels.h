@@ -1,63 +1,103 @@
-// GEMM micro-kernel contract (internal to kernels/gemm; the public API is gemm.h).
+// GEMM micro-kernel contract and the variant table (the public API is gemm.h).
 //
-// A micro-kernel computes one MR×32 tile over one K block (KC values) with every accumulator in registers:
+// A micro-kernel computes one MR×NR tile over one K block (KC values) with every accumulator in registers:
 //
-//   tile[r][j] (+)= Σ_{k<KC} a[k][r] · b[k][j]      r < MR, j < 32
+//   tile[r][j] (+)= Σ_{k<KC} a[k][r] · b[k][j]      r < MR, j < NR
 //
 //   a: packed A micro-panel of this K block, k-major: a[k*MR + r] (rows past the matrix edge are zero)
-//   b: the K block's part of one packed weight panel (gemm.h layout): b[k*32 + j]
-//   tile: MR×32 floats, row stride ldt (64-byte aligned rows): written when !accumulate (never read),
-//         added to when accumulate (later K blocks)
+//   b: NR columns of one packed weight panel (gemm.h layout, panel width L, a multiple of NR), at this K
+//      block: b[k*ldb + j] with ldb = L; the driver calls the kernel on each NR-wide slice of a panel
+//   tile: MR×NR floats, row stride ldt (64-byte aligned rows): written when !accumulate (never read), added
+//   to
+//         when accumulate (later K blocks)
 //
 // bf16 kernels take K/2 pairs: a is uint32 pairs a[q*MR + r] = bf16(A[r][2q]) | bf16(A[r][2q+1]) << 16 and b
-// the interleaved bf16 panel (gemm.h). The caller applies the epilogue to the tile and stores only the valid
-// part, so edge tiles need no special code here. Kernels are single-threaded and pure.
+// the interleaved bf16 panel (gemm.h): pair q of column j at b[q*ldb + 2j], ldb = 2L. The caller applies the
+// epilogue to the tile and stores only the valid part, so edge tiles need no special code here. Kernels are
+// single-threaded and pure.
+//
+// Blocking (per variant, tunable at run time, kernels/tuning.h): the driver cuts M into blocks of MC rows and
+// N into blocks of NC columns; one (M block × N block) pair is one task, tasks are split statically over the
+// threads (N blocks innermost, so a thread's consecutive tasks share their packed A block). Within a task, K
+// blocks are outermost (the A block, MC × KC, stays in L2), then the panels and their NR slices (one KC × NR
+// slice of B stays in L1), then the MR-row micro-panels.
 #pragma once
 
 #include <cstdint>
+#include <span>
+
+#include "kernels/gemm/gemm.h"
+#include "kernels/registry.h"
 
 namespace sure::kernels::gemm_detail {
 
-using F32Kernel = void (*)(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+using F32Kernel = void (*)(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                            bool accumulate);
-using Bf16Kernel = void (*)(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile, int64_t ldt,
-                            bool accumulate);
+using Bf16Kernel = void (*)(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
+                            int64_t ldt, bool accumulate);
 
 // Packs one A micro-panel: rows (<= MR) rows of X, k columns, into a[p*MR + r], rows past `rows` zero. The
 // bf16 form packs kpairs pairs of which the first kvalid columns are real (the rest zero).
 using F32PackA = void (*)(const float* x, int64_t ldx, int rows, int64_t k, float* a);
 using Bf16PackA = void (*)(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs, uint32_t* a);
 
-struct MicroKernels {
-  int mr;
-  F32Kernel f32;
-  Bf16Kernel bf16;
-  F32PackA pack_f32;  // null: the generic packers
-  Bf16PackA pack_bf16;
-  F32Kernel f32_row;  // one-row f32 kernel for m == 1 (a = the row itself), or null
-};
-
-void f32_gemm_4x32__scalar(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+void f32_gemm_4x16__scalar(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                            bool accumulate);
-void bf16_gemm_4x32__scalar(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile, int64_t ldt,
-                            bool accumulate);
+void bf16_gemm_4x16__scalar(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
+                            int64_t ldt, bool accumulate);
 
 #if defined(SURE_KERNELS_AVX2)
-void f32_gemm_6x32__avx2(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+void f32_gemm_6x16__avx2(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                          bool accumulate);
-void bf16_gemm_6x32__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile, int64_t ldt,
-                          bool accumulate);
+void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
+                          int64_t ldt, bool accumulate);
 #endif
 #if defined(SURE_KERNELS_AVX512)
-void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                             bool accumulate);
-void f32_gemm_1x32__avx512(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+void f32_gemm_1x32__avx512(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                            bool accumulate);
 void f32_pack_a_14__avx512(const float* x, int64_t ldx, int rows, int64_t k, float* a);
-void bf16_gemm_14x32__avx512bf16(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile,
-                                 int64_t ldt, bool accumulate);
+void bf16_gemm_14x32__avx512bf16(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb,
+                                 float* tile, int64_t ldt, bool accumulate);
 void bf16_pack_a_14__avx512bf16(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs,
                                 uint32_t* a);
 #endif
 
 }  // namespace sure::kernels::gemm_detail
+
+namespace sure::kernels {
+
+struct GemmBlocking {
+  int kc;  // K block (even for bf16)
+  int mc;  // rows per task, a multiple of mr
+  int nc;  // columns per task, a multiple of the panel width
+};
+
+// One GEMM variant: a micro-kernel, its tile, the panel width it packs weights to, its A packer and its
+// default blocking (the measured best on its ISA).
+struct GemmVariant {
+  VariantInfo info;
+  WType type;  // the weights it reads
+  int mr, nr;  // micro-tile
+  int panel;   // the panel width weights are packed to for this variant (a multiple of nr)
+  gemm_detail::F32Kernel f32 = nullptr;      // type == f32
+  gemm_detail::Bf16Kernel bf16 = nullptr;    // type == bf16
+  gemm_detail::F32PackA pack_f32 = nullptr;  // null: the generic packer
+  gemm_detail::Bf16PackA pack_bf16 = nullptr;
+  gemm_detail::F32Kernel f32_row = nullptr;  // one-row f32 kernel for m == 1 (a = the row itself), or null
+  GemmBlocking blocking{};
+};
+
+// Every GEMM variant, best first per weight type; the scalar ones (any panel width) last.
+std::span<const GemmVariant> gemm_variants();
+
+// Whether `v` can read matrix `w`: the same weight type and a panel width that is a multiple of v.nr.
+bool gemm_accepts(const GemmVariant& v, const PackedMatrix& w);
+
+// gemm() with a given variant and blocking (tests, benchmarks, the blocking sweep); throws
+// std::invalid_argument if !gemm_accepts(v, w). gemm() is gemm_with(selected variant, gemm_blocking(it)).
+void gemm_with(const GemmVariant& v, GemmBlocking b, int m, const float* x, int64_t ldx,
+               const PackedMatrix& w, float* y, int64_t ldy, const Epilogue& ep, int threads);
+
+}  // namespace sure::kernels

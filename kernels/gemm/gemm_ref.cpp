@@ -1,16 +1,17 @@
-// Scalar micro-kernels (the Isa::scalar level); same packed layouts as the SIMD variants.
+// Scalar micro-kernels (the Isa::scalar level): 4 × 16 tiles on any panel width that is a multiple of 16.
+// Each element is one sequential multiply-add chain over k, so the tile shape does not change the bits.
 #include "kernels/gemm/gemm_kernels.h"
 
 namespace sure::kernels::gemm_detail {
 
-void f32_gemm_4x32__scalar(int64_t k, const float* a, const float* b, float* tile, int64_t ldt,
+void f32_gemm_4x16__scalar(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                            bool accumulate) {
-  float acc[4][32] = {};
-  for (int64_t p = 0; p < k; ++p, a += 4, b += 32)
+  float acc[4][16] = {};
+  for (int64_t p = 0; p < k; ++p, a += 4, b += ldb)
     for (int r = 0; r < 4; ++r)
-      for (int j = 0; j < 32; ++j) acc[r][j] += a[r] * b[j];
+      for (int j = 0; j < 16; ++j) acc[r][j] += a[r] * b[j];
   for (int r = 0; r < 4; ++r)
-    for (int j = 0; j < 32; ++j) tile[r * ldt + j] = accumulate ? tile[r * ldt + j] + acc[r][j] : acc[r][j];
+    for (int j = 0; j < 16; ++j) tile[r * ldt + j] = accumulate ? tile[r * ldt + j] + acc[r][j] : acc[r][j];
 }
 
 static inline float lo_bf16(uint32_t v) {
@@ -28,19 +29,19 @@ static inline float hi_bf16(uint32_t v) {
   return x.f;
 }
 
-void bf16_gemm_4x32__scalar(int64_t kpairs, const uint32_t* a, const uint16_t* b, float* tile, int64_t ldt,
-                            bool accumulate) {
-  float acc[4][32] = {};
-  for (int64_t q = 0; q < kpairs; ++q, a += 4, b += 64)
+void bf16_gemm_4x16__scalar(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
+                            int64_t ldt, bool accumulate) {
+  float acc[4][16] = {};
+  for (int64_t q = 0; q < kpairs; ++q, a += 4, b += ldb)
     for (int r = 0; r < 4; ++r) {
       const float a0 = lo_bf16(a[r]), a1 = hi_bf16(a[r]);
-      for (int j = 0; j < 32; ++j) {
+      for (int j = 0; j < 16; ++j) {
         acc[r][j] += a0 * lo_bf16(b[2 * j]);
         acc[r][j] += a1 * lo_bf16(b[2 * j + 1]);
       }
     }
   for (int r = 0; r < 4; ++r)
-    for (int j = 0; j < 32; ++j) tile[r * ldt + j] = accumulate ? tile[r * ldt + j] + acc[r][j] : acc[r][j];
+    for (int j = 0; j < 16; ++j) tile[r * ldt + j] = accumulate ? tile[r * ldt + j] + acc[r][j] : acc[r][j];
 }
 
 }  // namespace sure::kernels::gemm_detail

@@ -2,8 +2,6 @@
 
 #include <cmath>
 
-#include "kernels/cpu.h"
-
 namespace sure::kernels {
 namespace {
 
@@ -25,23 +23,29 @@ float scalar_apply(VFunc f, float v) {
   return v;
 }
 
-void map(VFunc f, const float* x, float* y, int64_t n) {
-  if (n <= 0) return;
-  switch (active_isa()) {
+constexpr FnVariant<VmathMapFn> kVariants[] = {
 #if defined(SURE_KERNELS_AVX512)
-    case Isa::avx512:
-      return detail::vmath_map__avx512(f, x, y, n);
+    {{"f32_vmath_map__avx512", Isa::avx512}, detail::vmath_map__avx512},
 #endif
 #if defined(SURE_KERNELS_AVX2)
-    case Isa::avx2:
-      return detail::vmath_map__avx2(f, x, y, n);
+    {{"f32_vmath_map__avx2", Isa::avx2}, detail::vmath_map__avx2},
 #endif
-    default:
-      for (int64_t i = 0; i < n; ++i) y[i] = scalar_apply(f, x[i]);
-  }
+    {{"f32_vmath_map__scalar", Isa::scalar}, detail::vmath_map__scalar},
+};
+
+void map(VFunc f, const float* x, float* y, int64_t n) {
+  if (n > 0) select_fn(vmath_map_variants())(f, x, y, n);
 }
 
 }  // namespace
+
+void detail::vmath_map__scalar(VFunc f, const float* x, float* y, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) y[i] = scalar_apply(f, x[i]);
+}
+
+std::span<const FnVariant<VmathMapFn>> vmath_map_variants() {
+  return kVariants;
+}
 
 void vexp(const float* x, float* y, int64_t n) {
   map(VFunc::exp, x, y, n);

@@ -1,6 +1,5 @@
 #include "kernels/norm/norm.h"
 
-#include "kernels/cpu.h"
 #include "kernels/norm/norm_kernels.h"
 #include "kernels/parallel.h"
 #include "kernels/profile/profile.h"
@@ -8,35 +7,25 @@
 namespace sure::kernels {
 namespace {
 
-detail::LayerNormRowFn layernorm_fn() {
-  switch (active_isa()) {
+constexpr FnVariant<LayerNormRowFn> kLayerNorm[] = {
 #if defined(SURE_KERNELS_AVX512)
-    case Isa::avx512:
-      return detail::layernorm_row__avx512;
+    {{"f32_layernorm_row__avx512", Isa::avx512}, detail::layernorm_row__avx512},
 #endif
 #if defined(SURE_KERNELS_AVX2)
-    case Isa::avx2:
-      return detail::layernorm_row__avx2;
+    {{"f32_layernorm_row__avx2", Isa::avx2}, detail::layernorm_row__avx2},
 #endif
-    default:
-      return detail::layernorm_row__ref;
-  }
-}
+    {{"f32_layernorm_row__scalar", Isa::scalar}, detail::layernorm_row__ref},
+};
 
-detail::SoftmaxRowFn softmax_fn() {
-  switch (active_isa()) {
+constexpr FnVariant<SoftmaxRowFn> kSoftmax[] = {
 #if defined(SURE_KERNELS_AVX512)
-    case Isa::avx512:
-      return detail::softmax_row__avx512;
+    {{"f32_softmax_row__avx512", Isa::avx512}, detail::softmax_row__avx512},
 #endif
 #if defined(SURE_KERNELS_AVX2)
-    case Isa::avx2:
-      return detail::softmax_row__avx2;
+    {{"f32_softmax_row__avx2", Isa::avx2}, detail::softmax_row__avx2},
 #endif
-    default:
-      return detail::softmax_row__ref;
-  }
-}
+    {{"f32_softmax_row__scalar", Isa::scalar}, detail::softmax_row__ref},
+};
 
 // Rows per task: enough work per task to amortise the scheduling, independent of the thread count.
 int64_t row_block(int64_t n) {
@@ -45,11 +34,19 @@ int64_t row_block(int64_t n) {
 
 }  // namespace
 
+std::span<const FnVariant<LayerNormRowFn>> layernorm_variants() {
+  return kLayerNorm;
+}
+
+std::span<const FnVariant<SoftmaxRowFn>> softmax_variants() {
+  return kSoftmax;
+}
+
 void layernorm(int64_t rows, int64_t dim, const float* x, int64_t ldx, const float* gamma, const float* beta,
                float eps, float* y, int64_t ldy, int threads) {
   ScopedOp timed(Op::layernorm);
   if (rows <= 0 || dim <= 0) return;
-  const detail::LayerNormRowFn fn = layernorm_fn();
+  const LayerNormRowFn fn = select_fn(layernorm_variants());
   const int64_t rb = row_block(dim), tasks = (rows + rb - 1) / rb;
   parallel_for(tasks, threads, [&](int64_t t) {
     for (int64_t r = t * rb; r < rows && r < (t + 1) * rb; ++r)
@@ -59,7 +56,7 @@ void layernorm(int64_t rows, int64_t dim, const float* x, int64_t ldx, const flo
 
 void softmax_rows(int64_t rows, int64_t n, float* x, int64_t ld, int threads) {
   if (rows <= 0 || n <= 0) return;
-  const detail::SoftmaxRowFn fn = softmax_fn();
+  const SoftmaxRowFn fn = select_fn(softmax_variants());
   const int64_t rb = row_block(n), tasks = (rows + rb - 1) / rb;
   parallel_for(tasks, threads, [&](int64_t t) {
     for (int64_t r = t * rb; r < rows && r < (t + 1) * rb; ++r) fn(x + r * ld, n);

@@ -1,13 +1,23 @@
-// Registry of the per-row norm variants (one per ISA level); norm.cpp dispatches and threads over rows.
+// The per-row norm variant tables (one per ISA level, the reference last); norm.cpp dispatches and threads
+// over rows.
 #pragma once
 
 #include <cstdint>
+#include <span>
 
-namespace sure::kernels::detail {
+#include "kernels/registry.h"
+
+namespace sure::kernels {
 
 using LayerNormRowFn = void (*)(const float* x, int64_t dim, const float* gamma, const float* beta, float eps,
                                 float* y);
 using SoftmaxRowFn = void (*)(float* x, int64_t n);
+std::span<const FnVariant<LayerNormRowFn>> layernorm_variants();
+std::span<const FnVariant<SoftmaxRowFn>> softmax_variants();
+
+}  // namespace sure::kernels
+
+namespace sure::kernels::detail {
 
 void layernorm_row__ref(const float* x, int64_t dim, const float* gamma, const float* beta, float eps,
                         float* y);

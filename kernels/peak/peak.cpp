@@ -3,8 +3,8 @@
 #include <chrono>
 #include <vector>
 
-#include "kernels/cpu.h"
 #include "kernels/parallel.h"
+#include "kernels/registry.h"
 
 namespace sure::kernels {
 
@@ -15,15 +15,39 @@ double fma_peak_avx512(long iters);  // returns flops done
 double fma_peak_avx2(long iters);
 #endif
 
-double measure_fma_peak_gflops(double seconds) {
-  double (*fn)(long) = nullptr;
+namespace {
+
+// The scalar level's probe: twelve independent multiply-add chains (separate multiply and add: the kernels
+// build without FMA contraction), kept apart by an empty asm as in the vector probes.
+double fma_peak_scalar(long iters) {
+  float a[12];
+  for (int i = 0; i < 12; ++i) a[i] = 1.0f + 0.01f * float(i);
+  const float m = 0.999999f, c = 1e-7f;
+  for (long it = 0; it < iters; ++it)
+    for (int i = 0; i < 12; ++i) {
+      a[i] = a[i] * m + c;
+      __asm__ volatile("" : "+x"(a[i]));
+    }
+  volatile float sink = a[0] + a[11];
+  (void)sink;
+  return double(iters) * 12 * 2;
+}
+
+using PeakFn = double (*)(long iters);
+// The probes, widest first.
+constexpr FnVariant<PeakFn> kProbes[] = {
 #if defined(SURE_KERNELS_AVX512)
-  if (active_isa() == Isa::avx512) fn = fma_peak_avx512;
+    {{"f32_fma_peak__avx512", Isa::avx512}, fma_peak_avx512},
 #endif
 #if defined(SURE_KERNELS_AVX2)
-  if (!fn && active_isa() != Isa::scalar) fn = fma_peak_avx2;
+    {{"f32_fma_peak__avx2", Isa::avx2}, fma_peak_avx2},
 #endif
-  if (!fn) return 0.0;
+    {{"f32_fma_peak__scalar", Isa::scalar}, fma_peak_scalar},
+};
+}  // namespace
+
+double measure_fma_peak_gflops(double seconds) {
+  const PeakFn fn = select_fn(std::span<const FnVariant<PeakFn>>(kProbes));
   fn(1 << 20);  // warm up (clock ramp)
   double best = 0;
   const auto t_end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);

@@ -5,7 +5,6 @@
 #include <cstdlib>
 #include <vector>
 
-#include "kernels/cpu.h"
 #include "kernels/parallel.h"
 #include "kernels/profile/profile.h"
 #include "kernels/resample/resample.h"
@@ -21,24 +20,21 @@ void require(bool ok, const char* what) {
   std::abort();
 }
 
-using RowFn = void (*)(const detail::BilinearRow&);
-
-RowFn pick_row_kernel() {
-  switch (active_isa()) {
+constexpr FnVariant<BilinearRowFn> kVariants[] = {
 #if defined(SURE_KERNELS_AVX512)
-    case Isa::avx512:
-      return detail::f32_bilinear_row__avx512;
+    {{"f32_bilinear_row__avx512", Isa::avx512}, detail::f32_bilinear_row__avx512},
 #endif
 #if defined(SURE_KERNELS_AVX2)
-    case Isa::avx2:
-      return detail::f32_bilinear_row__avx2;
+    {{"f32_bilinear_row__avx2", Isa::avx2}, detail::f32_bilinear_row__avx2},
 #endif
-    default:
-      return detail::f32_bilinear_row__scalar;
-  }
-}
+    {{"f32_bilinear_row__scalar", Isa::scalar}, detail::f32_bilinear_row__scalar},
+};
 
 }  // namespace
+
+std::span<const FnVariant<BilinearRowFn>> bilinear_row_variants() {
+  return kVariants;
+}
 
 void resize_bilinear_align_corners(const float* x, int h, int w, int c, float* y, int oh, int ow,
                                    int threads) {
@@ -55,7 +51,7 @@ void resize_bilinear_align_corners(const float* x, int h, int w, int c, float* y
     c0[j] = static_cast<int64_t>(x0) * c;
     c1[j] = static_cast<int64_t>(x1) * c;
   }
-  const RowFn row = pick_row_kernel();
+  const BilinearRowFn row = select_fn(bilinear_row_variants());
   const int64_t src_row = static_cast<int64_t>(w) * c, dst_row = static_cast<int64_t>(ow) * c;
   parallel_for(oh, threads, [&](int64_t i) {
     int y0, y1;

@@ -1,4 +1,5 @@
-// Internal: the bilinear row micro-kernels behind resize_bilinear_align_corners, one per ISA.
+// Internal: the bilinear row micro-kernels behind resize_bilinear_align_corners, one per ISA, and their
+// table.
 //
 // A call computes one output row: for each output column j and channel ch,
 //     out[j·c + ch] = (r0[c0[j] + ch]·m0[j] + r0[c1[j] + ch]·m1[j])·l0 + (r1[c0[j] + ch]·m0[j] + r1[c1[j] +
@@ -8,6 +9,9 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
+
+#include "kernels/registry.h"
 
 namespace sure::kernels::detail {
 
@@ -32,3 +36,8 @@ void f32_bilinear_row__avx2(const BilinearRow& r);
 void f32_bilinear_row__avx512(const BilinearRow& r);
 
 }  // namespace sure::kernels::detail
+
+namespace sure::kernels {
+using BilinearRowFn = void (*)(const detail::BilinearRow&);
+std::span<const FnVariant<BilinearRowFn>> bilinear_row_variants();
+}  // namespace sure::kernels

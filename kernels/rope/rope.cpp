@@ -3,7 +3,6 @@
 #include <cstdio>
 #include <cstdlib>
 
-#include "kernels/cpu.h"
 #include "kernels/profile/profile.h"
 #include "kernels/rope/rope_kernels.h"
 
@@ -17,56 +16,54 @@ void require_multiple(const char* what, int head_dim, int multiple) {
   std::abort();
 }
 
-void run(detail::RopeTokenFn fn, float* x, int64_t tokens, int heads, int head_dim, int64_t ld_token,
+void run(RopeTokenFn fn, float* x, int64_t tokens, int heads, int head_dim, int64_t ld_token,
          const float* cos, const float* sin) {
   const int64_t half = head_dim / 2;
   for (int64_t t = 0; t < tokens; ++t) fn(x + t * ld_token, heads, head_dim, cos + t * half, sin + t * half);
 }
 
+constexpr FnVariant<RopeTokenFn> kRotateHalf2d[] = {
+#if defined(SURE_KERNELS_AVX512)
+    {{"f32_rope_rotate_half_2d__avx512", Isa::avx512}, detail::rope_rotate_half_2d_token__avx512},
+#endif
+#if defined(SURE_KERNELS_AVX2)
+    {{"f32_rope_rotate_half_2d__avx2", Isa::avx2}, detail::rope_rotate_half_2d_token__avx2},
+#endif
+    {{"f32_rope_rotate_half_2d__scalar", Isa::scalar}, detail::rope_rotate_half_2d_token__ref},
+};
+
+constexpr FnVariant<RopeTokenFn> kInterleaved[] = {
+#if defined(SURE_KERNELS_AVX512)
+    {{"f32_rope_interleaved__avx512", Isa::avx512}, detail::rope_interleaved_token__avx512},
+#endif
+#if defined(SURE_KERNELS_AVX2)
+    {{"f32_rope_interleaved__avx2", Isa::avx2}, detail::rope_interleaved_token__avx2},
+#endif
+    {{"f32_rope_interleaved__scalar", Isa::scalar}, detail::rope_interleaved_token__ref},
+};
+
 }  // namespace
+
+std::span<const FnVariant<RopeTokenFn>> rope_rotate_half_2d_variants() {
+  return kRotateHalf2d;
+}
+
+std::span<const FnVariant<RopeTokenFn>> rope_interleaved_variants() {
+  return kInterleaved;
+}
 
 void rope_rotate_half_2d(float* x, int64_t tokens, int heads, int head_dim, int64_t ld_token,
                          const float* cos, const float* sin) {
   ScopedOp timed(Op::rope);
   require_multiple("rope_rotate_half_2d", head_dim, 4);
-  detail::RopeTokenFn fn = detail::rope_rotate_half_2d_token__ref;
-  switch (active_isa()) {
-#if defined(SURE_KERNELS_AVX512)
-    case Isa::avx512:
-      fn = detail::rope_rotate_half_2d_token__avx512;
-      break;
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    case Isa::avx2:
-      fn = detail::rope_rotate_half_2d_token__avx2;
-      break;
-#endif
-    default:
-      break;
-  }
-  run(fn, x, tokens, heads, head_dim, ld_token, cos, sin);
+  run(select_fn(rope_rotate_half_2d_variants()), x, tokens, heads, head_dim, ld_token, cos, sin);
 }
 
 void rope_interleaved(float* x, int64_t tokens, int heads, int head_dim, int64_t ld_token, const float* cos,
                       const float* sin) {
   ScopedOp timed(Op::rope);
   require_multiple("rope_interleaved", head_dim, 2);
-  detail::RopeTokenFn fn = detail::rope_interleaved_token__ref;
-  switch (active_isa()) {
-#if defined(SURE_KERNELS_AVX512)
-    case Isa::avx512:
-      fn = detail::rope_interleaved_token__avx512;
-      break;
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    case Isa::avx2:
-      fn = detail::rope_interleaved_token__avx2;
-      break;
-#endif
-    default:
-      break;
-  }
-  run(fn, x, tokens, heads, head_dim, ld_token, cos, sin);
+  run(select_fn(rope_interleaved_variants()), x, tokens, heads, head_dim, ld_token, cos, sin);
 }
 
 }  // namespace sure::kernels

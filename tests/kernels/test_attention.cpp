@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "kernels/attention/attention.h"
+#include "kernels/attention/attention_kernels.h"
 #include "kernels/cpu.h"
 #include "tests/kernels/isa_scope.h"
 
@@ -19,15 +20,12 @@ namespace sk = sure::kernels;
 
 namespace {
 
-using sure::test::available_isas;
 using sure::test::IsaScope;
 
 // Outputs are convex combinations of V values in [-1, 1]: fp32 scores/exp/sums vs double.
 constexpr double kAttnTolAbs = 2e-5, kAttnTolRel = 1e-4;
 // attention_reference (double accumulation) vs the naive double implementation below.
 constexpr double kRefTol = 1e-6;
-
-const sk::Isa kAllIsas[] = {sk::Isa::scalar, sk::Isa::avx2, sk::Isa::avx512};
 
 uint16_t to_bf16(float f) {  // round to nearest even (test data has no NaN)
   uint32_t b;
@@ -200,6 +198,14 @@ double worst(const std::vector<float>& got, const std::vector<float>& ref, doubl
 
 const float kSentinel = 12345.0f;  // out padding must keep it
 
+// The runnable variants of the registry that keep the scores in fp32 (all but the opt-in bf16_dot one).
+std::vector<const sk::AttentionVariant*> fp32_score_variants() {
+  std::vector<const sk::AttentionVariant*> out;
+  for (const sk::AttentionVariant& v : sk::attention_variants())
+    if (sk::runnable(v.info) && !v.bf16_dot) out.push_back(&v);
+  return out;
+}
+
 }  // namespace
 
 TEST_CASE("attention_reference matches a naive double softmax(QK^T)V") {
@@ -217,7 +223,6 @@ TEST_CASE("attention_reference matches a naive double softmax(QK^T)V") {
 }
 
 TEST_CASE("attention: every variant against attention_reference") {
-  IsaScope restore;
   std::mt19937 rng(32);
   const std::vector<std::vector<int64_t>> seg_sets = {{1}, {37}, {200}, {5, 0, 131}, {64, 64, 1}, {0}};
   for (int d : {64, 128, 32, 96, 256, 40}) {  // 40: reference fallback
@@ -231,15 +236,14 @@ TEST_CASE("attention: every variant against attention_reference") {
               const Problem p = make_problem(nq, segs, heads, d, type, mk, rng);
               std::vector<float> ref(p.nq * p.out_ld, kSentinel);
               sk::attention_reference(p.args(ref.data()));
-              for (sk::Isa isa : kAllIsas) {
-                if (!sk::isa_available(isa)) continue;
-                CAPTURE(sk::isa_name(isa));
+              for (const sk::AttentionVariant* v : fp32_score_variants()) {
+                CAPTURE(v->info.name);
                 CAPTURE(type == sk::KvType::bf16);
                 CAPTURE(nq);
                 CAPTURE(p.nk);
                 CAPTURE(segs.size());
                 CAPTURE(heads);
-                sk::set_isa(isa);
+                sk::ScopedVariant force(v->info.name);
                 std::vector<float> got(p.nq * p.out_ld, kSentinel);
                 sk::attention(p.args(got.data()), 1);
                 CHECK(worst(got, ref, kAttnTolAbs, kAttnTolRel) <= 1.0);
@@ -253,14 +257,12 @@ TEST_CASE("attention: every variant against attention_reference") {
 }
 
 TEST_CASE("attention: results do not depend on the thread count") {
-  IsaScope restore;
   std::mt19937 rng(33);
   for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
     const Problem p = make_problem(300, {100, 0, 333}, 4, 64, type, MaskKind::block_causal, rng);
-    for (sk::Isa isa : kAllIsas) {
-      if (!sk::isa_available(isa)) continue;
-      CAPTURE(sk::isa_name(isa));
-      sk::set_isa(isa);
+    for (const sk::AttentionVariant* v : fp32_score_variants()) {
+      CAPTURE(v->info.name);
+      sk::ScopedVariant force(v->info.name);
       std::vector<float> a(p.nq * p.out_ld, 0.0f), b(p.nq * p.out_ld, 0.0f);
       sk::attention(p.args(a.data()), 1);
       sk::attention(p.args(b.data()), 2);

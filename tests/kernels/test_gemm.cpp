@@ -1,7 +1,8 @@
-// GEMM: every ISA variant (fp32 and bf16 weights) against the double-accumulating reference, on shapes that
-// hit every edge path (M around the micro-tile heights 4/6/14 and task blocks, N around the 32-wide panels
-// and the 256-wide task blocks, odd K for bf16 pair padding), with every epilogue, and bit-identical across
-// thread counts.
+// GEMM: every runnable variant of the registry (fp32 and bf16 weights), on its own panel width and on the
+// widest (32), against the double-accumulating reference, on shapes that hit every edge path (M around the
+// micro-tile heights 4/6/14 and task blocks, N around the 16/32-wide panels and the task blocks, odd K for
+// bf16 pair padding), with every epilogue and small blockings (many K blocks and tasks), bit-identical
+// across thread counts; the dispatch, forcing and the tuning file.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -11,6 +12,8 @@
 
 #include "kernels/cpu.h"
 #include "kernels/gemm/gemm.h"
+#include "kernels/gemm/gemm_kernels.h"
+#include "kernels/tuning.h"
 #include "tests/kernels/isa_scope.h"
 
 using namespace sure::kernels;
@@ -36,9 +39,28 @@ std::vector<float> bf16_round(std::vector<float> v) {
   return v;
 }
 
-void check_case(Isa isa, WType type, int m, int n, int k, int variant, std::mt19937& rng) {
-  CAPTURE(isa_name(isa));
-  CAPTURE(type == WType::bf16 ? "bf16" : "f32");
+// The variants of the registry that run here.
+std::vector<const GemmVariant*> runnable_gemm_variants() {
+  std::vector<const GemmVariant*> out;
+  for (const GemmVariant& v : gemm_variants())
+    if (runnable(v.info)) out.push_back(&v);
+  return out;
+}
+
+struct Setup {
+  const GemmVariant* v;
+  int panel;  // packed panel width
+  GemmBlocking b;
+};
+
+void check_case(const Setup& su, int m, int n, int k, int variant, std::mt19937& rng) {
+  const GemmVariant& v = *su.v;
+  const WType type = v.type;
+  CAPTURE(v.info.name);
+  CAPTURE(su.panel);
+  CAPTURE(su.b.kc);
+  CAPTURE(su.b.mc);
+  CAPTURE(su.b.nc);
   CAPTURE(m);
   CAPTURE(n);
   CAPTURE(k);
@@ -64,10 +86,10 @@ void check_case(Isa isa, WType type, int m, int n, int k, int variant, std::mt19
   for (size_t i = 0; i < wr.size(); ++i) aw[i] = std::fabs(wr[i]);
   gemm_reference(m, n, k, ax.data(), ldx, aw.data(), ldw, mag.data(), ldy, {});
 
-  const PackedMatrix pw = PackedMatrix::pack(w.data(), ldw, n, k, type);
+  const PackedMatrix pw = PackedMatrix::pack(w.data(), ldw, n, k, type, su.panel);
   std::vector<float> y1(size_t(m) * ldy, -7.f), y2(size_t(m) * ldy, -7.f);
-  gemm(m, x.data(), ldx, pw, y1.data(), ldy, ep, 1);
-  gemm(m, x.data(), ldx, pw, y2.data(), ldy, ep, 2);
+  gemm_with(v, su.b, m, x.data(), ldx, pw, y1.data(), ldy, ep, 1);
+  gemm_with(v, su.b, m, x.data(), ldx, pw, y2.data(), ldy, ep, 2);
   REQUIRE(y1 == y2);  // bit-identical whatever the thread count, padding untouched
 
   double worst = 0;
@@ -87,26 +109,95 @@ void check_case(Isa isa, WType type, int m, int n, int k, int variant, std::mt19
 
 }  // namespace
 
-TEST_CASE("gemm: every ISA matches the reference on edge shapes") {
-  IsaScope guard;
+TEST_CASE("gemm: every variant matches the reference on edge shapes, on its panel and the widest") {
   std::mt19937 rng(7);
-  for (Isa isa : available_isas()) {
-    REQUIRE(set_isa(isa));
-    for (WType type : {WType::f32, WType::bf16})
+  const auto variants = runnable_gemm_variants();
+  REQUIRE(variants.size() >= 2);  // at least the fp32 and bf16 references
+  for (const GemmVariant* v : variants)
+    for (int panel : {v->panel, 32})
       for (int m : {1, 5, 13, 14, 15, 29, 57, 113})
-        for (int n : {1, 31, 32, 33, 257})
-          for (int k : {1, 3, 16, 17, 96}) check_case(isa, type, m, n, k, (m + n + k) % 5, rng);
+        for (int n : {1, 15, 16, 17, 31, 32, 33, 257})
+          for (int k : {1, 3, 16, 17, 96}) check_case({v, panel, v->blocking}, m, n, k, (m + n + k) % 5, rng);
+}
+
+TEST_CASE("gemm: every variant on a model-like shape, default and small blockings, all epilogues") {
+  std::mt19937 rng(11);
+  for (const GemmVariant* v : runnable_gemm_variants()) {
+    // Small blocks: several K blocks (partial sums accumulated in the task buffer), many M and N tasks.
+    const GemmBlocking small{v->type == WType::bf16 ? 34 : 33, 2 * v->mr, 2 * v->panel};
+    for (const GemmBlocking& b : {v->blocking, small})
+      for (int variant = 0; variant < 5; ++variant) check_case({v, v->panel, b}, 231, 300, 769, variant, rng);
   }
 }
 
-TEST_CASE("gemm: larger blocks and all epilogues on a model-like shape") {
+TEST_CASE(
+    "gemm: dispatch runs the first runnable variant, or the forced one; the tuning file sets blocking") {
   IsaScope guard;
-  std::mt19937 rng(11);
+  std::mt19937 rng(5);
+  const int m = 50, n = 70, k = 300;
+  auto x = random_vec(size_t(m) * k, rng), w = random_vec(size_t(n) * k, rng);
   for (Isa isa : available_isas()) {
+    CAPTURE(isa_name(isa));
     REQUIRE(set_isa(isa));
-    for (WType type : {WType::f32, WType::bf16})
-      for (int variant = 0; variant < 5; ++variant) check_case(isa, type, 231, 300, 769, variant, rng);
+    for (WType type : {WType::f32, WType::bf16}) {
+      const PackedMatrix pw = PackedMatrix::pack(w.data(), k, n, k, type);
+      const GemmVariant* best = nullptr;
+      for (const GemmVariant& v : gemm_variants())
+        if (!best && runnable(v.info) && gemm_accepts(v, pw)) best = &v;
+      REQUIRE(best);
+      if (type == WType::f32) CHECK(best->info.isa == isa);  // every level has its own fp32 GEMM
+      CHECK(pw.panel() == best->panel);
+      std::vector<float> y(size_t(m) * n), want(size_t(m) * n);
+      gemm(m, x.data(), k, pw, y.data(), n, {}, 2);
+      gemm_with(*best, best->blocking, m, x.data(), k, pw, want.data(), n, {}, 1);
+      CHECK(y == want);
+      // Each forced variant is the one that runs.
+      for (const GemmVariant& v : gemm_variants()) {
+        if (!runnable(v.info) || !gemm_accepts(v, pw)) continue;
+        ScopedVariant force(v.info.name);
+        gemm(m, x.data(), k, pw, y.data(), n, {}, 2);
+        gemm_with(v, v.blocking, m, x.data(), k, pw, want.data(), n, {}, 1);
+        CHECK_MESSAGE(y == want, v.info.name);
+      }
+      // A tuned blocking is the one that runs.
+      std::string err;
+      const GemmBlocking tuned{64, best->mr, best->panel};
+      REQUIRE_MESSAGE(apply_tuning("# test\n" + tuning_line(*best, tuned) + "\n", &err), err);
+      CHECK(gemm_blocking(*best).kc == 64);
+      gemm(m, x.data(), k, pw, y.data(), n, {}, 2);
+      gemm_with(*best, tuned, m, x.data(), k, pw, want.data(), n, {}, 1);
+      CHECK(y == want);
+      reset_gemm_blocking();
+      CHECK(gemm_blocking(*best).kc == best->blocking.kc);
+    }
   }
+}
+
+TEST_CASE("tuning file: malformed lines are refused with the line number, nothing applied") {
+  const GemmVariant& v = gemm_variants()[0];
+  const std::string good = tuning_line(v, v.blocking);
+  std::string err;
+  for (const std::string& bad :
+       {std::string("nonexistent_variant kc=256 mc=64 nc=256"), std::string(v.info.name) + " kc=256 mc=64",
+        std::string(v.info.name) + " kc=256 mc=64 nc=256 extra",
+        std::string(v.info.name) + " kc=2x mc=1 nc=1",
+        std::string(v.info.name) + " kc=8 mc=" + std::to_string(v.mr) + " nc=" + std::to_string(v.panel),
+        std::string(v.info.name) + " kc=256 mc=" + std::to_string(v.mr + 1) +
+            " nc=" + std::to_string(v.panel),
+        std::string(v.info.name) + " kc=256 mc=" + std::to_string(v.mr) +
+            " nc=" + std::to_string(v.panel + 1),
+        std::string(v.info.name) + " kc=256 mc=" + std::to_string(v.mr) + " nc=99999999999"}) {
+    CAPTURE(bad);
+    const std::string text = "# header\n" + good + "\n\n" + bad + "\n";
+    err.clear();
+    CHECK_FALSE(apply_tuning(text, &err));
+    CHECK(err.rfind("line 4: ", 0) == 0);
+    CHECK(gemm_blocking(v).kc == v.blocking.kc);  // all or nothing: the good line 2 was not applied either
+  }
+  const GemmBlocking other{v.blocking.kc + 2, v.blocking.mc, v.blocking.nc};
+  CHECK(apply_tuning(tuning_line(v, other) + "  # comment\n", &err));
+  CHECK(gemm_blocking(v).kc == other.kc);
+  reset_gemm_blocking();
 }
 
 TEST_CASE("gemm: in-place residual (y aliases the residual) equals the out-of-place result") {

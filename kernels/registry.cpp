@@ -1,0 +1,74 @@
+#include "kernels/registry.h"
+
+#include <atomic>
+#include <cstdlib>
+#include <mutex>
+#include <set>
+
+namespace sure::kernels {
+namespace {
+
+struct Forced {
+  std::mutex mu;
+  std::set<std::string, std::less<>> names;
+  std::atomic<bool> any{false};
+  Forced() {
+    if (const char* env = std::getenv("SURE_KERNELS"); env && *env) {
+      std::string list = env;
+      for (size_t start = 0; start <= list.size();) {
+        const size_t comma = std::min(list.find(',', start), list.size());
+        if (comma > start) names.insert(list.substr(start, comma - start));
+        start = comma + 1;
+      }
+      any = !names.empty();
+    }
+  }
+};
+
+Forced& forced() {
+  static Forced f;
+  return f;
+}
+
+bool has_feature(Feature f) {
+  switch (f) {
+    case Feature::none:
+      return true;
+    case Feature::avx512_bf16:
+      return cpu_features().avx512_bf16;
+  }
+  return false;
+}
+
+}  // namespace
+
+bool runnable(const VariantInfo& v) {
+  return isa_available(v.isa) && static_cast<int>(v.isa) <= static_cast<int>(active_isa()) &&
+         has_feature(v.needs);
+}
+
+bool any_variant_forced() {
+  return forced().any.load(std::memory_order_relaxed);
+}
+
+bool variant_forced(const char* name) {
+  Forced& f = forced();
+  std::lock_guard<std::mutex> lock(f.mu);
+  return f.names.count(std::string_view(name)) != 0;
+}
+
+void force_variant(const std::string& name) {
+  Forced& f = forced();
+  std::lock_guard<std::mutex> lock(f.mu);
+  f.names.insert(name);
+  f.any = true;
+}
+
+void unforce_variant(const std::string& name) {
+  Forced& f = forced();
+  std::lock_guard<std::mutex> lock(f.mu);
+  f.names.erase(name);
+  f.any = !f.names.empty();
+}
+
+}  // namespace sure::kernels
