@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
+#include <filesystem>
 #include <fstream>
 #include <new>
 #include <sstream>
@@ -23,13 +24,16 @@ std::vector<const Command*>& registry() {
 std::string apply_tuning_env() {
   const char* path = std::getenv("SURE_TUNING");
   if (!path || !*path) return "";
+  const std::string where = std::string("SURE_TUNING=") + path + ": ";
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) return where + "cannot read the file (" + ec.message() + ")";
+  if (size > (1 << 20)) return where + "larger than 1 MiB, not a tuning file";
   std::ifstream in(path, std::ios::binary);
-  if (!in) return std::string("SURE_TUNING=") + path + ": cannot read the file";
   std::ostringstream text;
-  text << in.rdbuf();
-  if (text.str().size() > (1 << 20)) return std::string("SURE_TUNING=") + path + ": larger than 1 MiB";
+  if (!(in && text << in.rdbuf()) && size > 0) return where + "cannot read the file";
   std::string error;
-  if (!kernels::apply_tuning(text.str(), &error)) return std::string("SURE_TUNING=") + path + ": " + error;
+  if (!kernels::apply_tuning(text.str(), &error)) return where + error;
   return "";
 }
 

@@ -68,6 +68,19 @@ const V* select_variant(std::span<const V> table) {
   return select_variant(table, [](const V&) { return true; });
 }
 
+// Table entries of ISA levels compiled in: SURE_IF_AVX512({...}) expands to `{...},` when the AVX-512 kernels
+// are built and to nothing otherwise (likewise AVX2), so a table lists its variants without #if blocks.
+#if defined(SURE_KERNELS_AVX512)
+#define SURE_IF_AVX512(...) __VA_ARGS__,
+#else
+#define SURE_IF_AVX512(...)
+#endif
+#if defined(SURE_KERNELS_AVX2)
+#define SURE_IF_AVX2(...) __VA_ARGS__,
+#else
+#define SURE_IF_AVX2(...)
+#endif
+
 // The variant type of the families whose variants are one function each.
 template <class Fn>
 struct FnVariant {

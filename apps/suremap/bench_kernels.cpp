@@ -11,13 +11,21 @@
 #include "apps/suremap/bench_sweep.h"
 #include "apps/suremap/bench_util.h"
 #include "apps/suremap/cli_util.h"
+#include "kernels/activation/activation.h"
+#include "kernels/activation/activation_kernels.h"
 #include "kernels/attention/attention.h"
 #include "kernels/attention/attention_kernels.h"
 #include "kernels/conv/conv.h"
 #include "kernels/cpu.h"
 #include "kernels/gemm/gemm.h"
 #include "kernels/gemm/gemm_kernels.h"
+#include "kernels/norm/norm.h"
+#include "kernels/norm/norm_kernels.h"
 #include "kernels/peak/peak.h"
+#include "kernels/resample/resample.h"
+#include "kernels/resample/resample_kernels.h"
+#include "kernels/rope/rope.h"
+#include "kernels/rope/rope_kernels.h"
 #include "kernels/tuning.h"
 
 namespace {
@@ -32,6 +40,7 @@ struct Row {
   int threads;
   double gflops, openblas_gflops;  // openblas < 0: not measured
   Timing t;
+  double gbps = -1;  // memory-bound kernels: bytes read + written per second (gflops then 0)
 };
 
 struct Bench {
@@ -44,7 +53,11 @@ struct Bench {
 
   double peak_at(int t) const { return t >= 2 ? peak2 : peak; }
   void report(Row r) {
-    if (!json) {
+    if (!json && r.gbps >= 0) {
+      std::printf("%-15s %-30s %-22s t=%d %7.1f GB/s  (ms min/med/max %.3f/%.3f/%.3f)\n", r.op.c_str(),
+                  r.variant.c_str(), r.shape.c_str(), r.threads, r.gbps, r.t.min_s * 1e3, r.t.median_s * 1e3,
+                  r.t.max_s * 1e3);
+    } else if (!json) {
       std::printf("%-15s %-30s %-22s t=%d %7.1f GFLOP/s", r.op.c_str(), r.variant.c_str(), r.shape.c_str(),
                   r.threads, r.gflops);
       if (r.openblas_gflops > 0)
@@ -150,6 +163,39 @@ void bench_conv(Bench& b) {
   }
 }
 
+// The memory-bound families (one function per variant): layer norm, GELU, RoPE and the bilinear resize on
+// the model's sizes, every runnable SIMD variant, in GB/s of data read and written.
+template <class Fn, class Call>
+void bench_bandwidth(Bench& b, const char* op, std::span<const FnVariant<Fn>> table, const std::string& shape,
+                     double bytes, const Call& call) {
+  for (const FnVariant<Fn>* v : simd_variants(table))
+    for (int t : b.threads) {
+      ScopedVariant force(v->info.name);
+      Timing tm = TimeIt([&] { call(t); }, b.reps, b.min_s / 4);
+      Row r{op, v->info.name, shape, t, 0, -1, tm};
+      r.gbps = bytes / tm.median_s * 1e-9;
+      b.report(r);
+    }
+}
+
+void bench_memory_bound(Bench& b) {
+  const int tokens = 783, dim = 1024, hidden = 4096;
+  auto x = RandomNormal(size_t(tokens) * hidden, 9, 1.f), y = x;
+  auto g = RandomNormal(dim, 10, 1.f), be = RandomNormal(dim, 11, 1.f);
+  bench_bandwidth(b, "layernorm", layernorm_variants(), "783x1024", 8.0 * tokens * dim, [&](int t) {
+    layernorm(tokens, dim, x.data(), dim, g.data(), be.data(), 1e-6f, y.data(), dim, t);
+  });
+  bench_bandwidth(b, "gelu", activation_variants(), "783x4096", 8.0 * tokens * hidden,
+                  [&](int) { activate(Act::gelu, y.data(), int64_t(tokens) * hidden); });
+  auto cs = RandomNormal(size_t(tokens) * 32, 12, 1.f), sn = RandomNormal(size_t(tokens) * 32, 13, 1.f);
+  bench_bandwidth(b, "rope_2d", rope_rotate_half_2d_variants(), "783x16x64", 8.0 * tokens * dim,
+                  [&](int) { rope_rotate_half_2d(y.data(), tokens, 16, 64, dim, cs.data(), sn.data()); });
+  const int h = 37, w = 53, c = 256, oh = 148, ow = 212;  // a DPT fusion upsampling (x4)
+  std::vector<float> up(size_t(oh) * ow * c);
+  bench_bandwidth(b, "bilinear", bilinear_row_variants(), "37x53->148x212x256", 4.0 * (h * w + oh * ow) * c,
+                  [&](int t) { resize_bilinear_align_corners(x.data(), h, w, c, up.data(), oh, ow, t); });
+}
+
 void print_json(const Bench& b, const char* cpu_model) {
   std::printf(
       "{\"cpu\":\"%s\",\"isa\":\"%s\",\"bf16_native\":%s,\"peak_gflops_per_core\":%.2f,"
@@ -160,6 +206,7 @@ void print_json(const Bench& b, const char* cpu_model) {
     const Row& r = b.rows[i];
     std::printf("%s{\"op\":\"%s\",\"variant\":\"%s\",\"shape\":\"%s\",\"threads\":%d,\"gflops\":%.2f",
                 i ? "," : "", r.op.c_str(), r.variant.c_str(), r.shape.c_str(), r.threads, r.gflops);
+    if (r.gbps >= 0) std::printf(",\"gbps\":%.2f", r.gbps);
     if (r.openblas_gflops > 0) std::printf(",\"openblas_gflops\":%.2f", r.openblas_gflops);
     std::printf(",\"ms_min\":%.3f,\"ms_median\":%.3f,\"ms_max\":%.3f}", r.t.min_s * 1e3, r.t.median_s * 1e3,
                 r.t.max_s * 1e3);
@@ -171,7 +218,8 @@ void print_help() {
   std::printf(
       "usage: suremap bench kernels [--quick] [--json] [--threads 1,2] [--sweep [--sweep-out FILE]]\n"
       "  Every SIMD variant of the kernel registry that runs here (GEMM fp32 and bf16, fused attention),\n"
-      "  the 3x3 conv, in GFLOP/s on LingBot-Map's shapes at each thread count, the fp32 FMA peak measured\n"
+      "  the 3x3 conv, in GFLOP/s on LingBot-Map's shapes at each thread count (layer norm, GELU, RoPE and\n"
+      "  the bilinear resize in GB/s), the fp32 FMA peak measured\n"
       "  in the same run, and OpenBLAS sgemm side by side when installed (its native kernels; with\n"
       "  SURE_ISA=avx2 on an AVX-512 CPU, its Haswell AVX2 kernels, so both AVX2 paths are compared).\n"
       "  --quick       fewer shapes and repetitions (about a minute)\n"
@@ -213,6 +261,7 @@ int run(int argc, char** argv) {
   bench_gemm(b);
   bench_attention(b);
   bench_conv(b);
+  bench_memory_bound(b);
   if (b.json) print_json(b, cpu.c_str());
   return 0;
 }

@@ -5,15 +5,13 @@
 namespace sure::kernels {
 namespace {
 
+// clang-format off
 constexpr FnVariant<ActivationFn> kVariants[] = {
-#if defined(SURE_KERNELS_AVX512)
-    {{"f32_activation__avx512", Isa::avx512}, detail::activate__avx512},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"f32_activation__avx2", Isa::avx2}, detail::activate__avx2},
-#endif
+    SURE_IF_AVX512({{"f32_activation__avx512", Isa::avx512}, detail::activate__avx512})
+    SURE_IF_AVX2({{"f32_activation__avx2", Isa::avx2}, detail::activate__avx2})
     {{"f32_activation__scalar", Isa::scalar}, activate_reference},
 };
+// clang-format on
 
 }  // namespace
 

@@ -47,19 +47,15 @@ bool any_call(const AttentionArgs&) {
   return true;
 }
 
+// clang-format off
 constexpr AttentionVariant kVariants[] = {
-#if defined(SURE_KERNELS_AVX512)
-    {{"attention_bf16dot__avx512bf16", Isa::avx512, Feature::avx512_bf16},
-     detail::attention_task__avx512bf16,
-     bf16_dot_call,
-     true},
-    {{"attention_flash__avx512", Isa::avx512}, detail::attention_task__avx512, fast_head_dim, false},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"attention_flash__avx2", Isa::avx2}, detail::attention_task__avx2, fast_head_dim, false},
-#endif
+    SURE_IF_AVX512({{"attention_bf16dot__avx512bf16", Isa::avx512, Feature::avx512_bf16},
+                    detail::attention_task__avx512bf16, bf16_dot_call, true})
+    SURE_IF_AVX512({{"attention_flash__avx512", Isa::avx512}, detail::attention_task__avx512, fast_head_dim, false})
+    SURE_IF_AVX2({{"attention_flash__avx2", Isa::avx2}, detail::attention_task__avx2, fast_head_dim, false})
     {{"attention__scalar", Isa::scalar}, nullptr, any_call, false},
 };
+// clang-format on
 
 }  // namespace
 

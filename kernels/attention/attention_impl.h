@@ -258,8 +258,8 @@ inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, i
       const uint16_t* k16 = static_cast<const uint16_t*>(seg.k) + off;
       const uint16_t* v16 = static_cast<const uint16_t*>(seg.v) + off;
       for (int d = 0; d < D; ++d) {
-        kb[i * D + d] = detail::bf16_bits_to_f32(k16[d]);
-        vb[i * D + d] = detail::bf16_bits_to_f32(v16[d]);
+        kb[i * D + d] = bf16_to_f32(k16[d]);
+        vb[i * D + d] = bf16_to_f32(v16[d]);
       }
     }
   }
@@ -302,8 +302,8 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
       const float* qrow = a.q + q * a.q_ld + static_cast<int64_t>(h) * D;
       if constexpr (Sh::kBf16Dot) {
         for (int p = 0; p < D / 2; ++p) {
-          const uint32_t pair = q < q1 ? detail::f32_to_bf16_bits(qrow[2 * p]) |
-                                             uint32_t{detail::f32_to_bf16_bits(qrow[2 * p + 1])} << 16
+          const uint32_t pair = q < q1 ? f32_to_bf16(qrow[2 * p]) |
+                                             uint32_t{f32_to_bf16(qrow[2 * p + 1])} << 16
                                        : 0u;
           std::memcpy(qt16 + (g * D / 2 + p) * G + r, &pair, 4);  // float storage: no aliasing stores
         }

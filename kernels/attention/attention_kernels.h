@@ -7,6 +7,7 @@
 #include <span>
 
 #include "kernels/attention/attention.h"
+#include "kernels/gemm/gemm.h"  // f32_to_bf16, bf16_to_f32
 #include "kernels/registry.h"
 
 namespace sure::kernels::detail {
@@ -63,21 +64,6 @@ inline bool key_visible(const AttentionMask* m, int64_t q, int64_t j, int64_t nk
   if (!m) return true;
   if (m->dense && !m->dense[q * m->ld + j]) return false;
   return j < key_limit(m, q, nk);
-}
-
-inline uint16_t f32_to_bf16_bits(float f) {  // round to nearest even, NaN stays NaN
-  uint32_t b;
-  std::memcpy(&b, &f, 4);
-  if ((b & 0x7fffffffu) > 0x7f800000u) return static_cast<uint16_t>((b >> 16) | 0x40u);
-  b += 0x7fffu + ((b >> 16) & 1u);
-  return static_cast<uint16_t>(b >> 16);
-}
-
-inline float bf16_bits_to_f32(uint16_t v) {
-  const uint32_t bits = static_cast<uint32_t>(v) << 16;
-  float f;
-  std::memcpy(&f, &bits, 4);
-  return f;
 }
 
 }  // namespace sure::kernels::detail

@@ -17,7 +17,7 @@ struct KeyRef {
 
 double load(const void* base, KvType type, int64_t index) {
   if (type == KvType::f32) return static_cast<const float*>(base)[index];
-  return detail::bf16_bits_to_f32(static_cast<const uint16_t*>(base)[index]);
+  return bf16_to_f32(static_cast<const uint16_t*>(base)[index]);
 }
 
 }  // namespace

@@ -37,82 +37,25 @@ struct AlignedAlloc {
 
 // The one list of GEMM variants, best first per weight type. Default blockings are the measured best of
 // each ISA (`suremap bench kernels --sweep`): AVX-512 on AMD Zen 5, AVX2 on AMD Zen 3.
+// clang-format off
 constexpr GemmVariant kVariants[] = {
-#if defined(SURE_KERNELS_AVX512)
-    {{"f32_gemm_14x32__avx512", Isa::avx512},
-     WType::f32,
-     14,
-     32,
-     32,
-     gd::f32_gemm_14x32__avx512,
-     nullptr,
-     gd::f32_pack_a_14__avx512,
-     nullptr,
-     gd::f32_gemm_1x32__avx512,
-     {512, 112, 256}},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"f32_gemm_6x16__avx2", Isa::avx2},
-     WType::f32,
-     6,
-     16,
-     16,
-     gd::f32_gemm_6x16__avx2,
-     nullptr,
-     nullptr,
-     nullptr,
-     nullptr,
-     {512, 396, 256}},
-#endif
-    {{"f32_gemm_4x16__scalar", Isa::scalar},
-     WType::f32,
-     4,
-     16,
-     16,
-     gd::f32_gemm_4x16__scalar,
-     nullptr,
-     nullptr,
-     nullptr,
-     nullptr,
-     {512, 32, 256}},
-#if defined(SURE_KERNELS_AVX512)
-    {{"bf16_gemm_14x32__avx512bf16", Isa::avx512, Feature::avx512_bf16},
-     WType::bf16,
-     14,
-     32,
-     32,
-     nullptr,
-     gd::bf16_gemm_14x32__avx512bf16,
-     nullptr,
-     gd::bf16_pack_a_14__avx512bf16,
-     nullptr,
-     {512, 112, 256}},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"bf16_gemm_6x16__avx2", Isa::avx2},
-     WType::bf16,
-     6,
-     16,
-     16,
-     nullptr,
-     gd::bf16_gemm_6x16__avx2,
-     nullptr,
-     nullptr,
-     nullptr,
-     {512, 396, 256}},
-#endif
-    {{"bf16_gemm_4x16__scalar", Isa::scalar},
-     WType::bf16,
-     4,
-     16,
-     16,
-     nullptr,
-     gd::bf16_gemm_4x16__scalar,
-     nullptr,
-     nullptr,
-     nullptr,
-     {512, 32, 256}},
+    // {name, ISA, feature}, type, mr, nr, panel, kernel (f32, bf16), A packer (f32, bf16), row kernel,
+    // blocking {kc, mc, nc}, A words per bf16 pair
+    SURE_IF_AVX512({{"f32_gemm_14x32__avx512", Isa::avx512}, WType::f32, 14, 32, 32, gd::f32_gemm_14x32__avx512,
+                    nullptr, gd::f32_pack_a_14__avx512, nullptr, gd::f32_gemm_1x32__avx512, {512, 112, 256}})
+    SURE_IF_AVX2({{"f32_gemm_6x16__avx2", Isa::avx2}, WType::f32, 6, 16, 16, gd::f32_gemm_6x16__avx2, nullptr,
+                  nullptr, nullptr, nullptr, {512, 396, 256}})
+    {{"f32_gemm_4x16__scalar", Isa::scalar}, WType::f32, 4, 16, 16, gd::f32_gemm_4x16__scalar, nullptr,
+     nullptr, nullptr, nullptr, {512, 32, 256}},
+    SURE_IF_AVX512({{"bf16_gemm_14x32__avx512bf16", Isa::avx512, Feature::avx512_bf16}, WType::bf16, 14, 32, 32,
+                    nullptr, gd::bf16_gemm_14x32__avx512bf16, nullptr, gd::bf16_pack_a_14__avx512bf16, nullptr,
+                    {512, 112, 256}})
+    SURE_IF_AVX2({{"bf16_gemm_6x16__avx2", Isa::avx2}, WType::bf16, 6, 16, 16, nullptr, gd::bf16_gemm_6x16__avx2,
+                  nullptr, gd::bf16_pack_a_6__avx2, nullptr, {512, 396, 256}, 2})
+    {{"bf16_gemm_4x16__scalar", Isa::scalar}, WType::bf16, 4, 16, 16, nullptr, gd::bf16_gemm_4x16__scalar,
+     nullptr, nullptr, nullptr, {512, 32, 256}},
 };
+// clang-format on
 
 // Per-thread scratch: the packed A block (all of K) and the task's C accumulator; grows to the largest task
 // once, then reused. A thread's consecutive tasks of one gemm call usually share their M block (the static
@@ -172,7 +115,7 @@ void pack_a_bf16(const GemmVariant& v, const float* x, int64_t ldx, int rows, in
       for (int r = nr; r < mr; ++r)
         for (int64_t q = 0; q < kp; ++q) out[q * mr + r] = 0u;
     }
-    out += kp * mr;
+    out += kp * mr * v.a_words;
   }
 }
 
@@ -246,7 +189,7 @@ void run_k_block(const Call& c, int pc, int kc, int rows, int p0, int p1, const 
           (c.row_kernel ? v.f32_row : v.f32)(kc, a_pc + int64_t(r0) * kc, b, L, tile + r0 * ldt, ldt, pc > 0);
         } else {
           const uint16_t* b = static_cast<const uint16_t*>(c.w.data()) + b_off + 2 * s * v.nr;
-          const uint32_t* a = reinterpret_cast<const uint32_t*>(a_pc) + int64_t(r0) * (kc / 2);
+          const uint32_t* a = reinterpret_cast<const uint32_t*>(a_pc) + int64_t(r0) * (kc / 2) * v.a_words;
           v.bf16(kc / 2, a, b, 2 * L, tile + r0 * ldt, ldt, pc > 0);
         }
       }
@@ -382,29 +325,8 @@ void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const floa
   }
 }
 
-namespace {
-// Round to nearest even; a NaN stays a (quiet) NaN. Branch-free, so loops over it vectorise.
-inline uint16_t round_to_bf16(float v) {
-  uint32_t u;
-  std::memcpy(&u, &v, 4);
-  const uint32_t rounded = (u + 0x7fffu + ((u >> 16) & 1u)) >> 16;
-  return static_cast<uint16_t>((u & 0x7fffffffu) > 0x7f800000u ? (u >> 16) | 0x40u : rounded);
-}
-}  // namespace
-
-uint16_t f32_to_bf16(float v) {
-  return round_to_bf16(v);
-}
-
 void f32_to_bf16_n(const float* x, uint16_t* y, int64_t n) {
-  for (int64_t i = 0; i < n; ++i) y[i] = round_to_bf16(x[i]);
-}
-
-float bf16_to_f32(uint16_t v) {
-  const uint32_t u = uint32_t(v) << 16;
-  float f;
-  std::memcpy(&f, &u, 4);
-  return f;
+  for (int64_t i = 0; i < n; ++i) y[i] = f32_to_bf16(x[i]);
 }
 
 }  // namespace sure::kernels

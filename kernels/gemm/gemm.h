@@ -25,6 +25,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
 #include <memory>
 
 namespace sure::kernels {
@@ -79,9 +80,21 @@ void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, i
 void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const float* w, int64_t ldw, float* y,
                     int64_t ldy, const Epilogue& ep);
 
-// fp32 -> bf16 with round-to-nearest-even (NaN stays NaN); bf16 -> fp32 exact.
-uint16_t f32_to_bf16(float v);
+// fp32 -> bf16 with round-to-nearest-even (NaN stays a quiet NaN); bf16 -> fp32 exact. The one definition of
+// the rounding, branch-free so loops over it vectorise; `static` so that the copies inlined into kernel files
+// built with different ISA flags never merge.
+static inline uint16_t f32_to_bf16(float v) {
+  uint32_t u;
+  std::memcpy(&u, &v, 4);
+  const uint32_t rounded = (u + 0x7fffu + ((u >> 16) & 1u)) >> 16;
+  return static_cast<uint16_t>((u & 0x7fffffffu) > 0x7f800000u ? (u >> 16) | 0x40u : rounded);
+}
+static inline float bf16_to_f32(uint16_t v) {
+  const uint32_t u = uint32_t(v) << 16;
+  float f;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
 void f32_to_bf16_n(const float* x, uint16_t* y, int64_t n);  // y[i] = f32_to_bf16(x[i]), vectorised
-float bf16_to_f32(uint16_t v);
 
 }  // namespace sure::kernels

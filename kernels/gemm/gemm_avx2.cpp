@@ -2,8 +2,8 @@
 // 6 broadcasts per k, which leaves 2 of the 16 ymm registers for the panel and 1 for the broadcast. The
 // panel is 16 wide (one 64-byte line per k, read sequentially); on wider panels (a matrix packed for
 // AVX-512) the driver runs the kernel on each 16-column slice.
-// bf16 weights are widened to fp32 in registers (AVX2 has no bf16 dot product): the even elements of a pair
-// are the high half shifted down, the odd ones the high half masked.
+// bf16 weights are widened to fp32 in registers (AVX2 has no bf16 dot product): the even element of a pair
+// is its low half shifted up, the odd one its high half masked; the activations come pre-widened.
 #include <immintrin.h>
 
 #include "kernels/gemm/gemm_kernels.h"
@@ -41,39 +41,51 @@ void f32_gemm_6x16__avx2(int64_t k, const float* a, const float* b, int64_t ldb,
   SURE_ROWS_6(SURE_STORE)
 }
 
-// Per k pair: the even products first (panel values shifted up, A's low halves), then the odd ones (panel
-// and A masked to their high halves), so only two widened panel vectors are live at a time.
+// Per k pair: the even products first (panel values shifted up), then the odd ones (panel masked to its
+// high halves), so only two widened panel vectors are live at a time; A comes pre-widened by its packer
+// (bf16_pack_a_6__avx2), so its values are plain float broadcasts.
 void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
                           int64_t ldt, bool accumulate) {
   SURE_ROWS_6(SURE_ZERO)
-  const __m256i hi_mask = _mm256_set1_epi32(static_cast<int>(0xffff0000u));
-  for (int64_t q = 0; q < kpairs; ++q, a += 6, b += ldb) {
-    const __m256i v0 = _mm256_load_si256(reinterpret_cast<const __m256i*>(b));
-    const __m256i v1 = _mm256_load_si256(reinterpret_cast<const __m256i*>(b + 16));
+  const float* aw = reinterpret_cast<const float*>(a);
+  for (int64_t q = 0; q < kpairs; ++q, aw += 12, b += ldb) {
+    const __m256i* bv = reinterpret_cast<const __m256i*>(b);
     {
-      const __m256 e0 = _mm256_castsi256_ps(_mm256_slli_epi32(v0, 16));
-      const __m256 e1 = _mm256_castsi256_ps(_mm256_slli_epi32(v1, 16));
-#define SURE_EVEN(r)                                                                            \
-  {                                                                                             \
-    const __m256 ar = _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_set1_epi32(int(a[r])), 16)); \
-    c##r##0 = _mm256_fmadd_ps(ar, e0, c##r##0);                                                 \
-    c##r##1 = _mm256_fmadd_ps(ar, e1, c##r##1);                                                 \
+      const __m256 e0 = _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_load_si256(bv), 16));
+      const __m256 e1 = _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_load_si256(bv + 1), 16));
+#define SURE_EVEN(r)                               \
+  {                                                \
+    const __m256 ar = _mm256_broadcast_ss(aw + r); \
+    c##r##0 = _mm256_fmadd_ps(ar, e0, c##r##0);    \
+    c##r##1 = _mm256_fmadd_ps(ar, e1, c##r##1);    \
   }
       SURE_ROWS_6(SURE_EVEN)
 #undef SURE_EVEN
     }
-    const __m256 o0 = _mm256_castsi256_ps(_mm256_and_si256(v0, hi_mask));
-    const __m256 o1 = _mm256_castsi256_ps(_mm256_and_si256(v1, hi_mask));
-#define SURE_ODD(r)                                                                                 \
-  {                                                                                                 \
-    const __m256 ar = _mm256_castsi256_ps(_mm256_and_si256(_mm256_set1_epi32(int(a[r])), hi_mask)); \
-    c##r##0 = _mm256_fmadd_ps(ar, o0, c##r##0);                                                     \
-    c##r##1 = _mm256_fmadd_ps(ar, o1, c##r##1);                                                     \
+    const __m256 hi = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(0xffff0000u)));
+    const __m256 o0 = _mm256_and_ps(_mm256_castsi256_ps(_mm256_load_si256(bv)), hi);
+    const __m256 o1 = _mm256_and_ps(_mm256_castsi256_ps(_mm256_load_si256(bv + 1)), hi);
+#define SURE_ODD(r)                                    \
+  {                                                    \
+    const __m256 ar = _mm256_broadcast_ss(aw + 6 + r); \
+    c##r##0 = _mm256_fmadd_ps(ar, o0, c##r##0);        \
+    c##r##1 = _mm256_fmadd_ps(ar, o1, c##r##1);        \
   }
     SURE_ROWS_6(SURE_ODD)
 #undef SURE_ODD
   }
   SURE_ROWS_6(SURE_STORE)
+}
+
+// The pre-widened A of bf16_gemm_6x16__avx2: pair q of row r as two floats holding the bf16-rounded values,
+// a[q*12 + r] = bf16(x[r][2q]), a[q*12 + 6 + r] = bf16(x[r][2q+1]) (columns >= kvalid and rows >= rows 0).
+void bf16_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs, uint32_t* a) {
+  for (int r = 0; r < 6; ++r)
+    for (int64_t q = 0; q < kpairs; ++q) {
+      const int64_t k0 = 2 * q, k1 = 2 * q + 1;
+      a[q * 12 + r] = r < rows && k0 < kvalid ? uint32_t(f32_to_bf16(x[r * ldx + k0])) << 16 : 0u;
+      a[q * 12 + 6 + r] = r < rows && k1 < kvalid ? uint32_t(f32_to_bf16(x[r * ldx + k1])) << 16 : 0u;
+    }
 }
 
 #undef SURE_ROWS_6

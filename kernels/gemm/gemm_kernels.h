@@ -11,8 +11,9 @@
 //   to
 //         when accumulate (later K blocks)
 //
-// bf16 kernels take K/2 pairs: a is uint32 pairs a[q*MR + r] = bf16(A[r][2q]) | bf16(A[r][2q+1]) << 16 and b
-// the interleaved bf16 panel (gemm.h): pair q of column j at b[q*ldb + 2j], ldb = 2L. The caller applies the
+// bf16 kernels take K/2 pairs: a is uint32 pairs a[q*MR + r] = bf16(A[r][2q]) | bf16(A[r][2q+1]) << 16, or,
+// for a variant with a_words = 2, the pair pre-widened to two floats (its packer's layout), and b the
+// interleaved bf16 panel (gemm.h): pair q of column j at b[q*ldb + 2j], ldb = 2L. The caller applies the
 // epilogue to the tile and stores only the valid part, so edge tiles need no special code here. Kernels are
 // single-threaded and pure.
 //
@@ -50,7 +51,8 @@ void bf16_gemm_4x16__scalar(int64_t kpairs, const uint32_t* a, const uint16_t* b
 void f32_gemm_6x16__avx2(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                          bool accumulate);
 void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
-                          int64_t ldt, bool accumulate);
+                          int64_t ldt, bool accumulate);  // a pre-widened: bf16_pack_a_6__avx2
+void bf16_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs, uint32_t* a);
 #endif
 #if defined(SURE_KERNELS_AVX512)
 void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
@@ -87,6 +89,7 @@ struct GemmVariant {
   gemm_detail::Bf16PackA pack_bf16 = nullptr;
   gemm_detail::F32Kernel f32_row = nullptr;  // one-row f32 kernel for m == 1 (a = the row itself), or null
   GemmBlocking blocking{};
+  int a_words = 1;  // bf16: 32-bit words per (pair, row) of the packed A (2: pre-widened by its packer)
 };
 
 // Every GEMM variant, best first per weight type; the scalar ones (any panel width) last.

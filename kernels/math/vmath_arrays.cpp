@@ -23,15 +23,13 @@ float scalar_apply(VFunc f, float v) {
   return v;
 }
 
+// clang-format off
 constexpr FnVariant<VmathMapFn> kVariants[] = {
-#if defined(SURE_KERNELS_AVX512)
-    {{"f32_vmath_map__avx512", Isa::avx512}, detail::vmath_map__avx512},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"f32_vmath_map__avx2", Isa::avx2}, detail::vmath_map__avx2},
-#endif
+    SURE_IF_AVX512({{"f32_vmath_map__avx512", Isa::avx512}, detail::vmath_map__avx512})
+    SURE_IF_AVX2({{"f32_vmath_map__avx2", Isa::avx2}, detail::vmath_map__avx2})
     {{"f32_vmath_map__scalar", Isa::scalar}, detail::vmath_map__scalar},
 };
+// clang-format on
 
 void map(VFunc f, const float* x, float* y, int64_t n) {
   if (n > 0) select_fn(vmath_map_variants())(f, x, y, n);

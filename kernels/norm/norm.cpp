@@ -7,25 +7,21 @@
 namespace sure::kernels {
 namespace {
 
+// clang-format off
 constexpr FnVariant<LayerNormRowFn> kLayerNorm[] = {
-#if defined(SURE_KERNELS_AVX512)
-    {{"f32_layernorm_row__avx512", Isa::avx512}, detail::layernorm_row__avx512},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"f32_layernorm_row__avx2", Isa::avx2}, detail::layernorm_row__avx2},
-#endif
+    SURE_IF_AVX512({{"f32_layernorm_row__avx512", Isa::avx512}, detail::layernorm_row__avx512})
+    SURE_IF_AVX2({{"f32_layernorm_row__avx2", Isa::avx2}, detail::layernorm_row__avx2})
     {{"f32_layernorm_row__scalar", Isa::scalar}, detail::layernorm_row__ref},
 };
+// clang-format on
 
+// clang-format off
 constexpr FnVariant<SoftmaxRowFn> kSoftmax[] = {
-#if defined(SURE_KERNELS_AVX512)
-    {{"f32_softmax_row__avx512", Isa::avx512}, detail::softmax_row__avx512},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"f32_softmax_row__avx2", Isa::avx2}, detail::softmax_row__avx2},
-#endif
+    SURE_IF_AVX512({{"f32_softmax_row__avx512", Isa::avx512}, detail::softmax_row__avx512})
+    SURE_IF_AVX2({{"f32_softmax_row__avx2", Isa::avx2}, detail::softmax_row__avx2})
     {{"f32_softmax_row__scalar", Isa::scalar}, detail::softmax_row__ref},
 };
+// clang-format on
 
 // Rows per task: enough work per task to amortise the scheduling, independent of the thread count.
 int64_t row_block(int64_t n) {

@@ -35,15 +35,13 @@ double fma_peak_scalar(long iters) {
 
 using PeakFn = double (*)(long iters);
 // The probes, widest first.
+// clang-format off
 constexpr FnVariant<PeakFn> kProbes[] = {
-#if defined(SURE_KERNELS_AVX512)
-    {{"f32_fma_peak__avx512", Isa::avx512}, fma_peak_avx512},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"f32_fma_peak__avx2", Isa::avx2}, fma_peak_avx2},
-#endif
+    SURE_IF_AVX512({{"f32_fma_peak__avx512", Isa::avx512}, fma_peak_avx512})
+    SURE_IF_AVX2({{"f32_fma_peak__avx2", Isa::avx2}, fma_peak_avx2})
     {{"f32_fma_peak__scalar", Isa::scalar}, fma_peak_scalar},
 };
+// clang-format on
 }  // namespace
 
 double measure_fma_peak_gflops(double seconds) {

@@ -20,15 +20,13 @@ void require(bool ok, const char* what) {
   std::abort();
 }
 
+// clang-format off
 constexpr FnVariant<BilinearRowFn> kVariants[] = {
-#if defined(SURE_KERNELS_AVX512)
-    {{"f32_bilinear_row__avx512", Isa::avx512}, detail::f32_bilinear_row__avx512},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"f32_bilinear_row__avx2", Isa::avx2}, detail::f32_bilinear_row__avx2},
-#endif
+    SURE_IF_AVX512({{"f32_bilinear_row__avx512", Isa::avx512}, detail::f32_bilinear_row__avx512})
+    SURE_IF_AVX2({{"f32_bilinear_row__avx2", Isa::avx2}, detail::f32_bilinear_row__avx2})
     {{"f32_bilinear_row__scalar", Isa::scalar}, detail::f32_bilinear_row__scalar},
 };
+// clang-format on
 
 }  // namespace
 

@@ -22,25 +22,21 @@ void run(RopeTokenFn fn, float* x, int64_t tokens, int heads, int head_dim, int6
   for (int64_t t = 0; t < tokens; ++t) fn(x + t * ld_token, heads, head_dim, cos + t * half, sin + t * half);
 }
 
+// clang-format off
 constexpr FnVariant<RopeTokenFn> kRotateHalf2d[] = {
-#if defined(SURE_KERNELS_AVX512)
-    {{"f32_rope_rotate_half_2d__avx512", Isa::avx512}, detail::rope_rotate_half_2d_token__avx512},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"f32_rope_rotate_half_2d__avx2", Isa::avx2}, detail::rope_rotate_half_2d_token__avx2},
-#endif
+    SURE_IF_AVX512({{"f32_rope_rotate_half_2d__avx512", Isa::avx512}, detail::rope_rotate_half_2d_token__avx512})
+    SURE_IF_AVX2({{"f32_rope_rotate_half_2d__avx2", Isa::avx2}, detail::rope_rotate_half_2d_token__avx2})
     {{"f32_rope_rotate_half_2d__scalar", Isa::scalar}, detail::rope_rotate_half_2d_token__ref},
 };
+// clang-format on
 
+// clang-format off
 constexpr FnVariant<RopeTokenFn> kInterleaved[] = {
-#if defined(SURE_KERNELS_AVX512)
-    {{"f32_rope_interleaved__avx512", Isa::avx512}, detail::rope_interleaved_token__avx512},
-#endif
-#if defined(SURE_KERNELS_AVX2)
-    {{"f32_rope_interleaved__avx2", Isa::avx2}, detail::rope_interleaved_token__avx2},
-#endif
+    SURE_IF_AVX512({{"f32_rope_interleaved__avx512", Isa::avx512}, detail::rope_interleaved_token__avx512})
+    SURE_IF_AVX2({{"f32_rope_interleaved__avx2", Isa::avx2}, detail::rope_interleaved_token__avx2})
     {{"f32_rope_interleaved__scalar", Isa::scalar}, detail::rope_interleaved_token__ref},
 };
+// clang-format on
 
 }  // namespace
 
