@@ -147,8 +147,7 @@ void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
   if (in.descriptor.size() == 0 || !selector_.IsFixed(frame)) return;
   const std::vector<LoopCandidate> cands = retriever_.Query(frame, in.descriptor);
   retriever_.Add(frame, in.descriptor);
-  const int step =
-      std::clamp(in.depth.w / std::max(1, lc.min_stored_width), 1, std::max(1, lc.depth_subsample));
+  const int step = LoopDepthStep(in.depth.w);
   StoredDepth cur;
   if (!in.depth.empty()) {
     cur.data = SubsampleDepth(in.depth, step, &cur.w, &cur.h);
@@ -263,6 +262,11 @@ LoopRecord Corrector::DecideLocked(const LoopMeasurement& m, double similarity, 
     }
   loops_.push_back(r);
   return r;
+}
+
+int Corrector::LoopDepthStep(int width) const {
+  const LoopConfig& lc = cfg_.loop;
+  return std::clamp(width / std::max(1, lc.min_stored_width), 1, std::max(1, lc.depth_subsample));
 }
 
 bool Corrector::LoopDepth(int frame, std::vector<float>* depth, int* w, int* h, Pinhole* K) const {

@@ -121,6 +121,9 @@ class Corrector {
   LoopRecord RejectLoop(int i, int j, const std::string& reason);
   // The stored (down-sampled) loop depth of keyframe `frame`: false when none is kept.
   bool LoopDepth(int frame, std::vector<float>* depth, int* w, int* h, Pinhole* K) const;
+  // The sub-sampling step of the stored loop depths of a frame `width` pixels wide: every step-th pixel in
+  // both axes, step = clamp(width / loop.min_stored_width, 1, loop.depth_subsample).
+  int LoopDepthStep(int width) const;
 
   int num_frames() const;
   std::vector<Eigen::Isometry3d> RawPoses() const;

@@ -1,22 +1,17 @@
 // suremap demo: the whole SURE-Map correction on a built-in procedural scene, no files needed. A ray-cast
 // room (demo_scene.h) is watched by a simulated streaming model with realistic errors (demo_stream.h); the
-// frames go through the same Pipeline as `run` and `correct` (surecore's Corrector: GN per edge, keyframes,
-// window scale recalibration), keyframe-window predictions arrive a few frames after they are requested (as
-// from the worker thread of `run`), and the ATE of each stage against the exact poses is printed.
-#include <chrono>
+// frames go through the same OnlineRunner as `run` and `correct` (runner.h; surecore's Corrector: GN per
+// edge, keyframes, window scale recalibration), keyframe-window predictions arrive a few frames after they
+// are requested (as from the worker thread of `run`), and the ATE of each stage against the exact poses is
+// printed.
 #include <cstdio>
-#include <deque>
 #include <filesystem>
 #include <string>
 
 #include "apps/command.h"
 #include "apps/suremap/cli_util.h"
-#include "apps/suremap/demo_scene.h"
-#include "apps/suremap/demo_stream.h"
-#include "apps/suremap/outputs.h"
-#include "apps/suremap/pipeline.h"
-#include "apps/suremap/progress.h"
-#include "surecore/eval/eval_ate.h"
+#include "apps/suremap/runner.h"
+#include "apps/suremap/source_demo.h"
 
 namespace sure::app {
 namespace {
@@ -39,17 +34,6 @@ constexpr const char* kHelp =
     "  --json                print one JSON object (ate_raw_sim3, ate_sim3, per-stage figures) on stdout\n"
     "  --quiet               no progress on stderr\n";
 
-double Ate(const std::vector<Eigen::Isometry3d>& est, const std::vector<Eigen::Isometry3d>& gt) {
-  // Sim(3), frame 0 excluded; 0 when too few poses (or degenerate), as before.
-  const size_t n = std::min(est.size(), gt.size());
-  if (n < 4) return 0.0;
-  Eigen::Matrix3Xd a(3, n - 1), b(3, n - 1);
-  for (size_t i = 1; i < n; ++i) a.col(i - 1) = est[i].translation(), b.col(i - 1) = gt[i].translation();
-  core::AteResult r;
-  if (!core::ComputeAtePositions(a, b, core::Alignment::kSim3, &r).ok()) return 0.0;
-  return r.stats.rmse;
-}
-
 int RunDemo(int argc, char** argv) {
   cli::Args args(argc, argv);
   if (args.flag("help")) {
@@ -57,11 +41,14 @@ int RunDemo(int argc, char** argv) {
     return 0;
   }
   const std::string out_dir = args.get("out", "./suremap-demo");
-  const bool overwrite = args.flag("overwrite"), json = args.flag("json"), quiet = args.flag("quiet");
-  const bool save_depth = args.flag("save-depth"), save_unc = args.flag("save-uncertainty"),
-             no_map = args.flag("no-map");
-  int frames = 0, seed = 0, latency = 0;
-  if (!ParseInt(args.get("frames", "360"), 30, 100000, &frames))
+  const bool overwrite = args.flag("overwrite"), json = args.flag("json");
+  RunnerOptions ro;
+  ro.command = "demo";
+  ro.rewrite_every = 50;
+  ReadOutputFlags(args, &ro);
+  DemoSceneOptions so;
+  int seed = 0, latency = 0;
+  if (!ParseInt(args.get("frames", "360"), 30, 100000, &so.frames))
     return UsageError("demo", "--frames must be an integer >= 30");
   if (!ParseInt(args.get("seed", "7"), 0, 1 << 30, &seed))
     return UsageError("demo", "--seed must be a non-negative integer");
@@ -76,110 +63,11 @@ int RunDemo(int argc, char** argv) {
   if (Status st = out.Open(out_dir, overwrite || previous_demo); !st.ok())
     return UsageError("demo", st.message());
 
-  const auto t0 = std::chrono::steady_clock::now();
-  DemoSceneOptions so;
-  so.frames = frames;
-  const DemoScene scene(so);
-  const DemoErrors err;
-  DemoStream stream(scene, err, static_cast<uint32_t>(seed));
-  PipelineOptions po;
-  po.build_map = !no_map;
-  Pipeline pipe(po);
-
-  std::vector<Eigen::Isometry3d> gt;
-  std::vector<double> stamps;
-  struct Pending {
-    std::vector<int> frames;
-    int due;
-  };
-  std::deque<Pending> pending;
-  Progress progress("demo", frames, quiet);
-  StreamFrame f;
-  DemoView view;
-  double correct_s = 0;
-  for (int i = 0; i < frames; ++i) {
-    stream.Next(&f, &view);
-    gt.push_back(view.world_T_cam);
-    stamps.push_back(i);
-    const auto c0 = std::chrono::steady_clock::now();
-    const core::FrameReport& rep = pipe.Push(f);
-    if (rep.keyframe.window_due) pending.push_back({rep.keyframe.window, i + latency});
-    while (!pending.empty() && pending.front().due <= i) {
-      pipe.AddWindow(
-          stream.Window(pending.front().frames, "window_" + std::to_string(pending.front().frames.back())),
-          i);
-      pending.pop_front();
-    }
-    correct_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count();
-    if (save_depth)
-      if (Status st = WriteDepthPng(out, i, f.w, f.h, f.depth); !st.ok()) return Fail("demo", st);
-    if (save_unc)
-      if (Status st = WriteUncertaintyPng(out, i, f.w, f.h, f.log_var_u, f.log_var_v); !st.ok())
-        return Fail("demo", st);
-    if (i % 50 == 49)
-      if (Status st = WriteTrajectories(out, pipe, stamps); !st.ok()) return Fail("demo", st);
-    progress.Update(i + 1);
-  }
-  for (; !pending.empty(); pending.pop_front())  // the end of the stream drains the windows still running
-    pipe.AddWindow(
-        stream.Window(pending.front().frames, "window_" + std::to_string(pending.front().frames.back())),
-        frames - 1);
-  progress.Finish();
-
-  const double ate_raw = Ate(pipe.Trajectory(Stage::raw), gt), ate_gn = Ate(pipe.Trajectory(Stage::gn), gt),
-               ate_scale = Ate(pipe.Trajectory(Stage::scale), gt),
-               ate_full = Ate(pipe.Trajectory(Stage::full), gt);
-  if (Status st = WriteTrajectories(out, pipe, stamps); !st.ok()) return Fail("demo", st);
-  if (!no_map)
-    if (Status st = WritePointCloud(out, pipe); !st.ok()) return Fail("demo", st);
-  if (Status st = WriteTum(out, "trajectory_gt.tum", stamps, gt); !st.ok()) return Fail("demo", st);
-  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-
-  const std::string stages = Json()
-                                 .num("raw", ate_raw)
-                                 .num("gn_only", ate_gn)
-                                 .num("scale_only", ate_scale)
-                                 .num("full", ate_full)
-                                 .done();
-  const std::string body = Json()
-                               .str("command", "demo")
-                               .str("version", SURE_VERSION)
-                               .integer("frames", frames)
-                               .integer("width", so.width)
-                               .integer("height", so.height)
-                               .integer("seed", seed)
-                               .str("uncertainty_source", "simulated (log(1 + |flow error|^2) + depth edges)")
-                               .num("ate_raw_sim3", ate_raw)
-                               .num("ate_gn_sim3", ate_gn)
-                               .num("ate_scale_sim3", ate_scale)
-                               .num("ate_sim3", ate_full)
-                               .num("ate_reduction", ate_raw > 0 ? 1.0 - ate_full / ate_raw : 0.0)
-                               .raw("ate_stages_sim3", stages)
-                               .integer("scale_anchors", pipe.scale_anchors())
-                               .integer("gn_edges_accepted", pipe.gn_edges_accepted())
-                               .integer("loops", 0)
-                               .raw("pipeline", PipelineJson(pipe))
-                               .num("seconds", secs)
-                               .num("correction_ms_per_frame", 1e3 * correct_s / frames)
-                               .integer("peak_rss_bytes", PeakRssBytes())
-                               .done();
-  if (Status st = out.Write("report.json", body + "\n"); !st.ok()) return Fail("demo", st);
-  if (json) {
-    std::printf("%s\n", body.c_str());
-    return 0;
-  }
-  std::printf("SURE-Map demo: %d frames of a procedural room (%dx%d), simulated streaming model, %.1f s\n",
-              frames, so.width, so.height, secs);
-  std::printf("  ATE-RMSE (Sim(3), frame 0 excluded) against the exact poses:\n");
-  std::printf("    raw stream                         %.4f m\n", ate_raw);
-  std::printf("    + uncertainty-weighted GN only     %.4f m  (%d of %d edges accepted, mu = %.2f)\n", ate_gn,
-              pipe.gn_edges_accepted(), pipe.gn_edges_run(), po.cfg.gn.mu());
-  std::printf("    + window scale recalibration only  %.4f m  (%d anchors from %zu windows)\n", ate_scale,
-              pipe.scale_anchors(), pipe.windows().size());
-  std::printf("    full SURE-Map                      %.4f m  (%.0f %% lower than raw)\n", ate_full,
-              ate_raw > 0 ? 100.0 * (1.0 - ate_full / ate_raw) : 0.0);
-  std::printf("  correction cost %.2f ms/frame; outputs in %s\n", 1e3 * correct_s / frames, out_dir.c_str());
-  return 0;
+  DemoSource source(so, DemoErrors{}, static_cast<uint32_t>(seed), latency);
+  return RunOnline(
+      ro, &source, &out, json,
+      strformat("SURE-Map demo: a procedural room, simulated streaming model (GN fusion mu = %.2f)",
+                ro.pipeline.cfg.gn.mu()));
 }
 
 const cli::Command kCmd{

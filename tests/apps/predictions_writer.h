@@ -55,4 +55,22 @@ inline std::string meta_json(int w, int h, double fx, double fy, double cx, doub
   return b;
 }
 
+// A minimal valid folder (replacing `dir`): a camera sliding 2 cm per frame in front of a wall at 2 m, 8
+// frames of 32 × 24, depth as PFM.
+inline void write_wall_predictions(const std::filesystem::path& dir) {
+  std::filesystem::remove_all(dir);
+  const int w = 32, h = 24, n = 8;
+  write_text(dir / "meta.json", meta_json(w, h, 30, 30, 16, 12));
+  std::vector<int> idx;
+  std::vector<Eigen::Isometry3d> poses;
+  for (int k = 0; k < n; ++k) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation() = Eigen::Vector3d(0.02 * k, 0, 0);
+    idx.push_back(k);
+    poses.push_back(T);
+    write_pfm(dir / "depth" / frame_name(k, ".pfm"), w, h, std::vector<float>(w * h, 2.0f));
+  }
+  write_text(dir / "poses.tum", tum_text(idx, poses));
+}
+
 }  // namespace sure::test

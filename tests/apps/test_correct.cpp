@@ -178,19 +178,7 @@ Built build_7scenes_predictions() {
 // A small synthetic predictions folder (a camera sliding in front of a wall), for the bad-input cases.
 fs::path small_predictions(const std::string& name) {
   const fs::path dir = tmp_dir("apps_correct_bad") / name;
-  fs::remove_all(dir);
-  const int w = 32, h = 24, n = 8;
-  write_text(dir / "meta.json", meta_json(w, h, 30, 30, 16, 12));
-  std::vector<int> idx;
-  std::vector<Eigen::Isometry3d> poses;
-  for (int k = 0; k < n; ++k) {
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.translation() = Eigen::Vector3d(0.02 * k, 0, 0);
-    idx.push_back(k);
-    poses.push_back(T);
-    write_pfm(dir / "depth" / frame_name(k, ".pfm"), w, h, std::vector<float>(w * h, 2.0f));
-  }
-  write_text(dir / "poses.tum", tum_text(idx, poses));
+  write_wall_predictions(dir);
   return dir;
 }
 

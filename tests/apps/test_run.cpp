@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "tests/apps/app_runner.h"
+#include "tests/apps/predictions_writer.h"
 #include "weights_tools/convert.h"
 
 namespace fs = std::filesystem;
@@ -234,4 +235,80 @@ TEST_CASE("bench model: a malformed number is one line and exit code 2, not an a
     CHECK(count_lines(a.err) == 1);
     CHECK(a.err.find("must be an integer") != std::string::npos);
   }
+}
+
+namespace {
+
+// The top-level keys of a report.json, in order.
+std::vector<std::string> report_keys(const fs::path& report) {
+  sure::JsonValue v;
+  REQUIRE(sure::json_parse(slurp(report), &v).ok());
+  std::vector<std::string> keys;
+  for (const auto& [k, x] : v.members()) keys.push_back(k);
+  return keys;
+}
+
+fs::path wall_predictions() {
+  const fs::path dir = tmp_dir("apps_report") / "wall";
+  write_wall_predictions(dir);
+  return dir;
+}
+
+}  // namespace
+
+TEST_CASE("report.json: run, correct and demo share one schema (README, apps/suremap/report.h)") {
+  const std::vector<std::string> schema = {"command",
+                                           "version",
+                                           "input",
+                                           "frames",
+                                           "width",
+                                           "height",
+                                           "uncertainty_source",
+                                           "source",
+                                           "windows_run",
+                                           "scale_anchors",
+                                           "gn_edges_run",
+                                           "gn_edges_accepted",
+                                           "loop_closure",
+                                           "loops",
+                                           "loop_candidates",
+                                           "loop_list",
+                                           "ate_pairs",
+                                           "ate_raw_sim3",
+                                           "ate_gn_sim3",
+                                           "ate_scale_sim3",
+                                           "ate_sim3",
+                                           "ate_reduction",
+                                           "ate_stages_sim3",
+                                           "seconds",
+                                           "fps",
+                                           "source_ms_per_frame",
+                                           "correction_ms_per_frame",
+                                           "correction_overhead",
+                                           "peak_rss_bytes",
+                                           "pipeline",
+                                           "per_frame"};
+  const fs::path base = tmp_dir("apps_report");
+  const fs::path demo = base / "demo", correct = base / "correct", run = base / "run";
+  fs::remove_all(demo);
+  fs::remove_all(correct);
+  fs::remove_all(run);
+  REQUIRE(run_suremap("demo --quiet --frames 30 --out " + demo.string(), base / "demo_run").exit_code == 0);
+  CHECK(report_keys(demo / "report.json") == schema);
+  const AppRun c = run_suremap(
+      "correct --quiet --predictions " + wall_predictions().string() + " --out " + correct.string(),
+      base / "correct_run");
+  INFO("correct stderr: " << c.err);
+  REQUIRE(c.exit_code == 0);
+  CHECK(report_keys(correct / "report.json") == schema);
+  sure::JsonValue v;
+  REQUIRE(sure::json_parse(slurp(correct / "report.json"), &v).ok());
+  CHECK(v.find("ate_sim3")->is_null());  // no ground truth: the ATE keys are null, not absent
+  if (!have_shared("golden/lingbot-tiny-a")) return;
+  const AppRun r = run_suremap("run --quiet --model " + tiny_model().string() + " --images " +
+                                   frames_dir().string() + kStreamOpts + " --out " + run.string(),
+                               base / "run_run");
+  INFO("run stderr: " << r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(report_keys(run / "report.json") == schema);
 }

@@ -1,0 +1,317 @@
+#include "apps/suremap/runner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+#include "apps/suremap/cli_util.h"
+#include "surecore/loop_closure.h"
+
+namespace sure::app {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double MsSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+// Frames of a loop-verification window: around the older end i (i − 2, i, i + 2) and before the newer end j
+// (j − 4, j − 2, j; j is the latest frame streamed), ascending, unique, inside [0, j].
+std::vector<int> LoopWindowFrames(int i, int j) {
+  std::vector<int> ids;
+  for (int id : {i - 2, i, i + 2, j - 4, j - 2, j})
+    if (id >= 0 && id <= j) ids.push_back(id);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  return ids;
+}
+
+// Every step-th pixel of a full-resolution map, as the corrector stores its loop depths (sw × sh).
+std::vector<float> Subsample(const std::vector<float>& full, int w, int step, int sw, int sh) {
+  std::vector<float> out(static_cast<size_t>(sw) * sh, 0.0f);
+  const int h = static_cast<int>(full.size()) / std::max(1, w);
+  for (int y = 0; y < sh && y * step < h; ++y)
+    for (int x = 0; x < sw && x * step < w; ++x)
+      out[static_cast<size_t>(y) * sw + x] = full[static_cast<size_t>(y * step) * w + x * step];
+  return out;
+}
+
+std::pair<Status, WindowPrediction> RunTask(const WindowTask& task) {
+  std::pair<Status, WindowPrediction> r;
+  if (task) r.first = task(&r.second);
+  return r;
+}
+
+}  // namespace
+
+void ReadOutputFlags(cli::Args& args, RunnerOptions* ro) {
+  ro->quiet = args.flag("quiet");
+  ro->save_depth = args.flag("save-depth");
+  ro->save_uncertainty = args.flag("save-uncertainty");
+  ro->pipeline.build_map = !args.flag("no-map");
+}
+
+int RunOnline(const RunnerOptions& ro, FrameSource* source, OutputDir* out, bool json,
+              const std::string& header) {
+  OnlineRunner runner(ro, source, out);
+  bool bad_input = false;
+  if (Status st = runner.Run(&bad_input); !st.ok())
+    return bad_input ? BadInput(ro.command, st) : Fail(ro.command, st);
+  if (json) {
+    std::printf("%s\n", ReportJson(runner.report(), false).c_str());
+    return 0;
+  }
+  if (!header.empty()) std::printf("%s\n", header.c_str());
+  PrintReport(runner.report());
+  return 0;
+}
+
+OnlineRunner::OnlineRunner(const RunnerOptions& opt, FrameSource* source, OutputDir* out)
+    : opt_(opt),
+      source_(source),
+      out_(out),
+      pipe_(opt.pipeline),
+      progress_(opt.command, source->frames(), opt.quiet) {}
+
+// A job still running on the worker must finish before the runner (and the source it reads) goes away.
+OnlineRunner::~OnlineRunner() {
+  for (Job& j : jobs_)
+    if (j.result.valid()) j.result.wait();
+}
+
+Status OnlineRunner::Run(bool* bad_input) {
+  *bad_input = false;
+  const auto t0 = Clock::now();
+  std::vector<SourceFrame> batch;
+  for (bool done = false; !done;) {
+    batch.clear();
+    if (Status st = source_->Next(&batch, &done); !st.ok()) {
+      *bad_input = source_->input_fault();
+      return st;
+    }
+    for (SourceFrame& sf : batch)
+      if (Status st = Frame(sf); !st.ok()) {
+        *bad_input = input_fault_;
+        return st;
+      }
+    progress_.Update(source_->consumed());
+  }
+  // The end of the stream waits for the windows still queued or running.
+  if (Status st = ApplyWindows(std::max(0, pipe_.frames() - 1), true); !st.ok()) {
+    *bad_input = input_fault_;
+    return st;
+  }
+  progress_.Finish();
+  return Finish(std::chrono::duration<double>(Clock::now() - t0).count(), bad_input);
+}
+
+// One frame: correct it, queue its windows, apply the finished ones, release inputs, write per-frame outputs.
+Status OnlineRunner::Frame(SourceFrame& sf) {
+  const int k = pipe_.frames();  // its stream position
+  if (!opt_.pipeline.cfg.loop.enabled) sf.frame.descriptor.clear();
+  stamps_.push_back(sf.index);
+  const auto c0 = Clock::now();
+  const core::FrameReport& rep = pipe_.Push(sf.frame);
+  Request(rep, k);
+  SURE_RETURN_IF_ERROR(ApplyWindows(k, false));
+  Release(rep, k);
+  correction_ms_.push_back(MsSince(c0));
+  source_ms_.push_back(sf.source_ms);
+  return WriteFrame(sf, k);
+}
+
+// A due keyframe window and the loop-verification windows of this frame join the queue.
+void OnlineRunner::Request(const core::FrameReport& rep, int k) {
+  if (rep.keyframe.window_due && source_->window_mode() != WindowMode::none) {
+    Job job;
+    job.request.frames = rep.keyframe.window;
+    job.due = k + source_->window_latency();
+    jobs_.push_back(std::move(job));
+  }
+  for (const core::LoopCandidate& c : rep.loop_requests) {
+    const long waiting =
+        std::count_if(jobs_.begin(), jobs_.end(), [](const Job& j) { return j.request.is_loop(); });
+    const char* reject = !source_->runs_loop_windows() ? "not verified: the source runs no windows"
+                         : waiting >= kMaxLoopJobs     ? "not verified: loop-window queue full"
+                         : &c != &rep.loop_requests.front()
+                             ? "not verified: one loop window per keyframe (best "
+                               "candidate)"
+                             : nullptr;
+    if (reject) {
+      pipe_.RejectLoop(c.match, c.query, reject);
+      continue;
+    }
+    Job job;
+    job.request.frames = LoopWindowFrames(c.match, c.query);
+    job.request.loop_i = c.match;
+    job.request.loop_j = c.query;
+    job.due = k + source_->window_latency();
+    jobs_.push_back(std::move(job));
+  }
+}
+
+void OnlineRunner::StartFront() {
+  Job& job = jobs_.front();
+  job.result = std::async(std::launch::async,
+                          [task = source_->PrepareWindow(job.request)]() { return RunTask(task); });
+}
+
+// Applies the windows finished by stream position k (wait_all: every queued one), in request order, and
+// those the source delivers itself; starts the next queued job on the worker.
+Status OnlineRunner::ApplyWindows(int k, bool wait_all) {
+  std::vector<WindowPrediction> delivered;
+  if (Status st = source_->DeliveredWindows(k, &delivered); !st.ok()) {
+    input_fault_ = source_->input_fault();
+    return st;
+  }
+  for (const WindowPrediction& w : delivered) {
+    pipe_.AddWindow(w, k);
+    ++windows_run_;
+  }
+  const bool worker = source_->window_mode() == WindowMode::worker;
+  while (!jobs_.empty()) {
+    Job& job = jobs_.front();
+    std::pair<Status, WindowPrediction> r;
+    if (worker) {
+      if (!job.result.valid()) StartFront();
+      if (!wait_all && job.result.wait_for(std::chrono::seconds(0)) != std::future_status::ready) break;
+      r = job.result.get();
+    } else {
+      if (!wait_all && job.due > k) break;
+      r = RunTask(source_->PrepareWindow(job.request));
+    }
+    const WindowRequest request = std::move(job.request);
+    jobs_.pop_front();
+    SURE_RETURN_IF_ERROR(ApplyJob(request, r, k));
+  }
+  if (worker && !jobs_.empty() && !jobs_.front().result.valid()) StartFront();
+  return Status::Ok();
+}
+
+Status OnlineRunner::ApplyJob(const WindowRequest& request, const std::pair<Status, WindowPrediction>& r,
+                              int k) {
+  if (request.is_loop()) {
+    ApplyLoopWindow(request, r);
+    return Status::Ok();
+  }
+  if (!r.first.ok()) return Status::Error("window inference: " + r.first.message());
+  if (r.second.frames.size() >= 2) {
+    pipe_.AddWindow(r.second, k);
+    ++windows_run_;
+  }
+  return Status::Ok();
+}
+
+// A finished loop window becomes a loop measurement (§6): the window's relative pose of the two ends at the
+// stream's scale (depth ratio η over the corrector's stored loop depths), or a rejected loop with the reason.
+void OnlineRunner::ApplyLoopWindow(const WindowRequest& req, const std::pair<Status, WindowPrediction>& r) {
+  const int i = req.loop_i, j = req.loop_j;
+  if (!r.first.ok()) return (void)pipe_.RejectLoop(i, j, "window inference: " + r.first.message());
+  const WindowPrediction& w = r.second;
+  const auto at = [&](int id) {
+    const auto it = std::find(w.frames.begin(), w.frames.end(), id);
+    return it == w.frames.end() ? -1 : static_cast<int>(it - w.frames.begin());
+  };
+  const int ki = at(i), kj = at(j);
+  if (ki < 0 || kj < 0) return (void)pipe_.RejectLoop(i, j, "loop window lacks an end frame");
+  std::vector<float> si, sj;
+  int wi = 0, hi = 0, wj = 0, hj = 0;
+  core::WindowLoopInput in;
+  const core::Corrector& c = pipe_.corrector();
+  if (!c.LoopDepth(i, &si, &wi, &hi, &in.K_i) || !c.LoopDepth(j, &sj, &wj, &hj, &in.K_j) || wi != wj ||
+      hi != hj)
+    return (void)pipe_.RejectLoop(i, j, "no stored stream depth at a loop end");
+  const int step = c.LoopDepthStep(w.w);
+  const std::vector<float> di = Subsample(w.depth[ki], w.w, step, wi, hi),
+                           dj = Subsample(w.depth[kj], w.w, step, wj, hj);
+  in.i = i;
+  in.j = j;
+  in.window_T_i = w.world_T_cam[ki];
+  in.window_T_j = w.world_T_cam[kj];
+  in.window_i = {di.data(), wi, hi, wi};
+  in.window_j = {dj.data(), wj, hj, wj};
+  in.stream_i = {si.data(), wi, hi, wi};
+  in.stream_j = {sj.data(), wj, hj, wj};
+  const core::WindowLoopResult m = core::MeasurementFromWindow(in, opt_.pipeline.cfg.scale);
+  if (!m.ok) return (void)pipe_.RejectLoop(i, j, m.reason);
+  (void)pipe_.AddLoopMeasurement(m.measurement);
+}
+
+// Inputs retained for windows: the keyframes' (fixed and midpoints). Once a fixed keyframe arrives, no
+// earlier frame can become a midpoint: the source may drop the other inputs before it, and keyframes no
+// window will reach (older than the last 2 × window_size keyframes), unless a queued scale window still needs
+// them.
+void OnlineRunner::Release(const core::FrameReport& rep, int k) {
+  if (rep.keyframe.fixed) keyframes_.push_back(k);
+  if (rep.keyframe.midpoint >= 0)
+    keyframes_.insert(std::lower_bound(keyframes_.begin(), keyframes_.end(), rep.keyframe.midpoint),
+                      rep.keyframe.midpoint);
+  if (!rep.keyframe.fixed) return;
+  const size_t keep = 2 * static_cast<size_t>(opt_.pipeline.cfg.keyframes.window_size);
+  const int oldest_kf = keyframes_.size() > keep ? keyframes_[keyframes_.size() - keep] : 0;
+  source_->Release(k, [&](int id) {
+    if (std::binary_search(keyframes_.begin(), keyframes_.end(), id) && id >= oldest_kf) return true;
+    for (const Job& jb : jobs_)
+      if (!jb.request.is_loop() &&
+          std::find(jb.request.frames.begin(), jb.request.frames.end(), id) != jb.request.frames.end())
+        return true;
+    return false;
+  });
+}
+
+Status OnlineRunner::WriteFrame(const SourceFrame& sf, int k) {
+  const StreamFrame& f = sf.frame;
+  if (opt_.save_depth) SURE_RETURN_IF_ERROR(WriteDepthPng(*out_, sf.index, f.w, f.h, f.depth));
+  if (opt_.save_uncertainty && !f.log_var_u.empty())
+    SURE_RETURN_IF_ERROR(WriteUncertaintyPng(*out_, sf.index, f.w, f.h, f.log_var_u, f.log_var_v));
+  if (k % opt_.rewrite_every == opt_.rewrite_every - 1)
+    SURE_RETURN_IF_ERROR(WriteTrajectories(*out_, pipe_, stamps_));
+  return Status::Ok();
+}
+
+// The final outputs, the per-stage ATE and report.json.
+Status OnlineRunner::Finish(double seconds, bool* bad_input) {
+  SURE_RETURN_IF_ERROR(WriteTrajectories(*out_, pipe_, stamps_));
+  if (opt_.pipeline.build_map) SURE_RETURN_IF_ERROR(WritePointCloud(*out_, pipe_));
+  const core::Trajectory* own_gt = source_->ground_truth();
+  if (own_gt) SURE_RETURN_IF_ERROR(WriteTum(*out_, "trajectory_gt.tum", stamps_, own_gt->poses));
+  RunReport& r = report_;
+  if (const core::Trajectory* gt = opt_.gt ? opt_.gt : own_gt; gt && !gt->poses.empty() && !stamps_.empty()) {
+    const double first = stamps_.size() > 1 ? stamps_[1] : stamps_[0];  // frame 0 excluded
+    r.ate_raw = AteSim3(stamps_, pipe_.Trajectory(Stage::raw), *gt, first);
+    r.ate_gn = AteSim3(stamps_, pipe_.Trajectory(Stage::gn), *gt, first);
+    r.ate_scale = AteSim3(stamps_, pipe_.Trajectory(Stage::scale), *gt, first);
+    r.ate_full = AteSim3(stamps_, pipe_.Trajectory(Stage::full), *gt, first);
+    r.has_ate = true;
+    if (!r.ate_full.ok) {
+      *bad_input = true;
+      return Status::Error(opt_.gt_name + ": fewer than 3 poses match the frame indices");
+    }
+  }
+  r.command = opt_.command;
+  r.input = source_->input();
+  r.uncertainty_source = source_->uncertainty_source();
+  r.loop_closure = opt_.loop_closure;
+  r.out_dir = out_->dir();
+  r.source_json = source_->DescribeJson();
+  r.pipeline_json = PipelineJson(pipe_);
+  r.loop_list_json = LoopListJson(pipe_, stamps_);
+  r.frames = pipe_.frames();
+  r.width = source_->width();
+  r.height = source_->height();
+  r.windows_run = windows_run_;
+  r.scale_anchors = pipe_.scale_anchors();
+  r.gn_edges_run = pipe_.gn_edges_run();
+  r.gn_edges_accepted = pipe_.gn_edges_accepted();
+  r.loops = pipe_.loops_accepted();
+  r.loop_candidates = static_cast<int>(pipe_.loops().size());
+  r.seconds = seconds;
+  r.frame_index.assign(stamps_.begin(), stamps_.end());
+  r.source_ms = source_ms_;
+  r.correction_ms = correction_ms_;
+  r.peak_rss_bytes = PeakRssBytes();
+  return out_->Write("report.json", ReportJson(r, true) + "\n");
+}
+
+}  // namespace sure::app
