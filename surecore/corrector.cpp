@@ -35,21 +35,35 @@ std::shared_ptr<const std::vector<float>> SubsampleDepth(const DepthMap& d, int 
 Corrector::Corrector(const Config& cfg)
     : cfg_(cfg), selector_(cfg.keyframes), retriever_(cfg.loop.retrieval) {}
 
+// One streamed frame: edge, refine (§4), keyframe (§5), store, loop (§6).
 FrameReport Corrector::AddFrame(const FrameInput& in) {
   FrameReport rep;
+  Edge e = MakeEdge(in, &rep);
+  RefineEdge(in, &e, &rep);
+  StoredDepth cur;
+  if (!in.depth.empty()) cur = {CopyDepth(in.depth), in.depth.w, in.depth.h, in.K};
+  if (cfg_.corrector.recalibrate_scale) rep.keyframe = SelectKeyframe(in, e, rep.frame);
+  Store(e, cur, rep);
+  if (cfg_.loop.enabled) LoopStage(rep.frame, in, &rep);
+  return rep;
+}
+
+// The raw edge prev_T_cur = T_{i−1}^{-1} T_i (entry 0: the first pose itself); a non-finite input pose is
+// replaced by the previous raw pose.
+Corrector::Edge Corrector::MakeEdge(const FrameInput& in, FrameReport* rep) const {
   Edge e;
   Eigen::Isometry3d prev_raw = Eigen::Isometry3d::Identity();
   int frame;
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    std::lock_guard<std::mutex> lock(state_mutex_);
     frame = static_cast<int>(edges_.size());
     if (frame > 0) prev_raw = edges_.back().raw_world_T_cam;
   }
-  rep.frame = frame;
+  rep->frame = frame;
   e.raw_world_T_cam = in.world_T_cam;
   if (!FinitePose(in.world_T_cam)) {
     e.raw_world_T_cam = prev_raw;
-    rep.pose_replaced = true;
+    rep->pose_replaced = true;
   } else {
     // Edges use T^{-1} = [R^T | −R^T t]; a slightly non-orthonormal input rotation (e.g. poses printed with 7
     // digits) would make the re-chained edges drift, so the rotation is projected onto SO(3) first.
@@ -64,81 +78,83 @@ FrameReport Corrector::AddFrame(const FrameInput& in) {
     e.t_raw = e.raw_world_T_cam.translation();
   }
   e.t_gn = e.t_raw;
+  return e;
+}
 
-  const bool have_depth = !in.depth.empty();
-  // §4: GN against the previous frame's depth.
+// §4: GN against the previous frame's depth, when there is an edge with depth at both ends.
+void Corrector::RefineEdge(const FrameInput& in, Edge* e, FrameReport* rep) {
+  const int frame = rep->frame;
   if (frame == 0) {
-    rep.note = "first frame: no edge";
+    rep->note = "first frame: no edge";
   } else if (!cfg_.corrector.refine_translation) {
-    rep.note = "translation refinement disabled";
-  } else if (rep.pose_replaced) {
-    rep.note = "non-finite input pose: edge kept as identity";
-  } else if (!have_depth) {
-    rep.note = "no depth for this frame";
+    rep->note = "translation refinement disabled";
+  } else if (rep->pose_replaced) {
+    rep->note = "non-finite input pose: edge kept as identity";
+  } else if (in.depth.empty()) {
+    rep->note = "no depth for this frame";
   } else if (recent_.empty() || recent_.back().first != frame - 1 || !recent_.back().second.data) {
-    rep.note = "no depth for the previous frame";
+    rep->note = "no depth for the previous frame";
   } else {
     const StoredDepth& prev = recent_.back().second;
     Eigen::Isometry3d prev_T_cur = Eigen::Isometry3d::Identity();
-    prev_T_cur.linear() = e.prev_R_cur;
-    prev_T_cur.translation() = e.t_raw;
-    rep.gn = SolveTranslationGN(in.depth, in.sigma, in.K, prev.view(), prev.K, prev_T_cur, cfg_.gn, &gn_ws_);
-    rep.gn_run = true;
-    if (rep.gn.accepted() && rep.gn.t_gn.allFinite()) {
-      e.gn_accepted = true;
-      e.t_gn = rep.gn.t_gn;
+    prev_T_cur.linear() = e->prev_R_cur;
+    prev_T_cur.translation() = e->t_raw;
+    rep->gn = SolveTranslationGN(in.depth, in.sigma, in.K, prev.view(), prev.K, prev_T_cur, cfg_.gn, &gn_ws_);
+    rep->gn_run = true;
+    if (rep->gn.accepted() && rep->gn.t_gn.allFinite()) {
+      e->gn_accepted = true;
+      e->t_gn = rep->gn.t_gn;
     }
   }
+}
 
-  // §5: keyframes (motion check against the last keyframe, raw poses, that keyframe's K and size).
-  StoredDepth cur;
-  if (have_depth) cur = {CopyDepth(in.depth), in.depth.w, in.depth.h, in.K};
+// §5: keyframe selection, with the motion check against the last keyframe (raw poses, that keyframe's K and
+// size) when the selector asks for it.
+KeyframeDecision Corrector::SelectKeyframe(const FrameInput& in, const Edge& e, int frame) {
+  FlowStats flow;
+  const FlowStats* flow_ptr = nullptr;
+  if (!in.depth.empty() && selector_.NeedsMotionCheck(frame)) {
+    const int last = selector_.last_keyframe();
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    auto it = keyframe_depths_.find(last);
+    if (it != keyframe_depths_.end() && last < frame) {
+      const Eigen::Isometry3d ref_T_cur = edges_[last].raw_world_T_cam.inverse() * e.raw_world_T_cam;
+      const KeyframeConfig& k = cfg_.keyframes;
+      flow = MeanInducedFlow(in.depth, in.K, it->second.K, it->second.w, it->second.h, ref_T_cur,
+                             k.flow_sample_stride, k.min_depth, k.max_depth, k.min_flow_samples);
+      flow_ptr = &flow;
+    }
+  }
+  return selector_.Update(frame, flow_ptr);
+}
+
+// Stores the edge and the depths later steps need: keyframe depths (for windows, bounded by
+// keyframe_depth_cache), the pinned depths of a requested window, and the frames since the last keyframe
+// (midpoint candidates; at least the current one, the next GN's prev).
+void Corrector::Store(const Edge& e, const StoredDepth& cur, const FrameReport& rep) {
+  const int frame = rep.frame;
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  edges_.push_back(e);
   if (cfg_.corrector.recalibrate_scale) {
-    FlowStats flow;
-    const FlowStats* flow_ptr = nullptr;
-    if (have_depth && selector_.NeedsMotionCheck(frame)) {
-      const int last = selector_.last_keyframe();
-      std::lock_guard<std::mutex> lock(mu_);
-      auto it = keyframe_depths_.find(last);
-      if (it != keyframe_depths_.end() && last < frame) {
-        const Eigen::Isometry3d ref_T_cur = edges_[last].raw_world_T_cam.inverse() * e.raw_world_T_cam;
-        const KeyframeConfig& k = cfg_.keyframes;
-        flow = MeanInducedFlow(in.depth, in.K, it->second.K, it->second.w, it->second.h, ref_T_cur,
-                               k.flow_sample_stride, k.min_depth, k.max_depth, k.min_flow_samples);
-        flow_ptr = &flow;
+    if (rep.keyframe.fixed && cur.data) keyframe_depths_[frame] = cur;
+    if (rep.keyframe.midpoint >= 0) {
+      for (const auto& [id, d] : recent_)
+        if (id == rep.keyframe.midpoint && d.data) keyframe_depths_[id] = d;
+    }
+    if (rep.keyframe.window_due) {
+      std::vector<StoredDepth>& pin = pinned_[rep.keyframe.window];
+      for (int id : rep.keyframe.window) {
+        auto it = keyframe_depths_.find(id);
+        pin.push_back(it != keyframe_depths_.end() ? it->second : StoredDepth{});
       }
     }
-    rep.keyframe = selector_.Update(frame, flow_ptr);
+    while (static_cast<int>(keyframe_depths_.size()) > std::max(1, cfg_.corrector.keyframe_depth_cache))
+      keyframe_depths_.erase(keyframe_depths_.begin());
   }
-
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    edges_.push_back(e);
-    if (cfg_.corrector.recalibrate_scale) {
-      if (rep.keyframe.fixed && cur.data) keyframe_depths_[frame] = cur;
-      if (rep.keyframe.midpoint >= 0) {
-        for (const auto& [id, d] : recent_)
-          if (id == rep.keyframe.midpoint && d.data) keyframe_depths_[id] = d;
-      }
-      if (rep.keyframe.window_due) {
-        std::vector<StoredDepth>& pin = pinned_[rep.keyframe.window];
-        for (int id : rep.keyframe.window) {
-          auto it = keyframe_depths_.find(id);
-          pin.push_back(it != keyframe_depths_.end() ? it->second : StoredDepth{});
-        }
-      }
-      while (static_cast<int>(keyframe_depths_.size()) > std::max(1, cfg_.corrector.keyframe_depth_cache))
-        keyframe_depths_.erase(keyframe_depths_.begin());
-    }
-    recent_.emplace_back(frame, cur);
-    // Keep the frames since the last keyframe (midpoint candidates); at least the current one (next GN's
-    // prev).
-    const int last_kf = selector_.last_keyframe();
-    const int keep_from = cfg_.corrector.recalibrate_scale && last_kf >= 0 ? std::min(last_kf, frame) : frame;
-    while (recent_.size() > 1 && recent_.front().first < keep_from) recent_.pop_front();
-  }
-  if (cfg_.loop.enabled) LoopStage(frame, in, &rep);
-  return rep;
+  recent_.emplace_back(frame, cur);
+  const int last_kf = selector_.last_keyframe();
+  const int keep_from = cfg_.corrector.recalibrate_scale && last_kf >= 0 ? std::min(last_kf, frame) : frame;
+  while (recent_.size() > 1 && recent_.front().first < keep_from) recent_.pop_front();
 }
 
 // §6 online: retrieval at fixed keyframes, verification by ICP (or a request for the runner).
@@ -160,7 +176,7 @@ void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
   };
   std::vector<Job> jobs;
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    std::lock_guard<std::mutex> lock(state_mutex_);
     if (cur.data) loop_depths_[frame] = cur;
     if (!lc.verify_by_icp) {
       for (const LoopCandidate& c : cands) {
@@ -208,14 +224,14 @@ void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
       }
       m = MeasurementFromIcp(i, j, best);
     }
-    std::lock_guard<std::mutex> lock(mu_);
+    std::lock_guard<std::mutex> lock(state_mutex_);
     const char* reject = !jb.di.data || !jb.dj.data ? "no stored depth at one end" : ambiguous;
     rep->loops.push_back(DecideLocked(m, jb.c.similarity, reject));
   }
 }
 
 LoopRecord Corrector::AddLoopMeasurement(const LoopMeasurement& m) {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   return DecideLocked(m, 0.0);
 }
 
@@ -223,7 +239,7 @@ LoopRecord Corrector::RejectLoop(int i, int j, const std::string& reason) {
   LoopMeasurement m;
   m.i = i;
   m.j = j;
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   return DecideLocked(m, 0.0, reason.empty() ? "rejected by the runner" : reason.c_str());
 }
 
@@ -270,7 +286,7 @@ int Corrector::LoopDepthStep(int width) const {
 }
 
 bool Corrector::LoopDepth(int frame, std::vector<float>* depth, int* w, int* h, Pinhole* K) const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   auto it = loop_depths_.find(frame);
   if (it == loop_depths_.end() || !it->second.data) return false;
   *depth = *it->second.data;
@@ -281,17 +297,17 @@ bool Corrector::LoopDepth(int frame, std::vector<float>* depth, int* w, int* h, 
 }
 
 std::vector<LoopRecord> Corrector::loops() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   return loops_;
 }
 
 int Corrector::loops_accepted() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   return static_cast<int>(loop_edges_.size());
 }
 
 PgoSummary Corrector::last_pgo() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   if (pgo_.version < 0) {
     PgoSummary s;
     s.status = PgoStatus::kNoFreeNodes;
@@ -350,7 +366,7 @@ WindowReport Corrector::AddWindow(const WindowInput& in) {
   std::vector<StoredDepth> stream(n);
   std::vector<Eigen::Vector3d> stream_c(n), window_c(n);
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    std::lock_guard<std::mutex> lock(state_mutex_);
     for (int k = 0; k < n; ++k) {
       const int id = in.frame_ids[k];
       if (id < 0 || id >= static_cast<int>(edges_.size())) {
@@ -391,7 +407,7 @@ WindowReport Corrector::AddWindow(const WindowInput& in) {
   rep.anchor.frame = 0.5 * (in.frame_ids.front() + in.frame_ids.back());
   rep.anchor.log_scale = cfg_.scale.damping * std::log(rep.cue.phi);
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    std::lock_guard<std::mutex> lock(state_mutex_);
     auto pos = std::upper_bound(anchors_.begin(), anchors_.end(), rep.anchor.frame,
                                 [](double f, const ScaleAnchor& a) { return f < a.frame; });
     anchors_.insert(pos, rep.anchor);
@@ -403,12 +419,12 @@ WindowReport Corrector::AddWindow(const WindowInput& in) {
 }
 
 int Corrector::num_frames() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   return static_cast<int>(edges_.size());
 }
 
 std::vector<Eigen::Isometry3d> Corrector::RawPoses() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   std::vector<Eigen::Isometry3d> out;
   out.reserve(edges_.size());
   for (const Edge& e : edges_) out.push_back(e.raw_world_T_cam);
@@ -416,14 +432,14 @@ std::vector<Eigen::Isometry3d> Corrector::RawPoses() const {
 }
 
 std::vector<double> Corrector::EdgeFactors() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   std::vector<double> f;
   EdgeScaleFactors(anchors_, static_cast<int>(edges_.size()), &f);
   return f;
 }
 
 std::vector<ScaleAnchor> Corrector::anchors() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   return anchors_;
 }
 
@@ -449,12 +465,12 @@ std::vector<Eigen::Isometry3d> Corrector::EdgesLocked() const {
 }
 
 std::vector<Eigen::Isometry3d> Corrector::CorrectedEdges() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   return EdgesLocked();
 }
 
 std::vector<Eigen::Isometry3d> Corrector::CorrectedPoses() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(state_mutex_);
   if (loop_edges_.empty()) {
     std::vector<Eigen::Isometry3d> edges = EdgesLocked();
     for (size_t i = 1; i < edges.size(); ++i) edges[i] = edges[i - 1] * edges[i];

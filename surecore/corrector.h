@@ -154,6 +154,11 @@ class Corrector {
   std::vector<Eigen::Isometry3d> EdgesLocked() const;
   std::vector<Sim3> CorrectedLocked() const;  // PGO'd (when loops exist) corrected poses, Sim(3)
   LoopRecord DecideLocked(const LoopMeasurement& m, double similarity, const char* reject = nullptr);
+  // The steps of AddFrame.
+  Edge MakeEdge(const FrameInput& in, FrameReport* rep) const;
+  void RefineEdge(const FrameInput& in, Edge* e, FrameReport* rep);
+  KeyframeDecision SelectKeyframe(const FrameInput& in, const Edge& e, int frame);
+  void Store(const Edge& e, const StoredDepth& cur, const FrameReport& rep);
   void LoopStage(int frame, const FrameInput& in, FrameReport* rep);
 
   Config cfg_;
@@ -162,7 +167,7 @@ class Corrector {
   GNWorkspace gn_ws_;
   std::deque<std::pair<int, StoredDepth>> recent_;  // frames since the last keyframe (midpoint candidates)
   // Shared state.
-  mutable std::mutex mu_;
+  mutable std::mutex state_mutex_;  // guards the shared state below
   std::vector<Edge> edges_;
   std::map<int, StoredDepth> keyframe_depths_;
   std::map<std::vector<int>, std::vector<StoredDepth>>

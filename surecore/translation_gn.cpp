@@ -90,59 +90,13 @@ void PackPrev(const DepthMap& depth, const Pinhole& K, double min_depth, double 
   }
 }
 
-}  // namespace
-
-void OrganizedNormals(const DepthMap& depth, const Pinhole& K, double min_depth, double max_depth,
-                      std::vector<float>* normals) {
-  const int w = depth.w, h = depth.h;
-  normals->assign(3 * static_cast<size_t>(w) * h, 0.0f);
-  const float ifx = static_cast<float>(1.0 / K.fx), ify = static_cast<float>(1.0 / K.fy);
-  const float cx = static_cast<float>(K.cx), cy = static_cast<float>(K.cy);
-  auto point = [&](int x, int y, float out[3]) {
-    const float z = depth.at(x, y);
-    out[0] = (x - cx) * ifx * z;
-    out[1] = (y - cy) * ify * z;
-    out[2] = z;
-    return ValidDepth(z, min_depth, max_depth);
-  };
-  for (int y = 1; y + 1 < h; ++y) {
-    for (int x = 1; x + 1 < w; ++x) {
-      float l[3], r[3], u[3], d[3];
-      if (!ValidDepth(depth.at(x, y), min_depth, max_depth)) continue;
-      if (!point(x - 1, y, l) || !point(x + 1, y, r) || !point(x, y - 1, u) || !point(x, y + 1, d)) continue;
-      const float dx[3] = {r[0] - l[0], r[1] - l[1], r[2] - l[2]};
-      const float dy[3] = {d[0] - u[0], d[1] - u[1], d[2] - u[2]};
-      const float n[3] = {dx[1] * dy[2] - dx[2] * dy[1], dx[2] * dy[0] - dx[0] * dy[2],
-                          dx[0] * dy[1] - dx[1] * dy[0]};
-      const float inv = 1.0f / (std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]) + 1e-9f);
-      float* o = normals->data() + 3 * (static_cast<size_t>(y) * w + x);
-      o[0] = n[0] * inv;
-      o[1] = n[1] * inv;
-      o[2] = n[2] * inv;
-    }
-  }
-}
-
-GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, const Pinhole& K_cur,
-                             const DepthMap& prev, const Pinhole& K_prev, const Eigen::Isometry3d& prev_T_cur,
-                             const GaussNewtonConfig& cfg, GNWorkspace* ws) {
-  GNSummary s;
-  s.t_raw = prev_T_cur.translation();
-  s.t_gn = s.t_raw;
-  if (cur.empty() || prev.empty() || cfg.pixel_stride <= 0 || cfg.iterations <= 0) {
-    s.reason = "empty depth map or bad configuration";
-    return s;
-  }
-  if (!prev_T_cur.matrix().allFinite()) {
-    s.reason = "non-finite relative pose";
-    return s;
-  }
-  const Eigen::Matrix3f R = prev_T_cur.linear().cast<float>();
+// §4 step 1, gather: the source pixels of cur (every pixel_stride-th) with a valid depth and a finite σ, as
+// rows of GNWorkspace::src: R P, D/fx, D/fy, σ_u², σ_v², |P|. ws->src only grows (no zero fill per call).
+// Returns the rows in use.
+size_t GatherSource(const DepthMap& cur, const SigmaMap& sigma_cur, const Pinhole& K_cur,
+                    const Eigen::Matrix3f& R, const GaussNewtonConfig& cfg, GNWorkspace* ws) {
   const double lo = cfg.min_depth, hi = cfg.max_depth;
   const bool use_sigma = !sigma_cur.empty();
-
-  // Source pixels: R P, D/fx, D/fy, σ_u², σ_v² (variances from the log-variances). ws->src only grows (no
-  // zero fill per call); n_src counts the rows in use.
   const size_t max_src = static_cast<size_t>((cur.w + cfg.pixel_stride - 1) / cfg.pixel_stride) *
                          ((cur.h + cfg.pixel_stride - 1) / cfg.pixel_stride) * kSrc;
   if (ws->src.size() < max_src) ws->src.resize(max_src);
@@ -174,162 +128,236 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
       row[7] = P.norm();
     }
   }
+  return n_src;
+}
+
+// §4 step 4, the range gate (fixed per call): keeps the source points closer than max_dist_over_median × the
+// median camera distance |P| (drops far background), compacting the rows in order. Returns the rows kept.
+size_t RangeGate(size_t n_src, double max_dist_over_median, GNWorkspace* ws) {
+  if (ws->scratch.size() < n_src) ws->scratch.resize(n_src);
+  float* scratch = ws->scratch.data();
+  for (size_t i = 0; i < n_src; ++i) scratch[i] = ws->src[i * kSrc + 7];
+  const float max_dist = static_cast<float>(max_dist_over_median) * Median(scratch, n_src, &ws->keys);
+  float* src = ws->src.data();
+  size_t k = 0;
+  for (size_t i = 0; i < n_src; ++i) {
+    const float* p = src + i * kSrc;
+    if (!(p[7] < max_dist)) continue;
+    if (k != i)
+      for (int j = 0; j < kSrc; ++j) src[k * kSrc + j] = p[j];
+    ++k;
+  }
+  return k;
+}
+
+// The previous frame as the residuals see it: the packed (depth, normal) map and its camera, in float.
+struct PrevView {
+  const float* prev4;
+  int stride;
+  float fx, fy, cx, cy, ifx, ify, umax, vmax;
+  PrevView(const GNWorkspace& ws, const DepthMap& prev, const Pinhole& K)
+      : prev4(ws.prev4.data()),
+        stride(prev.w + 1),
+        fx(static_cast<float>(K.fx)),
+        fy(static_cast<float>(K.fy)),
+        cx(static_cast<float>(K.cx)),
+        cy(static_cast<float>(K.cy)),
+        ifx(1.0f / fx),
+        ify(1.0f / fy),
+        umax(static_cast<float>(prev.w - 1)),
+        vmax(static_cast<float>(prev.h - 1)) {}
+};
+
+// This iteration's residuals of the valid pixels, packed in order (structure of arrays, n_src each).
+struct Residuals {
+  float *r, *nx, *ny, *nz, *var;
+  Residuals(GNWorkspace* ws, size_t n_src) {
+    if (ws->res.size() < n_src * kRes) ws->res.resize(n_src * kRes);
+    r = ws->res.data();
+    nx = r + n_src;
+    ny = nx + n_src;
+    nz = ny + n_src;
+    var = nz + n_src;
+  }
+};
+
+// §4 steps 1–5 at translation t: project every source point into prev, sample depth and normal (step 2), mask
+// (step 4), residual r = ñ · (X − Q) (step 3, PointToPlaneResidual) and its variance from (c_u, c_v)
+// (step 5, ResidualPixelJacobian, ResidualVariance). Returns the valid pixels.
+int ComputeResiduals(const GNWorkspace& ws, size_t n_src, const Eigen::Vector3f& t, const Eigen::Matrix3f& R,
+                     const PrevView& pv, const GaussNewtonConfig& cfg, Residuals* out) {
+  const double lo = cfg.min_depth, hi = cfg.max_depth, sigma0_sq = cfg.sigma0 * cfg.sigma0;
+  const float min_nn = static_cast<float>(cfg.min_normal_norm);
+  int valid = 0;
+  for (size_t i = 0; i < n_src; ++i) {
+    const float* p = &ws.src[i * kSrc];
+    const Eigen::Vector3f X(p[0] + t.x(), p[1] + t.y(), p[2] + t.z());
+    if (!(X.z() > 0.0f)) continue;
+    const float iz = 1.0f / std::max(X.z(), 1e-6f);
+    const float u = pv.fx * X.x() * iz + pv.cx, v = pv.fy * X.y() * iz + pv.cy;
+    if (!(u >= 0.0f && u <= pv.umax && v >= 0.0f && v <= pv.vmax)) continue;
+    const Sample q = SampleBilinear(pv.prev4, pv.stride, u, v);
+    if (!ValidDepth(q.depth, lo, hi)) continue;
+    const float nn = std::sqrt(q.nx * q.nx + q.ny * q.ny + q.nz * q.nz);
+    if (!(nn > min_nn)) continue;
+    const float inn = 1.0f / nn;
+    const Eigen::Vector3f n(q.nx * inn, q.ny * inn, q.nz * inn);
+    const Eigen::Vector3f Q((u - pv.cx) * pv.ifx * q.depth, (v - pv.cy) * pv.ify * q.depth, q.depth);
+    out->r[valid] = PointToPlaneResidual(n, X, Q);
+    out->nx[valid] = n.x();
+    out->ny[valid] = n.y();
+    out->nz[valid] = n.z();
+    const Eigen::Vector2f c = ResidualPixelJacobian(n, R, p[3], p[4]);
+    out->var[valid++] = ResidualVariance(c, p[5], p[6], sigma0_sq);
+  }
+  return valid;
+}
+
+// §4 step 6, weights ("median" mode): w = clamp((median(std)/std)^α) = clamp((median(var)/var)^(α/2))
+// (std ↦ std² is monotonic, so median(var) = median(std)²; α = 2, the default, needs no pow).
+void ComputeWeights(const Residuals& res, int n, const GaussNewtonConfig& cfg, GNWorkspace* ws, float* wts) {
+  const double med_var = Median(res.var, static_cast<size_t>(n), &ws->keys);
+  const float half_alpha = static_cast<float>(0.5 * cfg.weight_alpha), mv = static_cast<float>(med_var);
+  const float wmin = static_cast<float>(cfg.weight_min), wmax = static_cast<float>(cfg.weight_max);
+  if (half_alpha == 1.0f) {
+    for (int k = 0; k < n; ++k) wts[k] = std::min(std::max(mv / res.var[k], wmin), wmax);
+  } else {
+    for (int k = 0; k < n; ++k)
+      wts[k] = std::min(std::max(std::pow(mv / res.var[k], half_alpha), wmin), wmax);
+  }
+}
+
+struct NormalEquations {
+  Eigen::Matrix3d H, H_unit;  // Σ w ñ ñ^T, Σ ñ ñ^T
+  Eigen::Vector3d b;          // −Σ w r ñ
+  double wrmse = 0.0;         // sqrt(Σ w r² / Σ w)
+};
+
+// §4 step 7, normal equations (lane_sums.h: fixed summation order): H (6 unique entries), the unit-weight H
+// (6), Σ w r ñ (3), Σ w, Σ w r².
+NormalEquations BuildNormalEquations(const Residuals& res, const float* wts, int n) {
+  double sums[17];
+  LaneBlockSums(
+      static_cast<size_t>(n),
+      [&](size_t k, float(&acc)[17][8], size_t l) {
+        const float wt = wts[k];
+        const float nx = res.nx[k], ny = res.ny[k], nz = res.nz[k], r = res.r[k];
+        const float wx = wt * nx, wy = wt * ny, wz = wt * nz, wr = wt * r;
+        acc[0][l] += wx * nx, acc[1][l] += wx * ny, acc[2][l] += wx * nz;
+        acc[3][l] += wy * ny, acc[4][l] += wy * nz, acc[5][l] += wz * nz;
+        acc[6][l] += nx * nx, acc[7][l] += nx * ny, acc[8][l] += nx * nz;
+        acc[9][l] += ny * ny, acc[10][l] += ny * nz, acc[11][l] += nz * nz;
+        acc[12][l] += wr * nx, acc[13][l] += wr * ny, acc[14][l] += wr * nz;
+        acc[15][l] += wt, acc[16][l] += wr * r;
+      },
+      sums);
+  const double* h = sums;
+  const double* hu = sums + 6;
+  const double wsum = sums[15], wr2 = sums[16];
+  NormalEquations ne;
+  ne.b = Eigen::Vector3d(-sums[12], -sums[13], -sums[14]);
+  ne.H << h[0], h[1], h[2], h[1], h[3], h[4], h[2], h[4], h[5];
+  ne.H_unit << hu[0], hu[1], hu[2], hu[1], hu[3], hu[4], hu[2], hu[4], hu[5];
+  ne.wrmse = wsum > 0.0 ? std::sqrt(wr2 / wsum) : 0.0;
+  return ne;
+}
+
+// §4 step 7, the update: (H + damping · mean(diag H) · I) Δt = b, |Δt| clamped to clamp_norm.
+Eigen::Vector3d DampedStep(const NormalEquations& ne, double damping, double clamp_norm) {
+  const double lambda = damping * (ne.H.diagonal().mean() + 1e-6);
+  Eigen::LDLT<Eigen::Matrix3d> ldlt(ne.H + lambda * Eigen::Matrix3d::Identity());
+  Eigen::Vector3d dt =
+      ldlt.info() == Eigen::Success ? Eigen::Vector3d(ldlt.solve(ne.b)) : Eigen::Vector3d::Zero();
+  if (!dt.allFinite()) dt.setZero();
+  const double dn = dt.norm();
+  if (dn > clamp_norm) dt *= clamp_norm / dn;
+  return dt;
+}
+
+// §4 step 8, the gate: valid pixels, a finite t, wrmse_last ≤ max_wrmse_ratio · wrmse_first and, with the
+// Hessian check, ‖H_σ − H_unit‖_F / ‖H_unit‖_F within the threshold (of the last iteration).
+void Accept(const Eigen::Vector3d& t, const NormalEquations& last, const GaussNewtonConfig& cfg,
+            GNSummary* s) {
+  if (s->valid_last == 0) {
+    s->status = GNStatus::kNoValidPixels;
+    s->reason = "no pixel passed the validity masks";
+    return;
+  }
+  const double hn = last.H_unit.norm();
+  s->hessian_rel = hn > 0.0 ? (last.H - last.H_unit).norm() / hn : 0.0;
+  if (!t.allFinite()) {
+    s->status = GNStatus::kBadInput;
+    s->reason = "non-finite translation";
+    return;
+  }
+  if (!(s->wrmse_last <= cfg.max_wrmse_ratio * s->wrmse_first)) {
+    s->status = GNStatus::kRejectedWrmse;
+    s->reason = "weighted RMSE did not decrease";
+    return;
+  }
+  if (cfg.hessian_check && !(s->hessian_rel <= cfg.hessian_rel_threshold)) {
+    s->status = GNStatus::kRejectedHessian;
+    s->reason = "uncertainty-weighted Hessian differs too much from the unit one";
+    return;
+  }
+  s->status = GNStatus::kAccepted;
+  s->t_gn = t;
+  s->reason = "accepted";
+}
+
+}  // namespace
+
+// §4: gather, gate, then per iteration residuals, weights, normal equations and a damped step; accept.
+GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, const Pinhole& K_cur,
+                             const DepthMap& prev, const Pinhole& K_prev, const Eigen::Isometry3d& prev_T_cur,
+                             const GaussNewtonConfig& cfg, GNWorkspace* ws) {
+  GNSummary s;
+  s.t_raw = prev_T_cur.translation();
+  s.t_gn = s.t_raw;
+  if (cur.empty() || prev.empty() || cfg.pixel_stride <= 0 || cfg.iterations <= 0) {
+    s.reason = "empty depth map or bad configuration";
+    return s;
+  }
+  if (!prev_T_cur.matrix().allFinite()) {
+    s.reason = "non-finite relative pose";
+    return s;
+  }
+  const Eigen::Matrix3f R = prev_T_cur.linear().cast<float>();
+  size_t n_src = GatherSource(cur, sigma_cur, K_cur, R, cfg, ws);
   if (n_src == 0) {
     s.status = GNStatus::kNoValidPixels;
     s.reason = "no source pixel with a valid depth";
     return s;
   }
-  // Range gate: keep source points closer than 3 × the median camera distance (drops far background).
-  if (ws->scratch.size() < n_src) ws->scratch.resize(n_src);
-  float* scratch = ws->scratch.data();
-  for (size_t i = 0; i < n_src; ++i) scratch[i] = ws->src[i * kSrc + 7];
-  const float max_dist = static_cast<float>(cfg.max_dist_over_median) * Median(scratch, n_src, &ws->keys);
-  {
-    float* src = ws->src.data();
-    size_t k = 0;
-    for (size_t i = 0; i < n_src; ++i) {
-      const float* p = src + i * kSrc;
-      if (!(p[7] < max_dist)) continue;
-      if (k != i)
-        for (int j = 0; j < kSrc; ++j) src[k * kSrc + j] = p[j];
-      ++k;
-    }
-    n_src = k;
-  }
+  n_src = RangeGate(n_src, cfg.max_dist_over_median, ws);
   if (n_src == 0) {
     s.status = GNStatus::kNoValidPixels;
     s.reason = "no source pixel passed the range gate";
     return s;
   }
-  PackPrev(prev, K_prev, lo, hi, &ws->points, &ws->prev4);
-  const int stride4 = prev.w + 1;
-  if (ws->res.size() < n_src * kRes) ws->res.resize(n_src * kRes);
-  float* const r_res = ws->res.data();  // structure of arrays: r, n_x, n_y, n_z, var_r, n_src each
-  float* const r_nx = r_res + n_src;
-  float* const r_ny = r_nx + n_src;
-  float* const r_nz = r_ny + n_src;
-  float* const r_var = r_nz + n_src;
-
-  const float fx = static_cast<float>(K_prev.fx), fy = static_cast<float>(K_prev.fy);
-  const float cx = static_cast<float>(K_prev.cx), cy = static_cast<float>(K_prev.cy);
-  const float ifx = 1.0f / fx, ify = 1.0f / fy;
-  const float min_nn = static_cast<float>(cfg.min_normal_norm);
-  const Eigen::Vector3f Rc0 = R.col(0), Rc1 = R.col(1);
-  const float umax = static_cast<float>(prev.w - 1), vmax = static_cast<float>(prev.h - 1);
-  const double sigma0_sq = cfg.sigma0 * cfg.sigma0;
+  PackPrev(prev, K_prev, cfg.min_depth, cfg.max_depth, &ws->points, &ws->prev4);
+  const PrevView pv(*ws, prev, K_prev);
+  Residuals res(ws, n_src);
+  float* const wts = ws->scratch.data();  // this iteration's weights (n_src ≤ scratch size after the gate)
   const double clamp_norm = s.t_raw.norm() + cfg.step_clamp_eps;
 
   Eigen::Vector3d t = s.t_raw;
-  Eigen::Matrix3d H_last = Eigen::Matrix3d::Zero(), H_unit_last = Eigen::Matrix3d::Zero();
+  NormalEquations last;
+  last.H.setZero();
+  last.H_unit.setZero();
   for (int it = 0; it < cfg.iterations; ++it) {
-    const float tx = static_cast<float>(t.x()), ty = static_cast<float>(t.y()),
-                tz = static_cast<float>(t.z());
-    // Pass 1: residuals of the pixels that pass the geometric masks, packed in order, and their variances.
-    size_t valid = 0;
-    for (size_t i = 0; i < n_src; ++i) {
-      const float* p = &ws->src[i * kSrc];
-      const float X = p[0] + tx, Y = p[1] + ty, Z = p[2] + tz;
-      if (!(Z > 0.0f)) continue;
-      const float iz = 1.0f / std::max(Z, 1e-6f);
-      const float u = fx * X * iz + cx, v = fy * Y * iz + cy;
-      if (!(u >= 0.0f && u <= umax && v >= 0.0f && v <= vmax)) continue;
-      const Sample q = SampleBilinear(ws->prev4.data(), stride4, u, v);
-      if (!ValidDepth(q.depth, lo, hi)) continue;
-      const float nn = std::sqrt(q.nx * q.nx + q.ny * q.ny + q.nz * q.nz);
-      if (!(nn > min_nn)) continue;
-      const float inn = 1.0f / nn;
-      const float nx = q.nx * inn, ny = q.ny * inn, nz = q.nz * inn;
-      const float Qx = (u - cx) * ifx * q.depth, Qy = (v - cy) * ify * q.depth, Qz = q.depth;
-      r_res[valid] = nx * (X - Qx) + ny * (Y - Qy) + nz * (Z - Qz);
-      r_nx[valid] = nx;
-      r_ny[valid] = ny;
-      r_nz[valid] = nz;
-      const float cu =
-          (nx * Rc0.x() + ny * Rc0.y() + nz * Rc0.z()) * p[3];  // Eq. (7): c_u = (n^T R)_x D / f_x
-      const float cv = (nx * Rc1.x() + ny * Rc1.y() + nz * Rc1.z()) * p[4];
-      r_var[valid++] =
-          static_cast<float>(cu * cu * p[5] + cv * cv * p[6] + sigma0_sq);  // var_r (std² keeps the order)
-    }
-    const int n_valid = static_cast<int>(valid);
+    const int n_valid = ComputeResiduals(*ws, n_src, t.cast<float>(), R, pv, cfg, &res);
     if (it == 0) s.valid_first = n_valid;
     s.valid_last = n_valid;
     if (n_valid == 0) break;
-    const double med_var = Median(r_var, valid, &ws->keys);  // median(std)² (std ↦ std² is monotonic)
-    // Pass 3: weights w = clamp((median(std)/std)^α) = clamp((median(var)/var)^(α/2)) (α = 2, the default,
-    // needs no pow), normal equations (lane_sums.h).
-    const float half_alpha = static_cast<float>(0.5 * cfg.weight_alpha), mv = static_cast<float>(med_var);
-    const float wmin = static_cast<float>(cfg.weight_min), wmax = static_cast<float>(cfg.weight_max);
-    float* const wts = scratch;  // this iteration's weights
-    if (half_alpha == 1.0f) {
-      for (int k = 0; k < n_valid; ++k) wts[k] = std::min(std::max(mv / r_var[k], wmin), wmax);
-    } else {
-      for (int k = 0; k < n_valid; ++k)
-        wts[k] = std::min(std::max(std::pow(mv / r_var[k], half_alpha), wmin), wmax);
-    }
-    // Sums: H (6 unique entries), the unit-weight H (6), Σ w r ñ (3), Σ w, Σ w r².
-    double sums[17];
-    LaneBlockSums(
-        static_cast<size_t>(n_valid),
-        [&](size_t k, float(&acc)[17][8], size_t l) {
-          const float wt = wts[k];
-          const float nx = r_nx[k], ny = r_ny[k], nz = r_nz[k], r = r_res[k];
-          const float wx = wt * nx, wy = wt * ny, wz = wt * nz, wr = wt * r;
-          acc[0][l] += wx * nx, acc[1][l] += wx * ny, acc[2][l] += wx * nz;
-          acc[3][l] += wy * ny, acc[4][l] += wy * nz, acc[5][l] += wz * nz;
-          acc[6][l] += nx * nx, acc[7][l] += nx * ny, acc[8][l] += nx * nz;
-          acc[9][l] += ny * ny, acc[10][l] += ny * nz, acc[11][l] += nz * nz;
-          acc[12][l] += wr * nx, acc[13][l] += wr * ny, acc[14][l] += wr * nz;
-          acc[15][l] += wt, acc[16][l] += wr * r;
-        },
-        sums);
-    const double* h = sums;
-    const double* hu = sums + 6;
-    const double wsum = sums[15], wr2 = sums[16];
-    Eigen::Matrix3d H, Hu;
-    const Eigen::Vector3d b(-sums[12], -sums[13], -sums[14]);
-    H << h[0], h[1], h[2], h[1], h[3], h[4], h[2], h[4], h[5];
-    Hu << hu[0], hu[1], hu[2], hu[1], hu[3], hu[4], hu[2], hu[4], hu[5];
-    const double wrmse = wsum > 0.0 ? std::sqrt(wr2 / wsum) : 0.0;
-    if (it == 0) s.wrmse_first = wrmse;
-    s.wrmse_last = wrmse;
-    H_last = H;
-    H_unit_last = Hu;
-    // Damped solve, step clamp.
-    const double lambda = cfg.damping * (H.diagonal().mean() + 1e-6);
-    Eigen::LDLT<Eigen::Matrix3d> ldlt(H + lambda * Eigen::Matrix3d::Identity());
-    Eigen::Vector3d dt =
-        ldlt.info() == Eigen::Success ? Eigen::Vector3d(ldlt.solve(b)) : Eigen::Vector3d::Zero();
-    if (!dt.allFinite()) dt.setZero();
-    const double dn = dt.norm();
-    if (dn > clamp_norm) dt *= clamp_norm / dn;
-    t += dt;
+    ComputeWeights(res, n_valid, cfg, ws, wts);
+    last = BuildNormalEquations(res, wts, n_valid);
+    if (it == 0) s.wrmse_first = last.wrmse;
+    s.wrmse_last = last.wrmse;
+    t += DampedStep(last, cfg.damping, clamp_norm);
     s.iterations = it + 1;
   }
-  if (s.valid_last == 0) {
-    s.status = GNStatus::kNoValidPixels;
-    s.reason = "no pixel passed the validity masks";
-    return s;
-  }
-  const double hn = H_unit_last.norm();
-  s.hessian_rel = hn > 0.0 ? (H_last - H_unit_last).norm() / hn : 0.0;
-  if (!t.allFinite()) {
-    s.status = GNStatus::kBadInput;
-    s.reason = "non-finite translation";
-    return s;
-  }
-  if (!(s.wrmse_last <= cfg.max_wrmse_ratio * s.wrmse_first)) {
-    s.status = GNStatus::kRejectedWrmse;
-    s.reason = "weighted RMSE did not decrease";
-    return s;
-  }
-  if (cfg.hessian_check && !(s.hessian_rel <= cfg.hessian_rel_threshold)) {
-    s.status = GNStatus::kRejectedHessian;
-    s.reason = "uncertainty-weighted Hessian differs too much from the unit one";
-    return s;
-  }
-  s.status = GNStatus::kAccepted;
-  s.t_gn = t;
-  s.reason = "accepted";
+  Accept(t, last, cfg, &s);
   return s;
 }
 

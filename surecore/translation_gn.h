@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <type_traits>
 #include <vector>
 
 #include "surecore/camera.h"
@@ -55,25 +56,40 @@ struct GNWorkspace {
   std::vector<uint32_t> keys;  // selection scratch (select.h)
 };
 
-// Organised normals of a depth map: central differences of the back-projected points, n = normalise(dx × dy)
-// (+1e-9); 0 on the border and wherever one of the five depths involved is invalid. `normals` gets 3·w·h
-// floats.
-void OrganizedNormals(const DepthMap& depth, const Pinhole& K, double min_depth, double max_depth,
-                      std::vector<float>* normals);
+// The residual functions of §4 (Eqs. 6–8), the ones SolveTranslationGN runs (in float) and the tests check
+// against central differences (in double). The expressions are written out so that both precisions evaluate
+// them in the same order.
 
-// The point-to-plane residual for one source point X against a fixed plane (n, Q), with its Jacobian d r / d
-// t.
-inline double PointToPlaneResidual(const Eigen::Vector3d& n, const Eigen::Vector3d& X,
-                                   const Eigen::Vector3d& Q, Eigen::RowVector3d* d_r_d_t = nullptr) {
+// Step 3: the point-to-plane residual r = ñ · (X − Q) of a source point X against the fixed plane (ñ, Q),
+// and its Jacobian d r / d t = ñ^T (the correspondence is held fixed within an iteration).
+template <typename S>
+inline S PointToPlaneResidual(const Eigen::Matrix<S, 3, 1>& n,
+                              const std::type_identity_t<Eigen::Matrix<S, 3, 1>>& X,
+                              const std::type_identity_t<Eigen::Matrix<S, 3, 1>>& Q,
+                              std::type_identity_t<Eigen::Matrix<S, 1, 3>>* d_r_d_t = nullptr) {
   if (d_r_d_t) *d_r_d_t = n.transpose();
-  return n.dot(X - Q);
+  return n.x() * (X.x() - Q.x()) + n.y() * (X.y() - Q.y()) + n.z() * (X.z() - Q.z());
 }
 
-// Jacobian of the residual with respect to the source pixel (u, v) at fixed depth D: (c_u, c_v) of Eq. (7).
+// Step 5 (Eq. 7): the Jacobian of the residual with respect to the source pixel (u, v) at fixed depth D,
+// (c_u, c_v) = ((n^T R)_x D / f_x, (n^T R)_y D / f_y); here with D / f_x and D / f_y given.
+template <typename S>
+inline Eigen::Matrix<S, 2, 1> ResidualPixelJacobian(
+    const Eigen::Matrix<S, 3, 1>& n, const std::type_identity_t<Eigen::Matrix<S, 3, 3>>& prev_R_cur,
+    S D_over_fx, S D_over_fy) {
+  const Eigen::Matrix<S, 3, 3>& R = prev_R_cur;
+  const S nRx = n.x() * R(0, 0) + n.y() * R(1, 0) + n.z() * R(2, 0);
+  const S nRy = n.x() * R(0, 1) + n.y() * R(1, 1) + n.z() * R(2, 1);
+  return {nRx * D_over_fx, nRy * D_over_fy};
+}
 inline Eigen::Vector2d ResidualPixelJacobian(const Eigen::Vector3d& n, const Eigen::Matrix3d& prev_R_cur,
                                              double D, const Pinhole& K_cur) {
-  const Eigen::RowVector3d nR = n.transpose() * prev_R_cur;
-  return {nR.x() * D / K_cur.fx, nR.y() * D / K_cur.fy};
+  return ResidualPixelJacobian<double>(n, prev_R_cur, D / K_cur.fx, D / K_cur.fy);
+}
+
+// Step 5 (Eq. 8): var_r = (c_u σ_u)² + (c_v σ_v)² + σ0² from the pixel variances σ_u², σ_v².
+inline float ResidualVariance(const Eigen::Vector2f& c, float var_u, float var_v, double sigma0_sq) {
+  return static_cast<float>(c.x() * c.x() * var_u + c.y() * c.y() * var_v + sigma0_sq);
 }
 
 // Refines the translation of prev_T_cur (rotation kept). `sigma_cur` may be empty (unit weights). Never
