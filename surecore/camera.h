@@ -49,6 +49,16 @@ inline bool ValidDepth(float d, double lo, double hi) {
   return std::isfinite(d) && d > lo && d < hi;
 }
 
+// The organised normal direction at a pixel (§4 step 2): the cross product of the central differences of
+// its back-projected neighbours, (right − left) × (down − up), not normalised. The GN's prev normals and the
+// ICP target normals both use it (each with its own radius, normalisation and validity rules).
+inline Eigen::Vector3f OrganizedNormalDirection(const Eigen::Vector3f& left, const Eigen::Vector3f& right,
+                                                const Eigen::Vector3f& up, const Eigen::Vector3f& down) {
+  const Eigen::Vector3f dx = right - left, dy = down - up;
+  return {dx.y() * dy.z() - dx.z() * dy.y(), dx.z() * dy.x() - dx.x() * dy.z(),
+          dx.x() * dy.y() - dx.y() * dy.x()};
+}
+
 // Scalar uncertainty of Eq. (4): σ_geo = sqrt(exp S^u + exp S^v) [px].
 inline float SigmaGeo(float su, float sv) {
   return std::sqrt(std::exp(su) + std::exp(sv));

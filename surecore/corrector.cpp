@@ -18,9 +18,6 @@ std::shared_ptr<const std::vector<float>> CopyDepth(const DepthMap& d) {
 bool FinitePose(const Eigen::Isometry3d& T) {
   return T.matrix().allFinite();
 }
-bool FiniteSim3(const Sim3& T) {
-  return T.R.allFinite() && T.t.allFinite() && std::isfinite(T.s) && T.s > 0;
-}
 // Every step-th pixel in both axes, starting at 0 (the matching intrinsics: Pinhole::Subsampled).
 std::shared_ptr<const std::vector<float>> SubsampleDepth(const DepthMap& d, int step, int* w, int* h) {
   *w = (d.w + step - 1) / step;
@@ -332,7 +329,7 @@ std::vector<Sim3> Corrector::CorrectedLocked() const {
     pgo_.summary = g.Optimize(cfg_.loop.pgo);
     pgo_.nodes = g.nodes();
     for (const Sim3& T : pgo_.nodes)
-      if (!FiniteSim3(T)) {
+      if (!T.IsValid()) {
         pgo_.nodes = chain;
         break;
       }
@@ -455,8 +452,7 @@ std::vector<Eigen::Isometry3d> Corrector::EdgesLocked() const {
       continue;
     }
     const double s = std::isfinite(factors[i]) ? factors[i] : 1.0;
-    Eigen::Vector3d t = e.gn_accepted ? Eigen::Vector3d((1.0 - mu) * s * e.t_raw + mu * e.t_gn)  // Eq. (12)
-                                      : Eigen::Vector3d(s * e.t_raw);
+    Eigen::Vector3d t = FuseTranslation(e.t_raw, e.t_gn, e.gn_accepted, s, mu);  // Eq. (12)
     if (!t.allFinite()) t = e.t_raw;
     out[i].linear() = e.prev_R_cur;
     out[i].translation() = t;

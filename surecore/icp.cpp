@@ -49,7 +49,7 @@ Surface make_surface(const DepthMap& d, const Pinhole& K, const IcpConfig& cfg) 
       if (std::abs(l.z() - c.z()) > lim || std::abs(rr.z() - c.z()) > lim || std::abs(u.z() - c.z()) > lim ||
           std::abs(dn.z() - c.z()) > lim)
         continue;
-      Eigen::Vector3f n = (rr - l).cross(dn - u);
+      Eigen::Vector3f n = OrganizedNormalDirection(l, rr, u, dn);
       const float norm = n.norm();
       if (!(norm > 0)) continue;
       n /= norm;

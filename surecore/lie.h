@@ -13,6 +13,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cmath>
 
 namespace sure::core {
 
@@ -63,6 +64,8 @@ struct Sim3 {
   Eigen::Matrix4d matrix() const;  // [[s R, t], [0, 1]]
   // The rigid part with the scale dropped (R, t).
   Eigen::Isometry3d isometry() const;
+  // Every entry finite and a positive scale (the test every Sim(3) input passes).
+  bool IsValid() const { return R.allFinite() && t.allFinite() && std::isfinite(s) && s > 0; }
 };
 
 Sim3 sim3_exp(const Vector7d& xi);

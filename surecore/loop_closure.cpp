@@ -197,8 +197,7 @@ WindowLoopResult MeasurementFromWindow(const WindowLoopInput& in, const ScaleCon
 
 LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, const LoopVerifyConfig& cfg) {
   LoopDecision d;
-  const bool finite =
-      m.i_T_j.R.allFinite() && m.i_T_j.t.allFinite() && std::isfinite(m.i_T_j.s) && m.i_T_j.s > 0;
+  const bool finite = m.i_T_j.IsValid();
   const double jump = finite ? so3_log(i_T_j_estimate.R.transpose() * m.i_T_j.R).norm() : 0.0;
   if (!finite)
     d.reason = "non-finite measurement";

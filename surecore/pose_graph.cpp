@@ -220,10 +220,6 @@ double PoseGraph::Cost() const {
 
 namespace {
 
-bool finite_sim3(const Sim3& T) {
-  return T.R.allFinite() && T.t.allFinite() && std::isfinite(T.s) && T.s > 0;
-}
-
 Sim3 retract(const Sim3& T, const Vector7d& d) {
   Sim3 out = T * sim3_exp(d);
   out.R = Eigen::Quaterniond(out.R).normalized().toRotationMatrix();
@@ -241,14 +237,14 @@ PgoSummary PoseGraph::Optimize(const PgoConfig& cfg) {
                               ed.j, num_nodes());
       return sum;
     }
-    if (!finite_sim3(ed.i_T_j) || !ed.information.allFinite()) {
+    if (!ed.i_T_j.IsValid() || !ed.information.allFinite()) {
       sum.message =
           strformat("edge %zu (%d -> %d) has a non-finite measurement or information", e, ed.i, ed.j);
       return sum;
     }
   }
   for (int k = 0; k < num_nodes(); ++k)
-    if (!finite_sim3(nodes_[k])) {
+    if (!nodes_[k].IsValid()) {
       sum.message = strformat("node %d has a non-finite pose or a non-positive scale", k);
       return sum;
     }

@@ -77,10 +77,8 @@ void PackPrev(const DepthMap& depth, const Pinhole& K, double min_depth, double 
       if (y == 0 || y + 1 == h || x == 0 || x + 1 == w || c[3] == 0.0f) continue;
       const float *l = c - 4, *r = c + 4, *u = c - 4 * w, *d = c + 4 * w;
       if (l[3] == 0.0f || r[3] == 0.0f || u[3] == 0.0f || d[3] == 0.0f) continue;
-      const float dx[3] = {r[0] - l[0], r[1] - l[1], r[2] - l[2]};
-      const float dy[3] = {d[0] - u[0], d[1] - u[1], d[2] - u[2]};
-      const float n[3] = {dx[1] * dy[2] - dx[2] * dy[1], dx[2] * dy[0] - dx[0] * dy[2],
-                          dx[0] * dy[1] - dx[1] * dy[0]};
+      using V = Eigen::Map<const Eigen::Vector3f>;
+      const Eigen::Vector3f n = OrganizedNormalDirection(V(l), V(r), V(u), V(d));
       const float inv = 1.0f / (std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]) + 1e-9f);
       o[1] = n[0] * inv;
       o[2] = n[1] * inv;
@@ -359,11 +357,6 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
   }
   Accept(t, last, cfg, &s);
   return s;
-}
-
-Eigen::Vector3d FuseTranslation(const GNSummary& gn, double s_edge, double mu) {
-  if (!gn.accepted()) return s_edge * gn.t_raw;
-  return (1.0 - mu) * s_edge * gn.t_raw + mu * gn.t_gn;  // Eq. (12)
 }
 
 }  // namespace sure::core

@@ -102,6 +102,13 @@ GNSummary SolveTranslationGN(const DepthMap& cur, const SigmaMap& sigma_cur, con
 // rescaled: GN measures the translation against the stream depths, i.e. in the depth scale, and s_edge is
 // exactly the factor that brings the raw translation to that scale (§5), so both terms are already in the
 // same scale.
-Eigen::Vector3d FuseTranslation(const GNSummary& gn, double s_edge, double mu);
+inline Eigen::Vector3d FuseTranslation(const Eigen::Vector3d& t_raw, const Eigen::Vector3d& t_gn,
+                                       bool accepted, double s_edge, double mu) {
+  if (!accepted) return s_edge * t_raw;
+  return (1.0 - mu) * s_edge * t_raw + mu * t_gn;
+}
+inline Eigen::Vector3d FuseTranslation(const GNSummary& gn, double s_edge, double mu) {
+  return FuseTranslation(gn.t_raw, gn.t_gn, gn.accepted(), s_edge, mu);
+}
 
 }  // namespace sure::core

@@ -74,7 +74,7 @@ std::vector<Eigen::Isometry3d> Pipeline::Trajectory(Stage s) const {
     Eigen::Isometry3d e = raw[i - 1].inverse() * raw[i];
     const core::FrameReport& r = reports_[i];
     if (s == Stage::gn && r.gn_run && r.gn.accepted() && r.gn.t_gn.allFinite())
-      e.translation() = (1.0 - mu) * e.translation() + mu * r.gn.t_gn;
+      e.translation() = core::FuseTranslation(e.translation(), r.gn.t_gn, true, 1.0, mu);  // Eq. (12), s = 1
     if (s == Stage::scale && std::isfinite(factors[i])) e.translation() *= factors[i];
     out[i] = out[i - 1] * e;
   }

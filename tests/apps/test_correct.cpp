@@ -10,6 +10,7 @@
 #include <fstream>
 #include <random>
 
+#include "runtime/image.h"
 #include "surecore/lie.h"
 #include "tests/apps/app_runner.h"
 #include "tests/apps/predictions_writer.h"
@@ -374,4 +375,48 @@ TEST_CASE("correct: bad input gives one line, exit code 2 and no output") {
     CHECK(r.exit_code == 0);
     CHECK(r.out.find("meta.json") != std::string::npos);
   }
+}
+
+namespace {
+
+// A JPEG (quality 95) of w × h pixels whose EXIF orientation (APP1, tag 0x0112) is `orientation`.
+std::string jpeg_with_orientation(int w, int h, const std::vector<uint8_t>& rgb, int orientation) {
+  std::string jpg;
+  stbi_write_jpg_to_func(
+      [](void* ctx, void* data, int size) {
+        static_cast<std::string*>(ctx)->append(static_cast<char*>(data), size);
+      },
+      &jpg, w, h, 3, rgb.data(), 95);
+  const std::string tiff = {'M',  'M',  0, 0x2A, 0, 0, 0, 8, 0, 1,
+                            0x01, 0x12, 0, 3,    0, 0, 0, 1, 0, static_cast<char>(orientation),
+                            0,    0,    0, 0,    0, 0};
+  const size_t len = 2 + 6 + tiff.size();
+  std::string app1 = {static_cast<char>(0xFF), static_cast<char>(0xE1), static_cast<char>(len >> 8),
+                      static_cast<char>(len & 0xFF)};
+  app1 += std::string("Exif\0\0", 6) + tiff;
+  return jpg.substr(0, 2) + app1 + jpg.substr(2);  // right after SOI
+}
+
+}  // namespace
+
+TEST_CASE("correct reads images as run does: one reader, EXIF orientation applied (a rotated JPEG)") {
+  const fs::path base = tmp_dir("apps_correct_exif"), dir = base / "pred", out = base / "out";
+  write_wall_predictions(dir);  // 32 × 24 maps
+  // Each frame's image stored as a 24 × 32 JPEG tagged "rotate 90° clockwise to view" (orientation 6), as a
+  // phone held upright writes it: upright it is 32 × 24, the size of the maps.
+  std::vector<uint8_t> rgb(24 * 32 * 3);
+  for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<uint8_t>((i * 7) % 251);
+  const std::string jpg = jpeg_with_orientation(24, 32, rgb, 6);
+  sure::ImageU8 upright;
+  REQUIRE(
+      sure::decode_image(reinterpret_cast<const uint8_t*>(jpg.data()), jpg.size(), "rotated.jpg", &upright)
+          .ok());
+  CHECK(upright.width == 32);  // the reader of run's preprocessing applies the orientation
+  CHECK(upright.height == 24);
+  for (int k = 0; k < 8; ++k) write_text(dir / "images" / frame_name(k, ".jpg"), jpg);
+  fs::remove_all(out);
+  const AppRun r =
+      run_suremap("correct --quiet --predictions " + dir.string() + " --out " + out.string(), base / "run");
+  INFO("stderr: " << r.err);
+  CHECK(r.exit_code == 0);  // a reader ignoring the orientation would see 24 × 32 images and refuse them
 }
