@@ -4,7 +4,7 @@
 //   special_tokens for l in 0..depth−1:
 //     frame_block[l]   attention inside each frame, qk-norm, 2D RoPE
 //     global_block[l]  qk-norm, 3D RoPE at temporal index f, K/V into the KV cache, attention over the
-//                      geometric context (anchors, window, trajectory specials; kv_cache.h)
+//                      geometric context (scale frames, window, trajectory specials; kv_cache.h)
 //     if l is selected: collected[j] = frame output ‖ global output                       [S·P, 2·dim]
 // An Aggregator is one run state (buffers, RoPE tables) for one resolution and a maximum step size.
 #pragma once
@@ -20,7 +20,7 @@
 namespace sure {
 
 // The `special` tokens [special, dim] of a frame whose index among cached frames (this step's included) is g:
-// camera and registers take variant 0 iff g == 0 (the world anchor); scale takes variant 0 iff g <
+// camera and registers take variant 0 iff g == 0 (the world frame); scale takes variant 0 iff g <
 // scale_frames.
 void special_tokens(const Model& model, int g, int scale_frames, float* out);
 

@@ -8,11 +8,12 @@
 namespace sure {
 
 Status KvCache::init(const KvCacheLimits& l) {
-  if (l.tokens_per_frame <= l.special || l.anchors < 1 || l.window < 1 || l.max_frames < 1 || l.layers < 1)
+  if (l.tokens_per_frame <= l.special || l.scale_frames < 1 || l.window < 1 || l.max_frames < 1 ||
+      l.layers < 1)
     return Status::Error(strformat("kv cache: bad limits (P %d, n %d, k %d, max frames %d)",
-                                   l.tokens_per_frame, l.anchors, l.window, l.max_frames));
+                                   l.tokens_per_frame, l.scale_frames, l.window, l.max_frames));
   limits_ = l;
-  memory_capacity_ = std::max(0, l.max_frames - l.anchors - l.window) + 1;
+  memory_capacity_ = std::max(0, l.max_frames - l.scale_frames - l.window) + 1;
   const int64_t frame_bytes = static_cast<int64_t>(l.tokens_per_frame) * l.dim * elem();
   const int64_t mem_bytes = static_cast<int64_t>(memory_capacity_) * l.special * l.dim * elem();
   k_.clear();
@@ -34,12 +35,13 @@ Status KvCache::init(const KvCacheLimits& l) {
 }
 
 void KvCache::reset() {
-  anchors_ = 0;
+  scale_frames_ = 0;
   memory_frames_ = 0;
   cached_ = 0;
   window_.clear();
   free_.clear();
-  for (int s = slots() - 1; s >= limits_.anchors; --s) free_.push_back(s);  // pop_back gives the lowest first
+  for (int s = slots() - 1; s >= limits_.scale_frames; --s)
+    free_.push_back(s);  // pop_back gives the lowest first
 }
 
 int64_t KvCache::bytes() const {
@@ -52,7 +54,7 @@ int64_t KvCache::bytes_in_use() const {
   const int64_t frame = static_cast<int64_t>(limits_.tokens_per_frame) * limits_.dim * elem();
   const int64_t mem = static_cast<int64_t>(memory_frames_) * limits_.special * limits_.dim * elem();
   return 2 * static_cast<int64_t>(stored_layers()) *
-         ((anchors_ + static_cast<int64_t>(window_.size())) * frame + mem);
+         ((scale_frames_ + static_cast<int64_t>(window_.size())) * frame + mem);
 }
 
 Status KvCache::begin_step(int frames, bool keep, Step* st) {
@@ -67,11 +69,11 @@ Status KvCache::begin_step(int frames, bool keep, Step* st) {
     return Status::Error(strformat("kv cache: %d cached frames would exceed the limit of %d",
                                    cached_ + frames, limits_.max_frames));
   int window_after = static_cast<int>(window_.size());
-  if (keep && anchors_ < limits_.anchors) {  // phase 1: the step's frames become anchors
-    if (anchors_ + frames > limits_.anchors)
-      return Status::Error(
-          strformat("kv cache: %d frames exceed the %d anchor slots", anchors_ + frames, limits_.anchors));
-    for (int i = 0; i < frames; ++i) st->slots.push_back(anchors_ + i);
+  if (keep && scale_frames_ < limits_.scale_frames) {  // phase 1: the step's frames become scale frames
+    if (scale_frames_ + frames > limits_.scale_frames)
+      return Status::Error(strformat("kv cache: %d frames exceed the %d scale-frame slots",
+                                     scale_frames_ + frames, limits_.scale_frames));
+    for (int i = 0; i < frames; ++i) st->slots.push_back(scale_frames_ + i);
   } else {
     if (frames != 1) return Status::Error("kv cache: window frames come one per step");
     if (free_.empty()) return Status::Error("kv cache: no free window slot");
@@ -127,16 +129,16 @@ int KvCache::segments(int layer, const Step& st, kernels::KvSegment* out) const 
   auto frame_seg = [&](int slot, int64_t frames) {
     out[n++] = kernels::KvSegment{slot_ptr(k_[layer], slot), slot_ptr(v_[layer], slot), frames * P, C};
   };
-  // Anchors (contiguous slots), including this step's anchor frames.
-  int anchors = anchors_;
+  // Scale frames (contiguous slots), including this step's.
+  int scale_frames = scale_frames_;
   for (int s : st.slots)
-    if (st.keep && s < limits_.anchors) anchors = std::max(anchors, s + 1);
-  if (anchors > 0) frame_seg(0, anchors);
+    if (st.keep && s < limits_.scale_frames) scale_frames = std::max(scale_frames, s + 1);
+  if (scale_frames > 0) frame_seg(0, scale_frames);
   // Window frames still visible, then this step's own window frame.
   for (int s : window_)
     if (s != st.evict_slot) frame_seg(s, 1);
   for (int s : st.slots)
-    if (s >= limits_.anchors) frame_seg(s, 1);
+    if (s >= limits_.scale_frames) frame_seg(s, 1);
   // Trajectory memory (this step's evicted frame included).
   const int mem = memory_frames_ + (st.evict_slot >= 0 ? 1 : 0);
   if (mem > 0)
@@ -148,8 +150,8 @@ int KvCache::segments(int layer, const Step& st, kernels::KvSegment* out) const 
 void KvCache::end_step(const Step& st) {
   if (!st.keep) return;
   for (int s : st.slots) {
-    if (s < limits_.anchors) {
-      anchors_ = std::max(anchors_, s + 1);
+    if (s < limits_.scale_frames) {
+      scale_frames_ = std::max(scale_frames_, s + 1);
     } else {
       free_.pop_back();
       window_.push_back(s);

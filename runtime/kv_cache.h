@@ -1,7 +1,7 @@
 // The geometric-context KV cache of the aggregator's global blocks (spec §2; FlashInfer semantics, §2.5):
-//   anchors     the first n cached frames, all P tokens, never evicted
-//   window      the last k cached frames, all P tokens, the current keyframe included
-//   trajectory  the `special` (= 6) tokens of every frame evicted from the window, kept to the end
+//   scale frames  the first n cached frames, all P tokens, never evicted
+//   window        the last k cached frames, all P tokens, the current keyframe included
+//   trajectory    the `special` (= 6) tokens of every frame evicted from the window, kept to the end
 // A kept frame (phase-1 frame or keyframe) is stored, then the window is trimmed to k (the evicted frame
 // keeps its specials), then the step attends. A frame not kept (non-keyframe) is stored in a free window
 // slot, attends to the cache plus itself, and is forgotten. K/V are stored post-norm and post-RoPE, fp32 or
@@ -28,7 +28,7 @@ struct KvCacheLimits {
   int tokens_per_frame = 0;  // P
   int special = 6;           // tokens kept per evicted frame
   int dim = 1024;            // heads × head_dim, one token's K (or V)
-  int anchors = 8;           // n
+  int scale_frames = 8;      // n
   int window = 64;           // k ≥ 1
   int max_frames = 1024;     // cached frames over the whole stream
   kernels::KvType type = kernels::KvType::f32;
@@ -70,7 +70,7 @@ class KvCache {
  private:
   const uint8_t* slot_ptr(const kernels::HugeBuffer<uint8_t>& base, int slot) const;
   int64_t elem() const { return limits_.type == kernels::KvType::bf16 ? 2 : 4; }
-  int slots() const { return limits_.anchors + limits_.window + 1; }
+  int slots() const { return limits_.scale_frames + limits_.window + 1; }
   int store_index(int layer) const { return limits_.share_layers ? 0 : layer; }
   int stored_layers() const { return limits_.share_layers ? 1 : limits_.layers; }
 
@@ -78,9 +78,9 @@ class KvCache {
   int memory_capacity_ = 0;                                  // trajectory frames per layer
   std::vector<kernels::HugeBuffer<uint8_t>> k_, v_;          // [layer] slots × P × dim
   std::vector<kernels::HugeBuffer<uint8_t>> mem_k_, mem_v_;  // [layer] capacity × special × dim
-  int anchors_ = 0;                                          // anchor frames cached (slots 0 .. anchors_−1)
-  std::vector<int> window_;                                  // window slots, oldest first
-  std::vector<int> free_;                                    // free window slots
+  int scale_frames_ = 0;     // scale frames cached (slots 0 .. scale_frames_−1)
+  std::vector<int> window_;  // window slots, oldest first
+  std::vector<int> free_;    // free window slots
   int memory_frames_ = 0;
   int cached_ = 0;
 };

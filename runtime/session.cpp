@@ -56,7 +56,7 @@ Status StreamingSession::create(const Model& model, int height, int width, const
   l.tokens_per_frame = s->P_;
   l.special = model.config().special();
   l.dim = model.config().dim;
-  l.anchors = o.scale_frames;
+  l.scale_frames = o.scale_frames;
   l.window = o.window;
   l.max_frames = o.max_frames;
   l.type = o.precision == Precision::bf16 ? kernels::KvType::bf16 : kernels::KvType::f32;

@@ -28,8 +28,8 @@
 namespace sure {
 
 struct SessionOptions {
-  int scale_frames = 8;       // n: anchor frames, run jointly in phase 1
-  int window = 64;            // k: cached frames kept whole besides the anchors
+  int scale_frames = 8;       // n: scale frames (kept first in the cache), run jointly in phase 1
+  int window = 64;            // k: the KV window, cached frames kept whole besides the scale frames
   int keyframe_interval = 1;  // N
   int threads = 1;
   Precision precision = Precision::fp32;  // KV-cache storage; must equal the model's precision

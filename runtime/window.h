@@ -1,6 +1,6 @@
 // Full-attention window inference (spec §4, "Full attention over a keyframe window"): W frames with fresh
 // state, exactly phase 1 with n = W — every global layer attends bidirectionally over all W·P tokens, the
-// camera head is bidirectional, window frame 0 is the world anchor and every frame carries the scale-token
+// camera head is bidirectional, window frame 0 is the world frame and every frame carries the scale-token
 // variant 0.
 //
 // run_window builds its own run state (a StreamingSession with n = W) on the shared, immutable Model, so it

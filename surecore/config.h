@@ -49,7 +49,6 @@ struct KeyframeConfig {
   double max_depth = 80.0;      //
   int window_size = 20;         // keyframes per window inference
   int window_every = 10;        // a window every 10 fixed keyframes once window_size exist
-  int num_frame_for_scale = 8;  // min(8, n) frames get the scale token (backbone side; informative here)
 };
 
 // §5 Scale recalibration (Eqs. 9–11).

@@ -460,11 +460,6 @@ std::vector<Eigen::Isometry3d> Corrector::EdgesLocked() const {
   return out;
 }
 
-std::vector<Eigen::Isometry3d> Corrector::CorrectedEdges() const {
-  std::lock_guard<std::mutex> lock(state_mutex_);
-  return EdgesLocked();
-}
-
 std::vector<Eigen::Isometry3d> Corrector::CorrectedPoses() const {
   std::lock_guard<std::mutex> lock(state_mutex_);
   if (loop_edges_.empty()) {

@@ -2,14 +2,18 @@
 // predictions one by one and the keyframe-window predictions whenever they complete (possibly late, from
 // another thread); the corrector returns the corrected camera-to-world poses at any time.
 //
-//   AddFrame(i):  raw edge prev_T_cur = T_{i−1}^{-1} T_i; GN on (depth_i, σ_i) against depth_{i−1} (§4);
-//                 keyframe selection and, when due, a window request (the frame ids to run the window model
-//                 on).
-//   AddWindow:    η from the window-vs-stream inverse depths, φ from the multi-baseline translation ratios,
-//                 an anchor log φ^d at the window's centre frame (§5). Thread-safe.
-//   CorrectedPoses: per-edge factors s_i interpolated between anchors, t_i = (1 − μ) s_i t_raw + μ t_gn (Eq.
-//   12,
-//                 accepted edges) or s_i t_raw, rotation kept, re-chained from the first raw pose.
+// clang-format off
+//   AddFrame(i):    edge    raw prev_T_cur = T_{i−1}^{-1} T_i                                   (MakeEdge)
+//                   refine  GN on (depth_i, σ_i) against depth_{i−1} (§4)                     (RefineEdge)
+//                   keyframe selection and, when due, a window request (the frame ids
+//                           to run the window model on) (§5)                                 (SelectKeyframe)
+//                   store   the edge, keyframe depths, the depths a requested window pins    (Store)
+//                   loop    retrieval and verification at fixed keyframes (§6)               (LoopStage)
+//   AddWindow:      η from the window-vs-stream inverse depths, φ from the multi-baseline translation
+//                   ratios, an anchor log φ^d at the window's centre frame (§5). Thread-safe.
+//   CorrectedPoses: per-edge factors s_i interpolated between anchors, t_i = (1 − μ) s_i t_raw + μ t_gn
+//                   (Eq. 12, accepted edges) or s_i t_raw, rotation kept, re-chained from the first raw pose.
+// clang-format on
 //
 // Loop closure (§6, cfg.loop.enabled): every fixed keyframe with a descriptor is a retrieval query over the
 // earlier ones (LoopRetriever) and keeps a down-sampled copy of its depth (every step-th pixel, step =
@@ -23,7 +27,7 @@
 // become Sim(3) pose-graph edges and CorrectedPoses() is then the PGO of the corrected chain (sequential
 // edges = the corrected relative edges, weight loop.verify.sequential_weight) with the loop edges. The PGO
 // result is cached and re-run only after an accepted loop or an accepted window; frames streamed since are
-// chained from the last optimised node. CorrectedEdges() stays the un-optimised chain's edges.
+// chained from the last optimised node.
 //
 // The corrector copies what it needs (the previous depth, keyframe depths for late windows); input views are
 // only read during the call. Degenerate input never produces a non-finite pose: a non-finite input pose is
@@ -128,8 +132,6 @@ class Corrector {
   int num_frames() const;
   std::vector<Eigen::Isometry3d> RawPoses() const;
   std::vector<Eigen::Isometry3d> CorrectedPoses() const;
-  // Corrected relative edges prev_T_cur (entry i: frame i−1 → i; entry 0 is the first pose itself).
-  std::vector<Eigen::Isometry3d> CorrectedEdges() const;
   std::vector<double> EdgeFactors() const;
   std::vector<ScaleAnchor> anchors() const;
   std::vector<LoopRecord> loops() const;  // every candidate / measurement so far, in arrival order

@@ -26,12 +26,6 @@ Matrix7d IsotropicInformation(double w) {
   return w * Matrix7d::Identity();
 }
 
-Matrix7d BlockInformation(double w_translation, double w_rotation, double w_scale) {
-  Matrix7d m = Matrix7d::Zero();
-  m.diagonal() << w_translation, w_translation, w_translation, w_rotation, w_rotation, w_rotation, w_scale;
-  return m;
-}
-
 const char* ToString(PgoStatus status) {
   switch (status) {
     case PgoStatus::kConverged:

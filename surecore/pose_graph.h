@@ -51,15 +51,13 @@ struct PgoSummary {
 Vector7d EdgeResidual(const Sim3& world_T_i, const Sim3& world_T_j, const Sim3& i_T_j,
                       Matrix7d* d_r_d_i = nullptr, Matrix7d* d_r_d_j = nullptr);
 
-// Information matrix w · I, or separate weights for translation (ν), rotation (ω) and scale (σ).
+// Information matrix w · I.
 Matrix7d IsotropicInformation(double w);
-Matrix7d BlockInformation(double w_translation, double w_rotation, double w_scale);
 
 class PoseGraph {
  public:
   // Adds a node and returns its id (0, 1, …). Node 0 is fixed (gauge) unless SetFixed(0, false) is called.
   int AddNode(const Sim3& world_T_node);
-  void SetNode(int id, const Sim3& world_T_node) { nodes_[id] = world_T_node; }
   const Sim3& node(int id) const { return nodes_[id]; }
   const std::vector<Sim3>& nodes() const { return nodes_; }
   int num_nodes() const { return static_cast<int>(nodes_.size()); }

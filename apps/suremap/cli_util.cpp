@@ -11,6 +11,12 @@
 
 namespace sure::app {
 
+std::string GetRenamed(cli::Args& args, std::string_view name, std::string_view old_name,
+                       std::string_view fallback) {
+  const std::string old_value = args.get(old_name, fallback);  // read either way: never an unknown flag
+  return args.has(name) ? args.get(name) : old_value;
+}
+
 bool ParseInt(const std::string& s, long lo, long hi, int* out) {
   try {
     size_t used = 0;

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/command.h"
 #include "runtime/status.h"
 #include "surecore/io/trajectory_io.h"
 #include "surecore/status.h"
@@ -13,6 +14,9 @@
 namespace sure::app {
 
 bool ParseInt(const std::string& s, long lo, long hi, int* out);
+// The value of --name, else of its old spelling --old_name (kept working as an alias), else `fallback`.
+std::string GetRenamed(cli::Args& args, std::string_view name, std::string_view old_name,
+                       std::string_view fallback);
 // A comma-separated list of integers in [lo, hi] ("1,2"); false on an empty item or any bad one.
 bool ParseIntList(const std::string& s, long lo, long hi, std::vector<int>* out);
 bool ParseDouble(const std::string& s, double lo, double hi, double* out);

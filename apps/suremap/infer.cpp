@@ -29,9 +29,12 @@ constexpr const char* kHelp =
     "head,\n"
     "  + window_* with --full-window).\n"
     "  --width W               model input width (crop mode, default 518)\n"
-    "  --scale-frames n        anchor frames run jointly in phase 1 (default 8)\n"
-    "  --window k              cached frames kept whole besides the anchors (default 64)\n"
-    "  --keyframe-interval N   every N-th streamed frame is cached (default 1)\n"
+    "  --scale-frames n        scale frames (the KV cache's first frames, kept; run jointly in phase 1;\n"
+    "                          default 8)\n"
+    "  --kv-window k           KV window: cached frames kept whole besides the scale frames (default 64;\n"
+    "                          old spelling --window still accepted)\n"
+    "  --kv-keyframe-interval N  every N-th streamed frame is cached (default 1; old spelling\n"
+    "                          --keyframe-interval still accepted)\n"
     "  --full-window i,j,...   also run a full-attention window over these 0-based frame positions\n"
     "  --precision fp32|bf16   aggregator weights and KV cache (default fp32; camera head always fp32)\n"
     "  --threads T             worker threads (default: all)\n";
@@ -126,7 +129,8 @@ int run_infer(int argc, char** argv) {
   }
   const std::string model_path = args.get("model"), dir = args.get("frames"), dump = args.get("dump");
   const std::string width_s = args.get("width", "518"), n_s = args.get("scale-frames", "8"),
-                    k_s = args.get("window", "64"), kf_s = args.get("keyframe-interval", "1"),
+                    k_s = app::GetRenamed(args, "kv-window", "window", "64"),
+                    kf_s = app::GetRenamed(args, "kv-keyframe-interval", "keyframe-interval", "1"),
                     win_s = args.get("full-window"), prec_s = args.get("precision", "fp32"),
                     thr_s = args.get("threads", std::to_string(kernels::max_threads()));
   if (const std::string left = args.leftover(); !left.empty()) return usage_error(left);
@@ -137,9 +141,9 @@ int run_infer(int argc, char** argv) {
   if (!app::ParseInt(width_s, 14, 1 << 24, &width)) return usage_error("--width must be an integer >= 14");
   if (!app::ParseInt(n_s, 1, 1 << 24, &so.scale_frames))
     return usage_error("--scale-frames must be an integer >= 1");
-  if (!app::ParseInt(k_s, 1, 1 << 24, &so.window)) return usage_error("--window must be an integer >= 1");
+  if (!app::ParseInt(k_s, 1, 1 << 24, &so.window)) return usage_error("--kv-window must be an integer >= 1");
   if (!app::ParseInt(kf_s, 1, 1 << 24, &so.keyframe_interval))
-    return usage_error("--keyframe-interval must be an integer >= 1");
+    return usage_error("--kv-keyframe-interval must be an integer >= 1");
   if (!app::ParseInt(thr_s, 1, 1 << 24, &so.threads)) return usage_error("--threads must be an integer >= 1");
   if (!parse_precision(prec_s, &so.precision)) return usage_error("--precision must be fp32 or bf16");
   std::vector<int> window;

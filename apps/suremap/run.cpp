@@ -22,16 +22,19 @@ constexpr const char* kHelp =
     "  Images: a folder of .jpg/.jpeg/.png frames (sorted by name) or a text file listing one path per line\n"
     "  (relative to the list's folder); the official crop-mode preprocessing.\n"
     "  --width W               model input width (default 518)\n"
-    "  --scale-frames n        anchor frames run jointly in phase 1 (default 8)\n"
-    "  --window k              cached frames kept besides the anchors (default 64)\n"
-    "  --keyframe-interval N   every N-th streamed frame enters the KV cache (default 1)\n"
+    "  --scale-frames n        scale frames (the KV cache's first frames, kept; run jointly in phase 1;\n"
+    "                          default 8)\n"
+    "  --kv-window k           KV window: cached frames kept besides the scale frames (default 64; old\n"
+    "                          spelling --window still accepted)\n"
+    "  --kv-keyframe-interval N  every N-th streamed frame enters the KV cache (default 1; old spelling\n"
+    "                          --keyframe-interval still accepted)\n"
     "  --precision fp32|bf16   aggregator precision (default fp32)\n"
     "  --threads T             worker threads (default: all)\n"
     "  --uncertainty auto|head|consistency|none   sigma source (auto: the head if the model has one, else\n"
     "                          consistency = depth-reprojection residuals between consecutive frames)\n"
     "  --no-windows            no keyframe-window inference (no scale recalibration)\n"
-    "  --kf-interval I         a fixed keyframe every I frames (default 5, the authors' value)\n"
-    "  --kf-window-size K      keyframes per window inference (default 20)\n"
+    "  --kf-interval I         a fixed (corrector) keyframe every I frames (default 5, the authors' value)\n"
+    "  --kf-window-size K      keyframes per keyframe-window inference (default 20)\n"
     "  --kf-window-every E     a window every E fixed keyframes once K exist (default 10)\n"
     "  --loop-closure          online loop closure: retrieval over the backbone's per-frame DINO descriptor "
     "at\n"
@@ -85,10 +88,11 @@ int ParseRunArgs(cli::Args& args, RunArgs* a) {
     return UsageError("run", "--width must be an integer >= 14");
   if (!ParseInt(args.get("scale-frames", "8"), 1, 1024, &so.scale_frames))
     return UsageError("run", "--scale-frames must be >= 1");
-  if (!ParseInt(args.get("window", "64"), 1, 1 << 20, &so.window))
-    return UsageError("run", "--window must be >= 1");
-  if (!ParseInt(args.get("keyframe-interval", "1"), 1, 1 << 20, &so.keyframe_interval))
-    return UsageError("run", "--keyframe-interval must be >= 1");
+  if (!ParseInt(GetRenamed(args, "kv-window", "window", "64"), 1, 1 << 20, &so.window))
+    return UsageError("run", "--kv-window must be >= 1");
+  if (!ParseInt(GetRenamed(args, "kv-keyframe-interval", "keyframe-interval", "1"), 1, 1 << 20,
+                &so.keyframe_interval))
+    return UsageError("run", "--kv-keyframe-interval must be >= 1");
   if (!ParseInt(args.get("threads", std::to_string(kernels::max_threads())), 1, 1024, &so.threads))
     return UsageError("run", "--threads must be >= 1");
   if (!parse_precision(prec_s, &so.precision)) return UsageError("run", "--precision must be fp32 or bf16");

@@ -305,9 +305,13 @@ TEST_CASE("report.json: run, correct and demo share one schema (README, apps/sur
   REQUIRE(sure::json_parse(slurp(correct / "report.json"), &v).ok());
   CHECK(v.find("ate_sim3")->is_null());  // no ground truth: the ATE keys are null, not absent
   if (!have_shared("golden/lingbot-tiny-a")) return;
-  const AppRun r = run_suremap("run --quiet --model " + tiny_model().string() + " --images " +
-                                   frames_dir().string() + kStreamOpts + " --out " + run.string(),
-                               base / "run_run");
+  // The KV flags under their new names (the other tests use the old spellings, kept as aliases).
+  const AppRun r =
+      run_suremap("run --quiet --model " + tiny_model().string() + " --images " + frames_dir().string() +
+                      " --width 224 --scale-frames 2 --kv-window 3 --kv-keyframe-interval 2 "
+                      "--threads 2 --out " +
+                      run.string(),
+                  base / "run_run");
   INFO("run stderr: " << r.err);
   REQUIRE(r.exit_code == 0);
   CHECK(report_keys(run / "report.json") == schema);
