@@ -1,6 +1,7 @@
 // Recoverable failures in surecore: a returned Status whose message names the thing and what was expected.
-// surecore never depends on runtime/, so it carries its own (same shape as runtime/status.h's sure::Status);
-// apps/ print message() and pick the exit code. Broken invariants use assert-style checks, not Status.
+// surecore never depends on runtime/, so it carries its own (same shape as runtime/format/status.h's
+// sure::Status); apps/ print message() and pick the exit code. Broken invariants use assert-style checks, not
+// Status.
 #pragma once
 
 #include <cstdarg>

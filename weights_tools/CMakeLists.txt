@@ -1,3 +1,3 @@
 # weights_tools/: checkpoint readers (PyTorch zip-pickle, safetensors) and the .surew writer. Talks to the runtime
-# only through the weights file format (runtime/weights_file.h).
-sure_folder_library(sure_weights_tools sure_runtime sure_flags)
+# only through the weights file format: it links runtime/format alone (runtime/format/weights_file.h).
+sure_folder_library(sure_weights_tools sure_runtime_format sure_flags)

@@ -6,9 +6,9 @@
 #include <string>
 #include <vector>
 
-#include "runtime/dtype.h"
-#include "runtime/mapped_file.h"
-#include "runtime/status.h"
+#include "runtime/format/dtype.h"
+#include "runtime/format/mapped_file.h"
+#include "runtime/format/status.h"
 
 namespace sure::wt {
 

@@ -16,8 +16,8 @@
 #include <string>
 #include <vector>
 
-#include "runtime/dtype.h"
-#include "runtime/status.h"
+#include "runtime/format/dtype.h"
+#include "runtime/format/status.h"
 
 namespace sure::wt {
 

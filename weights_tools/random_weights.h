@@ -10,9 +10,9 @@
 #include <cstdint>
 #include <string>
 
-#include "runtime/arch.h"
-#include "runtime/dtype.h"
-#include "runtime/status.h"
+#include "runtime/format/arch.h"
+#include "runtime/format/dtype.h"
+#include "runtime/format/status.h"
 
 namespace sure::wt {
 

@@ -2,7 +2,7 @@
 #include <cstring>
 #include <unordered_set>
 
-#include "runtime/json.h"
+#include "runtime/format/json.h"
 #include "weights_tools/checkpoint.h"
 
 namespace sure::wt {

@@ -7,7 +7,7 @@
 #include <cstdlib>
 #include <cstring>
 
-#include "runtime/surew_format.h"
+#include "runtime/format/surew_format.h"
 
 namespace sure::wt {
 namespace {

@@ -1,5 +1,5 @@
-// Streaming .surew writer (layout: runtime/surew_format.h). The header and table are written first, then the
-// tensors in table order, each in one or more write() calls; finish() pads, flushes, and renames the
+// Streaming .surew writer (layout: runtime/format/surew_format.h). The header and table are written first,
+// then the tensors in table order, each in one or more write() calls; finish() pads, flushes, and renames the
 // temporary file onto the destination. If finish() is not reached (error, early return), the temporary file
 // is removed, so a failed conversion never leaves a partial output.
 #pragma once
@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
-#include "runtime/arch.h"
-#include "runtime/dtype.h"
-#include "runtime/status.h"
+#include "runtime/format/arch.h"
+#include "runtime/format/dtype.h"
+#include "runtime/format/status.h"
 
 namespace sure::wt {
 

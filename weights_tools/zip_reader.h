@@ -8,7 +8,7 @@
 #include <string_view>
 #include <vector>
 
-#include "runtime/status.h"
+#include "runtime/format/status.h"
 
 namespace sure::wt {
 

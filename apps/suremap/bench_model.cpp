@@ -16,9 +16,9 @@
 #include "kernels/flops.h"
 #include "kernels/peak/peak.h"
 #include "kernels/profile/profile.h"
-#include "runtime/image.h"
-#include "runtime/model.h"
-#include "runtime/session.h"
+#include "runtime/image/image.h"
+#include "runtime/network/model.h"
+#include "runtime/stream/session.h"
 
 namespace {
 using namespace sure;

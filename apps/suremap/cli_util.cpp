@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <sstream>
 
-#include "runtime/json.h"
+#include "runtime/format/json.h"
 #include "surecore/eval/eval_ate.h"
 #include "surecore/io/atomic_file.h"
 

@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "apps/command.h"
-#include "runtime/status.h"
+#include "runtime/format/status.h"
 #include "surecore/io/trajectory_io.h"
 #include "surecore/status.h"
 

@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "apps/suremap/pipeline.h"
-#include "runtime/status.h"
+#include "runtime/format/status.h"
 #include "surecore/io/trajectory_io.h"
 
 namespace sure::app {

@@ -14,10 +14,10 @@
 #include "apps/command.h"
 #include "apps/suremap/cli_util.h"
 #include "kernels/parallel.h"
-#include "runtime/model.h"
-#include "runtime/preprocess.h"
-#include "runtime/session.h"
-#include "runtime/window.h"
+#include "runtime/image/preprocess.h"
+#include "runtime/network/model.h"
+#include "runtime/stream/session.h"
+#include "runtime/stream/window.h"
 
 namespace sure {
 namespace {

@@ -9,7 +9,7 @@
 #include <fstream>
 
 #include "apps/suremap/cli_util.h"
-#include "runtime/json.h"
+#include "runtime/format/json.h"
 #include "surecore/camera.h"
 #include "surecore/io/atomic_file.h"
 #include "surecore/io/image_io.h"

@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "apps/suremap/pipeline.h"
-#include "runtime/status.h"
+#include "runtime/format/status.h"
 
 namespace sure::app {
 

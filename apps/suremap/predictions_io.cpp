@@ -8,8 +8,8 @@
 #include <sstream>
 
 #include "apps/suremap/cli_util.h"
-#include "runtime/image.h"
-#include "runtime/json.h"
+#include "runtime/format/json.h"
+#include "runtime/image/image.h"
 #include "surecore/io/atomic_file.h"
 #include "surecore/io/image_io.h"
 #include "surecore/io/trajectory_io.h"

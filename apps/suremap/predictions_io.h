@@ -22,7 +22,7 @@
 #include <vector>
 
 #include "apps/suremap/pipeline.h"
-#include "runtime/status.h"
+#include "runtime/format/status.h"
 #include "surecore/camera.h"
 
 namespace sure::app {

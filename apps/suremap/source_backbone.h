@@ -1,8 +1,9 @@
-// The frame source of `suremap run`: images through the LingBot-Map streaming session (runtime/session.h),
-// σ from the model's uncertainty head, the depth-consistency proxy or none; keyframe windows and
-// loop-verification windows by full-attention window inference (runtime/window.h) on the shared, immutable
-// Model, run on the runner's worker thread. Scale windows use the preprocessed images retained for the
-// keyframes; loop windows re-read their (old) frames from disk, so no image is kept for loops.
+// The frame source of `suremap run`: images through the LingBot-Map streaming session
+// (runtime/stream/session.h), σ from the model's uncertainty head, the depth-consistency proxy or none;
+// keyframe windows and loop-verification windows by full-attention window inference (runtime/stream/window.h)
+// on the shared, immutable Model, run on the runner's worker thread. Scale windows use the preprocessed
+// images retained for the keyframes; loop windows re-read their (old) frames from disk, so no image is kept
+// for loops.
 #pragma once
 
 #include <map>
@@ -11,10 +12,10 @@
 #include <vector>
 
 #include "apps/suremap/frame_source.h"
-#include "runtime/model.h"
-#include "runtime/preprocess.h"
-#include "runtime/session.h"
-#include "runtime/window.h"
+#include "runtime/image/preprocess.h"
+#include "runtime/network/model.h"
+#include "runtime/stream/session.h"
+#include "runtime/stream/window.h"
 
 namespace sure::app {
 

@@ -3,8 +3,8 @@
 #include <map>
 
 #include "apps/command.h"
-#include "runtime/json.h"
-#include "runtime/weights_file.h"
+#include "runtime/format/json.h"
+#include "runtime/format/weights_file.h"
 
 namespace {
 

@@ -4,7 +4,7 @@
 #include <cstdio>
 
 #include "apps/command.h"
-#include "runtime/weights_file.h"
+#include "runtime/format/weights_file.h"
 
 namespace {
 

@@ -9,7 +9,7 @@
 #include <sstream>
 #include <string>
 
-#include "runtime/json.h"
+#include "runtime/format/json.h"
 #include "tests/test_support.h"
 
 namespace sure::test {

@@ -10,7 +10,7 @@
 #include <fstream>
 #include <random>
 
-#include "runtime/image.h"
+#include "runtime/image/image.h"
 #include "surecore/lie.h"
 #include "tests/apps/app_runner.h"
 #include "tests/apps/predictions_writer.h"

@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "runtime/weights_file.h"
+#include "runtime/format/weights_file.h"
 #include "tests/test_support.h"
 #include "weights_tools/checkpoint.h"
 #include "weights_tools/convert.h"

@@ -14,11 +14,11 @@
 #include <string>
 #include <vector>
 
-#include "runtime/image.h"
-#include "runtime/json.h"
-#include "runtime/model.h"
-#include "runtime/session.h"
-#include "runtime/window.h"
+#include "runtime/format/json.h"
+#include "runtime/image/image.h"
+#include "runtime/network/model.h"
+#include "runtime/stream/session.h"
+#include "runtime/stream/window.h"
 #include "tests/test_support.h"
 
 namespace sure::test {

@@ -14,9 +14,9 @@
 #include <vector>
 
 #include "kernels/cpu.h"
-#include "runtime/arch.h"
-#include "runtime/dpt_head.h"
-#include "runtime/weights_file.h"
+#include "runtime/format/arch.h"
+#include "runtime/format/weights_file.h"
+#include "runtime/network/dpt_head.h"
 #include "tests/runtime/golden_heads.h"
 #include "tests/test_support.h"
 

@@ -8,8 +8,8 @@
 #include <cstdio>
 #include <vector>
 
-#include "runtime/image.h"
-#include "runtime/preprocess.h"
+#include "runtime/image/image.h"
+#include "runtime/image/preprocess.h"
 #include "tests/test_support.h"
 
 using namespace sure;

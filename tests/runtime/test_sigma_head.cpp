@@ -10,8 +10,8 @@
 #include <vector>
 
 #include "kernels/cpu.h"
-#include "runtime/arch.h"
-#include "runtime/sigma_head.h"
+#include "runtime/format/arch.h"
+#include "runtime/network/sigma_head.h"
 #include "tests/runtime/golden_heads.h"
 #include "tests/test_support.h"
 

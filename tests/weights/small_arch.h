@@ -1,7 +1,7 @@
 // A very small valid architecture for file-level tests (≈0.7 M parameters).
 #pragma once
 
-#include "runtime/arch.h"
+#include "runtime/format/arch.h"
 
 namespace sure::test {
 

@@ -5,8 +5,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "runtime/arch.h"
-#include "runtime/json.h"
+#include "runtime/format/arch.h"
+#include "runtime/format/json.h"
 #include "tests/weights/weights_test_util.h"
 #include "weights_tools/checkpoint.h"
 

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <map>
 
-#include "runtime/weights_file.h"
+#include "runtime/format/weights_file.h"
 #include "tests/weights/weights_test_util.h"
 #include "weights_tools/checkpoint.h"
 #include "weights_tools/convert.h"

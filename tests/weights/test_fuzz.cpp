@@ -7,7 +7,7 @@
 
 #include <cstdlib>
 
-#include "runtime/weights_file.h"
+#include "runtime/format/weights_file.h"
 #include "tests/weights/small_arch.h"
 #include "tests/weights/weights_test_util.h"
 #include "weights_tools/checkpoint.h"

@@ -1,6 +1,6 @@
 #include <doctest/doctest.h>
 
-#include "runtime/json.h"
+#include "runtime/format/json.h"
 
 using namespace sure;
 

@@ -4,8 +4,8 @@
 
 #include <cmath>
 
-#include "runtime/surew_format.h"
-#include "runtime/weights_file.h"
+#include "runtime/format/surew_format.h"
+#include "runtime/format/weights_file.h"
 #include "tests/weights/small_arch.h"
 #include "tests/weights/weights_test_util.h"
 #include "weights_tools/random_weights.h"

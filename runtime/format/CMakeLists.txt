@@ -1,0 +1,1 @@
+sure_folder_library(sure_runtime_format sure_flags)

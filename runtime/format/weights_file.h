@@ -1,0 +1,58 @@
+// The .surew weights file, memory-mapped read-only and never copied (format: runtime/format/surew_format.h
+// and docs/weights-format.md). open() validates everything before returning: magic, version, file size, table
+// bounds, alignment, the architecture JSON, and that the tensor list equals expected_tensors(arch) by name
+// and shape (no missing, no extra). Errors name the file and the tensor.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <vector>
+
+#include "runtime/format/arch.h"
+#include "runtime/format/dtype.h"
+#include "runtime/format/mapped_file.h"
+#include "runtime/format/status.h"
+
+namespace sure {
+
+struct TensorView {
+  std::string name;
+  DType dtype = DType::f32;
+  std::vector<int64_t> shape;
+  const void* data = nullptr;  // 64-byte aligned, inside the mapping
+  int64_t numel() const { return sure::numel(shape); }
+  int64_t nbytes() const { return numel() * dtype_size(dtype); }
+};
+
+class WeightsFile {
+ public:
+  WeightsFile() = default;
+  WeightsFile(WeightsFile&&) noexcept = default;
+  WeightsFile& operator=(WeightsFile&&) noexcept = default;
+  WeightsFile(const WeightsFile&) = delete;
+  WeightsFile& operator=(const WeightsFile&) = delete;
+
+  static Status open(const std::string& path, WeightsFile* out);
+
+  const Arch& arch() const { return arch_; }
+  const TensorView* find(std::string_view name) const;  // null if absent
+  const std::vector<TensorView>& tensors() const { return tensors_; }
+  int64_t file_bytes() const { return static_cast<int64_t>(map_.size()); }
+  const std::string& path() const { return map_.path(); }
+  // Drops the tensor's (or every) resident page once its contents have been copied; views stay valid.
+  void release(const TensorView& t) const { map_.release(t.data, static_cast<uint64_t>(t.nbytes())); }
+  void release_all() const { map_.release(map_.data(), map_.size()); }
+
+ private:
+  MappedFile map_;
+  Arch arch_;
+  std::vector<TensorView> tensors_;
+  std::unordered_map<std::string_view, size_t> index_;  // views into tensors_[i].name
+};
+
+// fp32 copy of any dtype (for small tensors and packing sources).
+std::vector<float> to_f32(const TensorView&);
+
+}  // namespace sure

@@ -1,0 +1,129 @@
+#include "runtime/network/camera_head.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "kernels/activation/activation.h"
+
+namespace sure {
+
+CameraHead::CameraHead(const Model& model, int max_step_frames, int max_cached)
+    : m_(model), max_frames_(max_step_frames), max_cached_(max_cached) {
+  const ModelConfig& c = m_.config();
+  dim_ = c.cam_dim;
+  depth_ = c.cam_depth;
+  iters_ = c.cam_iters;
+  const int64_t cache = static_cast<int64_t>(iters_) * depth_ * max_cached_ * dim_;
+  k_.reset(new float[cache]);
+  v_.reset(new float[cache]);
+  const int64_t S = max_frames_, D = dim_;
+  pt_.resize(S * D);
+  an_.resize(S * D);
+  x_.resize(S * D);
+  m_in_.resize(S * D);
+  mod_.resize(S * 3 * D);
+  y_.resize(S * D);
+  h_.resize(S * D / 2);
+  pred_.resize(S * 9);
+  delta_.resize(S * 9);
+  s_.reserve(S, dim_, c.cam_hidden);
+}
+
+int64_t CameraHead::bytes() const {
+  const int64_t cache = 2 * static_cast<int64_t>(iters_) * depth_ * max_cached_ * dim_ * 4;
+  return cache + s_.bytes() +
+         static_cast<int64_t>(pt_.size() * 5 + mod_.size() + h_.size() + pred_.size() * 2) * 4;
+}
+
+int64_t CameraHead::bytes_in_use() const {
+  return 2 * static_cast<int64_t>(iters_) * depth_ * cached_ * dim_ * 4;
+}
+
+Status CameraHead::forward(int frames, const float* tokens, int64_t ld, bool keep, float* pose_enc,
+                           float* iters, int threads) {
+  if (frames < 1 || frames > max_frames_)
+    return Status::Error(strformat("camera head: step of %d frames (at most %d)", frames, max_frames_));
+  if (keep && cached_ + frames > max_cached_)
+    return Status::Error(
+        strformat("camera head: %d cached frames exceed the limit of %d", cached_ + frames, max_cached_));
+  const CameraHeadW& w = m_.camera_head();
+  const int D = dim_, S = frames;
+
+  layer_norm(w.token_norm, S, D, tokens, ld, pt_.data(), D, threads);
+  layer_norm(w.adaln_norm, S, D, pt_.data(), D, an_.data(), D, threads);
+  for (int it = 0; it < iters_; ++it) {
+    // AdaLN modulation from the current estimate.
+    if (it == 0) {
+      for (int s = 0; s < S; ++s) std::memcpy(delta_.data() + s * 9, w.empty_pose.data(), sizeof(float) * 9);
+      linear(w.embed_pose, S, delta_.data(), 9, m_in_.data(), D, threads);
+    } else {
+      linear(w.embed_pose, S, pred_.data(), 9, m_in_.data(), D, threads);
+    }
+    kernels::activate(kernels::Act::silu, m_in_.data(), static_cast<int64_t>(S) * D);
+    linear(w.modulation, S, m_in_.data(), D, mod_.data(), 3 * D, threads);
+    for (int s = 0; s < S; ++s) {
+      const float* shift = mod_.data() + static_cast<int64_t>(s) * 3 * D;
+      const float* scale = shift + D;
+      const float* gate = shift + 2 * D;
+      const float* a = an_.data() + static_cast<int64_t>(s) * D;
+      const float* p = pt_.data() + static_cast<int64_t>(s) * D;
+      float* x = x_.data() + static_cast<int64_t>(s) * D;
+      for (int i = 0; i < D; ++i) {
+        const float modulated = a[i] * (1.0f + scale[i]) + shift[i];
+        x[i] = gate[i] * modulated + p[i];
+      }
+    }
+
+    // Trunk: causal over frames through the (it, j) caches.
+    for (int j = 0; j < depth_; ++j) {
+      const BlockW& b = w.trunk[j];
+      block_qkv(b, S, x_.data(), s_, threads);
+      const float* qkv = s_.qkv.data();
+      kernels::KvSegment segs[2];
+      int nseg = 0;
+      if (keep) {
+        for (int s = 0; s < S; ++s) {
+          std::memcpy(cache_k(it, j) + static_cast<int64_t>(cached_ + s) * D, qkv + s * 3 * D + D,
+                      sizeof(float) * D);
+          std::memcpy(cache_v(it, j) + static_cast<int64_t>(cached_ + s) * D, qkv + s * 3 * D + 2 * D,
+                      sizeof(float) * D);
+        }
+        segs[nseg++] = kernels::KvSegment{cache_k(it, j), cache_v(it, j), cached_ + S, D};
+      } else {
+        if (cached_ > 0) segs[nseg++] = kernels::KvSegment{cache_k(it, j), cache_v(it, j), cached_, D};
+        segs[nseg++] = kernels::KvSegment{qkv + D, qkv + 2 * D, S, 3 * D};
+      }
+      kernels::AttentionArgs a{};
+      a.q = qkv;
+      a.q_ld = 3 * D;
+      a.nq = S;
+      a.heads = b.heads;
+      a.head_dim = b.head_dim;
+      a.segments = segs;
+      a.nseg = nseg;
+      a.kv_type = kernels::KvType::f32;
+      a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
+      a.out = s_.attn.data();
+      a.out_ld = D;
+      kernels::attention(a, threads);
+      block_finish(b, S, x_.data(), s_, threads);
+    }
+
+    // Pose branch and the running sum.
+    layer_norm(w.trunk_norm, S, D, x_.data(), D, y_.data(), D, threads);
+    linear(w.pose_fc1, S, y_.data(), D, h_.data(), D / 2, threads, kernels::Act::gelu);
+    linear(w.pose_fc2, S, h_.data(), D / 2, delta_.data(), 9, threads);
+    for (int i = 0; i < S * 9; ++i) pred_[i] = it == 0 ? delta_[i] : pred_[i] + delta_[i];
+    for (int s = 0; s < S; ++s) {
+      float out[9];
+      for (int i = 0; i < 9; ++i) out[i] = i < 7 ? pred_[s * 9 + i] : std::max(pred_[s * 9 + i], 0.0f);
+      if (iters) std::memcpy(iters + (static_cast<int64_t>(s) * iters_ + it) * 9, out, sizeof(out));
+      if (it == iters_ - 1) std::memcpy(pose_enc + s * 9, out, sizeof(out));
+    }
+  }
+  if (keep) cached_ += S;
+  return Status::Ok();
+}
+
+}  // namespace sure

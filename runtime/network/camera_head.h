@@ -1,0 +1,53 @@
+// The causal camera head of LingBot-Map (heads/camera_head.py CameraCausalHead; spec §3.1), fp32 throughout:
+//   pt = token_norm(camera token of the last collected layer)                       [S, D]
+//   for it in 0..I−1:
+//     shift, scale, gate = Linear(SiLU(embed_pose(it == 0 ? empty_pose : pred)))
+//     x = gate ⊙ (adaln_norm(pt) ⊙ (1 + scale) + shift) + pt
+//     x = trunk(x)     4 blocks; attention over frames through the (it, block) camera cache + the step itself
+//     pred = (it == 0 ? 0 : pred) + pose_branch(trunk_norm(x))                       running pre-activation
+//     sum out_it = [pred[0:7], relu(pred[7:9])]
+// Each (iteration, block) keeps the K/V of every kept frame's camera token and never evicts; a step that is
+// not kept (non-keyframe) attends to cache + itself without storing. One CameraHead is one run state.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "kernels/attention/attention.h"
+#include "runtime/network/model.h"
+#include "runtime/network/transformer_block.h"
+
+namespace sure {
+
+class CameraHead {
+ public:
+  // max_step_frames: largest S per call; max_cached: kept frames over the stream (cache capacity).
+  CameraHead(const Model& model, int max_step_frames, int max_cached);
+
+  // tokens: the S camera tokens [S, D] with row stride ld. pose_enc [S, 9]; iters [S, I, 9] or null.
+  Status forward(int frames, const float* tokens, int64_t ld, bool keep, float* pose_enc, float* iters,
+                 int threads);
+
+  void reset() { cached_ = 0; }
+  int cached() const { return cached_; }
+  int64_t bytes() const;         // reserved
+  int64_t bytes_in_use() const;  // held by the cached frames
+
+ private:
+  float* cache_k(int it, int j) {
+    return k_.get() + (static_cast<int64_t>(it) * depth_ + j) * max_cached_ * dim_;
+  }
+  float* cache_v(int it, int j) {
+    return v_.get() + (static_cast<int64_t>(it) * depth_ + j) * max_cached_ * dim_;
+  }
+
+  const Model& m_;
+  int dim_, depth_, iters_, max_frames_, max_cached_;
+  int cached_ = 0;
+  std::unique_ptr<float[]> k_, v_;  // [iters][depth][max_cached][D], touched only when written
+  std::vector<float> pt_, an_, x_, m_in_, mod_, y_, h_, pred_, delta_;
+  BlockScratch s_;
+};
+
+}  // namespace sure

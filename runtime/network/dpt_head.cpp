@@ -1,0 +1,460 @@
+#include "runtime/network/dpt_head.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "kernels/conv/conv.h"
+#include "kernels/gemm/gemm.h"
+#include "kernels/norm/norm.h"
+#include "kernels/parallel.h"
+#include "kernels/resample/resample.h"
+#include "runtime/format/arch.h"
+#include "runtime/format/weights_file.h"
+
+namespace sure {
+
+using kernels::Act;
+using kernels::Conv2d;
+using kernels::ConvTranspose2d;
+using kernels::PackedMatrix;
+using kernels::WType;
+
+namespace {
+
+constexpr float kNormEps = 1e-5f;   // DPTHead.norm: nn.LayerNorm default
+constexpr float kPosRatio = 0.1f;   // _apply_pos_embed(ratio=0.1)
+constexpr double kPosOmega0 = 100;  // position_grid_to_embed(omega_0=100)
+
+// torch.linspace(start, end, n) in fp32 on the CPU: step in fp32, the first half counted from start, the
+// second half from end (so both endpoints are exact).
+void linspace_f32(double start_d, double end_d, int n, float* out) {
+  const float start = float(start_d), end = float(end_d);
+  if (n == 1) {
+    out[0] = start;
+    return;
+  }
+  const float step = (end - start) / float(n - 1);
+  const int halfway = n / 2;
+  for (int i = 0; i < n; ++i) out[i] = i < halfway ? start + step * float(i) : end - step * float(n - i - 1);
+}
+
+// 0.1·UVpos(C) on an h×w map for an image of aspect W/H (heads/utils.py: create_uv_grid,
+// position_grid_to_embed): channel c of pixel (y, x) is [sin(xω) | cos(xω) | sin(yω) | cos(yω)], C/4 each,
+// ω_m = 100^(−m/(C/4)). Grid in fp32 (linspace), sin/cos in double, cast to fp32, times 0.1f (as the fp32
+// tensor ops do). Separable: px [w, C/2] holds the x half of each pixel, py [h, C/2] the y half.
+void uv_pos_tables(int h, int w, int channels, double aspect, std::vector<float>* px,
+                   std::vector<float>* py) {
+  const double diag = std::sqrt(aspect * aspect + 1.0);
+  const double span_x = aspect / diag, span_y = 1.0 / diag;
+  std::vector<float> xs(w), ys(h);
+  linspace_f32(-span_x * (w - 1) / w, span_x * (w - 1) / w, w, xs.data());
+  linspace_f32(-span_y * (h - 1) / h, span_y * (h - 1) / h, h, ys.data());
+  const int q = channels / 4;
+  std::vector<double> omega(q);
+  for (int m = 0; m < q; ++m) omega[m] = 1.0 / std::pow(kPosOmega0, double(m) / double(q));
+  auto fill = [&](const std::vector<float>& pos, std::vector<float>* t) {
+    t->resize(pos.size() * 2 * q);
+    for (size_t i = 0; i < pos.size(); ++i) {
+      for (int m = 0; m < q; ++m) {
+        const double a = double(pos[i]) * omega[m];
+        (*t)[i * 2 * q + m] = float(std::sin(a)) * kPosRatio;
+        (*t)[i * 2 * q + q + m] = float(std::cos(a)) * kPosRatio;
+      }
+    }
+  };
+  fill(xs, px);
+  fill(ys, py);
+}
+
+// Dense HWC table [h, w, C] (for the small per-layer maps, used as a GEMM epilogue residual).
+void uv_pos_embed(int h, int w, int channels, double aspect, std::vector<float>* out) {
+  std::vector<float> px, py;
+  uv_pos_tables(h, w, channels, aspect, &px, &py);
+  const int half = channels / 2;
+  out->resize(size_t(h) * w * channels);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      float* p = out->data() + (size_t(y) * w + x) * channels;
+      std::copy(px.begin() + size_t(x) * half, px.begin() + size_t(x + 1) * half, p);
+      std::copy(py.begin() + size_t(y) * half, py.begin() + size_t(y + 1) * half, p + half);
+    }
+  }
+}
+
+// x [h, w, C] += 0.1·UVpos from the separable tables, rows in parallel.
+void add_uv_pos(float* x, int h, int w, int channels, const std::vector<float>& px,
+                const std::vector<float>& py, int threads) {
+  const int half = channels / 2;
+  kernels::parallel_for(h, threads, [&](int64_t y) {
+    const float* ry = py.data() + y * half;
+    for (int xx = 0; xx < w; ++xx) {
+      float* p = x + (y * w + xx) * channels;
+      const float* rx = px.data() + int64_t(xx) * half;
+      for (int c = 0; c < half; ++c) p[c] = p[c] + rx[c];
+      for (int c = 0; c < half; ++c) p[half + c] = p[half + c] + ry[c];
+    }
+  });
+}
+
+void relu_inplace(float* x, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) x[i] = x[i] > 0.0f ? x[i] : 0.0f;
+}
+
+void add_inplace(float* x, const float* y, int64_t n) {  // x = x + y
+  for (int64_t i = 0; i < n; ++i) x[i] = x[i] + y[i];
+}
+
+void add_inplace_threaded(float* x, const float* y, int64_t n, int threads) {
+  constexpr int64_t kChunk = int64_t{1} << 16;
+  const int64_t chunks = (n + kChunk - 1) / kChunk;
+  kernels::parallel_for(chunks, threads, [&](int64_t c) {
+    const int64_t b = c * kChunk, e = std::min(n, b + kChunk);
+    add_inplace(x + b, y + b, e - b);
+  });
+}
+
+}  // namespace
+
+struct DptHead::Weights {
+  DptConfig cfg;
+  std::vector<float> norm_w, norm_b;         // [dim_in]
+  std::array<PackedMatrix, 4> proj_w;        // [C_k, dim_in] (1×1 conv as GEMM)
+  std::array<std::vector<float>, 4> proj_b;  // [C_k]
+  ConvTranspose2d resize0, resize1;          // 4×4/4 on C_0, 2×2/2 on C_1
+  Conv2d resize3;                            // 3×3/2 pad 1 on C_3
+  std::array<Conv2d, 4> layer_rn;            // 3×3 C_k -> F, no bias
+  struct Rcu {
+    Conv2d conv1, conv2;  // 3×3 F -> F, bias
+  };
+  struct Fusion {
+    bool has_rcu1 = true;
+    Rcu rcu1, rcu2;
+    Conv2d out_conv;  // 1×1 F -> F, bias
+  };
+  std::array<Fusion, 4> refine;   // refinenet1..4 at 0..3
+  Conv2d out_conv1;               // 3×3 F -> F/2 (depth) or F (feature-only)
+  Conv2d out_conv2a, out_conv2b;  // 3×3 F/2 -> 32 + ReLU, 1×1 32 -> 2 (depth mode)
+  int64_t bytes = 0;
+};
+
+// Spatial sizes of one resolution (ph×pw patches).
+struct DptSizes {
+  int ph, pw, H, W;
+  std::array<int, 4> h, w;  // l1..l4 maps
+  int fh, fw;               // refinenet1 output (2·l1)
+  DptSizes(const DptConfig& c, int ph_, int pw_) : ph(ph_), pw(pw_) {
+    H = c.patch_size * ph;
+    W = c.patch_size * pw;
+    h = {4 * ph, 2 * ph, ph, kernels::conv2d_out_size(ph, 3, 2, 1)};
+    w = {4 * pw, 2 * pw, pw, kernels::conv2d_out_size(pw, 3, 2, 1)};
+    fh = 2 * h[0];
+    fw = 2 * w[0];
+  }
+};
+
+struct DptWorkspace::Buffers {
+  int ph = -1, pw = -1;
+  const DptHead::Weights* w = nullptr;
+  std::vector<float> norm;                    // [ph·pw, dim_in]
+  std::array<std::vector<float>, 4> proj;     // [ph, pw, C_k] (+pos)
+  std::array<std::vector<float>, 4> resized;  // after resize_layers (index 2 unused: identity)
+  std::array<std::vector<float>, 4> rn;       // l_k [h_k, w_k, F]
+  std::array<std::vector<float>, 4> pos;      // 0.1·UVpos(C_k) at [ph, pw]
+  std::vector<float> pos_out_x, pos_out_y;    // 0.1·UVpos(C1) at [H, W], separable: [W, C1/2], [H, C1/2]
+  std::vector<float> t0, t1;                  // fusion scratch at the largest fusion input (l1)
+  std::vector<float> big0, big1;              // fusion outputs up to [fh, fw, F]
+  std::vector<float> full;                    // [H, W, C1]
+  std::vector<float> hidden;                  // [H, W, head_hidden]
+  std::vector<float> out2;                    // [H, W, output_dim]
+  int64_t bytes() const {
+    int64_t n = int64_t(norm.size() + pos_out_x.size() + pos_out_y.size() + t0.size() + t1.size() +
+                        big0.size() + big1.size() + full.size() + hidden.size() + out2.size());
+    for (int k = 0; k < 4; ++k)
+      n += int64_t(proj[k].size() + resized[k].size() + rn[k].size() + pos[k].size());
+    return n * int64_t(sizeof(float));
+  }
+};
+
+DptWorkspace::DptWorkspace() : b_(std::make_unique<Buffers>()) {}
+DptWorkspace::~DptWorkspace() = default;
+DptWorkspace::DptWorkspace(DptWorkspace&&) noexcept = default;
+DptWorkspace& DptWorkspace::operator=(DptWorkspace&&) noexcept = default;
+int64_t DptWorkspace::bytes() const {
+  return b_ ? b_->bytes() : 0;
+}
+
+void DptWorkspace::reserve(const DptHead& head, int ph, int pw) {
+  SURE_CHECK(head.loaded() && ph > 0 && pw > 0);
+  if (!b_) b_ = std::make_unique<Buffers>();
+  Buffers& b = *b_;
+  const DptHead::Weights& W = *head.w_;
+  if (b.w == &W && b.ph == ph && b.pw == pw) return;
+  const DptConfig& c = W.cfg;
+  const DptSizes s(c, ph, pw);
+  const double aspect = double(s.W) / double(s.H);
+  const int F = c.features, C1 = c.out_conv1_channels();
+  const size_t np = size_t(ph) * pw;
+  b.norm.assign(np * c.dim_in, 0.0f);
+  for (int k = 0; k < 4; ++k) {
+    const int ck = c.out_channels[k];
+    b.proj[k].assign(np * ck, 0.0f);
+    b.resized[k].assign(k == 2 ? 0 : size_t(s.h[k]) * s.w[k] * ck, 0.0f);
+    b.rn[k].assign(size_t(s.h[k]) * s.w[k] * F, 0.0f);
+    uv_pos_embed(ph, pw, ck, aspect, &b.pos[k]);
+  }
+  uv_pos_tables(s.H, s.W, C1, aspect, &b.pos_out_x, &b.pos_out_y);
+  const size_t lvl = size_t(s.h[0]) * s.w[0] * F;  // largest fusion input (l1)
+  const size_t big = size_t(s.fh) * s.fw * F;
+  b.t0.assign(lvl, 0.0f);
+  b.t1.assign(lvl, 0.0f);
+  b.big0.assign(std::max(big, size_t(s.fh) * s.fw * C1), 0.0f);
+  b.big1.assign(big, 0.0f);
+  b.full.assign(size_t(s.H) * s.W * C1, 0.0f);
+  if (c.mode == DptMode::depth) {
+    b.hidden.assign(size_t(s.H) * s.W * c.head_hidden, 0.0f);
+    b.out2.assign(size_t(s.H) * s.W * c.output_dim, 0.0f);
+  } else {
+    b.hidden.clear();
+    b.out2.clear();
+  }
+  b.w = &W;
+  b.ph = ph;
+  b.pw = pw;
+}
+
+DptHead::DptHead() = default;
+DptHead::~DptHead() = default;
+DptHead::DptHead(DptHead&&) noexcept = default;
+DptHead& DptHead::operator=(DptHead&&) noexcept = default;
+
+const DptConfig& DptHead::config() const {
+  SURE_CHECK(w_);
+  return w_->cfg;
+}
+
+int64_t DptHead::weight_bytes() const {
+  return w_ ? w_->bytes : 0;
+}
+
+int64_t DptHead::flops(int ph, int pw) const {
+  SURE_CHECK(w_);
+  const DptConfig& c = w_->cfg;
+  const DptSizes s(c, ph, pw);
+  const int64_t F = c.features, np = int64_t(ph) * pw, C1 = c.out_conv1_channels();
+  auto px = [&](int k) { return int64_t(s.h[k]) * s.w[k]; };
+  int64_t f = 0;
+  for (int k = 0; k < 4; ++k) {
+    const int64_t ck = c.out_channels[k];
+    f += np * c.dim_in * ck;                    // projects
+    if (k == 0) f += np * ck * 16 * ck;         // ConvT 4×4/4
+    if (k == 1) f += np * ck * 4 * ck;          // ConvT 2×2/2
+    if (k == 3) f += px(3) * 9 * ck * ck;       // Conv 3×3/2
+    f += px(k) * 9 * ck * F;                    // layerK_rn
+    f += px(k) * 9 * F * F * (k == 3 ? 2 : 4);  // RCUs of refinenet(k+1)
+  }
+  f += (px(2) + px(1) + px(0) + int64_t(s.fh) * s.fw) * F * F;  // out_convs at their output sizes
+  f += int64_t(s.fh) * s.fw * 9 * F * C1;                       // output_conv1
+  if (c.mode == DptMode::depth)
+    f += int64_t(s.H) * s.W * (9 * C1 * c.head_hidden + int64_t(c.head_hidden) * c.output_dim);
+  return 2 * f;
+}
+
+Status DptHead::load(const WeightsFile& wf, std::string_view prefix, const Arch& arch, DptHead* out,
+                     DptMode mode, WType type) {
+  return load(tensor_fetch(wf), prefix, arch, out, mode, type);
+}
+
+Status DptHead::load(const TensorFetch& fetch, std::string_view prefix, const Arch& arch, DptHead* out,
+                     DptMode mode, WType type) {
+  auto w = std::make_unique<Weights>();
+  DptConfig& c = w->cfg;
+  c.mode = mode;
+  c.patch_size = arch.patch_size;
+  const std::string p(prefix);
+  std::vector<float> a, bias;
+  std::vector<int64_t> shape;
+  auto conv = [&](const std::string& name, int64_t cout, int64_t cin, int k, bool has_bias, int stride,
+                  int pad, Conv2d* dst) -> Status {
+    SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + name + ".weight", {cout, cin, k, k}, &a, &shape));
+    if (has_bias) SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + name + ".bias", {shape[0]}, &bias));
+    *dst = kernels::pack_conv2d(a.data(), has_bias ? bias.data() : nullptr, int(shape[0]), int(shape[1]), k,
+                                k, stride, pad, type);
+    w->bytes += dst->w.bytes() + int64_t(dst->bias.size() * sizeof(float));
+    return Status::Ok();
+  };
+
+  SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "norm.weight", {-1}, &w->norm_w, &shape));
+  c.dim_in = int(shape[0]);
+  if (c.dim_in != 2 * arch.embed_dim)
+    return Status::Error(strformat("weights: '%snorm.weight' has %d channels, expected 2·embed_dim = %d",
+                                   p.c_str(), c.dim_in, 2 * arch.embed_dim));
+  SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "norm.bias", {c.dim_in}, &w->norm_b));
+  for (int k = 0; k < 4; ++k) {
+    const std::string n = p + "projects." + std::to_string(k);
+    SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".weight", {-1, c.dim_in, 1, 1}, &a, &shape));
+    c.out_channels[k] = int(shape[0]);
+    SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".bias", {shape[0]}, &w->proj_b[k]));
+    w->proj_w[k] = PackedMatrix::pack(a.data(), c.dim_in, c.out_channels[k], c.dim_in, type);
+    w->bytes += w->proj_w[k].bytes() + int64_t(w->proj_b[k].size() * sizeof(float));
+  }
+  const auto& oc = c.out_channels;
+  for (int k : {0, 1}) {
+    const int kk = k == 0 ? 4 : 2;
+    const std::string n = p + "resize_layers." + std::to_string(k);
+    SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".weight", {oc[k], oc[k], kk, kk}, &a));
+    SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".bias", {oc[k]}, &bias));
+    ConvTranspose2d& t = k == 0 ? w->resize0 : w->resize1;
+    t = kernels::pack_conv_transpose2d(a.data(), bias.data(), oc[k], oc[k], kk, type);
+    w->bytes += t.w.bytes() + int64_t(t.bias.size() * sizeof(float));
+  }
+  SURE_RETURN_IF_ERROR(conv("resize_layers.3", oc[3], oc[3], 3, true, 2, 1, &w->resize3));
+  SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "scratch.layer1_rn.weight", {-1, oc[0], 3, 3}, &a, &shape));
+  c.features = int(shape[0]);
+  const int F = c.features;
+  for (int k = 0; k < 4; ++k)
+    SURE_RETURN_IF_ERROR(
+        conv("scratch.layer" + std::to_string(k + 1) + "_rn", F, oc[k], 3, false, 1, 1, &w->layer_rn[k]));
+  for (int r = 0; r < 4; ++r) {
+    const std::string n = "scratch.refinenet" + std::to_string(r + 1);
+    Weights::Fusion& f = w->refine[r];
+    f.has_rcu1 = r != 3;  // refinenet4 has no residual input
+    if (f.has_rcu1) {
+      SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit1.conv1", F, F, 3, true, 1, 1, &f.rcu1.conv1));
+      SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit1.conv2", F, F, 3, true, 1, 1, &f.rcu1.conv2));
+    }
+    SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit2.conv1", F, F, 3, true, 1, 1, &f.rcu2.conv1));
+    SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit2.conv2", F, F, 3, true, 1, 1, &f.rcu2.conv2));
+    SURE_RETURN_IF_ERROR(conv(n + ".out_conv", F, F, 1, true, 1, 0, &f.out_conv));
+  }
+  SURE_RETURN_IF_ERROR(conv("scratch.output_conv1", c.out_conv1_channels(), F, 3, true, 1, 1, &w->out_conv1));
+  if (mode == DptMode::depth) {
+    SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "scratch.output_conv2.0.weight",
+                                       {-1, c.out_conv1_channels(), 3, 3}, &a, &shape));
+    c.head_hidden = int(shape[0]);
+    SURE_RETURN_IF_ERROR(
+        conv("scratch.output_conv2.0", c.head_hidden, c.out_conv1_channels(), 3, true, 1, 1, &w->out_conv2a));
+    SURE_RETURN_IF_ERROR(conv("scratch.output_conv2.2", 2, c.head_hidden, 1, true, 1, 0, &w->out_conv2b));
+    c.output_dim = 2;
+    if (F != arch.dpt.features || oc != arch.dpt.out_channels)
+      return Status::Error(
+          strformat("weights: '%s' DPT has features %d, out_channels [%d, %d, %d, %d]; the "
+                    "architecture says %d, [%d, %d, %d, %d]",
+                    p.c_str(), F, oc[0], oc[1], oc[2], oc[3], arch.dpt.features, arch.dpt.out_channels[0],
+                    arch.dpt.out_channels[1], arch.dpt.out_channels[2], arch.dpt.out_channels[3]));
+  } else {
+    c.output_dim = 0;
+  }
+  if (F % 8 != 0 || c.out_conv1_channels() % 4 != 0)
+    return Status::Error(strformat("weights: '%s' DPT features %d must be a multiple of 8", p.c_str(), F));
+  for (int k = 0; k < 4; ++k)
+    if (oc[k] % 4 != 0)
+      return Status::Error(
+          strformat("weights: '%sprojects.%d' has %d channels, not a multiple of 4", p.c_str(), k, oc[k]));
+  out->w_ = std::move(w);
+  return Status::Ok();
+}
+
+// The trunk up to and including the final UV pos-embed; returns the [H, W, C1] map in the workspace.
+const float* DptHead::trunk(const float* const layers[4], int ph, int pw, DptWorkspace& ws, int threads,
+                            int64_t ld) const {
+  SURE_CHECK(w_);
+  ws.reserve(*this, ph, pw);
+  DptWorkspace::Buffers& b = *ws.b_;
+  const Weights& W = *w_;
+  const DptConfig& c = W.cfg;
+  const DptSizes s(c, ph, pw);
+  const int F = c.features;
+  const int np = ph * pw;
+  if (ld == 0) ld = c.dim_in;
+
+  // Per collected layer: shared LayerNorm, 1×1 projection (+bias) + 0.1·UVpos, resize layer, layerK_rn.
+  for (int k = 0; k < 4; ++k) {
+    const int ck = c.out_channels[k];
+    kernels::layernorm(np, c.dim_in, layers[k] + int64_t(c.patch_start) * ld, ld, W.norm_w.data(),
+                       W.norm_b.data(), kNormEps, b.norm.data(), c.dim_in, threads);
+    kernels::Epilogue ep;
+    ep.bias = W.proj_b[k].data();
+    ep.residual = b.pos[k].data();  // (acc + bias) + pos, the order of `projects[k](x)` then `x + pos_embed`
+    ep.ldr = ck;
+    kernels::gemm(np, b.norm.data(), c.dim_in, W.proj_w[k], b.proj[k].data(), ck, ep, threads);
+    const float* x = b.proj[k].data();
+    if (k == 0) {
+      kernels::conv_transpose2d(W.resize0, x, ph, pw, b.resized[0].data(), Act::none, threads);
+      x = b.resized[0].data();
+    } else if (k == 1) {
+      kernels::conv_transpose2d(W.resize1, x, ph, pw, b.resized[1].data(), Act::none, threads);
+      x = b.resized[1].data();
+    } else if (k == 3) {
+      kernels::conv2d(W.resize3, x, ph, pw, b.resized[3].data(), Act::none, threads);
+      x = b.resized[3].data();
+    }
+    kernels::conv2d(W.layer_rn[k], x, s.h[k], s.w[k], b.rn[k].data(), Act::none, threads);
+  }
+
+  // RCU with torch's in-place ReLU: x <- relu(x); out = conv2(relu(conv1(x))) + x. x is overwritten.
+  auto rcu = [&](const Weights::Rcu& r, float* x, int h, int w, float* out) {
+    const int64_t n = int64_t(h) * w * F;
+    relu_inplace(x, n);
+    kernels::conv2d(r.conv1, x, h, w, b.t0.data(), Act::relu, threads);
+    kernels::ConvParams cp;
+    cp.residual = x;
+    kernels::conv2d(r.conv2, b.t0.data(), h, w, out, cp, threads);
+  };
+  // FeatureFusionBlock: out = x0 [+ RCU1(x1)]; RCU2; bilinear (align_corners) to oh×ow; 1×1 out_conv -> big1.
+  // x0 is big1 (or, for refinenet4, l4 itself); x1 = l_k is consumed.
+  auto fusion = [&](const Weights::Fusion& f, float* x0, float* x1, int h, int w, int oh, int ow) {
+    const int64_t n = int64_t(h) * w * F;
+    if (f.has_rcu1) {
+      rcu(f.rcu1, x1, h, w, b.t1.data());
+      add_inplace_threaded(x0, b.t1.data(), n, threads);  // x0 + res
+    }
+    rcu(f.rcu2, x0, h, w, b.t1.data());
+    kernels::resize_bilinear_align_corners(b.t1.data(), h, w, F, b.big0.data(), oh, ow, threads);
+    kernels::conv2d(f.out_conv, b.big0.data(), oh, ow, b.big1.data(), Act::none, threads);
+  };
+  fusion(W.refine[3], b.rn[3].data(), nullptr, s.h[3], s.w[3], s.h[2], s.w[2]);
+  fusion(W.refine[2], b.big1.data(), b.rn[2].data(), s.h[2], s.w[2], s.h[1], s.w[1]);
+  fusion(W.refine[1], b.big1.data(), b.rn[1].data(), s.h[1], s.w[1], s.h[0], s.w[0]);
+  fusion(W.refine[0], b.big1.data(), b.rn[0].data(), s.h[0], s.w[0], s.fh, s.fw);
+
+  // output_conv1, bilinear to (H, W), + 0.1·UVpos.
+  const int C1 = c.out_conv1_channels();
+  kernels::conv2d(W.out_conv1, b.big1.data(), s.fh, s.fw, b.big0.data(), Act::none, threads);
+  kernels::resize_bilinear_align_corners(b.big0.data(), s.fh, s.fw, C1, b.full.data(), s.H, s.W, threads);
+  add_uv_pos(b.full.data(), s.H, s.W, C1, b.pos_out_x, b.pos_out_y, threads);
+  return b.full.data();
+}
+
+void DptHead::forward(const float* const layers[4], int ph, int pw, DptWorkspace& ws, float* depth,
+                      float* conf, int threads, int64_t ld) const {
+  SURE_CHECK(w_ && w_->cfg.mode == DptMode::depth);
+  const float* x = trunk(layers, ph, pw, ws, threads, ld);
+  DptWorkspace::Buffers& b = *ws.b_;
+  const Weights& W = *w_;
+  const int H = W.cfg.patch_size * ph, Wd = W.cfg.patch_size * pw;
+  kernels::conv2d(W.out_conv2a, x, H, Wd, b.hidden.data(), Act::relu, threads);
+  kernels::conv2d(W.out_conv2b, b.hidden.data(), H, Wd, b.out2.data(), Act::none, threads);
+  // activate_head: depth = exp(c0) ("exp"), conf = 1 + exp(c1) ("expp1").
+  const int64_t n = int64_t(H) * Wd;
+  const float* o = b.out2.data();
+  for (int64_t i = 0; i < n; ++i) {
+    depth[i] = std::exp(o[2 * i]);
+    conf[i] = 1.0f + std::exp(o[2 * i + 1]);
+  }
+}
+
+void DptHead::forward(const float* const layers[4], int ph, int pw, float* depth, float* conf, int threads,
+                      int64_t ld) const {
+  DptWorkspace ws;
+  forward(layers, ph, pw, ws, depth, conf, threads, ld);
+}
+
+const float* DptHead::forward_features(const float* const layers[4], int ph, int pw, DptWorkspace& ws,
+                                       int threads, int64_t ld) const {
+  SURE_CHECK(w_ && w_->cfg.mode == DptMode::feature_only);
+  return trunk(layers, ph, pw, ws, threads, ld);
+}
+
+}  // namespace sure

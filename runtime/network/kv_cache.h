@@ -1,0 +1,88 @@
+// The geometric-context KV cache of the aggregator's global blocks (spec §2; FlashInfer semantics, §2.5):
+//   scale frames  the first n cached frames, all P tokens, never evicted
+//   window        the last k cached frames, all P tokens, the current keyframe included
+//   trajectory    the `special` (= 6) tokens of every frame evicted from the window, kept to the end
+// A kept frame (phase-1 frame or keyframe) is stored, then the window is trimmed to k (the evicted frame
+// keeps its specials), then the step attends. A frame not kept (non-keyframe) is stored in a free window
+// slot, attends to the cache plus itself, and is forgotten. K/V are stored post-norm and post-RoPE, fp32 or
+// bf16.
+//
+// Everything is allocated once by init() from (n, k, max_frames): per layer (n + k + 1) frame slots of P
+// tokens and (max_frames − n − k + 1) × 6 trajectory tokens, for K and V. Pages are only touched when
+// written. Slot bookkeeping is shared by all layers: begin_step() once per step, then store / evict /
+// segments per layer.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "kernels/attention/attention.h"
+#include "kernels/huge_pages.h"
+#include "runtime/format/status.h"
+
+namespace sure {
+
+struct KvCacheLimits {
+  int layers = 24;
+  int tokens_per_frame = 0;  // P
+  int special = 6;           // tokens kept per evicted frame
+  int dim = 1024;            // heads × head_dim, one token's K (or V)
+  int scale_frames = 8;      // n
+  int window = 64;           // k ≥ 1
+  int max_frames = 1024;     // cached frames over the whole stream
+  kernels::KvType type = kernels::KvType::f32;
+  // One layer's storage serves every layer: for a run of a single step (the full-attention window), where a
+  // layer's K/V are dead once its attention ran. Cuts the cache by a factor of `layers`.
+  bool share_layers = false;
+};
+
+class KvCache {
+ public:
+  struct Step {
+    int frames = 0;
+    bool keep = true;
+    std::vector<int> slots;  // slot of each frame of the step
+    int evict_slot = -1;     // window slot losing its patch tokens this step, or −1
+    int memory_index = -1;   // trajectory position receiving its specials
+  };
+
+  Status init(const KvCacheLimits& limits);
+  void reset();  // forget every frame (allocation kept)
+
+  // Plans one step: `frames` new frames, kept (phase 1, keyframe) or not (non-keyframe; then frames == 1).
+  Status begin_step(int frames, bool keep, Step* step);
+  // Frame i of the step, layer `layer`: P tokens of K and V (fp32, row stride ld) into its slot.
+  void store(int layer, const Step& step, int i, const float* k, const float* v, int64_t ld);
+  // Moves the specials of the evicted frame (if any) into the trajectory memory of `layer`.
+  void evict(int layer, const Step& step);
+  // The keys the step's queries attend to at `layer`; returns the segment count (≤ max_segments()).
+  int segments(int layer, const Step& step, kernels::KvSegment* out) const;
+  void end_step(const Step& step);
+
+  int cached_frames() const { return cached_; }  // kept frames so far (the temporal index of the next one)
+  int max_segments() const { return limits_.window + 3; }
+  kernels::KvType type() const { return limits_.type; }
+  const KvCacheLimits& limits() const { return limits_; }
+  int64_t bytes() const;         // reserved
+  int64_t bytes_in_use() const;  // held by the frames currently cached
+
+ private:
+  const uint8_t* slot_ptr(const kernels::HugeBuffer<uint8_t>& base, int slot) const;
+  int64_t elem() const { return limits_.type == kernels::KvType::bf16 ? 2 : 4; }
+  int slots() const { return limits_.scale_frames + limits_.window + 1; }
+  int store_index(int layer) const { return limits_.share_layers ? 0 : layer; }
+  int stored_layers() const { return limits_.share_layers ? 1 : limits_.layers; }
+
+  KvCacheLimits limits_;
+  int memory_capacity_ = 0;                                  // trajectory frames per layer
+  std::vector<kernels::HugeBuffer<uint8_t>> k_, v_;          // [layer] slots × P × dim
+  std::vector<kernels::HugeBuffer<uint8_t>> mem_k_, mem_v_;  // [layer] capacity × special × dim
+  int scale_frames_ = 0;     // scale frames cached (slots 0 .. scale_frames_−1)
+  std::vector<int> window_;  // window slots, oldest first
+  std::vector<int> free_;    // free window slots
+  int memory_frames_ = 0;
+  int cached_ = 0;
+};
+
+}  // namespace sure

@@ -1,0 +1,203 @@
+#include "runtime/stream/session.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "runtime/image/preprocess.h"
+#include "runtime/network/pose.h"
+
+namespace sure {
+
+StreamingSession::StreamingSession(const Model& model, int height, int width, const SessionOptions& o)
+    : m_(model),
+      opt_(o),
+      h_(height),
+      w_(width),
+      ph_(height / model.config().patch),
+      pw_(width / model.config().patch),
+      P_(model.config().special() + ph_ * pw_),
+      step_max_(o.scale_frames),
+      dino_(model, height, width),
+      agg_(model, ph_, pw_, o.scale_frames),
+      cam_(model, o.scale_frames, o.max_frames) {
+  const ModelConfig& c = m_.config();
+  const int64_t T = static_cast<int64_t>(step_max_) * P_;
+  input_.resize(static_cast<size_t>(3) * h_ * w_);
+  tokens_.resize(T * c.dim);
+  for (auto& v : collected_) v.resize(T * 2 * c.dim);
+  if (m_.sigma_head()) prev_last_.resize(static_cast<size_t>(P_) * 2 * c.dim);
+  pose_.resize(static_cast<size_t>(step_max_) * 9);
+  iters_.resize(static_cast<size_t>(step_max_) * c.cam_iters * 9);
+  pending_desc_.assign(step_max_, std::vector<float>(c.dino_dim));
+  pending_dino_.assign(step_max_, std::vector<float>());
+  dpt_ws_.reserve(m_.depth_head(), ph_, pw_);
+}
+
+Status StreamingSession::create(const Model& model, int height, int width, const SessionOptions& o,
+                                std::unique_ptr<StreamingSession>* out) {
+  const int p = model.config().patch;
+  if (height <= 0 || width <= 0 || height % p != 0 || width % p != 0)
+    return Status::Error(strformat(
+        "session: image size %dx%d (WxH) is not a positive multiple of the patch size %d", width, height, p));
+  if (o.scale_frames < 1 || o.window < 1 || o.keyframe_interval < 1 || o.threads < 1)
+    return Status::Error(
+        strformat("session: scale frames %d, window %d, keyframe interval %d and threads %d must "
+                  "all be at least 1",
+                  o.scale_frames, o.window, o.keyframe_interval, o.threads));
+  if (o.max_frames < o.scale_frames)
+    return Status::Error(
+        strformat("session: max_frames %d is below the %d scale frames", o.max_frames, o.scale_frames));
+  if (o.precision != model.precision())
+    return Status::Error(strformat("session: precision %s but the model was opened with %s",
+                                   precision_name(o.precision), precision_name(model.precision())));
+  auto s = std::unique_ptr<StreamingSession>(new StreamingSession(model, height, width, o));
+  KvCacheLimits l;
+  l.layers = model.config().depth;
+  l.tokens_per_frame = s->P_;
+  l.special = model.config().special();
+  l.dim = model.config().dim;
+  l.scale_frames = o.scale_frames;
+  l.window = o.window;
+  l.max_frames = o.max_frames;
+  l.type = o.precision == Precision::bf16 ? kernels::KvType::bf16 : kernels::KvType::f32;
+  l.share_layers = o.single_step;
+  SURE_RETURN_IF_ERROR(s->cache_.init(l));
+  *out = std::move(s);
+  return Status::Ok();
+}
+
+int64_t StreamingSession::memory_bytes() const {
+  int64_t b =
+      cache_.bytes() + cam_.bytes() + agg_.bytes() + dino_.bytes() + dpt_ws_.bytes() + sigma_ws_.bytes();
+  b += static_cast<int64_t>(input_.size() + tokens_.size() + prev_last_.size() + pose_.size() +
+                            iters_.size()) *
+       4;
+  for (const auto& v : collected_) b += static_cast<int64_t>(v.size()) * 4;
+  return b;
+}
+
+Status StreamingSession::push(const ImageU8& frame, std::vector<FrameOutput>* out) {
+  if (frame.width != w_ || frame.height != h_)
+    return Status::Error(strformat("frame %d is %dx%d (WxH), the session expects %dx%d", pushed_, frame.width,
+                                   frame.height, w_, h_));
+  to_model_input(frame, input_.data());
+  return push_normalized(input_.data(), out);
+}
+
+Status StreamingSession::push_normalized(const float* chw, std::vector<FrameOutput>* out) {
+  if (finished_) return Status::Error("session: push after finish()");
+  const ModelConfig& c = m_.config();
+  const int n = opt_.scale_frames;
+  const int i = pushed_;
+  const int slot = i < n ? buffered_ : 0;
+  // Embed: special tokens (variants from the frame's index among cached frames) + DINO patch tokens.
+  const int g = i < n ? i : cache_.cached_frames();
+  float* tok = tokens_.data() + static_cast<int64_t>(slot) * P_ * c.dim;
+  special_tokens(m_, g, n, tok);
+  dino_.forward(chw, tok + static_cast<int64_t>(c.special()) * c.dim, c.dim, pending_desc_[slot].data(),
+                opt_.threads);
+  if (opt_.keep_intermediates)
+    pending_dino_[slot].assign(tok + static_cast<int64_t>(c.special()) * c.dim,
+                               tok + static_cast<int64_t>(P_) * c.dim);
+  ++pushed_;
+  if (i < n) {
+    ++buffered_;
+    if (buffered_ < n) return Status::Ok();
+    buffered_ = 0;
+    return run_step(n, true, out);
+  }
+  const bool keyframe = opt_.keyframe_interval <= 1 || (i - n) % opt_.keyframe_interval == 0;
+  return run_step(1, keyframe, out);
+}
+
+Status StreamingSession::finish(std::vector<FrameOutput>* out) {
+  if (finished_) return Status::Ok();
+  finished_ = true;
+  if (buffered_ > 0) {
+    const int frames = buffered_;
+    buffered_ = 0;
+    SURE_RETURN_IF_ERROR(run_step(frames, true, out));
+  }
+  for (auto& f : held_) out->push_back(std::move(f));  // frame 0 without a frame 1: no σ
+  held_.clear();
+  return Status::Ok();
+}
+
+Status StreamingSession::run_step(int S, bool keep, std::vector<FrameOutput>* out) {
+  const ModelConfig& c = m_.config();
+  const int C = c.dim, I = c.cam_iters;
+  const int64_t fstride = static_cast<int64_t>(P_) * 2 * C;  // one frame in a collected buffer
+  std::vector<std::vector<float>> tokens_in;
+  if (opt_.keep_intermediates)
+    for (int s = 0; s < S; ++s)
+      tokens_in.emplace_back(tokens_.data() + static_cast<int64_t>(s) * P_ * C,
+                             tokens_.data() + static_cast<int64_t>(s + 1) * P_ * C);
+
+  float* const collected[4] = {collected_[0].data(), collected_[1].data(), collected_[2].data(),
+                               collected_[3].data()};
+  SURE_RETURN_IF_ERROR(agg_.forward(S, tokens_.data(), keep, cache_, collected, opt_.threads));
+  // The camera head reads the camera token (row 0) of each frame's last collected layer.
+  SURE_RETURN_IF_ERROR(
+      cam_.forward(S, collected_[3].data(), fstride, keep, pose_.data(), iters_.data(), opt_.threads));
+
+  const FlowSigmaHead* sigma = m_.sigma_head();
+  for (int s = 0; s < S; ++s) {
+    FrameOutput f;
+    f.index = pushed_ - S + s;
+    f.keyframe = keep;
+    std::copy(pose_.begin() + s * 9, pose_.begin() + s * 9 + 9, f.pose_enc.begin());
+    f.pose_enc_iters.assign(iters_.begin() + static_cast<int64_t>(s) * I * 9,
+                            iters_.begin() + static_cast<int64_t>(s + 1) * I * 9);
+    decode_pose(f.pose_enc.data(), h_, w_, f.c2w.data(), f.K.data());
+    const float* layers[4];
+    for (int j = 0; j < 4; ++j) layers[j] = collected_[j].data() + s * fstride;
+    f.depth.resize(static_cast<size_t>(h_) * w_);
+    f.depth_conf.resize(f.depth.size());
+    m_.depth_head().forward(layers, ph_, pw_, dpt_ws_, f.depth.data(), f.depth_conf.data(), opt_.threads);
+    if (sigma && f.index >= 1) {
+      const float* last_tm1 = s > 0 ? layers[3] - fstride : prev_last_.data();
+      f.sigma_logvar.resize(2 * f.depth.size());
+      sigma->forward(layers, last_tm1, ph_, pw_, sigma_ws_, f.sigma_logvar.data(), opt_.threads);
+    }
+    f.descriptor = pending_desc_[s];
+    if (opt_.keep_intermediates) {
+      f.dino_patch_tokens = pending_dino_[s];
+      f.tokens_in = std::move(tokens_in[s]);
+      for (int j = 0; j < 4; ++j) f.agg_out[j].assign(layers[j], layers[j] + fstride);
+    }
+    emit(std::move(f), out);
+  }
+  if (sigma) {
+    const float* last = collected_[3].data() + (S - 1) * fstride;
+    std::copy(last, last + fstride, prev_last_.begin());
+  }
+  return Status::Ok();
+}
+
+void StreamingSession::emit(FrameOutput&& f, std::vector<FrameOutput>* out) {
+  if (!m_.sigma_head()) {
+    out->push_back(std::move(f));
+    return;
+  }
+  if (f.index == 0) {  // σ needs frame t−1: frame 0 waits for frame 1's per-channel median
+    held_.push_back(std::move(f));
+    return;
+  }
+  if (f.index == 1 && !held_.empty()) {
+    const size_t hw = f.depth.size();
+    FrameOutput& f0 = held_.front();
+    f0.sigma_logvar.resize(2 * hw);
+    std::vector<float> tmp(hw);
+    for (int ch = 0; ch < 2; ++ch) {
+      std::copy(f.sigma_logvar.begin() + ch * hw, f.sigma_logvar.begin() + (ch + 1) * hw, tmp.begin());
+      const size_t mid = (hw - 1) / 2;  // torch.median: the lower middle value
+      std::nth_element(tmp.begin(), tmp.begin() + mid, tmp.end());
+      std::fill(f0.sigma_logvar.begin() + ch * hw, f0.sigma_logvar.begin() + (ch + 1) * hw, tmp[mid]);
+    }
+    out->push_back(std::move(f0));
+    held_.clear();
+  }
+  out->push_back(std::move(f));
+}
+
+}  // namespace sure

@@ -1,0 +1,103 @@
+// The library API of the LingBot-Map runtime: open a Model once, then run any number of sessions on it.
+//
+//   std::unique_ptr<Model> model;            Model::open("m.surew", Precision::fp32, &model);
+//   std::unique_ptr<StreamingSession> s;     StreamingSession::create(*model, H, W, {n, k, N, threads}, &s);
+//   for each frame: s->push(image, &outputs);   // 0, 1 or n FrameOutputs, in frame order
+//   s->finish(&outputs);                        // frames still held (a stream shorter than n)
+//
+// Streaming follows GCTStream.inference_streaming (spec §4): the first n frames are buffered and run jointly
+// and bidirectionally (phase 1; their outputs come when the n-th arrives), then one frame per push; frame i ≥
+// n is a keyframe iff (i − n) mod N == 0. Memory is planned at create() and bounded: the KV cache
+// (kv_cache.h), the camera-head caches and the activation buffers; memory_bytes() reports it.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "runtime/image/image.h"
+#include "runtime/network/aggregator.h"
+#include "runtime/network/camera_head.h"
+#include "runtime/network/dino.h"
+#include "runtime/network/dpt_head.h"
+#include "runtime/network/kv_cache.h"
+#include "runtime/network/model.h"
+#include "runtime/network/sigma_head.h"
+
+namespace sure {
+
+struct SessionOptions {
+  int scale_frames = 8;       // n: scale frames (kept first in the cache), run jointly in phase 1
+  int window = 64;            // k: the KV window, cached frames kept whole besides the scale frames
+  int keyframe_interval = 1;  // N
+  int threads = 1;
+  Precision precision = Precision::fp32;  // KV-cache storage; must equal the model's precision
+  int max_frames = 1024;            // kept frames over the whole stream (the official 3D-RoPE table size)
+  bool keep_intermediates = false;  // fill the FrameOutput fields marked "intermediates" (tests, debugging)
+  bool single_step =
+      false;  // the session runs phase 1 only (run_window): one layer's KV storage for all layers
+};
+
+struct FrameOutput {
+  int index = 0;                         // position in the stream (or in the window)
+  bool keyframe = true;                  // kept in the caches
+  std::array<float, 9> pose_enc{};       // [t, q xyzw, fov_h, fov_w]
+  std::vector<float> pose_enc_iters;     // [iterations, 9]
+  std::array<float, 12> c2w{};           // [3, 4] camera-to-world (pose.h)
+  std::array<float, 9> K{};              // [3, 3] intrinsics in model-input pixels
+  std::vector<float> depth, depth_conf;  // [H, W]
+  std::vector<float> sigma_logvar;       // [2, H, W] log σ_u², log σ_v² (empty without a sigma head)
+  std::vector<float> descriptor;         // [dino_dim] L2-normalised early-layer DINO descriptor
+  // Intermediates (keep_intermediates only).
+  std::vector<float> dino_patch_tokens;       // [Np, dim]
+  std::vector<float> tokens_in;               // [P, dim] aggregator input
+  std::array<std::vector<float>, 4> agg_out;  // [P, 2*dim] collected layers
+};
+
+class StreamingSession {
+ public:
+  static Status create(const Model& model, int height, int width, const SessionOptions& options,
+                       std::unique_ptr<StreamingSession>* out);
+
+  // One frame: 8-bit RGB of exactly height × width, or the normalised model input [3, H, W] (to_model_input).
+  Status push(const ImageU8& frame, std::vector<FrameOutput>* out);
+  Status push_normalized(const float* chw, std::vector<FrameOutput>* out);
+  // End of stream: runs a phase 1 that got fewer than n frames and returns every frame still held.
+  Status finish(std::vector<FrameOutput>* out);
+
+  int height() const { return h_; }
+  int width() const { return w_; }
+  int frames_pushed() const { return pushed_; }
+  int64_t memory_bytes() const;  // everything the session reserved (KV and camera caches, buffers)
+  int64_t kv_cache_bytes() const { return cache_.bytes(); }
+  int64_t kv_cache_bytes_in_use() const { return cache_.bytes_in_use() + cam_.bytes_in_use(); }
+  const std::vector<float>& dino_pos_embed() const { return dino_.pos_embed(); }  // [1 + Np, dim]
+
+ private:
+  StreamingSession(const Model& model, int height, int width, const SessionOptions& options);
+  Status run_step(int frames, bool keep, std::vector<FrameOutput>* out);
+  void emit(FrameOutput&& f, std::vector<FrameOutput>* out);
+
+  const Model& m_;
+  SessionOptions opt_;
+  int h_, w_, ph_, pw_, P_, step_max_;
+  int pushed_ = 0;    // frames pushed
+  int buffered_ = 0;  // phase-1 frames embedded but not yet run
+  bool finished_ = false;
+  Dino dino_;
+  Aggregator agg_;
+  CameraHead cam_;
+  KvCache cache_;
+  DptWorkspace dpt_ws_;
+  SigmaWorkspace sigma_ws_;
+  std::vector<float> input_;                     // [3, H, W] normalised frame
+  std::vector<float> tokens_;                    // [step_max·P, dim]
+  std::array<std::vector<float>, 4> collected_;  // [step_max·P, 2·dim]
+  std::vector<float> prev_last_;     // [P, 2·dim] previous frame's last collected layer (sigma head)
+  std::vector<float> pose_, iters_;  // [step_max, 9], [step_max, I, 9]
+  std::vector<std::vector<float>> pending_desc_, pending_dino_;  // phase-1 frames: descriptor, DINO tokens
+  std::vector<FrameOutput> held_;                                // frame 0 waiting for frame 1's σ median
+};
+
+}  // namespace sure
