@@ -1,15 +1,13 @@
 // Scale recalibration from a keyframe-window prediction (sure-map-method.md §5, Eqs. 9–11).
 //
-//   η  (FitInverseDepthScale): ρ_stream ≈ η ρ_window over pixels valid in both maps (ρ = 1/depth), Huber
-//   IRLS;
-//      window depths are η × stream depths, so window translations divided by η are in the stream-depth
-//      scale.
+// clang-format off
+//   η  (FitInverseDepthScale): ρ_stream ≈ η ρ_window over pixels valid in both maps (ρ = 1/depth), Huber IRLS;
+//      window depths are η × stream depths, so window translations divided by η are in the stream-depth scale.
 //   φ  (SegmentScaleCue): median over baselines k of median_i |c_w(i+k) − c_w(i)| / |c_s(i+k) − c_s(i)|
-//   (camera
-//      centres; window ones already divided by η), with its acceptance test.
+//      (camera centres; window ones already divided by η), with its acceptance test.
 //   Per-edge factors (EdgeScaleFactors): anchors log φ^d at a frame position, linear in log-scale between
-//   anchors,
-//      constant outside, edge 0 gets 1. The factor multiplies each raw relative translation.
+//      anchors, constant outside, edge 0 gets 1. The factor multiplies each raw relative translation.
+// clang-format on
 #pragma once
 
 #include <Eigen/Core>

@@ -71,29 +71,10 @@ Eigen::Isometry3d Pose(double yaw, const Eigen::Vector3d& t) {
   return T;
 }
 
-int RunBenchSurecore(int argc, char** argv) {
-  sure::cli::Args args(argc, argv);
-  if (args.flag("help")) {
-    std::printf(
-        "usage: suremap bench surecore [--reps N]\n"
-        "  Times, on one thread: GN (3 iterations) + dense-point filtering for one 518x294 frame; the "
-        "window\n"
-        "  scale step (eta over 20 keyframes, phi, anchor) and applying the factors to 1000 frames; Sim(3) "
-        "PGO\n"
-        "  over 1000 frames with loop edges. Prints min/median/max over N runs (default 20).\n");
-    return 0;
-  }
-  const int reps = std::max(3, std::atoi(args.get("reps", "20").c_str()));
-  if (const std::string e = args.leftover(); !e.empty()) {
-    std::fprintf(stderr, "suremap bench surecore: %s\n", e.c_str());
-    return 2;
-  }
-  const Config cfg;
-  constexpr int W = 518, H = 294;
-  const Pinhole K{300.0, 300.0, W / 2.0, H / 2.0};
-  std::printf("suremap bench surecore: 1 thread, %dx%d frames, %d runs\n", W, H, reps);
+constexpr int W = 518, H = 294, kFrames = 1000;
 
-  // ---- per frame: GN + filtering ----
+// Per frame: GN + filtering on a rendered room pair with a small translation error.
+void BenchFrame(const Config& cfg, const Pinhole& K, int reps) {
   const Eigen::Isometry3d world_T_prev = Pose(0.4, {0.1, 0.0, 0.2});
   const Eigen::Isometry3d world_T_cur = Pose(0.42, {0.11, -0.003, 0.21});
   std::vector<float> cur = RenderRoom(world_T_cur, K, W, H), prev = RenderRoom(world_T_prev, K, W, H);
@@ -124,9 +105,18 @@ int RunBenchSurecore(int argc, char** argv) {
   Print("GN translation refinement", t_gn, 0);
   Print("dense-point filtering (drop 10 %, stride 5)", t_f, 0);
   Print("GN + filtering", t_both, 15);
+}
 
-  // ---- per window: eta, phi, anchor; applying factors to 1000 frames ----
-  const int n_kf = cfg.keyframes.window_size, n_frames = 1000;
+struct WindowTimings {
+  Timing scale, scale4, apply;
+};
+
+// Per window: η, φ, anchor (every pixel and stride 4); applying the factors to 1000 frames, whose poses
+// (*poses) the PGO benchmark then uses.
+WindowTimings BenchWindow(const Config& cfg, const Pinhole& K, int reps,
+                          std::vector<Eigen::Isometry3d>* poses_out) {
+  const int n_frames = kFrames;
+  const int n_kf = cfg.keyframes.window_size;
   std::vector<std::vector<float>> stream_d(n_kf), window_d(n_kf);
   std::vector<DepthMap> sd(n_kf), wd(n_kf);
   std::vector<Eigen::Vector3d> sc(n_kf), wc(n_kf);
@@ -174,7 +164,13 @@ int RunBenchSurecore(int argc, char** argv) {
   Print("window scale step, pixel stride 4", t_win4, 0);
   Print("factors + re-chain, 1000 frames", t_apply, 0);
 
-  // ---- PGO over 1000 frames: sequential + loop edges ----
+  *poses_out = poses;
+  return {t_win, t_win4, t_apply};
+}
+
+// Sim(3) PGO over 1000 frames: sequential edges and 9 loop edges.
+Timing BenchPgo(const Config& cfg, const std::vector<Eigen::Isometry3d>& poses, int reps) {
+  const int n_frames = kFrames;
   PgoSummary ps;
   const Timing t_pgo = TimeIt(
       [&] {
@@ -197,6 +193,35 @@ int RunBenchSurecore(int argc, char** argv) {
   std::printf("PGO (%d nodes, %d loop edges: %s after %d iterations)\n", n_frames, 9, ToString(ps.status),
               ps.iterations);
   Print("Sim(3) PGO, 1000 frames", t_pgo, 0);
+  return t_pgo;
+}
+
+int RunBenchSurecore(int argc, char** argv) {
+  sure::cli::Args args(argc, argv);
+  if (args.flag("help")) {
+    std::printf(
+        "usage: suremap bench surecore [--reps N]\n"
+        "  Times, on one thread: GN (3 iterations) + dense-point filtering for one 518x294 frame; the "
+        "window\n"
+        "  scale step (eta over 20 keyframes, phi, anchor) and applying the factors to 1000 frames; Sim(3) "
+        "PGO\n"
+        "  over 1000 frames with loop edges. Prints min/median/max over N runs (default 20).\n");
+    return 0;
+  }
+  const int reps = std::max(3, std::atoi(args.get("reps", "20").c_str()));
+  if (const std::string e = args.leftover(); !e.empty()) {
+    std::fprintf(stderr, "suremap bench surecore: %s\n", e.c_str());
+    return 2;
+  }
+  const Config cfg;
+  const Pinhole K{300.0, 300.0, W / 2.0, H / 2.0};
+  std::printf("suremap bench surecore: 1 thread, %dx%d frames, %d runs\n", W, H, reps);
+
+  BenchFrame(cfg, K, reps);
+  std::vector<Eigen::Isometry3d> poses;
+  const WindowTimings tw = BenchWindow(cfg, K, reps, &poses);
+  const Timing t_win = tw.scale, t_win4 = tw.scale4, t_apply = tw.apply;
+  const Timing t_pgo = BenchPgo(cfg, poses, reps);
   const Timing t_sum{t_win.min_ms + t_apply.min_ms + t_pgo.min_ms,
                      t_win.median_ms + t_apply.median_ms + t_pgo.median_ms,
                      t_win.max_ms + t_apply.max_ms + t_pgo.max_ms};

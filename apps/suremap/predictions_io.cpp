@@ -132,6 +132,61 @@ Status LoadSigma(const std::string& path, const PredictionsMeta& m, std::vector<
   return Status::Ok();
 }
 
+// intrinsics.txt: one "index fx fy cx cy" line per frame ('#' comments, blank lines).
+Status ReadIntrinsics(const std::string& intr, std::map<int, core::Pinhole>* out) {
+  std::string text;
+  SURE_RETURN_IF_ERROR(FromCore(core::ReadFileToString(intr, &text)));
+  std::istringstream in(text);
+  std::string line;
+  for (int lineno = 1; std::getline(in, line); ++lineno) {
+    if (line.find_first_not_of(" \t\r") == std::string::npos || line[line.find_first_not_of(" \t\r")] == '#')
+      continue;
+    std::istringstream ls(line);
+    double idx, fx, fy, cx, cy;
+    std::string rest;
+    if (!(ls >> idx >> fx >> fy >> cx >> cy) || (ls >> rest) || idx < 0 || idx != std::floor(idx) ||
+        !(fx > 0) || !(fy > 0) || !std::isfinite(cx) || !std::isfinite(cy))
+      return Status::Error(
+          strformat("%s:%d: expected \"index fx fy cx cy\" with positive fx, fy", intr.c_str(), lineno));
+    (*out)[static_cast<int>(idx)] = {fx, fy, cx, cy};
+  }
+  return Status::Ok();
+}
+
+// windows/<name>/{poses.tum, depth/}: every window's frames (frames of poses.tum) and depth files, sorted by
+// last frame.
+Status ListWindows(const std::string& win_dir, const std::vector<int>& frames, std::vector<WindowSpec>* out) {
+  std::error_code ec;
+  std::vector<fs::path> names;
+  for (const auto& e : fs::directory_iterator(win_dir, ec))
+    if (e.is_directory()) names.push_back(e.path());
+  std::sort(names.begin(), names.end());
+  for (const fs::path& wd : names) {
+    WindowSpec w;
+    w.name = wd.filename().string();
+    w.dir = wd.string();
+    const std::string wp = (wd / "poses.tum").string();
+    if (!fs::is_regular_file(wp, ec)) return Status::Error("missing " + wp);
+    std::vector<double> ws;
+    SURE_RETURN_IF_ERROR(ReadTumPoses(wp, &ws, &w.world_T_cam));
+    SURE_RETURN_IF_ERROR(StampsToFrames(wp, ws, &w.frames));
+    if (w.frames.size() < 2) return Status::Error(wp + ": a window needs at least 2 frames");
+    for (int f : w.frames) {
+      if (!std::binary_search(frames.begin(), frames.end(), f))
+        return Status::Error(strformat("%s: frame %d is not in poses.tum", wp.c_str(), f));
+      const std::string d = FindIndexed((wd / "depth").string(), f, {".png", ".pfm"});
+      if (d.empty())
+        return Status::Error(strformat("missing window depth for frame %d in %s/depth", f, w.dir.c_str()));
+      w.depth_files.push_back(d);
+    }
+    out->push_back(std::move(w));
+  }
+  std::stable_sort(out->begin(), out->end(), [](const WindowSpec& a, const WindowSpec& b) {
+    return a.frames.back() < b.frames.back();
+  });
+  return Status::Ok();
+}
+
 }  // namespace
 
 core::Pinhole PredictionsDir::K(int frame) const {
@@ -191,56 +246,9 @@ Status OpenPredictions(const std::string& dir, PredictionsDir* out) {
     }
 
   const std::string intr = (fs::path(dir) / "intrinsics.txt").string();
-  if (fs::is_regular_file(intr, ec)) {
-    std::string text;
-    SURE_RETURN_IF_ERROR(FromCore(core::ReadFileToString(intr, &text)));
-    std::istringstream in(text);
-    std::string line;
-    for (int lineno = 1; std::getline(in, line); ++lineno) {
-      if (line.find_first_not_of(" \t\r") == std::string::npos ||
-          line[line.find_first_not_of(" \t\r")] == '#')
-        continue;
-      std::istringstream ls(line);
-      double idx, fx, fy, cx, cy;
-      std::string rest;
-      if (!(ls >> idx >> fx >> fy >> cx >> cy) || (ls >> rest) || idx < 0 || idx != std::floor(idx) ||
-          !(fx > 0) || !(fy > 0) || !std::isfinite(cx) || !std::isfinite(cy))
-        return Status::Error(
-            strformat("%s:%d: expected \"index fx fy cx cy\" with positive fx, fy", intr.c_str(), lineno));
-      p.intrinsics[static_cast<int>(idx)] = {fx, fy, cx, cy};
-    }
-  }
-
+  if (fs::is_regular_file(intr, ec)) SURE_RETURN_IF_ERROR(ReadIntrinsics(intr, &p.intrinsics));
   const std::string win_dir = (fs::path(dir) / "windows").string();
-  if (fs::is_directory(win_dir, ec)) {
-    std::vector<fs::path> names;
-    for (const auto& e : fs::directory_iterator(win_dir, ec))
-      if (e.is_directory()) names.push_back(e.path());
-    std::sort(names.begin(), names.end());
-    for (const fs::path& wd : names) {
-      WindowSpec w;
-      w.name = wd.filename().string();
-      w.dir = wd.string();
-      const std::string wp = (wd / "poses.tum").string();
-      if (!fs::is_regular_file(wp, ec)) return Status::Error("missing " + wp);
-      std::vector<double> ws;
-      SURE_RETURN_IF_ERROR(ReadTumPoses(wp, &ws, &w.world_T_cam));
-      SURE_RETURN_IF_ERROR(StampsToFrames(wp, ws, &w.frames));
-      if (w.frames.size() < 2) return Status::Error(wp + ": a window needs at least 2 frames");
-      for (int f : w.frames) {
-        if (!std::binary_search(p.frames.begin(), p.frames.end(), f))
-          return Status::Error(strformat("%s: frame %d is not in poses.tum", wp.c_str(), f));
-        const std::string d = FindIndexed((wd / "depth").string(), f, {".png", ".pfm"});
-        if (d.empty())
-          return Status::Error(strformat("missing window depth for frame %d in %s/depth", f, w.dir.c_str()));
-        w.depth_files.push_back(d);
-      }
-      p.windows.push_back(std::move(w));
-    }
-    std::stable_sort(p.windows.begin(), p.windows.end(), [](const WindowSpec& a, const WindowSpec& b) {
-      return a.frames.back() < b.frames.back();
-    });
-  }
+  if (fs::is_directory(win_dir, ec)) SURE_RETURN_IF_ERROR(ListWindows(win_dir, p.frames, &p.windows));
   *out = std::move(p);
   return Status::Ok();
 }

@@ -3,14 +3,14 @@
 // (loop closure on the revisit 620–680 ↔ 165–185) can be appended to the same run by another test.
 //
 // Simulated streaming model (seeded, deterministic):
+// clang-format off
 //   depth:  the sensor depth × a smooth error field (RMS depth_noise) × (1 + N(0, white_noise)); outlier
-//   blocks
-//           (× U(0.7, 1.3)) marked uncertain (σ = outlier_sigma px; others σ = 1 px) — the σ head's job;
+//           blocks (× U(0.7, 1.3)) marked uncertain (σ = outlier_sigma px; others σ = 1 px) — the σ head's job;
 //   poses:  relative rotations exact; relative translations × a segment-wise scale drift + N(0, trans_noise)
-//   per
-//           axis; a few bad frames whose pose is offset by bad_offset (the next frame is fine again);
+//           per axis; a few bad frames whose pose is offset by bad_offset (the next frame is fine again);
 //   window: for each requested keyframe, the true pose and depth at an unknown global scale g in an arbitrary
 //           world frame, with noise ("locally exact geometry").
+// clang-format on
 #pragma once
 
 #include <stb_image.h>
