@@ -67,12 +67,119 @@ void print_profile(int frame, double seconds, const kernels::OpProfile& ops, dou
               100 * (seconds - kernel_s) / seconds);
 }
 
+struct BenchArgs {
+  std::string model_path;
+  int width = 0, height = 0, frames = 0, steady_from = 0;
+  SessionOptions opt;
+  bool json = false, profile = false;
+};
+
+// The options; 0 when they are good, else the exit code of the error already printed.
+int ParseBenchArgs(cli::Args& args, BenchArgs* a) {
+  a->model_path = args.get("model");
+  SessionOptions& opt = a->opt;
+  const struct {
+    const char* flag;
+    const char* old_flag;  // old spelling still accepted
+    const char* fallback;
+    long lo;
+    int* out;
+  } ints[] = {{"width", "", "518", 14, &a->width},
+              {"height", "", "294", 14, &a->height},
+              {"scale-frames", "", "8", 1, &opt.scale_frames},
+              {"kv-window", "window", "8", 1, &opt.window},
+              {"kv-keyframe-interval", "keyframe-interval", "1", 1, &opt.keyframe_interval},
+              {"threads", "", "2", 1, &opt.threads}};
+  for (const auto& f : ints) {
+    const std::string v =
+        *f.old_flag ? app::GetRenamed(args, f.flag, f.old_flag, f.fallback) : args.get(f.flag, f.fallback);
+    if (!app::ParseInt(v, f.lo, 1 << 24, f.out))
+      return app::UsageError("bench model", strformat("--%s must be an integer >= %ld", f.flag, f.lo));
+  }
+  // Steady state: every cache slot written once (the n scale frames, then k + 1 window slots in turn, one
+  // per keyframe), so later frames neither grow the cache nor touch fresh pages.
+  a->steady_from = opt.scale_frames + (opt.window + 1) * opt.keyframe_interval;
+  if (!app::ParseInt(args.get("frames", std::to_string(a->steady_from + 2)), 1, 1 << 24, &a->frames))
+    return app::UsageError("bench model", "--frames must be an integer >= 1");
+  if (!parse_precision(args.get("precision", "fp32"), &opt.precision)) {
+    std::fprintf(stderr, "suremap bench model: --precision must be fp32 or bf16\n");
+    return 2;
+  }
+  a->json = args.flag("json");
+  a->profile = args.flag("profile");
+  if (std::string err = args.leftover(); !err.empty() || a->model_path.empty()) {
+    std::fprintf(stderr, "suremap bench model: %s\n", err.empty() ? "--model is required" : err.c_str());
+    return 2;
+  }
+  return 0;
+}
+
+struct Step {
+  int frame;
+  double seconds, gflop;
+  kernels::OpProfile ops;
+};
+
+// Streams the synthetic frames, timing (and counting the FLOPs of) every push that emits output.
+Status StreamFrames(const BenchArgs& a, double peak, StreamingSession* session, std::vector<Step>* steps) {
+  std::vector<FrameOutput> out;
+  for (int i = 0; i < a.frames; ++i) {
+    const ImageU8 img = synthetic_frame(a.width, a.height, i);
+    const uint64_t f0 = kernels::flops_counted();
+    const kernels::OpProfile p0 = kernels::profile_snapshot();
+    const auto t0 = std::chrono::steady_clock::now();
+    out.clear();
+    if (Status st = session->push(img, &out); !st.ok())
+      return Status::Error(strformat("frame %d: %s", i, st.message().c_str()));
+    const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double gf = double(kernels::flops_counted() - f0) * 1e-9;
+    if (!out.empty()) steps->push_back({i, dt, gf, kernels::profile_delta(p0, kernels::profile_snapshot())});
+    if (!a.json && !out.empty())
+      std::printf("frame %3d%s  %8.3f s  %9.1f GFLOP  %7.1f GFLOP/s  %5.1f%% of peak  kv %.0f MiB in use\n",
+                  i, i + 1 == a.opt.scale_frames ? " (phase 1)" : "", dt, gf, gf / dt, 100 * gf / dt / peak,
+                  session->kv_cache_bytes_in_use() / 1048576.0);
+    std::fflush(stdout);
+  }
+  return Status::Ok();
+}
+
+// The steady-state summary (median of the steady frames, or else the last frame streamed), as JSON or text.
+void PrintSummary(const BenchArgs& a, double peak, const StreamingSession& session,
+                  const std::vector<Step>& steps) {
+  const SessionOptions& opt = a.opt;
+  std::vector<Step> steady;
+  for (const Step& s : steps)
+    if (s.frame >= a.steady_from) steady.push_back(s);
+  if (steady.empty() && !steps.empty()) steady.push_back(steps.back());
+  std::sort(steady.begin(), steady.end(), [](const Step& x, const Step& y) { return x.seconds < y.seconds; });
+  const Step med = steady.empty() ? Step{-1, 0, 0, {}} : steady[steady.size() / 2];
+  const double frac = med.seconds > 0 ? med.gflop / med.seconds / peak : 0;
+  if (a.json) {
+    std::printf(
+        "{\"precision\":\"%s\",\"width\":%d,\"height\":%d,\"scale_frames\":%d,\"window\":%d,\"threads\":%d,"
+        "\"frames\":%d,\"steady_frames\":%zu,\"seconds_per_frame\":%.4f,\"gflop_per_frame\":%.2f,"
+        "\"peak_gflops\":%.2f,\"fraction_of_peak\":%.4f,\"kv_cache_bytes\":%lld,"
+        "\"kv_cache_bytes_in_use\":%lld,\"session_bytes\":%lld,\"peak_rss_mib\":%.1f}\n",
+        precision_name(opt.precision), a.width, a.height, opt.scale_frames, opt.window, opt.threads, a.frames,
+        steady.size(), med.seconds, med.gflop, peak, frac, (long long)session.kv_cache_bytes(),
+        (long long)session.kv_cache_bytes_in_use(), (long long)session.memory_bytes(), peak_rss_mib());
+    return;
+  }
+  std::printf(
+      "steady state (median of %zu frame(s)): %.3f s/frame, %.1f GFLOP/frame, %.1f GFLOP/s = %.1f%% of the "
+      "%d-thread peak\nKV cache %.1f MiB reserved, %.1f MiB in use; session %.1f MiB; peak RSS %.1f MiB\n",
+      steady.size(), med.seconds, med.gflop, med.seconds > 0 ? med.gflop / med.seconds : 0, 100 * frac,
+      opt.threads, session.kv_cache_bytes() / 1048576.0, session.kv_cache_bytes_in_use() / 1048576.0,
+      session.memory_bytes() / 1048576.0, peak_rss_mib());
+  if (a.profile && med.seconds > 0) print_profile(med.frame, med.seconds, med.ops, peak);
+}
+
 int run(int argc, char** argv) {
   cli::Args args(argc, argv);
   if (args.flag("help")) {
     std::printf(
         "usage: suremap bench model --model M.surew [--frames F] [--width 518] [--height 294]\n"
-        "                           [--scale-frames 8] [--window 8] [--keyframe-interval 1]\n"
+        "                           [--scale-frames 8] [--kv-window 8] [--kv-keyframe-interval 1]\n"
         "                           [--precision fp32|bf16] [--threads 2] [--profile] [--json]\n"
         "  Streams F synthetic frames (default n + (k + 1)·N + 2: two frames after every cache slot has\n"
         "  been written once) and prints per frame: seconds, GFLOP counted by the kernels (every GEMM,\n"
@@ -84,114 +191,38 @@ int run(int argc, char** argv) {
         "  architecture).\n"
         "  --profile  also time every kernel call and print, for the median steady frame, each operator's\n"
         "             calls, milliseconds, share of the frame, GFLOP and GFLOP/s; the rest of the frame is\n"
-        "             the runtime's own code (copies, cache bookkeeping, small heads) and waiting.\n");
+        "             the runtime's own code (copies, cache bookkeeping, small heads) and waiting.\n"
+        "  --window and --keyframe-interval (old spellings of --kv-window, --kv-keyframe-interval) still "
+        "work.\n");
     return 0;
   }
-  const std::string model_path = args.get("model");
-  int width = 0, height = 0, frames = 0;
-  SessionOptions opt;
-  const struct {
-    const char* flag;
-    const char* fallback;
-    long lo;
-    int* out;
-  } ints[] = {{"width", "518", 14, &width},
-              {"height", "294", 14, &height},
-              {"scale-frames", "8", 1, &opt.scale_frames},
-              {"window", "8", 1, &opt.window},
-              {"keyframe-interval", "1", 1, &opt.keyframe_interval},
-              {"threads", "2", 1, &opt.threads}};
-  for (const auto& f : ints)
-    if (!app::ParseInt(args.get(f.flag, f.fallback), f.lo, 1 << 24, f.out))
-      return app::UsageError("bench model", strformat("--%s must be an integer >= %ld", f.flag, f.lo));
-  // Steady state: every cache slot written once (the n anchors, then k + 1 window slots in turn, one per
-  // keyframe), so later frames neither grow the cache nor touch fresh pages.
-  const int steady_from = opt.scale_frames + (opt.window + 1) * opt.keyframe_interval;
-  if (!app::ParseInt(args.get("frames", std::to_string(steady_from + 2)), 1, 1 << 24, &frames))
-    return app::UsageError("bench model", "--frames must be an integer >= 1");
-  Precision precision;
-  if (!parse_precision(args.get("precision", "fp32"), &precision)) {
-    std::fprintf(stderr, "suremap bench model: --precision must be fp32 or bf16\n");
-    return 2;
-  }
-  opt.precision = precision;
-  const bool json = args.flag("json");
-  const bool profile = args.flag("profile");
-  if (std::string err = args.leftover(); !err.empty() || model_path.empty()) {
-    std::fprintf(stderr, "suremap bench model: %s\n", err.empty() ? "--model is required" : err.c_str());
-    return 2;
-  }
-
+  BenchArgs a;
+  if (const int rc = ParseBenchArgs(args, &a); rc != 0) return rc;
+  const SessionOptions& opt = a.opt;
   const double peak = kernels::measure_fma_peak_gflops_threads(1.0, opt.threads);  // summed over threads
   std::unique_ptr<Model> model;
-  if (Status st = Model::open(model_path, precision, &model); !st.ok()) {
+  if (Status st = Model::open(a.model_path, opt.precision, &model); !st.ok()) {
     std::fprintf(stderr, "suremap bench model: %s\n", st.message().c_str());
     return 1;
   }
   std::unique_ptr<StreamingSession> session;
-  if (Status st = StreamingSession::create(*model, height, width, opt, &session); !st.ok()) {
+  if (Status st = StreamingSession::create(*model, a.height, a.width, opt, &session); !st.ok()) {
     std::fprintf(stderr, "suremap bench model: %s\n", st.message().c_str());
     return 1;
   }
-  if (!json)
+  if (!a.json)
     std::printf(
         "model %s | %s | %dx%d | n=%d k=%d N=%d | threads %d | isa %s | fp32 FMA peak %.1f GFLOP/s at %d "
         "thread(s)\n",
-        model_path.c_str(), precision_name(precision), width, height, opt.scale_frames, opt.window,
+        a.model_path.c_str(), precision_name(opt.precision), a.width, a.height, opt.scale_frames, opt.window,
         opt.keyframe_interval, opt.threads, kernels::isa_name(kernels::active_isa()), peak, opt.threads);
-  struct Step {
-    int frame;
-    double seconds, gflop;
-    kernels::OpProfile ops;
-  };
-  kernels::set_profiling(profile);
+  kernels::set_profiling(a.profile);
   std::vector<Step> steps;
-  std::vector<FrameOutput> out;
-  for (int i = 0; i < frames; ++i) {
-    const ImageU8 img = synthetic_frame(width, height, i);
-    const uint64_t f0 = kernels::flops_counted();
-    const kernels::OpProfile p0 = kernels::profile_snapshot();
-    const auto t0 = std::chrono::steady_clock::now();
-    out.clear();
-    if (Status st = session->push(img, &out); !st.ok()) {
-      std::fprintf(stderr, "suremap bench model: frame %d: %s\n", i, st.message().c_str());
-      return 1;
-    }
-    const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    const double gf = double(kernels::flops_counted() - f0) * 1e-9;
-    if (!out.empty()) steps.push_back({i, dt, gf, kernels::profile_delta(p0, kernels::profile_snapshot())});
-    if (!json && !out.empty())
-      std::printf("frame %3d%s  %8.3f s  %9.1f GFLOP  %7.1f GFLOP/s  %5.1f%% of peak  kv %.0f MiB in use\n",
-                  i, i + 1 == opt.scale_frames ? " (phase 1)" : "", dt, gf, gf / dt, 100 * gf / dt / peak,
-                  session->kv_cache_bytes_in_use() / 1048576.0);
-    std::fflush(stdout);
+  if (Status st = StreamFrames(a, peak, session.get(), &steps); !st.ok()) {
+    std::fprintf(stderr, "suremap bench model: %s\n", st.message().c_str());
+    return 1;
   }
-  // Steady-state frames (from steady_from), or else the last frame streamed.
-  std::vector<Step> steady;
-  for (const Step& s : steps)
-    if (s.frame >= steady_from) steady.push_back(s);
-  if (steady.empty() && !steps.empty()) steady.push_back(steps.back());
-  std::sort(steady.begin(), steady.end(), [](const Step& a, const Step& b) { return a.seconds < b.seconds; });
-  const Step med = steady.empty() ? Step{-1, 0, 0, {}} : steady[steady.size() / 2];
-  const double frac = med.seconds > 0 ? med.gflop / med.seconds / peak : 0;
-  if (json) {
-    std::printf(
-        "{\"precision\":\"%s\",\"width\":%d,\"height\":%d,\"scale_frames\":%d,\"window\":%d,\"threads\":%d,"
-        "\"frames\":%d,\"steady_frames\":%zu,\"seconds_per_frame\":%.4f,\"gflop_per_frame\":%.2f,"
-        "\"peak_gflops\":%.2f,\"fraction_of_peak\":%.4f,\"kv_cache_bytes\":%lld,"
-        "\"kv_cache_bytes_in_use\":%lld,\"session_bytes\":%lld,\"peak_rss_mib\":%.1f}\n",
-        precision_name(precision), width, height, opt.scale_frames, opt.window, opt.threads, frames,
-        steady.size(), med.seconds, med.gflop, peak, frac, (long long)session->kv_cache_bytes(),
-        (long long)session->kv_cache_bytes_in_use(), (long long)session->memory_bytes(), peak_rss_mib());
-  } else {
-    std::printf(
-        "steady state (median of %zu frame(s)): %.3f s/frame, %.1f GFLOP/frame, %.1f GFLOP/s = %.1f%% of the "
-        "%d-thread peak\nKV cache %.1f MiB reserved, %.1f MiB in use; session %.1f MiB; peak RSS %.1f MiB\n",
-        steady.size(), med.seconds, med.gflop, med.seconds > 0 ? med.gflop / med.seconds : 0, 100 * frac,
-        opt.threads, session->kv_cache_bytes() / 1048576.0, session->kv_cache_bytes_in_use() / 1048576.0,
-        session->memory_bytes() / 1048576.0, peak_rss_mib());
-    if (profile && med.seconds > 0) print_profile(med.frame, med.seconds, med.ops, peak);
-  }
+  PrintSummary(a, peak, *session, steps);
   return 0;
 }
 
