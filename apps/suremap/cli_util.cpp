@@ -5,11 +5,17 @@
 #include <cstdio>
 #include <sstream>
 
-#include "runtime/json.h"
+#include "runtime/format/json.h"
 #include "surecore/eval/eval_ate.h"
 #include "surecore/io/atomic_file.h"
 
 namespace sure::app {
+
+std::string GetRenamed(cli::Args& args, std::string_view name, std::string_view old_name,
+                       std::string_view fallback) {
+  const std::string old_value = args.get(old_name, fallback);  // read either way: never an unknown flag
+  return args.has(name) ? args.get(name) : old_value;
+}
 
 bool ParseInt(const std::string& s, long lo, long hi, int* out) {
   try {
