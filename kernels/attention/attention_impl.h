@@ -44,12 +44,18 @@ struct FlashShape {
   static constexpr int G = GV * W;             // queries per group (one lane each)
   static constexpr int NK = W == 16 ? 12 : 6;  // keys per QK micro-tile (NK·GV accumulators)
   static constexpr int BK = D <= 64 ? 96 : D <= 128 ? 48 : 24;  // keys per block (multiple of NK)
-  // PV: vectors per row in one column panel (D = panels·CP·W)
-  static constexpr int CP = (D / W) % 4 == 0 ? 4 : (D / W) % 3 == 0 ? 3 : (D / W) % 2 == 0 ? 2 : 1;
-  static constexpr int R = W == 16 ? 4 : 2;  // PV: query rows per micro-tile (R·CP accumulators)
+  // PV: vectors per row in one column panel (D = panels·CP·W) and query rows per micro-tile (R·CP
+  // accumulators). AVX-512: 4 × 4 (16 of 32 registers). AVX2: 6 × 2 = 12 of 16 registers, BLIS's 6 × 16
+  // GEMM shape (2 V loads and 6 probability broadcasts per key; a 4-row tile takes the last rows of a group).
+  static constexpr int CP = W == 8 ? ((D / W) % 2 == 0 ? 2 : 1)
+                            : (D / W) % 4 == 0 ? 4
+                            : (D / W) % 3 == 0 ? 3
+                            : (D / W) % 2 == 0 ? 2
+                                               : 1;
+  static constexpr int R = W == 16 ? 4 : 6;
   static constexpr bool kPrefetch = true;    // prefetch the next key block's K/V rows
   static constexpr bool kBf16Dot = false;    // QKᵀ with vdpbf16ps on bf16 Q and K (FlashShapeBf16Dot)
-  static_assert(detail::kMaxQueriesPerTask % G == 0 && BK % NK == 0 && G % R == 0 && D % (CP * W) == 0);
+  static_assert(detail::kMaxQueriesPerTask % G == 0 && BK % NK == 0 && R <= G && D % (CP * W) == 0);
 };
 
 // AVX512-BF16 variant (AttentionArgs::bf16_dot with bf16 K/V): Q is rounded to bf16 once per task and QKᵀ
@@ -406,9 +412,14 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
           for (int c0 = 0; c0 < D; c0 += CP * W)
             pv_tile_bf16<D, G, R, CP>(pp + r, npad / 2, vp, c0, alpha + r, og + r * D);
       } else {
-        for (int r = 0; r < G; r += R)
+        for (int r = 0; r + R <= G; r += R)
           for (int c0 = 0; c0 < D; c0 += CP * W)
             pv_tile<S, D, G, R, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
+        if constexpr (G % R != 0) {  // the last rows of the group
+          constexpr int RT = G % R, r = G - RT;
+          for (int c0 = 0; c0 < D; c0 += CP * W)
+            pv_tile<S, D, G, RT, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
+        }
       }
     }
   }
