@@ -7,15 +7,17 @@
 //   Jacobians ∂r/∂δ_j = J_r^{-1}(r),  ∂r/∂δ_i = −J_r^{-1}(r) Ad(T_j^{-1} T_i)
 //
 // Levenberg–Marquardt with Marquardt scaling (H + λ diag H) and Eigen's SimplicialLDLT on the sparse normal
-// equations; the symbolic analysis is done once per graph structure. Fixed nodes (node 0 by default: the
-// gauge) are left out of the unknowns. The graph keeps its node values, so calling Optimize() again after
-// adding nodes and a loop edge warm-starts from the previous solution (online use).
+// equations (block_lm.h, shared with the SE(3) graphs of pose_graph_se3.h); the symbolic analysis is done
+// once per graph structure. Fixed nodes (node 0 by default: the gauge) are left out of the unknowns. The
+// graph keeps its node values, so calling Optimize() again after adding nodes and a loop edge warm-starts
+// from the previous solution (online use).
 #pragma once
 
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "surecore/block_lm.h"
 #include "surecore/config.h"
 #include "surecore/lie.h"
 #include "surecore/status.h"
@@ -26,24 +28,6 @@ struct PoseGraphEdge {
   int i = 0, j = 0;                             // from node i to node j
   Sim3 i_T_j;                                   // measured T_i^{-1} T_j
   Matrix7d information = Matrix7d::Identity();  // Ω
-};
-
-enum class PgoStatus {
-  kConverged,      // relative cost decrease or step below tolerance (or the cost is already zero)
-  kMaxIterations,  // stopped at max_iterations; the result is the best found
-  kNoFreeNodes,    // nothing to optimise (all nodes fixed or no edges); poses unchanged
-  kBadInput,       // edge index out of range, non-finite measurement or pose; poses unchanged
-  kSolverFailed,   // the factorisation failed and λ grew past lambda_max; best poses kept
-};
-
-struct PgoSummary {
-  PgoStatus status = PgoStatus::kBadInput;
-  int iterations = 0;         // LM iterations run (accepted + rejected)
-  int accepted_steps = 0;     //
-  double initial_cost = 0.0;  // ½ Σ rᵀΩr before
-  double final_cost = 0.0;    // ... and after
-  std::string message;        // why it stopped, in words
-  bool ok() const { return status == PgoStatus::kConverged || status == PgoStatus::kMaxIterations; }
 };
 
 // Residual of one edge with optional analytic Jacobians (7×7 each) with respect to right perturbations of
@@ -79,11 +63,8 @@ class PoseGraph {
   std::vector<Sim3> nodes_;
   std::vector<bool> fixed_;
   std::vector<PoseGraphEdge> edges_;
-  bool structure_changed_ = true;  // re-run the symbolic analysis on the next Optimize()
-  struct Solver;                   // cached sparse structure and factorisation (pose_graph.cpp)
-  std::shared_ptr<Solver> solver_;
+  bool structure_changed_ = true;                 // re-run the symbolic analysis on the next Optimize()
+  std::shared_ptr<BlockSparseSystem<7>> solver_;  // cached sparse structure and factorisation
 };
-
-const char* ToString(PgoStatus status);
 
 }  // namespace sure::core
