@@ -12,6 +12,7 @@
 #include "apps/suremap/pipeline.h"
 #include "apps/suremap/predictions_io.h"
 #include "apps/suremap/progress.h"
+#include "apps/suremap/report_html.h"
 #include "runtime/json.h"
 #include "surecore/loop_closure.h"
 
@@ -99,6 +100,7 @@ int RunCorrect(int argc, char** argv) {
   std::vector<double> stamps(pred.frames.begin(), pred.frames.end());
   Pipeline pipe(po);
   Progress progress("correct", n, quiet);
+  ReportThumbnails thumbs;
   size_t next_window = 0;
   StreamFrame f;
   WindowPrediction w;
@@ -116,6 +118,7 @@ int RunCorrect(int argc, char** argv) {
       f.descriptor.assign(d.data(), d.data() + d.size());
     }
     pipe.Push(f);
+    thumbs.Offer(k, f);
     // Windows whose last frame is this one (or earlier: a window ending at a skipped frame).
     for (; next_window < pred.windows.size() && pred.windows[next_window].frames.back() <= pred.frames[k];
          ++next_window) {
@@ -160,6 +163,8 @@ int RunCorrect(int argc, char** argv) {
   j.integer("gn_edges_run", pipe.gn_edges_run()).integer("loops", pipe.loops_accepted());
   j.str("loop_closure", loop_source).integer("loop_candidates", static_cast<int>(pipe.loops().size()));
   j.raw("loop_list", LoopListJson(pipe, stamps));
+  HtmlReportInput html{"correct", {{"predictions", dir}, {"loop closure", loop_source}}, stamps, {}, {},
+                       &thumbs};
   if (!gt.poses.empty()) {
     const double first = pred.frames.size() > 1 ? stamps[1] : stamps[0];  // frame 0 excluded
     auto ate = [&](Stage s) { return AteSim3(stamps, pipe.Trajectory(s), gt, first); };
@@ -173,6 +178,8 @@ int RunCorrect(int argc, char** argv) {
         .num("ate_scale_sim3", sc.rmse)
         .num("ate_sim3", full.rmse);
     j.integer("ate_pairs", full.pairs);
+    html.gt = MatchGroundTruth(stamps, gt);
+    html.ate = {{"raw", raw.rmse}, {"+ GN only", gn.rmse}, {"+ scale only", sc.rmse}, {"full", full.rmse}};
     j.raw("ate_stages_sim3", Json()
                                  .num("raw", raw.rmse)
                                  .num("gn_only", gn.rmse)
@@ -186,6 +193,7 @@ int RunCorrect(int argc, char** argv) {
       .integer("peak_rss_bytes", PeakRssBytes());
   const std::string body = j.done();
   if (Status st = out.Write("report.json", body + "\n"); !st.ok()) return Fail("correct", st);
+  if (Status st = WriteReportHtml(out, pipe, html); !st.ok()) return Fail("correct", st);
   if (json) {
     std::printf("%s\n", body.c_str());
     return 0;

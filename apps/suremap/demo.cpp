@@ -16,6 +16,7 @@
 #include "apps/suremap/outputs.h"
 #include "apps/suremap/pipeline.h"
 #include "apps/suremap/progress.h"
+#include "apps/suremap/report_html.h"
 #include "surecore/eval/eval_ate.h"
 
 namespace sure::app {
@@ -94,6 +95,7 @@ int RunDemo(int argc, char** argv) {
   };
   std::deque<Pending> pending;
   Progress progress("demo", frames, quiet);
+  ReportThumbnails thumbs;
   StreamFrame f;
   DemoView view;
   double correct_s = 0;
@@ -103,6 +105,7 @@ int RunDemo(int argc, char** argv) {
     stamps.push_back(i);
     const auto c0 = std::chrono::steady_clock::now();
     const core::FrameReport& rep = pipe.Push(f);
+    thumbs.Offer(i, f);
     if (rep.keyframe.window_due) pending.push_back({rep.keyframe.window, i + latency});
     while (!pending.empty() && pending.front().due <= i) {
       pipe.AddWindow(
@@ -164,6 +167,17 @@ int RunDemo(int argc, char** argv) {
                                .integer("peak_rss_bytes", PeakRssBytes())
                                .done();
   if (Status st = out.Write("report.json", body + "\n"); !st.ok()) return Fail("demo", st);
+  HtmlReportInput html{
+      "demo",
+      {{"scene", "procedural room, " + std::to_string(so.width) + "x" + std::to_string(so.height)},
+       {"seed", std::to_string(seed)},
+       {"uncertainty", "simulated"}},
+      stamps,
+      {},
+      {{"raw", ate_raw}, {"+ GN only", ate_gn}, {"+ scale only", ate_scale}, {"full", ate_full}},
+      &thumbs};
+  for (int i = 0; i < frames; ++i) html.gt.emplace_back(i, gt[i]);
+  if (Status st = WriteReportHtml(out, pipe, html); !st.ok()) return Fail("demo", st);
   if (json) {
     std::printf("%s\n", body.c_str());
     return 0;
@@ -179,6 +193,7 @@ int RunDemo(int argc, char** argv) {
   std::printf("    full SURE-Map                      %.4f m  (%.0f %% lower than raw)\n", ate_full,
               ate_raw > 0 ? 100.0 * (1.0 - ate_full / ate_raw) : 0.0);
   std::printf("  correction cost %.2f ms/frame; outputs in %s\n", 1e3 * correct_s / frames, out_dir.c_str());
+  std::printf("  report: %s\n", out.Path("report.html").c_str());
   return 0;
 }
 

@@ -51,13 +51,13 @@ void StbAppend(void* ctx, void* data, int size) {
   static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), static_cast<size_t>(size));
 }
 
+}  // namespace
+
 std::string EncodePngRgb(int w, int h, const std::vector<uint8_t>& rgb) {
   std::string png;
   stbi_write_png_to_func(StbAppend, &png, w, h, 3, rgb.data(), 3 * w);
   return png;
 }
-
-}  // namespace
 
 // The apps' TUM files keep their own encoder: surecore's WriteTumTrajectory adds a "# timestamp ..." header
 // line and prints 17 digits, while these files (and what reads them) have one pose per line, "%.6f" stamps.
@@ -108,8 +108,8 @@ Status WriteDepthPng(const OutputDir& out, int frame, int w, int h, const std::v
   return FromCore(core::WritePng16(out.Path(name), mm.data(), w, h));
 }
 
-Status WriteUncertaintyPng(const OutputDir& out, int frame, int w, int h, const std::vector<float>& su,
-                           const std::vector<float>& sv) {
+std::vector<uint8_t> UncertaintyRgb(int w, int h, const std::vector<float>& su,
+                                    const std::vector<float>& sv) {
   static const float kRamp[5][3] = {{0, 0, 255}, {0, 255, 255}, {0, 255, 0}, {255, 255, 0}, {255, 0, 0}};
   const double lo = std::log(0.5), hi = std::log(20.0);
   std::vector<uint8_t> rgb(static_cast<size_t>(w) * h * 3, 0);
@@ -122,6 +122,12 @@ Status WriteUncertaintyPng(const OutputDir& out, int frame, int w, int h, const 
     for (int c = 0; c < 3; ++c)
       rgb[3 * i + c] = static_cast<uint8_t>((1 - f) * kRamp[k][c] + f * kRamp[k + 1][c]);
   }
+  return rgb;
+}
+
+Status WriteUncertaintyPng(const OutputDir& out, int frame, int w, int h, const std::vector<float>& su,
+                           const std::vector<float>& sv) {
+  const std::vector<uint8_t> rgb = UncertaintyRgb(w, h, su, sv);
   char name[64];
   std::snprintf(name, sizeof name, "uncertainty/%06d.png", frame);
   return out.Write(name, EncodePngRgb(w, h, rgb));

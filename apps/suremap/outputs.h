@@ -45,6 +45,10 @@ Status WritePointCloud(const OutputDir& out, const Pipeline& p);
 Status WriteDepthPng(const OutputDir& out, int frame, int w, int h, const std::vector<float>& depth);
 Status WriteUncertaintyPng(const OutputDir& out, int frame, int w, int h, const std::vector<float>& log_var_u,
                            const std::vector<float>& log_var_v);
+// The colour map of uncertainty/%06d.png as 8-bit RGB (h·w·3), and an 8-bit RGB PNG encoder.
+std::vector<uint8_t> UncertaintyRgb(int w, int h, const std::vector<float>& log_var_u,
+                                    const std::vector<float>& log_var_v);
+std::string EncodePngRgb(int w, int h, const std::vector<uint8_t>& rgb);
 
 // A tiny JSON builder (objects written in insertion order).
 class Json {

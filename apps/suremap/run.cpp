@@ -22,6 +22,7 @@
 #include "apps/suremap/outputs.h"
 #include "apps/suremap/pipeline.h"
 #include "apps/suremap/progress.h"
+#include "apps/suremap/report_html.h"
 #include "kernels/parallel.h"
 #include "runtime/model.h"
 #include "runtime/preprocess.h"
@@ -346,6 +347,7 @@ int RunRun(int argc, char** argv) {
     return Status::Ok();
   };
 
+  ReportThumbnails thumbs;
   auto consume = [&](FrameOutput& fo) -> Status {
     const auto c0 = Clock::now();
     StreamFrame f;
@@ -367,6 +369,7 @@ int RunRun(int argc, char** argv) {
     f.rgb = img.rgb;
     if (loop_closure) f.descriptor = fo.descriptor;
     const core::FrameReport& rep = pipe.Push(f);
+    thumbs.Offer(pipe.frames() - 1, f);
     if (rep.keyframe.window_due) {
       WindowJob sj;
       sj.frames = rep.keyframe.window;
@@ -483,8 +486,14 @@ int RunRun(int argc, char** argv) {
   j.num("backbone_ms_per_frame", b_sum / n).num("correction_ms_per_frame", c_sum / n);
   j.num("correction_overhead", b_sum > 0 ? c_sum / b_sum : 0.0);
   j.integer("session_bytes", session->memory_bytes()).integer("peak_rss_bytes", PeakRssBytes());
+  HtmlReportInput html{"run", {{"model", model_path}, {"uncertainty", sigma_name}}, stamps, {}, {}, &thumbs};
   if (!gt.poses.empty()) {
     auto ate = [&](Stage s) { return AteSim3(stamps, pipe.Trajectory(s), gt, 1.0).rmse; };
+    html.gt = MatchGroundTruth(stamps, gt);
+    html.ate = {{"raw", ate(Stage::raw)},
+                {"+ GN only", ate(Stage::gn)},
+                {"+ scale only", ate(Stage::scale)},
+                {"full", ate(Stage::full)}};
     j.num("ate_raw_sim3", ate(Stage::raw))
         .num("ate_gn_sim3", ate(Stage::gn))
         .num("ate_scale_sim3", ate(Stage::scale));
@@ -494,6 +503,7 @@ int RunRun(int argc, char** argv) {
   const std::string summary = j.done();
   j.raw("per_frame", JsonArray(timing));
   if (Status st = out.Write("report.json", j.done() + "\n"); !st.ok()) return Fail("run", st);
+  if (Status st = WriteReportHtml(out, pipe, html); !st.ok()) return Fail("run", st);
   if (json) {
     std::printf("%s\n", summary.c_str());
     return 0;
