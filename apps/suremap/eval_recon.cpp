@@ -13,7 +13,7 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: suremap eval recon --pred P.ply --gt G.ply [--threshold 0.05] [--voxel 0.0078125] [--no-icp] "
-    "[--json]\n"
+    "[--umeyama] [--json]\n"
     "\n"
     "Accuracy, completeness, Chamfer distance (m) and precision / recall / F1 (%) at --threshold of a "
     "predicted\n"
@@ -21,7 +21,10 @@ constexpr const char* kUsage =
     "prediction registered onto the ground truth by point-to-point ICP (identity start, 0.1 m, 20 "
     "iterations;\n"
     "--no-icp skips it), then nearest-neighbour distances both ways. The clouds must already share a frame\n"
-    "(the per-pixel Sim(3) step of the protocol happens where the depth maps are known).\n"
+    "(--umeyama: the two files are per-pixel correspondences, same length and order, as the official\n"
+    "benchmark's grids of pixels valid in both; the prediction is first mapped by their Sim(3) Umeyama "
+    "fit).\n"
+    "Definitions as Robbyant/lingbot-map benchmark/ (7-Scenes: voxel 4/512 m, ICP 0.1 m, tau 0.05 m).\n"
     "  --json     print one JSON object (acc, comp, chamfer, precision, recall, f1, pred_points, "
     "gt_points)\n";
 
@@ -33,7 +36,7 @@ int run(int argc, char** argv) {
   }
   const std::string pred_path = args.get("pred"), gt_path = args.get("gt");
   const std::string tau_s = args.get("threshold", "0.05"), voxel_s = args.get("voxel", "0.0078125");
-  const bool json = args.flag("json"), no_icp = args.flag("no-icp");
+  const bool json = args.flag("json"), no_icp = args.flag("no-icp"), umeyama = args.flag("umeyama");
   auto usage_error = [](const std::string& msg) {
     std::fprintf(stderr, "suremap eval recon: %s (see --help)\n", msg.c_str());
     return 2;
@@ -55,6 +58,16 @@ int run(int argc, char** argv) {
       std::fprintf(stderr, "suremap eval recon: %s\n", st.message().c_str());
       return 2;
     }
+  double umeyama_scale = 1.0;
+  if (umeyama) {
+    sure::core::UmeyamaResult u;
+    if (auto st = sure::core::AlignPixelCorrespondences(pred.points, gt.points, &u); !st.ok()) {
+      std::fprintf(stderr, "suremap eval recon: --umeyama: %s\n", st.message().c_str());
+      return 2;
+    }
+    for (auto& p : pred.points) p = u.scale * (u.R * p) + u.t;
+    umeyama_scale = u.scale;
+  }
   sure::core::ReconMetrics m;
   if (auto st = sure::core::EvaluateReconstruction(pred.points, gt.points, cfg, &m); !st.ok()) {
     std::fprintf(stderr, "suremap eval recon: %s\n", st.message().c_str());
@@ -64,9 +77,9 @@ int run(int argc, char** argv) {
     std::printf(
         "{\"acc\": %.9g, \"comp\": %.9g, \"chamfer\": %.9g, \"precision\": %.9g, \"recall\": %.9g, "
         "\"f1\": %.9g, \"threshold\": %.9g, \"pred_points\": %d, \"gt_points\": %d, \"icp_iterations\": "
-        "%d}\n",
+        "%d, \"umeyama_scale\": %.9g}\n",
         m.acc, m.comp, m.chamfer, m.precision, m.recall, m.f1, cfg.threshold, m.pred_points, m.gt_points,
-        m.icp_iterations);
+        m.icp_iterations, umeyama_scale);
   else
     std::printf(
         "reconstruction vs GT (tau %.4g m; %d / %d points after down-sampling)\n  acc        %.6f m\n"
