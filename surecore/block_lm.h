@@ -157,13 +157,14 @@ class BlockSparseSystem {
   void FinishAssembly() {
     for (int v = 0; v < num_vars_; ++v) h_diag_.template segment<D>(D * v) = H_[col_start_[v]].diagonal();
   }
-  // Factorises H + λ diag H (diagonal entries floored at 1e-9 before scaling) as L Lᵀ with D×D blocks
+  // Factorises H + λ |diag H| (entries floored at 1e-9; |·| so that a large λ also repairs an indefinite
+  // Newton Hessian) as L Lᵀ with D×D blocks
   // (right-looking); false unless positive definite.
   bool Factorize(double lambda) {
     L_ = H_;
     for (int v = 0; v < num_vars_; ++v)
       for (int c = 0; c < D; ++c)
-        L_[col_start_[v]](c, c) = h_diag_[D * v + c] + lambda * std::max(h_diag_[D * v + c], 1e-9);
+        L_[col_start_[v]](c, c) = h_diag_[D * v + c] + lambda * std::max(std::abs(h_diag_[D * v + c]), 1e-9);
     for (int j = 0; j < num_vars_; ++j) {
       const int p0 = col_start_[j], p1 = col_start_[j + 1];
       Eigen::LLT<Block> llt(L_[p0]);

@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 
 #include "surecore/chordal_init.h"
@@ -95,12 +96,20 @@ std::vector<EdgeWeights> chordal_weights(const Se3Graph& g) {
   return w;
 }
 
+// Gauss–Newton while it makes progress, then Newton (the curvature S added) once a step lowers F by less than
+// 0.1 %: far from the optimum the exact Hessian can be indefinite (from the file's odometry vertices), near
+// it Newton converges quadratically where Gauss–Newton crawls.
 struct ChordalProblem {
   using State = Eigen::Isometry3d;
   const std::vector<Se3Edge>& edges;
   const std::vector<EdgeWeights>& w;
+  double last_cost = std::numeric_limits<double>::infinity();
+  bool newton = false;
 
-  double Linearize(const std::vector<State>& nodes, BlockSparseSystem<6>& sys) const {
+  double Linearize(const std::vector<State>& nodes, BlockSparseSystem<6>& sys) {
+    const double cost_now = Cost(nodes);
+    if (std::isfinite(last_cost) && last_cost - cost_now < 1e-3 * last_cost) newton = true;
+    last_cost = cost_now;
     sys.SetZero();
     double cost = 0;
     ChordalJacobian Ji, Jj;
@@ -112,8 +121,10 @@ struct ChordalProblem {
       Matrix6d Hii = Ji.transpose() * Ji, Hjj = Jj.transpose() * Jj;
       Eigen::Matrix3d Si, Sj;
       ChordalEdgeCurvature(nodes[ed.i], nodes[ed.j], ed.i_T_j, w[e].tau, w[e].kappa, r, &Si, &Sj);
-      Hii.bottomRightCorner<3, 3>() += Si;
-      Hjj.bottomRightCorner<3, 3>() += Sj;
+      if (newton) {
+        Hii.bottomRightCorner<3, 3>() += Si;
+        Hjj.bottomRightCorner<3, 3>() += Sj;
+      }
       sys.AddPair(e, Hii, Ji.transpose() * Jj, Hjj, Ji.transpose() * r, Jj.transpose() * r);
     }
     return cost;
@@ -211,7 +222,8 @@ Status ValidateSe3Graph(const Se3Graph& g, Se3Objective objective, int* bad_edge
 double ObjectiveValue(const Se3Graph& g, Se3Objective objective) {
   if (objective == Se3Objective::kChordal) {
     const std::vector<EdgeWeights> w = chordal_weights(g);
-    return ChordalProblem{g.edges, w}.Cost(g.nodes);
+    ChordalProblem problem{g.edges, w};
+    return problem.Cost(g.nodes);
   }
   return G2oProblem{g.edges}.Cost(g.nodes);
 }
