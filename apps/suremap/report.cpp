@@ -95,6 +95,7 @@ void PrintReport(const RunReport& r) {
   }
   std::printf("  source %.1f ms/frame, correction %.2f ms/frame (%.1f %% overhead); outputs in %s\n", src / n,
               cor / n, src > 0 ? 100.0 * cor / src : 0.0, r.out_dir.c_str());
+  std::printf("  report: %s/report.html\n", r.out_dir.c_str());
 }
 
 }  // namespace sure::app

@@ -113,6 +113,7 @@ Status OnlineRunner::Frame(SourceFrame& sf) {
   stamps_.push_back(sf.index);
   const auto c0 = Clock::now();
   const core::FrameReport& rep = pipe_.Push(sf.frame);
+  thumbs_.Offer(k, sf.frame);
   Request(rep, k);
   SURE_RETURN_IF_ERROR(ApplyWindows(k, false));
   Release(rep, k);
@@ -277,7 +278,8 @@ Status OnlineRunner::Finish(double seconds, bool* bad_input) {
   const core::Trajectory* own_gt = source_->ground_truth();
   if (own_gt) SURE_RETURN_IF_ERROR(WriteTum(*out_, "trajectory_gt.tum", stamps_, own_gt->poses));
   RunReport& r = report_;
-  if (const core::Trajectory* gt = opt_.gt ? opt_.gt : own_gt; gt && !gt->poses.empty() && !stamps_.empty()) {
+  const core::Trajectory* gt = opt_.gt ? opt_.gt : own_gt;
+  if (gt && !gt->poses.empty() && !stamps_.empty()) {
     const double first = stamps_.size() > 1 ? stamps_[1] : stamps_[0];  // frame 0 excluded
     r.ate_raw = AteSim3(stamps_, pipe_.Trajectory(Stage::raw), *gt, first);
     r.ate_gn = AteSim3(stamps_, pipe_.Trajectory(Stage::gn), *gt, first);
@@ -311,7 +313,27 @@ Status OnlineRunner::Finish(double seconds, bool* bad_input) {
   r.source_ms = source_ms_;
   r.correction_ms = correction_ms_;
   r.peak_rss_bytes = PeakRssBytes();
-  return out_->Write("report.json", ReportJson(r, true) + "\n");
+  SURE_RETURN_IF_ERROR(out_->Write("report.json", ReportJson(r, true) + "\n"));
+  return WriteHtml(gt);
+}
+
+// OUT/report.html from the finished report (apps/suremap/report_html.h).
+Status OnlineRunner::WriteHtml(const core::Trajectory* gt) {
+  const RunReport& r = report_;
+  HtmlReportInput html{
+      r.command,
+      {{"input", r.input}, {"uncertainty", r.uncertainty_source}, {"loop closure", r.loop_closure}},
+      stamps_,
+      {},
+      {},
+      &thumbs_};
+  if (gt && !gt->poses.empty()) html.gt = MatchGroundTruth(stamps_, *gt);
+  if (r.has_ate)
+    html.ate = {{"raw", r.ate_raw.rmse},
+                {"+ GN only", r.ate_gn.rmse},
+                {"+ scale only", r.ate_scale.rmse},
+                {"full", r.ate_full.rmse}};
+  return WriteReportHtml(*out_, pipe_, html);
 }
 
 }  // namespace sure::app

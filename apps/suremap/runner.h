@@ -28,6 +28,7 @@
 #include "apps/suremap/pipeline.h"
 #include "apps/suremap/progress.h"
 #include "apps/suremap/report.h"
+#include "apps/suremap/report_html.h"
 
 namespace sure::app {
 
@@ -81,6 +82,7 @@ class OnlineRunner {
   void Release(const core::FrameReport& rep, int index);
   Status WriteFrame(const SourceFrame& sf, int k);
   Status Finish(double seconds, bool* bad_input);
+  Status WriteHtml(const core::Trajectory* gt);
 
   RunnerOptions opt_;
   FrameSource* source_;
@@ -94,6 +96,7 @@ class OnlineRunner {
   int windows_run_ = 0;
   bool input_fault_ = false;  // the last failed status came from the source's input
   RunReport report_;
+  ReportThumbnails thumbs_;  // a few frames' depth and σ for report.html
 };
 
 }  // namespace sure::app
