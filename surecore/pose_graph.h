@@ -45,6 +45,7 @@ class PoseGraph {
   const Sim3& node(int id) const { return nodes_[id]; }
   const std::vector<Sim3>& nodes() const { return nodes_; }
   int num_nodes() const { return static_cast<int>(nodes_.size()); }
+  void SetNode(int id, const Sim3& world_T_node) { nodes_[id] = world_T_node; }  // e.g. a chordal start
   void SetFixed(int id, bool fixed);
   bool fixed(int id) const { return fixed_[id]; }
 
