@@ -167,9 +167,10 @@ void bench_conv(Bench& b) {
 // the model's sizes, every runnable SIMD variant, in GB/s of data read and written.
 template <class Fn, class Call>
 void bench_bandwidth(Bench& b, const char* op, std::span<const FnVariant<Fn>> table, const std::string& shape,
-                     double bytes, const Call& call) {
+                     double bytes, bool threaded, const Call& call) {
   for (const FnVariant<Fn>* v : simd_variants(table))
     for (int t : b.threads) {
+      if (!threaded && t != b.threads.front()) continue;  // a single-threaded operator: one row
       ScopedVariant force(v->info.name);
       Timing tm = TimeIt([&] { call(t); }, b.reps, b.min_s / 4);
       Row r{op, v->info.name, shape, t, 0, -1, tm};
@@ -182,17 +183,18 @@ void bench_memory_bound(Bench& b) {
   const int tokens = 783, dim = 1024, hidden = 4096;
   auto x = RandomNormal(size_t(tokens) * hidden, 9, 1.f), y = x;
   auto g = RandomNormal(dim, 10, 1.f), be = RandomNormal(dim, 11, 1.f);
-  bench_bandwidth(b, "layernorm", layernorm_variants(), "783x1024", 8.0 * tokens * dim, [&](int t) {
+  bench_bandwidth(b, "layernorm", layernorm_variants(), "783x1024", 8.0 * tokens * dim, true, [&](int t) {
     layernorm(tokens, dim, x.data(), dim, g.data(), be.data(), 1e-6f, y.data(), dim, t);
   });
-  bench_bandwidth(b, "gelu", activation_variants(), "783x4096", 8.0 * tokens * hidden,
+  bench_bandwidth(b, "gelu", activation_variants(), "783x4096", 8.0 * tokens * hidden, false,
                   [&](int) { activate(Act::gelu, y.data(), int64_t(tokens) * hidden); });
   auto cs = RandomNormal(size_t(tokens) * 32, 12, 1.f), sn = RandomNormal(size_t(tokens) * 32, 13, 1.f);
-  bench_bandwidth(b, "rope_2d", rope_rotate_half_2d_variants(), "783x16x64", 8.0 * tokens * dim,
+  bench_bandwidth(b, "rope_2d", rope_rotate_half_2d_variants(), "783x16x64", 8.0 * tokens * dim, false,
                   [&](int) { rope_rotate_half_2d(y.data(), tokens, 16, 64, dim, cs.data(), sn.data()); });
   const int h = 37, w = 53, c = 256, oh = 148, ow = 212;  // a DPT fusion upsampling (x4)
   std::vector<float> up(size_t(oh) * ow * c);
   bench_bandwidth(b, "bilinear", bilinear_row_variants(), "37x53->148x212x256", 4.0 * (h * w + oh * ow) * c,
+                  true,
                   [&](int t) { resize_bilinear_align_corners(x.data(), h, w, c, up.data(), oh, ow, t); });
 }
 
