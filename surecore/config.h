@@ -127,7 +127,10 @@ struct LoopConfig {
                               // Corrector::AddLoopMeasurement (e.g. from a backbone window)
   int depth_subsample = 4;    // stored keyframe depth for verification: every 4th pixel in both axes (1/16 of
                               // the memory) ...
-  int min_stored_width = 160;     // ... but never below this width: step = clamp(w / 160, 1, depth_subsample)
+  int min_stored_width = 160;  // ... but never below this width: step = clamp(w / 160, 1, depth_subsample)
+  // Budget of the retrievable keyframes (stored depth + descriptor) [bytes]; past it the keyframe closest
+  // in raw position to its predecessor among the stored ones is forgotten (spatial thinning). <= 0: none.
+  long long memory_bytes = 256LL << 20;
   bool icp_identity_init = true;  // ICP also from the identity (a revisit is a nearby view) besides the
                                   // current corrected relative pose; when both converge they must agree ...
   double icp_agree_translation = 0.05;  // ... within this [depth units] ...

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "surecore/lie.h"
 
@@ -174,7 +175,11 @@ void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
   std::vector<Job> jobs;
   {
     std::lock_guard<std::mutex> lock(state_mutex_);
-    if (cur.data) loop_depths_[frame] = cur;
+    if (cur.data) {
+      loop_depths_[frame] = cur;
+      loop_depth_bytes_ += static_cast<long long>(cur.data->size()) * 4;
+      ThinLoopMemoryLocked();
+    }
     if (!lc.verify_by_icp) {
       for (const LoopCandidate& c : cands) {
         LoopRecord r;
@@ -275,6 +280,37 @@ LoopRecord Corrector::DecideLocked(const LoopMeasurement& m, double similarity, 
     }
   loops_.push_back(r);
   return r;
+}
+
+// Spatial thinning under the loop-memory budget: the stored keyframe nearest (raw camera centres) to its
+// stored predecessor is forgotten (depth and descriptor), until the budget holds; the newest is kept.
+void Corrector::ThinLoopMemoryLocked() {
+  const long long budget = cfg_.loop.memory_bytes;
+  while (budget > 0 && loop_depths_.size() > 2 && loop_depth_bytes_ + retriever_.bytes() > budget) {
+    auto victim = loop_depths_.end();
+    double best = std::numeric_limits<double>::infinity();
+    auto prev = loop_depths_.begin();
+    for (auto it = std::next(prev); std::next(it) != loop_depths_.end(); prev = it++) {
+      const double d = (edges_[it->first].raw_world_T_cam.translation() -
+                        edges_[prev->first].raw_world_T_cam.translation())
+                           .norm();
+      if (d < best || victim == loop_depths_.end()) best = d, victim = it;
+    }
+    loop_depth_bytes_ -= static_cast<long long>(victim->second.data->size()) * 4;
+    retriever_.Remove(victim->first);
+    loop_depths_.erase(victim);
+    ++loop_forgotten_;
+  }
+}
+
+int Corrector::loop_keyframes_kept() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return static_cast<int>(loop_depths_.size());
+}
+
+int Corrector::loop_keyframes_forgotten() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return loop_forgotten_;
 }
 
 int Corrector::LoopDepthStep(int width) const {

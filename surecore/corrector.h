@@ -138,6 +138,9 @@ class Corrector {
   int loops_accepted() const;
   PgoSummary last_pgo() const;  // of the cached pose-graph optimisation (status kNoFreeNodes before any)
   const Config& config() const { return cfg_; }
+  // Loop memory (cfg.loop.memory_bytes): retrievable keyframes kept, and forgotten by the budget.
+  int loop_keyframes_kept() const;
+  int loop_keyframes_forgotten() const;
 
  private:
   struct StoredDepth {
@@ -162,6 +165,7 @@ class Corrector {
   KeyframeDecision SelectKeyframe(const FrameInput& in, const Edge& e, int frame);
   void Store(const Edge& e, const StoredDepth& cur, const FrameReport& rep);
   void LoopStage(int frame, const FrameInput& in, FrameReport* rep);
+  void ThinLoopMemoryLocked();
 
   Config cfg_;
   // Streaming-thread state (only AddFrame touches it).
@@ -178,6 +182,8 @@ class Corrector {
   // Loop closure.
   LoopRetriever retriever_{RetrievalConfig{}};  // streaming thread only
   std::map<int, StoredDepth> loop_depths_;      // down-sampled depths of the retrievable keyframes
+  long long loop_depth_bytes_ = 0;              // their storage
+  int loop_forgotten_ = 0;
   std::vector<LoopRecord> loops_;
   std::vector<PoseGraphEdge> loop_edges_;
   long chain_version_ = 0;  // bumped by accepted loops and accepted windows

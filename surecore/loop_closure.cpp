@@ -60,6 +60,19 @@ void LoopRetriever::Add(int frame, const Eigen::VectorXf& descriptor) {
   descriptors_.push_back(std::move(d));
 }
 
+void LoopRetriever::Remove(int frame) {
+  const auto it = std::lower_bound(frames_.begin(), frames_.end(), frame);
+  if (it == frames_.end() || *it != frame) return;
+  descriptors_.erase(descriptors_.begin() + (it - frames_.begin()));
+  frames_.erase(it);
+}
+
+long long LoopRetriever::bytes() const {
+  long long b = 0;
+  for (const Eigen::VectorXf& d : descriptors_) b += static_cast<long long>(d.size()) * 4;
+  return b;
+}
+
 std::vector<LoopCandidate> RetrieveLoops(const std::vector<Eigen::VectorXf>& descriptors,
                                          const RetrievalConfig& cfg) {
   LoopRetriever r(cfg);

@@ -40,7 +40,9 @@ class LoopRetriever {
   // Adds the descriptor of `frame` (frames in increasing order; an empty or non-finite descriptor is
   // skipped).
   void Add(int frame, const Eigen::VectorXf& descriptor);
+  void Remove(int frame);  // forgets the descriptor of `frame` (if any)
   size_t size() const { return frames_.size(); }
+  long long bytes() const;  // descriptor storage
 
  private:
   RetrievalConfig cfg_;

@@ -54,7 +54,7 @@ class FrameSource {
  public:
   virtual ~FrameSource() = default;
 
-  virtual int frames() const = 0;    // frames the source will deliver
+  virtual int frames() const = 0;    // frames the source will deliver; <= 0 when unknown (a live stream)
   virtual int consumed() const = 0;  // inputs read so far (progress)
   virtual int width() const = 0;
   virtual int height() const = 0;
@@ -70,6 +70,12 @@ class FrameSource {
   // Reads the next input and appends the frames it yields (a backbone emits its first scale frames at
   // once); *done once the input is exhausted and every frame has been delivered.
   virtual Status Next(std::vector<SourceFrame>* out, bool* done) = 0;
+
+  // After Next reported *done: the input ended early with this error (a malformed stream); the frames
+  // before it were delivered and their outputs are kept.
+  virtual Status end_status() const { return Status::Ok(); }
+  // A stop was asked for (SIGINT / SIGTERM): the next Next delivers the frames still held and reports done.
+  virtual void RequestStop() {}
 
   // Windows.
   virtual WindowMode window_mode() const { return WindowMode::none; }

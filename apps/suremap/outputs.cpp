@@ -3,11 +3,15 @@
 #include <stb_image_write.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 
+#include "apps/signals.h"
 #include "apps/suremap/cli_util.h"
 #include "runtime/format/json.h"
 #include "surecore/camera.h"
@@ -85,16 +89,35 @@ Status WriteTrajectories(const OutputDir& out, const Pipeline& p, const std::vec
   return WriteTum(out, "trajectory.tum", stamps, full);
 }
 
+// Streamed from the pipeline's spill file into points.ply.tmp, then renamed: the map is never held whole.
 Status WritePointCloud(const OutputDir& out, const Pipeline& p) {
-  std::vector<Eigen::Vector3f> pts;
-  std::vector<std::array<uint8_t, 3>> rgb;
-  p.Map(&pts, &rgb);
-  core::PointCloud cloud;
-  cloud.points.reserve(pts.size());
-  for (const Eigen::Vector3f& q : pts) cloud.points.push_back(q.cast<double>());  // written back as float
-  cloud.colors = rgb;
-  cloud.colors.resize(pts.size(), {200, 200, 200});  // uncoloured points grey
-  return FromCore(core::WritePly(out.Path("points.ply"), cloud));
+  const std::string path = out.Path("points.ply"), tmp = path + ".tmp";
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(tmp.c_str(), "wb"), &std::fclose);
+  if (!f) return Status::Error("cannot write " + tmp + ": " + std::strerror(errno));
+  cli::register_temp(tmp);
+  const std::string header = strformat(
+      "ply\nformat binary_little_endian 1.0\nelement vertex %lld\nproperty float x\nproperty float y\n"
+      "property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n",
+      static_cast<long long>(p.map_points()));
+  bool ok = std::fwrite(header.data(), 1, header.size(), f.get()) == header.size();
+  std::string error;
+  char rec[15];
+  ok = p.ForEachMapPoint(
+           [&](const Eigen::Vector3f& q, const std::array<uint8_t, 3>& c) {
+             std::memcpy(rec, q.data(), 12);
+             std::memcpy(rec + 12, c.data(), 3);
+             ok = ok && std::fwrite(rec, 1, sizeof rec, f.get()) == sizeof rec;
+           },
+           &error) &&
+       ok;
+  ok = std::fclose(f.release()) == 0 && ok;
+  if (ok && std::rename(tmp.c_str(), path.c_str()) == 0) {
+    cli::unregister_temp(tmp);
+    return Status::Ok();
+  }
+  std::remove(tmp.c_str());
+  cli::unregister_temp(tmp);
+  return Status::Error("cannot write " + path + (error.empty() ? "" : ": " + error));
 }
 
 Status WriteDepthPng(const OutputDir& out, int frame, int w, int h, const std::vector<float>& depth) {
@@ -203,6 +226,8 @@ std::string PipelineJson(const Pipeline& p) {
       .integer("gn_edges_accepted", p.gn_edges_accepted())
       .integer("scale_anchors", p.scale_anchors())
       .integer("map_points", p.map_points())
+      .integer("loop_keyframes_kept", p.corrector().loop_keyframes_kept())
+      .integer("loop_keyframes_forgotten", p.corrector().loop_keyframes_forgotten())
       .raw("windows", JsonArray(windows))
       .done();
 }

@@ -1,6 +1,10 @@
 #include "apps/suremap/pipeline.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cstring>
 
 #include "apps/suremap/outputs.h"
 
@@ -34,17 +38,50 @@ const core::FrameReport& Pipeline::Push(const StreamFrame& f) {
         Eigen::Map<const Eigen::VectorXf>(f.descriptor.data(), static_cast<long>(f.descriptor.size()));
   reports_.push_back(corrector_.AddFrame(in));
 
-  FramePoints fp;
-  if (opt_.build_map && !f.depth.empty()) {
-    std::vector<int> pixels;
-    core::FilterPoints(in.depth, in.sigma, f.K, opt_.cfg.filter, &filter_ws_, &fp.cam, &pixels);
-    if (f.rgb.size() == 3 * f.depth.size()) {
-      fp.rgb.reserve(pixels.size());
-      for (int p : pixels) fp.rgb.push_back({f.rgb[3 * p], f.rgb[3 * p + 1], f.rgb[3 * p + 2]});
+  std::vector<Eigen::Vector3f> cam;
+  std::vector<int> pixels;
+  if (opt_.build_map && !f.depth.empty())
+    core::FilterPoints(in.depth, in.sigma, f.K, opt_.cfg.filter, &filter_ws_, &cam, &pixels);
+  Spill(cam, pixels, f);
+  return reports_.back();
+}
+
+namespace {
+constexpr size_t kPointBytes = 3 * sizeof(float) + 3;  // one spilled point: x y z, r g b
+
+std::FILE* OpenSpill(const std::string& dir) {
+#ifdef O_TMPFILE
+  if (!dir.empty()) {
+    const int fd = open(dir.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
+    if (fd >= 0) {
+      if (std::FILE* f = fdopen(fd, "w+b")) return f;
+      close(fd);
     }
   }
-  points_.push_back(std::move(fp));
-  return reports_.back();
+#endif
+  return std::tmpfile();
+}
+}  // namespace
+
+// Appends one frame's points to the spill file (opened at the first frame with points).
+void Pipeline::Spill(const std::vector<Eigen::Vector3f>& cam, const std::vector<int>& pixels,
+                     const StreamFrame& f) {
+  frame_points_.push_back(0);
+  if (cam.empty() || spill_failed_) return;
+  if (!spill_) spill_.reset(OpenSpill(opt_.spill_dir));
+  const bool colour = f.rgb.size() == 3 * f.depth.size() && pixels.size() == cam.size();
+  spill_buf_.resize(cam.size() * kPointBytes);
+  uint8_t* b = spill_buf_.data();
+  for (size_t k = 0; k < cam.size(); ++k, b += kPointBytes) {
+    std::memcpy(b, cam[k].data(), 3 * sizeof(float));
+    for (int c = 0; c < 3; ++c) b[12 + c] = colour ? f.rgb[3 * static_cast<size_t>(pixels[k]) + c] : 200;
+  }
+  if (!spill_ || std::fwrite(spill_buf_.data(), 1, spill_buf_.size(), spill_.get()) != spill_buf_.size()) {
+    spill_failed_ = true;  // reported by ForEachMapPoint
+    return;
+  }
+  frame_points_.back() = static_cast<int>(cam.size());
+  map_points_ += static_cast<int64_t>(cam.size());
 }
 
 void Pipeline::AddWindow(const WindowPrediction& w, int arrived_at) {
@@ -114,24 +151,28 @@ std::string LoopListJson(const Pipeline& p, const std::vector<double>& stamps) {
   return JsonArray(items);
 }
 
-int Pipeline::map_points() const {
-  size_t n = 0;
-  for (const auto& p : points_) n += p.cam.size();
-  return static_cast<int>(n);
-}
-
-void Pipeline::Map(std::vector<Eigen::Vector3f>* points, std::vector<std::array<uint8_t, 3>>* colours) const {
+bool Pipeline::ForEachMapPoint(const MapVisitor& visit, std::string* error) const {
+  if (spill_failed_) return (*error = "cannot write the map's spill file (disk full?)"), false;
+  if (!spill_) return true;
+  if (std::fflush(spill_.get()) != 0 || std::fseek(spill_.get(), 0, SEEK_SET) != 0)
+    return (*error = "cannot read the map's spill file back"), false;
   const std::vector<Eigen::Isometry3d> poses = Trajectory(Stage::full);
-  points->clear();
-  colours->clear();
-  for (size_t i = 0; i < points_.size() && i < poses.size(); ++i) {
+  std::vector<uint8_t> buf;
+  for (size_t i = 0; i < frame_points_.size() && i < poses.size(); ++i) {
+    const size_t n = static_cast<size_t>(frame_points_[i]);
+    buf.resize(n * kPointBytes);
+    if (n > 0 && std::fread(buf.data(), 1, buf.size(), spill_.get()) != buf.size())
+      return (*error = "the map's spill file is short"), false;
     const Eigen::Isometry3f T = poses[i].cast<float>();
-    const FramePoints& fp = points_[i];
-    for (size_t k = 0; k < fp.cam.size(); ++k) {
-      points->push_back(T * fp.cam[k]);
-      colours->push_back(k < fp.rgb.size() ? fp.rgb[k] : std::array<uint8_t, 3>{200, 200, 200});
+    for (size_t k = 0; k < n; ++k) {
+      Eigen::Vector3f q;
+      std::memcpy(q.data(), buf.data() + k * kPointBytes, 3 * sizeof(float));
+      const uint8_t* c = buf.data() + k * kPointBytes + 12;
+      visit(T * q, {c[0], c[1], c[2]});
     }
   }
+  std::fseek(spill_.get(), 0, SEEK_END);  // further frames append
+  return true;
 }
 
 }  // namespace sure::app

@@ -16,6 +16,9 @@
 #include <Eigen/Geometry>
 #include <array>
 #include <cstdint>
+#include <cstdio>
+#include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -55,6 +58,9 @@ struct WindowRecord {
 struct PipelineOptions {
   core::Config cfg;
   bool build_map = true;
+  // Where the map's per-frame camera-frame points wait for the final poses: an unnamed file (O_TMPFILE) in
+  // this folder (the output folder), else in the system's temporary folder. Never held in memory.
+  std::string spill_dir;
 };
 
 enum class Stage { raw, gn, scale, full };
@@ -88,20 +94,24 @@ class Pipeline {
   }
   const core::Corrector& corrector() const { return corrector_; }
 
-  // Map points of the full trajectory (world frame), colours when frames carried rgb.
-  void Map(std::vector<Eigen::Vector3f>* points, std::vector<std::array<uint8_t, 3>>* colours) const;
-  int map_points() const;
+  // Every map point of the full trajectory (world frame) in frame order, its colour (grey when the frame
+  // carried no rgb). Reads the spill file; false (and *error) when it cannot be read back.
+  using MapVisitor = std::function<void(const Eigen::Vector3f&, const std::array<uint8_t, 3>&)>;
+  bool ForEachMapPoint(const MapVisitor& visit, std::string* error) const;
+  int64_t map_points() const { return map_points_; }
 
  private:
-  struct FramePoints {
-    std::vector<Eigen::Vector3f> cam;  // camera-frame points kept by Eq. (4)
-    std::vector<std::array<uint8_t, 3>> rgb;
-  };
+  void Spill(const std::vector<Eigen::Vector3f>& cam, const std::vector<int>& pixels, const StreamFrame& f);
   PipelineOptions opt_;
   core::Corrector corrector_;
   std::vector<core::FrameReport> reports_;
   std::vector<WindowRecord> windows_;
-  std::vector<FramePoints> points_;
+  // The map: per frame, the camera-frame points kept by Eq. (4) and their colours, in a spill file.
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> spill_{nullptr, &std::fclose};
+  std::vector<int> frame_points_;  // points of each frame in the spill file
+  int64_t map_points_ = 0;
+  bool spill_failed_ = false;
+  std::vector<uint8_t> spill_buf_;
   core::FilterWorkspace filter_ws_;
 };
 

@@ -441,20 +441,21 @@ std::string BuildReportHtml(const Pipeline& p, const HtmlReportInput& in) {
   h += "</div>\n";
 
   h += "<h2>Point cloud</h2>\n";
-  std::vector<Eigen::Vector3f> pts;
-  std::vector<std::array<uint8_t, 3>> rgb;
-  p.Map(&pts, &rgb);
-  const size_t step = std::max<size_t>(1, (pts.size() + in.max_points - 1) / std::max(1, in.max_points));
+  const int64_t total = p.map_points();
+  const int64_t step = std::max<int64_t>(1, (total + in.max_points - 1) / std::max(1, in.max_points));
   std::vector<float> pos;
   std::vector<uint8_t> col;
-  for (size_t k = 0; k < pts.size(); k += step) {
-    if (!pts[k].allFinite()) continue;
-    for (int c = 0; c < 3; ++c) pos.push_back(pts[k][c]);
-    const std::array<uint8_t, 3> cc = k < rgb.size() ? rgb[k] : std::array<uint8_t, 3>{200, 200, 200};
-    col.insert(col.end(), cc.begin(), cc.end());
-  }
+  int64_t k = 0;
+  std::string error;
+  (void)p.ForEachMapPoint(  // a spill read error leaves the preview empty (points.ply reports it)
+      [&](const Eigen::Vector3f& q, const std::array<uint8_t, 3>& cc) {
+        if (k++ % step != 0 || !q.allFinite()) return;
+        for (int c = 0; c < 3; ++c) pos.push_back(q[c]);
+        col.insert(col.end(), cc.begin(), cc.end());
+      },
+      &error);
   h += "<canvas id=\"cloud\" width=\"720\" height=\"480\"></canvas><p class=\"note\" id=\"cloud-note\">" +
-       std::string(pts.empty() ? "No map points (--no-map?)." : "Loading the point cloud ...") + "</p>\n";
+       std::string(total == 0 ? "No map points (--no-map?)." : "Loading the point cloud ...") + "</p>\n";
   h += "<div id=\"cloud-data\" hidden data-pos=\"" + Base64(pos.data(), pos.size() * sizeof(float)) +
        "\" data-col=\"" + Base64(col.data(), col.size()) + "\"></div>\n";
   h += kScript;

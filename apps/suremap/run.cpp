@@ -16,18 +16,29 @@ namespace sure::app {
 namespace {
 
 constexpr const char* kHelp =
-    "usage: suremap run --model M.surew --images DIR|LIST --out OUT [options]\n"
+    "usage: suremap run --model M.surew --images DIR|LIST|FILE.y4m|- --out OUT [options]\n"
     "  The online SURE-Map loop: LingBot-Map streaming, uncertainty-weighted GN per edge, keyframe-window\n"
     "  full-attention inference on a worker thread feeding the scale recalibration, dense-point filtering.\n"
     "  Images: a folder of .jpg/.jpeg/.png frames (sorted by name) or a text file listing one path per line\n"
-    "  (relative to the list's folder); the official crop-mode preprocessing.\n"
+    "  (relative to the list's folder), a YUV4MPEG2 file (FILE.y4m) or a y4m stream on stdin (-, e.g. from\n"
+    "  ffmpeg -f yuv4mpegpipe; 8-bit 4:2:0, 4:2:2, 4:4:4, mono); the official crop-mode preprocessing.\n"
+    "  --realtime              y4m: drop the oldest waiting frame when the model falls behind (counted in\n"
+    "                          report.json source.dropped_frames) instead of making the input wait\n"
     "  --width W               model input width (default 518)\n"
     "  --scale-frames n        scale frames (the KV cache's first frames, kept; run jointly in phase 1;\n"
     "                          default 8)\n"
     "  --kv-window k           KV window: cached frames kept besides the scale frames (default 64; old\n"
     "                          spelling --window still accepted)\n"
-    "  --kv-keyframe-interval N  every N-th streamed frame enters the KV cache (default 1; old spelling\n"
-    "                          --keyframe-interval still accepted)\n"
+    "  --kv-keyframe-interval auto|N  which streamed frames enter the KV cache (old spelling\n"
+    "                          --keyframe-interval still accepted): N = every N-th; auto (default) = every\n"
+    "                          ceil(L/320)-th of an input of known length L > 320 (else every frame), and "
+    "for\n"
+    "                          a live stream an adaptive rule (flow to the last kept frame, at most 30 "
+    "apart)\n"
+    "  --kv-max-frames M       kept frames per session (default 1024, the 3D-RoPE table); past it the\n"
+    "                          stream continues in a new session re-anchored on the last n kept frames and\n"
+    "                          aligned by Sim(3) over them (LingBot-Map's windowed mode; report.json\n"
+    "                          source.restarts)\n"
     "  --precision fp32|bf16   aggregator precision (default fp32)\n"
     "  --threads T             worker threads (default: all)\n"
     "  --uncertainty auto|head|consistency|none   sigma source (auto: the head if the model has one, else\n"
@@ -48,6 +59,8 @@ constexpr const char* kHelp =
     "depths\n"
     "  --loop-min-similarity S  retrieval threshold (cosine, default 0.85)\n"
     "  --loop-min-gap N        a loop joins frames more than N frames apart (default 30)\n"
+    "  --loop-memory MiB       budget of the keyframes kept for loop retrieval (stored depth + descriptor;\n"
+    "                          default 256); past it the keyframe nearest its predecessor is forgotten\n"
     "  --allow-resize          resize frames whose size differs from the first one instead of failing\n"
     "  --gt FILE               TUM ground truth with stamps = frame positions: ATE per stage in report.json\n"
     "  --overwrite             write into a non-empty OUT\n"
@@ -61,7 +74,7 @@ struct RunArgs {
   std::string model_path, images, out_dir, gt_path, unc, loop_verify;
   bool overwrite = false, json = false;
   int width = 518;
-  bool allow_resize = false;
+  bool allow_resize = false, realtime = false;
   SessionOptions so;
   RunnerOptions ro;
 };
@@ -78,6 +91,7 @@ int ParseRunArgs(cli::Args& args, RunArgs* a) {
   a->overwrite = args.flag("overwrite");
   a->json = args.flag("json");
   a->allow_resize = args.flag("allow-resize");
+  a->realtime = args.flag("realtime");
   RunnerOptions& ro = a->ro;
   ReadOutputFlags(args, &ro);
   core::Config& cfg = ro.pipeline.cfg;
@@ -90,9 +104,13 @@ int ParseRunArgs(cli::Args& args, RunArgs* a) {
     return UsageError("run", "--scale-frames must be >= 1");
   if (!ParseInt(GetRenamed(args, "kv-window", "window", "64"), 1, 1 << 20, &so.window))
     return UsageError("run", "--kv-window must be >= 1");
-  if (!ParseInt(GetRenamed(args, "kv-keyframe-interval", "keyframe-interval", "1"), 1, 1 << 20,
-                &so.keyframe_interval))
-    return UsageError("run", "--kv-keyframe-interval must be >= 1");
+  const std::string kf_s = GetRenamed(args, "kv-keyframe-interval", "keyframe-interval", "auto");
+  so.keyframe_interval = 0;  // auto (kv_keyframes.h)
+  if (kf_s != "auto" && !ParseInt(kf_s, 1, 1 << 20, &so.keyframe_interval))
+    return UsageError("run", "--kv-keyframe-interval must be auto or an integer >= 1");
+  if (!ParseInt(args.get("kv-max-frames", "1024"), 2, 1024, &so.max_frames) ||
+      so.max_frames <= so.scale_frames)
+    return UsageError("run", "--kv-max-frames must be an integer in [scale frames + 1, 1024]");
   if (!ParseInt(args.get("threads", std::to_string(kernels::max_threads())), 1, 1024, &so.threads))
     return UsageError("run", "--threads must be >= 1");
   if (!parse_precision(prec_s, &so.precision)) return UsageError("run", "--precision must be fp32 or bf16");
@@ -106,6 +124,10 @@ int ParseRunArgs(cli::Args& args, RunArgs* a) {
     return UsageError("run", "--loop-min-similarity must be a number in [-1, 1]");
   if (!ParseInt(args.get("loop-min-gap", "30"), 1, 1 << 20, &cfg.loop.retrieval.min_gap))
     return UsageError("run", "--loop-min-gap must be an integer >= 1");
+  int loop_mib = 256;
+  if (!ParseInt(args.get("loop-memory", "256"), 1, 1 << 20, &loop_mib))
+    return UsageError("run", "--loop-memory must be an integer number of MiB >= 1");
+  cfg.loop.memory_bytes = static_cast<long long>(loop_mib) << 20;
   if (a->loop_verify != "window" && a->loop_verify != "icp")
     return UsageError("run", "--loop-verify must be window or icp");
   if (const std::string left = args.leftover(); !left.empty()) return UsageError("run", left);
@@ -132,8 +154,8 @@ int RunRun(int argc, char** argv) {
   if (const int rc = ParseRunArgs(args, &a); rc != 0) return rc;
 
   // Inputs first: nothing is written before the model and the frame list are known good.
-  std::vector<std::string> files;
-  if (Status st = ListImages(a.images, &files); !st.ok()) return BadInput("run", st);
+  std::unique_ptr<FrameReader> reader;
+  if (Status st = OpenFrameReader(a.images, a.realtime, &reader); !st.ok()) return BadInput("run", st);
   core::Trajectory gt;
   if (!a.gt_path.empty())
     if (Status st = FromCore(core::ReadTumTrajectory(a.gt_path, &gt)); !st.ok()) return BadInput("run", st);
@@ -149,7 +171,8 @@ int RunRun(int argc, char** argv) {
   pre.patch_size = model->config().patch;
   pre.allow_resize = a.allow_resize;
   std::unique_ptr<BackboneSource> source;
-  if (Status st = BackboneSource::Open(*model, a.model_path, files, pre, a.so, sigma, &source); !st.ok())
+  if (Status st = BackboneSource::Open(*model, a.model_path, std::move(reader), pre, a.so, sigma, &source);
+      !st.ok())
     return BadInput("run", st);
   OutputDir out;
   if (Status st = out.Open(a.out_dir, a.overwrite); !st.ok()) return UsageError("run", st.message());

@@ -4,7 +4,9 @@
 #include <chrono>
 #include <cstdio>
 
+#include "apps/signals.h"
 #include "apps/suremap/cli_util.h"
+#include "runtime/format/json.h"
 #include "surecore/loop_closure.h"
 
 namespace sure::app {
@@ -14,6 +16,12 @@ using Clock = std::chrono::steady_clock;
 
 double MsSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+// `object` (an encoded JSON object) with one more member at its end.
+std::string WithMember(const std::string& object, const std::string& key, const std::string& value) {
+  const std::string body = object.substr(1, object.size() - 2);
+  return "{" + body + (body.empty() ? "" : ",") + json_quote(key) + ":" + value + "}";
 }
 
 // Frames of a loop-verification window: around the older end i (i − 2, i, i + 2) and before the newer end j
@@ -71,7 +79,11 @@ OnlineRunner::OnlineRunner(const RunnerOptions& opt, FrameSource* source, Output
     : opt_(opt),
       source_(source),
       out_(out),
-      pipe_(opt.pipeline),
+      pipe_([&] {
+        PipelineOptions po = opt.pipeline;
+        po.spill_dir = out->dir();  // the map waits for the final poses in an unnamed file there
+        return po;
+      }()),
       progress_(opt.command, source->frames(), opt.quiet) {}
 
 // A job still running on the worker must finish before the runner (and the source it reads) goes away.
@@ -80,11 +92,23 @@ OnlineRunner::~OnlineRunner() {
     if (j.result.valid()) j.result.wait();
 }
 
+// Cooperative SIGINT / SIGTERM for the lifetime of a run (apps/signals.h).
+struct CooperativeScope {
+  CooperativeScope() { cli::set_cooperative(true); }
+  ~CooperativeScope() { cli::set_cooperative(false); }
+};
+
 Status OnlineRunner::Run(bool* bad_input) {
   *bad_input = false;
+  const CooperativeScope cooperative;
   const auto t0 = Clock::now();
   std::vector<SourceFrame> batch;
   for (bool done = false; !done;) {
+    if (!stopped_ && cli::stop_requested()) {  // the frames seen so far are finished and written
+      stopped_ = true;
+      source_->RequestStop();
+      DropWaitingJobs();
+    }
     batch.clear();
     if (Status st = source_->Next(&batch, &done); !st.ok()) {
       *bad_input = source_->input_fault();
@@ -103,7 +127,26 @@ Status OnlineRunner::Run(bool* bad_input) {
     return st;
   }
   progress_.Finish();
-  return Finish(std::chrono::duration<double>(Clock::now() - t0).count(), bad_input);
+  SURE_RETURN_IF_ERROR(Finish(std::chrono::duration<double>(Clock::now() - t0).count(), bad_input));
+  if (Status end = source_->end_status(); !end.ok()) {  // a malformed input: its good frames are written
+    *bad_input = true;
+    return end;
+  }
+  return Status::Ok();
+}
+
+// A stop: the windows not started yet are dropped (loop requests answered as rejected); a running one
+// finishes.
+void OnlineRunner::DropWaitingJobs() {
+  for (auto it = jobs_.begin(); it != jobs_.end();) {
+    if (it->result.valid()) {
+      ++it;
+      continue;
+    }
+    if (it->request.is_loop())
+      pipe_.RejectLoop(it->request.loop_i, it->request.loop_j, "not verified: stopped");
+    it = jobs_.erase(it);
+  }
 }
 
 // One frame: correct it, queue its windows, apply the finished ones, release inputs, write per-frame outputs.
@@ -296,7 +339,11 @@ Status OnlineRunner::Finish(double seconds, bool* bad_input) {
   r.uncertainty_source = source_->uncertainty_source();
   r.loop_closure = opt_.loop_closure;
   r.out_dir = out_->dir();
-  r.source_json = source_->DescribeJson();
+  const Status end = source_->end_status();
+  r.source_json = WithMember(source_->DescribeJson(), "stopped",
+                             json_quote(stopped_    ? "signal"
+                                        : !end.ok() ? "input error: " + end.message()
+                                                    : "end of input"));
   r.pipeline_json = PipelineJson(pipe_);
   r.loop_list_json = LoopListJson(pipe_, stamps_);
   r.frames = pipe_.frames();

@@ -78,6 +78,7 @@ class OnlineRunner {
   Status ApplyWindows(int k, bool wait_all);
   Status ApplyJob(const WindowRequest& request, const std::pair<Status, WindowPrediction>& r, int k);
   void StartFront();
+  void DropWaitingJobs();
   void ApplyLoopWindow(const WindowRequest& req, const std::pair<Status, WindowPrediction>& r);
   void Release(const core::FrameReport& rep, int index);
   Status WriteFrame(const SourceFrame& sf, int k);
@@ -95,6 +96,7 @@ class OnlineRunner {
   std::vector<double> source_ms_, correction_ms_;
   int windows_run_ = 0;
   bool input_fault_ = false;  // the last failed status came from the source's input
+  bool stopped_ = false;      // a signal asked the run to stop
   RunReport report_;
   ReportThumbnails thumbs_;  // a few frames' depth and σ for report.html
 };

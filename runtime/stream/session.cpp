@@ -76,19 +76,27 @@ int64_t StreamingSession::memory_bytes() const {
   return b;
 }
 
-Status StreamingSession::push(const ImageU8& frame, std::vector<FrameOutput>* out) {
+Status StreamingSession::push(const ImageU8& frame, std::vector<FrameOutput>* out, KeyframeChoice kf) {
   if (frame.width != w_ || frame.height != h_)
     return Status::Error(strformat("frame %d is %dx%d (WxH), the session expects %dx%d", pushed_, frame.width,
                                    frame.height, w_, h_));
   to_model_input(frame, input_.data());
-  return push_normalized(input_.data(), out);
+  return push_normalized(input_.data(), out, kf);
 }
 
-Status StreamingSession::push_normalized(const float* chw, std::vector<FrameOutput>* out) {
+bool StreamingSession::next_is_kept(KeyframeChoice kf) const {
+  const int n = opt_.scale_frames, i = pushed_;
+  if (i < n || kf == KeyframeChoice::keep) return true;
+  if (kf == KeyframeChoice::skip) return false;
+  return opt_.keyframe_interval <= 1 || (i - n) % opt_.keyframe_interval == 0;
+}
+
+Status StreamingSession::push_normalized(const float* chw, std::vector<FrameOutput>* out, KeyframeChoice kf) {
   if (finished_) return Status::Error("session: push after finish()");
   const ModelConfig& c = m_.config();
   const int n = opt_.scale_frames;
   const int i = pushed_;
+  const bool keep = next_is_kept(kf);
   const int slot = i < n ? buffered_ : 0;
   // Embed: special tokens (variants from the frame's index among cached frames) + DINO patch tokens.
   const int g = i < n ? i : cache_.cached_frames();
@@ -106,8 +114,7 @@ Status StreamingSession::push_normalized(const float* chw, std::vector<FrameOutp
     buffered_ = 0;
     return run_step(n, true, out);
   }
-  const bool keyframe = opt_.keyframe_interval <= 1 || (i - n) % opt_.keyframe_interval == 0;
-  return run_step(1, keyframe, out);
+  return run_step(1, keep, out);
 }
 
 Status StreamingSession::finish(std::vector<FrameOutput>* out) {

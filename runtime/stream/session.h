@@ -39,6 +39,11 @@ struct SessionOptions {
       false;  // the session runs phase 1 only (run_window): one layer's KV storage for all layers
 };
 
+// Whether a phase-2 frame enters the caches: by the interval rule of SessionOptions (frame i ≥ n is kept iff
+// (i − n) mod N == 0), or the caller's choice (an adaptive rule outside the session). Phase-1 frames are
+// always kept.
+enum class KeyframeChoice { by_interval, keep, skip };
+
 struct FrameOutput {
   int index = 0;                         // position in the stream (or in the window)
   bool keyframe = true;                  // kept in the caches
@@ -61,8 +66,15 @@ class StreamingSession {
                        std::unique_ptr<StreamingSession>* out);
 
   // One frame: 8-bit RGB of exactly height × width, or the normalised model input [3, H, W] (to_model_input).
-  Status push(const ImageU8& frame, std::vector<FrameOutput>* out);
-  Status push_normalized(const float* chw, std::vector<FrameOutput>* out);
+  Status push(const ImageU8& frame, std::vector<FrameOutput>* out,
+              KeyframeChoice kf = KeyframeChoice::by_interval);
+  Status push_normalized(const float* chw, std::vector<FrameOutput>* out,
+                         KeyframeChoice kf = KeyframeChoice::by_interval);
+  // Whether the next push with `kf` keeps its frame, and whether the caches still have room for it
+  // (kept_frames() < max_frames; a kept frame beyond that is an error: the caller restarts the stream).
+  bool next_is_kept(KeyframeChoice kf) const;
+  bool has_room() const { return cache_.cached_frames() < opt_.max_frames; }
+  int kept_frames() const { return cache_.cached_frames(); }
   // End of stream: runs a phase 1 that got fewer than n frames and returns every frame still held.
   Status finish(std::vector<FrameOutput>* out);
 
