@@ -11,8 +11,8 @@
 //                           procedural room                     streaming thread L frames after the request
 //                                                               (WindowMode::deferred: a worker's latency)
 //
-// A live camera is one more source; the runner (corrector, window queue, loop verification, outputs,
-// progress, report) does not change.
+// A live camera is the BackboneSource on a y4m stream from stdin (frame_reader.h); the runner (corrector,
+// window queue, loop verification, outputs, progress, report) does not change.
 #pragma once
 
 #include <functional>

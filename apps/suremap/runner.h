@@ -9,6 +9,11 @@
 //     Write        depth / uncertainty PNGs, the trajectories every `rewrite_every` frames
 //   at the end: wait for the queued windows, write the trajectories and the map, build the report.
 //
+// SIGINT / SIGTERM (apps/signals.h, cooperative while a run lasts): the source delivers what it still holds,
+// the windows not started are dropped, and the run ends as at the end of its input (report.json
+// source.stopped "signal"). A source whose input turned out malformed mid-stream (end_status) is finished the
+// same way; its error is then returned (exit code 2) with every output written for the good frames.
+//
 // The window queue is FIFO with one job running at a time: on the worker thread (WindowMode::worker, the
 // backbone's full-attention windows) or on the streaming thread `latency` frames after the request
 // (WindowMode::deferred, the simulated demo). Loop-verification windows are at most kMaxLoopJobs waiting and
