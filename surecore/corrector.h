@@ -141,6 +141,9 @@ class Corrector {
   int loops_accepted() const;
   PgoSummary last_pgo() const;  // of the cached pose-graph optimisation (status kNoFreeNodes before any)
   const Config& config() const { return cfg_; }
+  // Loop memory (cfg.loop.memory_bytes): retrievable keyframes kept, and forgotten by the budget.
+  int loop_keyframes_kept() const;
+  int loop_keyframes_forgotten() const;
 
  private:
   struct StoredDepth {
@@ -169,6 +172,12 @@ class Corrector {
   struct LoopEnd {
     StoredDepth depth;
     std::shared_ptr<const KeyframeFeatures> features;
+    long long bytes() const {  // what it holds: the depth and the features' pixels, descriptors and points
+      const long long d = depth.data ? static_cast<long long>(depth.data->size()) * 4 : 0;
+      const long long per_feature =
+          sizeof(Eigen::Vector2f) + sizeof(BinaryDescriptor) + sizeof(Eigen::Vector3f);
+      return d + (features ? static_cast<long long>(features->size()) * per_feature : 0);
+    }
   };
   struct LoopJob {
     LoopCandidate c;
@@ -177,6 +186,7 @@ class Corrector {
   };
   void LoopStage(int frame, const FrameInput& in, FrameReport* rep);
   LoopMeasurement MeasureLoop(const LoopJob& job, std::string* reject) const;
+  void ThinLoopMemoryLocked();
 
   Config cfg_;
   // Streaming-thread state (only AddFrame touches it).
@@ -193,6 +203,8 @@ class Corrector {
   // Loop closure.
   LoopRetriever retriever_{RetrievalConfig{}};  // streaming thread only
   std::map<int, LoopEnd> loop_ends_;            // the retrievable keyframes
+  long long loop_memory_bytes_ = 0;             // their storage
+  int loop_forgotten_ = 0;
   std::vector<LoopRecord> loops_;
   std::vector<PoseGraphEdge> loop_edges_;
   long chain_version_ = 0;  // bumped by accepted loops and accepted windows
