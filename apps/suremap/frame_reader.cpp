@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
+#include <chrono>
 #include <condition_variable>
 #include <cstring>
 #include <deque>
@@ -15,6 +16,7 @@
 #include <mutex>
 #include <thread>
 
+#include "apps/signals.h"
 #include "apps/suremap/cli_util.h"
 #include "runtime/image/y4m.h"
 #include "surecore/io/atomic_file.h"
@@ -263,7 +265,13 @@ void Y4mReader::Loop() {
 
 Status Y4mReader::Next(ImageU8* img, int* number, std::string* name, bool* end) {
   std::unique_lock<std::mutex> lock(mu_);
-  cv_.wait(lock, [&] { return stop_ || finished_ || !queue_.empty(); });
+  // A live stream may wait long for its next frame: a signal must not wait with it.
+  while (!cv_.wait_for(lock, std::chrono::milliseconds(100),
+                       [&] { return stop_ || finished_ || !queue_.empty(); }))
+    if (cli::stop_requested()) {
+      stop_ = true;
+      cv_.notify_all();
+    }
   *end = false;
   if (!queue_.empty() && !stop_) {
     *img = std::move(queue_.front().img);

@@ -123,6 +123,7 @@ Status OnlineRunner::Run(bool* bad_input) {
       }
     progress_.Update(source_->consumed());
   }
+  stopped_ = stopped_ || cli::stop_requested();  // a signal that ended a waiting read
   // The end of the stream waits for the windows still queued or running.
   if (Status st = ApplyWindows(std::max(0, pipe_.frames() - 1), true); !st.ok()) {
     *bad_input = input_fault_;

@@ -274,9 +274,7 @@ TEST_CASE("run: past the kept-frame budget, windowed restarts; the frames before
   CHECK(raw[0] != raw[1]);
 }
 
-// may_fail: under the full suite the run once ended by end of input before the signal (not understood yet).
-TEST_CASE("run: SIGINT ends a live y4m run cleanly, the outputs of the frames seen complete" *
-          doctest::may_fail()) {
+TEST_CASE("run: SIGINT ends a live y4m run cleanly, the outputs of the frames seen complete") {
   if (!have_shared("golden/lingbot-tiny-a")) return;
   std::string header;
   const std::vector<std::string> frames = clip_frames(&header);
