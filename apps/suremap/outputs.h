@@ -23,7 +23,8 @@ namespace sure::app {
 
 // The failure rule of `run`, `correct` and `demo`: every input (frame list headers, predictions, ground
 // truth, model) is checked before the first write; a failure after that removes every file the command wrote
-// (RemoveWritten), so OUT never holds outputs that look complete but are not.
+// (RemoveWritten), so OUT never holds outputs that look complete but are not. A stream that turns out
+// malformed mid-stream is not such a failure: it ends like its end, its good frames' outputs complete (runner.h).
 class OutputDir {
  public:
   // Creates `dir` (and parents) and checks that it is writable. A non-empty existing folder is an error

@@ -70,10 +70,13 @@ int RunOnline(const RunnerOptions& ro, FrameSource* source, OutputDir* out, bool
   }
   if (json) {
     std::printf("%s\n", ReportJson(runner.report(), false).c_str());
-    return 0;
+  } else {
+    if (!header.empty()) std::printf("%s\n", header.c_str());
+    PrintReport(runner.report());
   }
-  if (!header.empty()) std::printf("%s\n", header.c_str());
-  PrintReport(runner.report());
+  // A malformed stream ends like its end: the good frames' outputs stay (the report says "stopped: input
+  // error"), and the exit code says the input was bad.
+  if (Status end = source->end_status(); !end.ok()) return BadInput(ro.command, end);
   return 0;
 }
 
@@ -130,12 +133,7 @@ Status OnlineRunner::Run(bool* bad_input) {
     return st;
   }
   progress_.Finish();
-  SURE_RETURN_IF_ERROR(Finish(std::chrono::duration<double>(Clock::now() - t0).count(), bad_input));
-  if (Status end = source_->end_status(); !end.ok()) {  // a malformed input: its good frames are written
-    *bad_input = true;
-    return end;
-  }
-  return Status::Ok();
+  return Finish(std::chrono::duration<double>(Clock::now() - t0).count(), bad_input);
 }
 
 // A stop: the windows not started yet are dropped (loop requests answered as rejected); a running one
