@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "surecore/lie.h"
 
@@ -172,7 +173,11 @@ void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
   std::vector<LoopJob> jobs;
   {
     std::lock_guard<std::mutex> lock(state_mutex_);
-    if (cur.depth.data) loop_ends_[frame] = cur;
+    if (cur.depth.data) {
+      loop_ends_[frame] = cur;
+      loop_memory_bytes_ += cur.bytes();
+      ThinLoopMemoryLocked();
+    }
     if (!lc.verify_by_icp) {
       for (const LoopCandidate& c : cands) {
         LoopRecord r;
@@ -300,6 +305,37 @@ LoopRecord Corrector::DecideLocked(const LoopMeasurement& m, double similarity, 
     }
   loops_.push_back(r);
   return r;
+}
+
+// Spatial thinning under the loop-memory budget: the stored keyframe nearest (raw camera centres) to its
+// stored predecessor is forgotten (depth and descriptor), until the budget holds; the newest is kept.
+void Corrector::ThinLoopMemoryLocked() {
+  const long long budget = cfg_.loop.memory_bytes;
+  while (budget > 0 && loop_ends_.size() > 2 && loop_memory_bytes_ + retriever_.bytes() > budget) {
+    auto victim = loop_ends_.end();
+    double best = std::numeric_limits<double>::infinity();
+    auto prev = loop_ends_.begin();
+    for (auto it = std::next(prev); std::next(it) != loop_ends_.end(); prev = it++) {
+      const double d = (edges_[it->first].raw_world_T_cam.translation() -
+                        edges_[prev->first].raw_world_T_cam.translation())
+                           .norm();
+      if (d < best || victim == loop_ends_.end()) best = d, victim = it;
+    }
+    loop_memory_bytes_ -= victim->second.bytes();
+    retriever_.Remove(victim->first);
+    loop_ends_.erase(victim);
+    ++loop_forgotten_;
+  }
+}
+
+int Corrector::loop_keyframes_kept() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return static_cast<int>(loop_ends_.size());
+}
+
+int Corrector::loop_keyframes_forgotten() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return loop_forgotten_;
 }
 
 int Corrector::LoopDepthStep(int width) const {
