@@ -118,6 +118,17 @@ std::vector<int> readable_panels(const GemmVariant& v) {
   return out;
 }
 
+// Every runnable variant on one m×n×k shape with its default blocking and with small blocks (several K
+// blocks, partial sums accumulated in the task buffer, a partial last one; many M and N tasks), every
+// epilogue.
+void check_blockings(int m, int n, int k, std::mt19937& rng) {
+  for (const GemmVariant* v : runnable_gemm_variants()) {
+    const GemmBlocking small{v->type == WType::bf16 ? 34 : 33, 2 * v->mr, 2 * v->panel};
+    for (const GemmBlocking& b : {v->blocking, small})
+      for (int variant = 0; variant < 5; ++variant) check_case({v, v->panel, b}, m, n, k, variant, rng);
+  }
+}
+
 }  // namespace
 
 TEST_CASE("gemm: every variant matches the reference on edge shapes, on every panel width it can read") {
@@ -131,14 +142,17 @@ TEST_CASE("gemm: every variant matches the reference on edge shapes, on every pa
           for (int k : {1, 3, 16, 17, 96}) check_case({v, panel, v->blocking}, m, n, k, (m + n + k) % 5, rng);
 }
 
+TEST_CASE("gemm: every variant on a small shape, default and small blockings, all epilogues") {
+  // The blocking paths of the model-like case below at a fifteenth of its multiply-adds (the emulated CI runs
+  // this one): with every small blocking at least 3 M and 3 N blocks and 9 K blocks, the last one partial;
+  // with NEON's default (kc 256, nc 192) 2 K and 2 N blocks; k odd (bf16 pair padding).
+  std::mt19937 rng(12);
+  check_blockings(57, 200, 301, rng);
+}
+
 TEST_CASE("gemm: every variant on a model-like shape, default and small blockings, all epilogues") {
   std::mt19937 rng(11);
-  for (const GemmVariant* v : runnable_gemm_variants()) {
-    // Small blocks: several K blocks (partial sums accumulated in the task buffer), many M and N tasks.
-    const GemmBlocking small{v->type == WType::bf16 ? 34 : 33, 2 * v->mr, 2 * v->panel};
-    for (const GemmBlocking& b : {v->blocking, small})
-      for (int variant = 0; variant < 5; ++variant) check_case({v, v->panel, b}, 231, 300, 769, variant, rng);
-  }
+  check_blockings(231, 300, 769, rng);
 }
 
 TEST_CASE(

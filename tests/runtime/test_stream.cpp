@@ -50,9 +50,13 @@ TEST_CASE("lingbot-tiny-a: streaming outputs match the official model at every I
   const Model* m = tiny_model(Precision::fp32);
   REQUIRE(m);
   const kernels::Isa initial = kernels::active_isa();
-  // SURE_TEST_ACTIVE_ISA_ONLY=1: only the level active at start (SURE_ISA), for emulated CI runs (qemu),
-  // where each level costs minutes.
+  // For emulated CI runs (qemu), where one stream costs minutes: SURE_TEST_ACTIVE_ISA_ONLY=1 runs only the
+  // level active at start (SURE_ISA); SURE_TEST_THREADS=T streams once, at T threads, against the official
+  // outputs, without the 1-vs-2-thread bit comparison (run natively, and for every kernel under qemu).
   const bool only_active = std::getenv("SURE_TEST_ACTIVE_ISA_ONLY") != nullptr;
+  const char* threads_env = std::getenv("SURE_TEST_THREADS");
+  const int threads = threads_env ? std::atoi(threads_env) : 1;
+  REQUIRE_MESSAGE(threads >= 1, "SURE_TEST_THREADS must be a positive integer");
   for (kernels::Isa isa :
        {kernels::Isa::scalar, kernels::Isa::avx2, kernels::Isa::avx512, kernels::Isa::neon}) {
     if (!kernels::isa_available(isa) || (only_active && isa != initial)) continue;
@@ -60,13 +64,14 @@ TEST_CASE("lingbot-tiny-a: streaming outputs match the official model at every I
     CAPTURE(std::string(kernels::isa_name(isa)));
     std::vector<FrameOutput> out1, out2;
     int64_t memory = 0;
-    Status st = run_tiny_stream(*m, 1, false, &out1, &memory);
+    Status st = run_tiny_stream(*m, threads, false, &out1, &memory);
     REQUIRE_MESSAGE(st.ok(), st.message());
     REQUIRE(out1.size() == c.frames.size());
     const Errors e = stream_errors(out1);
     MESSAGE(std::string(kernels::isa_name(isa))
-            << ": pose_enc " << e.pose << ", c2w " << e.c2w << ", intrinsics " << e.K << ", depth " << e.depth
-            << ", depth_conf " << e.conf << " (max|d|/max|ref|); session memory " << memory / 1e6 << " MB");
+            << " at " << threads << " thread(s): pose_enc " << e.pose << ", c2w " << e.c2w << ", intrinsics "
+            << e.K << ", depth " << e.depth << ", depth_conf " << e.conf
+            << " (max|d|/max|ref|); session memory " << memory / 1e6 << " MB");
     CHECK(e.pose <= kOutputTol);
     CHECK(e.c2w <= kOutputTol);
     CHECK(e.K <= kOutputTol);
@@ -81,6 +86,10 @@ TEST_CASE("lingbot-tiny-a: streaming outputs match the official model at every I
       CHECK(rel_max_err(out1[f].depth.data(), c.expected.at("depth").data.data() + hw * f, hw) <= kOutputTol);
       CHECK(rel_max_err(out1[f].depth_conf.data(), c.expected.at("depth_conf").data.data() + hw * f, hw) <=
             kOutputTol);
+    }
+    if (threads_env) {
+      std::printf("SKIP: SURE_TEST_THREADS=%d: the 1 and 2 thread outputs are not compared\n", threads);
+      continue;
     }
     st = run_tiny_stream(*m, 2, false, &out2);
     REQUIRE_MESSAGE(st.ok(), st.message());
