@@ -125,6 +125,14 @@ Status convert_checkpoint(const std::string& in, const std::string& out, const C
     } else {
       dst.resize(static_cast<size_t>(n) * dtype_size(e.dtype));
       convert_dtype(t.dtype, src.data(), e.dtype, dst.data(), n);
+      if (const int64_t big = first_nonfinite(e.dtype, dst.data(), n); big >= 0) {  // |x| > bf16's max
+        rep.input_fault = true;
+        return Status::Error(
+            strformat("%s: tensor %s element %lld is finite but outside the %s range: convert "
+                      "with --dtype f32",
+                      (k < p.main.tensors.size() ? in : opts.merge_path).c_str(), t.name.c_str(),
+                      static_cast<long long>(big), dtype_name(e.dtype)));
+      }
       SURE_RETURN_IF_ERROR(w.write(dst.data(), dst.size()));
     }
   }

@@ -104,9 +104,12 @@ class Parser {
     return Status::Ok();
   }
 
-  Status global(const std::string& module, const std::string& name) {
+  void global(const std::string& module, const std::string& name) {
     PyObject o;
     o.kind = Kind::global;
+    o.s = module + "." + name;
+    const bool storage =
+        module == "torch" && name.size() > 7 && name.compare(name.size() - 7, 7, "Storage") == 0;
     if (module == "collections" && name == "OrderedDict") {
       o.global = PyGlobal::ordered_dict;
     } else if (module == "torch._utils" && name == "_rebuild_tensor_v2") {
@@ -116,11 +119,30 @@ class Parser {
       o.global = PyGlobal::storage_class;
       o.dtype = name == "FloatStorage" ? DType::f32 : name == "BFloat16Storage" ? DType::bf16 : DType::f16;
     } else {
-      return fail("forbidden global " + module + "." + name +
-                  " (only OrderedDict, _rebuild_tensor_v2 and "
-                  "Float/BFloat16/Half storages are allowed)");
+      o.global = storage ? PyGlobal::other_storage : PyGlobal::other;
     }
     push_new(std::move(o));
+  }
+
+  // An object that is never built: what REDUCE and NEWOBJ give for a global we do not know ("name(...)"), and
+  // BINPERSID for a storage of another element type (global other_storage, "torch.LongStorage").
+  void opaque(const std::string& what, PyGlobal g = PyGlobal::other) {
+    PyObject o;
+    o.kind = Kind::opaque;
+    o.s = what;
+    o.global = g;
+    push_new(std::move(o));
+  }
+
+  // NEWOBJ (cls, args) and NEWOBJ_EX (cls, args, kwargs): only of opaque globals.
+  Status newobj(bool ex) {
+    uint32_t kwargs, args, cls;
+    if (ex) SURE_RETURN_IF_ERROR(pop(&kwargs));
+    SURE_RETURN_IF_ERROR(pop(&args));
+    SURE_RETURN_IF_ERROR(pop(&cls));
+    if (!is(cls, Kind::global) || obj(cls).global != PyGlobal::other)
+      return fail("NEWOBJ of something other than an unknown class");
+    opaque(obj(cls).s + "(...)");
     return Status::Ok();
   }
 
@@ -149,6 +171,10 @@ class Parser {
     if (!is(args, Kind::tuple)) return fail("REDUCE arguments are not a tuple");
     const auto a = obj(args).items;  // copy: make() below may reallocate the arena
     const PyGlobal g = obj(fn).global;
+    if (g == PyGlobal::other) {
+      opaque(obj(fn).s + "(...)");
+      return Status::Ok();
+    }
     if (g == PyGlobal::ordered_dict) {
       if (!a.empty()) return fail("OrderedDict() with arguments is not supported");
       PyObject o;
@@ -158,6 +184,14 @@ class Parser {
     }
     if (g != PyGlobal::rebuild_tensor_v2) return fail("REDUCE on a storage class is not allowed");
     if (a.size() != 6 && a.size() != 7) return fail("_rebuild_tensor_v2 takes 6 or 7 arguments");
+    for (size_t k = 0; k < a.size(); ++k)
+      if (is(a[k], Kind::opaque) && !(k == 0 && obj(a[0]).global == PyGlobal::other_storage))
+        return fail(
+            strformat("_rebuild_tensor_v2: argument %zu is %s, never called", k, obj(a[k]).s.c_str()));
+    if (is(a[0], Kind::opaque)) {  // a tensor of another element type (int64, uint8, ...)
+      opaque("tensor of " + obj(a[0]).s);
+      return Status::Ok();
+    }
     if (!is(a[0], Kind::storage)) return fail("_rebuild_tensor_v2: argument 0 is not a storage");
     if (!is(a[1], Kind::integer) || obj(a[1]).i < 0) return fail("_rebuild_tensor_v2: bad storage offset");
     PyObject t;
@@ -183,12 +217,17 @@ class Parser {
     const auto a = obj(pid).items;
     if (a.size() != 5 || !is(a[0], Kind::string) || obj(a[0]).s != "storage")
       return fail("BINPERSID id is not ('storage', class, key, location, numel)");
-    if (!is(a[1], Kind::global) || obj(a[1]).global != PyGlobal::storage_class)
-      return fail("BINPERSID storage class is not a Float/BFloat16/Half storage");
+    const bool other = is(a[1], Kind::global) && obj(a[1]).global == PyGlobal::other_storage;
+    if (!other && (!is(a[1], Kind::global) || obj(a[1]).global != PyGlobal::storage_class))
+      return fail("BINPERSID storage class is not a torch storage");
     if (!is(a[2], Kind::string) || !is(a[3], Kind::string))
       return fail("BINPERSID key/location are not strings");
     if (!is(a[4], Kind::integer) || obj(a[4]).i < 0)
       return fail("BINPERSID numel is not a non-negative integer");
+    if (other) {  // its bytes are never read
+      opaque(obj(a[1]).s, PyGlobal::other_storage);
+      return Status::Ok();
+    }
     PyObject s;
     s.kind = Kind::storage;
     s.dtype = obj(a[1]).dtype;
@@ -387,13 +426,17 @@ class Parser {
         SURE_RETURN_IF_ERROR(top(&list));
         return appends(list, v);
       }
-      case 'b': {  // BUILD: only the state dict's attributes (_metadata), which are ignored
+      case 'b': {  // BUILD: a state dict's attributes (_metadata) or an opaque object's state, ignored
         uint32_t state, target;
         SURE_RETURN_IF_ERROR(pop(&state));
         SURE_RETURN_IF_ERROR(top(&target));
-        if (!is(target, Kind::dict)) return fail("BUILD on something other than a dict");
+        if (!is(target, Kind::dict) && !is(target, Kind::opaque))
+          return fail("BUILD on something other than a dict or an opaque object");
         return Status::Ok();
       }
+      case 0x81:  // NEWOBJ
+      case 0x92:  // NEWOBJ_EX
+        return newobj(op == 0x92);
       case 'h': {  // BINGET
         uint8_t k;
         if (!le(&k)) return fail("truncated BINGET");
@@ -420,7 +463,8 @@ class Parser {
         std::string module, name;
         SURE_RETURN_IF_ERROR(line(&module));
         SURE_RETURN_IF_ERROR(line(&name));
-        return global(module, name);
+        global(module, name);
+        return Status::Ok();
       }
       case 0x93: {  // STACK_GLOBAL
         uint32_t name, module;
@@ -428,7 +472,8 @@ class Parser {
         SURE_RETURN_IF_ERROR(pop(&module));
         if (!is(name, Kind::string) || !is(module, Kind::string))
           return fail("STACK_GLOBAL needs two strings");
-        return global(obj(module).s, obj(name).s);
+        global(obj(module).s, obj(name).s);
+        return Status::Ok();
       }
       case 'R':
         return reduce();

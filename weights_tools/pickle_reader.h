@@ -4,12 +4,16 @@
 //            BINUNICODE SHORT_BINUNICODE BINUNICODE8 BINBYTES SHORT_BINBYTES EMPTY_DICT DICT EMPTY_LIST LIST
 //            EMPTY_TUPLE TUPLE TUPLE1 TUPLE2 TUPLE3 SETITEM SETITEMS APPEND APPENDS BUILD BINGET LONG_BINGET
 //            BINPUT LONG_BINPUT MEMOIZE GLOBAL STACK_GLOBAL REDUCE BINPERSID
-//   globals  collections.OrderedDict, torch._utils._rebuild_tensor_v2, torch.{Float,BFloat16,Half}Storage
-// REDUCE is allowed only as OrderedDict() and _rebuild_tensor_v2(storage, offset, size, stride,
-// requires_grad, hooks[, metadata]); BINPERSID only on ('storage', StorageClass, key, location, numel); BUILD
-// only on a dict (the state dict's _metadata attribute, ignored). Anything else is an error naming the opcode
-// or global. Objects live in one arena indexed by position, so cycles and deep nesting cannot exhaust the
-// stack, and memory stays proportional to the input (which is capped).
+//            NEWOBJ NEWOBJ_EX
+//   globals  collections.OrderedDict, torch._utils._rebuild_tensor_v2, torch.<Type>Storage
+// REDUCE builds OrderedDict() and _rebuild_tensor_v2(storage, offset, size, stride, requires_grad,
+// hooks[, metadata]); BINPERSID only ('storage', StorageClass, key, location, numel). A training checkpoint
+// holds more than the weights (optimizer state, an argparse.Namespace, NumPy scalars, int64 or uint8
+// tensors): any other global is an *opaque* object that is never called, and REDUCE / NEWOBJ / BUILD on it
+// give opaque objects too, as does a tensor of a storage type other than Float/BFloat16/Half. They may sit
+// anywhere except in the state dict itself (read_torch_zip names such an entry). Anything else is an error
+// naming the opcode. Objects live in one arena indexed by position, so cycles and deep nesting cannot exhaust
+// the stack, and memory stays proportional to the input (which is capped).
 #pragma once
 
 #include <cstdint>
@@ -21,7 +25,7 @@
 
 namespace sure::wt {
 
-enum class PyGlobal : uint8_t { ordered_dict, rebuild_tensor_v2, storage_class };
+enum class PyGlobal : uint8_t { ordered_dict, rebuild_tensor_v2, storage_class, other_storage, other };
 
 struct PyObject {
   enum class Kind : uint8_t {
@@ -36,12 +40,13 @@ struct PyObject {
     dict,
     global,
     storage,
-    tensor
+    tensor,
+    opaque  // a never-called object of a global we do not know (`s`: what it is, for messages)
   };
   Kind kind = Kind::none;
   int64_t i = 0;                // integer, boolean
   double f = 0;                 // floating
-  std::string s;                // string, bytes; storage: its key
+  std::string s;                // string, bytes; storage: its key; global, opaque: the Python name
   std::vector<uint32_t> items;  // tuple/list elements; dict: key, value, key, value ...
   PyGlobal global = PyGlobal::ordered_dict;
   DType dtype = DType::f32;  // storage_class global, storage

@@ -77,6 +77,9 @@ Status read_torch_zip(const uint8_t* data, uint64_t size, std::vector<SourceTens
   SURE_RETURN_IF_ERROR(parse_pickle(pk, pk_size, &pickle));
 
   const PyObject* dict = &pickle.at(pickle.root);
+  if (dict->kind == Kind::opaque)
+    return Status::Error(
+        strformat("PyTorch checkpoint: the pickled object is %s, never called, not a dict", dict->s.c_str()));
   if (dict->kind != Kind::dict) return Status::Error("PyTorch checkpoint: the pickled object is not a dict");
   for (const char* key : {"model", "state_dict", "sigma_head"}) {
     const PyObject* sub = dict_get(pickle, *dict, key);
@@ -99,6 +102,9 @@ Status read_torch_zip(const uint8_t* data, uint64_t size, std::vector<SourceTens
     if (key.kind != Kind::string)
       return Status::Error("PyTorch checkpoint: a state-dict key is not a string");
     const char* name = key.s.c_str();
+    if (val.kind == Kind::opaque)
+      return Status::Error(strformat("PyTorch checkpoint: entry %s is a %s, not a float32/bf16/f16 tensor",
+                                     name, val.s.c_str()));
     if (val.kind != Kind::tensor)
       return Status::Error(strformat("PyTorch checkpoint: entry %s is not a tensor", name));
     if (!names.insert(key.s).second)

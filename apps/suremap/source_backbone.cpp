@@ -128,10 +128,16 @@ Status BackboneSource::Next(std::vector<SourceFrame>* out, bool* done) {
     held_[next_] = img;
     const KeyframeChoice kf = keyframer_.Next(next_);
     if (session_->next_is_kept(kf) && !session_->has_room()) SURE_RETURN_IF_ERROR(StartSegment(&outs));
-    SURE_RETURN_IF_ERROR(session_->push(img, &outs, kf));
+    if (Status st = session_->push(img, &outs, kf); !st.ok()) {
+      input_fault_ = session_->model_fault();  // a corrupt model file is bad input
+      return st;
+    }
     ++next_;
   } else {
-    SURE_RETURN_IF_ERROR(session_->finish(&outs));
+    if (Status st = session_->finish(&outs); !st.ok()) {
+      input_fault_ = session_->model_fault();
+      return st;
+    }
     *done = true;
   }
   const double ms = std::chrono::duration<double, std::milli>(Clock::now() - b0).count();

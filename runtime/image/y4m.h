@@ -7,7 +7,7 @@
 // YUV -> RGB is what `ffmpeg -i IN.y4m -pix_fmt rgb24` gives (libswscale, default flags): BT.601
 // coefficients (y4m carries no matrix), limited or full range from XCOLORRANGE, the chroma of 4:2:0 / 4:2:2
 // replicated over its 2 × 2 / 2 × 1 pixels (swscale's unscaled YUV -> RGB path), rounded in swscale's
-// fixed-point arithmetic. tests/runtime/test_y4m.cpp compares it with the installed ffmpeg.
+// fixed-point arithmetic. tests/parsers/test_y4m.cpp compares it with the installed ffmpeg.
 #pragma once
 
 #include <cstddef>

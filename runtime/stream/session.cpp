@@ -133,7 +133,7 @@ Status StreamingSession::finish(std::vector<FrameOutput>* out) {
 
 // A frame whose pose, depth or confidence holds NaN/Inf stops the stream: corrupt weights (a model file with
 // NaN/Inf weights, a flipped bit in a version 1 file) must not become a silent garbage output.
-Status StreamingSession::check_finite(const FrameOutput& f) const {
+Status StreamingSession::check_finite(const FrameOutput& f) {
   const auto finite = [](const float* p, size_t n) {
     for (size_t i = 0; i < n; ++i)
       if (!std::isfinite(p[i])) return false;
@@ -145,6 +145,7 @@ Status StreamingSession::check_finite(const FrameOutput& f) const {
                      : !finite(f.depth_conf.data(), f.depth_conf.size()) ? "depth confidence"
                                                                          : nullptr;
   if (!what) return Status::Ok();
+  model_fault_ = true;
   return Status::Error(
       strformat("frame %d: the model's %s output is not finite (NaN/Inf): the weights of %s "
                 "are corrupt (check with surew verify)",

@@ -74,6 +74,8 @@ class StreamingSession {
   // (kept_frames() < max_frames; a kept frame beyond that is an error: the caller restarts the stream).
   bool next_is_kept(KeyframeChoice kf) const;
   bool has_room() const { return cache_.cached_frames() < opt_.max_frames; }
+  // The last failure was a non-finite output: the model file's fault (bad input), not the program's.
+  bool model_fault() const { return model_fault_; }
   int kept_frames() const { return cache_.cached_frames(); }
   // End of stream: runs a phase 1 that got fewer than n frames and returns every frame still held.
   Status finish(std::vector<FrameOutput>* out);
@@ -89,7 +91,7 @@ class StreamingSession {
  private:
   StreamingSession(const Model& model, int height, int width, const SessionOptions& options);
   Status run_step(int frames, bool keep, std::vector<FrameOutput>* out);
-  Status check_finite(const FrameOutput& f) const;
+  Status check_finite(const FrameOutput& f);
   void emit(FrameOutput&& f, std::vector<FrameOutput>* out);
 
   const Model& m_;
@@ -111,6 +113,7 @@ class StreamingSession {
   std::vector<float> pose_, iters_;  // [step_max, 9], [step_max, I, 9]
   std::vector<std::vector<float>> pending_desc_, pending_dino_;  // phase-1 frames: descriptor, DINO tokens
   std::vector<FrameOutput> held_;                                // frame 0 waiting for frame 1's σ median
+  bool model_fault_ = false;
 };
 
 }  // namespace sure

@@ -7,8 +7,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -238,4 +240,32 @@ TEST_CASE("signals: SIGTERM during surew random leaves no OUT.tmp and exits 128 
   CHECK(!fs::exists(tmp));
   CHECK(!fs::exists(out));
   CHECK(!any_tmp(dir));
+}
+
+TEST_CASE("progress on a 40-column terminal: each redraw stays on its row (no line added per redraw)") {
+  if (std::system("command -v script > /dev/null 2>&1") != 0) {
+    MESSAGE("SKIP: util-linux script (a pseudo-terminal) not found");
+    return;
+  }
+  const fs::path dir = tmp_dir("apps_hostile") / "narrow", log = dir / "tty.log";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string inner = "stty cols 40 rows 24; " + (bin_dir() / "suremap").string() +
+                            " demo --frames 240 --out " + (dir / "out").string();
+  REQUIRE(std::system(("script -qec '" + inner + "' /dev/null > " + log.string() + " 2>&1").c_str()) == 0);
+  // What the terminal received: rows end with "\n", a redraw starts with "\r\033[K".
+  std::istringstream rows(slurp(log));
+  int redraws = 0, rows_with_progress = 0;
+  for (std::string row; std::getline(rows, row);) {
+    if (row.find("\033[K") == std::string::npos) continue;
+    ++rows_with_progress;
+    for (size_t p = row.find("\r\033[K"); p != std::string::npos; p = row.find("\r\033[K", p + 1)) {
+      const size_t begin = p + 4, end = std::min(row.find('\r', begin), row.size());
+      CAPTURE(row.substr(begin, end - begin));
+      CHECK(end - begin <= 39);  // one column short of the width: the cursor never wraps
+      ++redraws;
+    }
+  }
+  CHECK(rows_with_progress == 1);  // every redraw of the one progress row, then its final "\n"
+  CHECK(redraws >= 2);
 }

@@ -7,9 +7,11 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "tests/apps/app_runner.h"
@@ -315,4 +317,87 @@ TEST_CASE("report.json: run, correct and demo share one schema (README, apps/sur
   INFO("run stderr: " << r.err);
   REQUIRE(r.exit_code == 0);
   CHECK(report_keys(run / "report.json") == schema);
+}
+
+TEST_CASE("run --gt: image names that are TUM timestamps associate by stamp (within 0.01 s), else refused") {
+  if (!have_shared("golden/lingbot-tiny-a")) return;
+  const fs::path base = tmp_dir("apps_run_tum"), frames = base / "frames";
+  fs::create_directories(frames);
+  const fs::path src = shared_dir() / "golden/lingbot-tiny-a/frames";
+  std::vector<std::string> stamps;
+  for (int k = 0; k < 12; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%.6f", 1305031102.175304 + 0.033 * k);
+    stamps.push_back(name);
+    char from[16];
+    std::snprintf(from, sizeof from, "%03d.png", k);
+    fs::copy_file(src / from, frames / (stamps.back() + ".png"), fs::copy_options::overwrite_existing);
+  }
+  // Ground truth a few milliseconds off each image stamp (as a motion-capture clock is), and one 20 ms off.
+  const auto gt_text = [&](double offset) {
+    std::string t;
+    for (int k = 0; k < 12; ++k)
+      t += std::to_string(std::stod(stamps[k]) + offset) + " " + std::to_string(0.1 * std::cos(0.3 * k)) +
+           " " + std::to_string(0.1 * std::sin(0.3 * k)) + " " + std::to_string(0.02 * k) + " 0 0 0 1\n";
+    return t;
+  };
+  write_text(base / "near.tum", gt_text(0.004));
+  write_text(base / "far.tum", gt_text(0.02));
+  const std::string cmd = "run --json --quiet --model " + tiny_model().string() + " --images " +
+                          frames.string() + kStreamOpts + " --gt ";
+  fs::remove_all(base / "near");
+  fs::remove_all(base / "far");
+  const AppRun ok = run_suremap(cmd + (base / "near.tum").string() + " --out " + (base / "near").string(),
+                                base / "near_run");
+  INFO("stderr: " << ok.err);
+  REQUIRE(ok.exit_code == 0);
+  sure::JsonValue v;
+  REQUIRE(sure::json_parse(slurp(base / "near/report.json"), &v).ok());
+  CHECK(json_number(v, "ate_pairs") == 11);  // every frame but frame 0
+  const std::string tum = slurp(base / "near/trajectory.tum");
+  CHECK(count_lines(tum) == 12);
+  CHECK(tum.rfind("0.000000 ", 0) == 0);  // the output's stamps are frame indices (README, Outputs)
+  CHECK(tum.find("\n11.000000 ") != std::string::npos);
+
+  const AppRun far =
+      run_suremap(cmd + (base / "far.tum").string() + " --out " + (base / "far").string(), base / "far_run");
+  CHECK(far.exit_code == 2);
+  CHECK(count_lines(far.err) == 1);
+  CHECK(far.err.find("far.tum") != std::string::npos);
+  CHECK(!fs::exists(base / "far/report.json"));
+}
+
+TEST_CASE(
+    "run: a model whose outputs overflow (finite weights, NaN/Inf outputs) stops at the frame, exit 2") {
+  if (!have_shared("golden/lingbot-tiny-a/weights.safetensors")) return;
+  const fs::path base = tmp_dir("apps_run_overflow");
+  // The first output row of a linear layer set to the largest float: every value it produces overflows.
+  std::string st = slurp(shared_dir() / "golden/lingbot-tiny-a/weights.safetensors");
+  uint64_t hlen;
+  std::memcpy(&hlen, st.data(), 8);
+  const size_t at = st.find("data_offsets", st.find("\"aggregator.frame_blocks.0.attn.proj.weight\""));
+  REQUIRE(at < 8 + hlen);
+  const uint64_t begin = std::strtoull(st.c_str() + st.find('[', at) + 1, nullptr, 10);
+  const std::vector<float> row(128, std::numeric_limits<float>::max());
+  std::memcpy(st.data() + 8 + hlen + begin, row.data(), row.size() * 4);
+  write_text(base / "overflow.safetensors", st);
+  sure::wt::ConvertOptions o;
+  o.arch_json_path =
+      (fs::path(__FILE__).parent_path().parent_path() / "weights/lingbot-tiny-a.arch.json").string();
+  const fs::path model = base / "overflow.surew";
+  fs::remove(model);
+  fs::remove_all(base / "out");
+  const sure::Status cs =
+      sure::wt::convert_checkpoint((base / "overflow.safetensors").string(), model.string(), o);
+  REQUIRE_MESSAGE(cs.ok(), cs.message());  // finite weights: convert and verify accept them
+  const AppRun r = run_suremap("run --quiet --model " + model.string() + " --images " +
+                                   frames_dir().string() + kStreamOpts + " --out " + (base / "out").string(),
+                               base / "run");
+  CHECK(r.exit_code == 2);
+  CHECK(count_lines(r.err) == 1);
+  CHECK(r.err.find("frame 0: the model's") != std::string::npos);
+  CHECK(r.err.find("is not finite") != std::string::npos);
+  CHECK(r.err.find(model.string()) != std::string::npos);
+  CHECK(!fs::exists(base / "out/trajectory.tum"));  // nothing that looks complete
+  CHECK(!fs::exists(base / "out/report.json"));
 }

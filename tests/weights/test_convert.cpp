@@ -146,7 +146,9 @@ TEST_CASE(
   const auto items = test::unzip(test::read_bytes(test::golden("weights.pt")));
   REQUIRE(items.size() == 388);
   // Rename weights/ → archive/, add byteorder, .data/serialization_id and the version records torch 2 writes,
-  // and wrap the state dict: {'step': 7, 'model': state_dict, 'args': {...}}.
+  // and wrap the state dict as a training script saves it: {'step': 7, 'model': state_dict, 'config': {...},
+  // 'args': argparse.Namespace, 'optimizer': Adam's state_dict() (int64 step tensors), 'best': a NumPy
+  // float64, 'rng_state': a uint8 tensor}. None of it but the model is read; no global is ever called.
   std::vector<test::ZipItem> v2;
   for (auto it : items) {
     it.name = "archive/" + it.name.substr(it.name.find('/') + 1);
@@ -158,13 +160,33 @@ TEST_CASE(
                                "\x8c\x03"
                                "abc" +
                                "s" + test::pk::str("n") + "K\x05" + "s";  // SETITEM per entry
+      const std::string lr = "G\x3f\x1a\x36\xe2\xeb\x1c\x43\x2d";         // 1e-4
+      const std::string ns = "cargparse\nNamespace\n)\x81}(" + test::pk::str("lr") + lr +
+                             test::pk::str("epochs") + "K\x05" +
+                             "ub";  // NEWOBJ, then BUILD with its __dict__
+      const std::string optimizer =
+          "}(" + test::pk::str("state") + "}" + test::pk::integer(0) + "}(" + test::pk::str("step") +
+          test::pk::tensor("x1", 1, 0, {}, {}, "LongStorage") + test::pk::str("exp_avg") +
+          test::pk::tensor("x2", 4, 0, {4}, {1}) + "us" + test::pk::str("param_groups") + "]}(" +
+          test::pk::str("lr") + lr + test::pk::str("betas") + "G\x3f\xec\xcc\xcc\xcc\xcc\xcc\xcd" +
+          "G\x3f\xef\xf7\xce\xd9\x16\x87\x2b\x86" + test::pk::str("params") + "]" + test::pk::integer(0) +
+          "a" + "ua" + "u";
+      const std::string f8 = "cnumpy.core.multiarray\nscalar\ncnumpy\ndtype\n(" + test::pk::str("f8") +
+                             "\x89\x88tR(K\x03" + test::pk::str("<") +
+                             "NNNJ\xff\xff\xff\xffJ\xff\xff\xff\xff" + test::pk::integer(0) + "tb" + "C\x08" +
+                             std::string(8, '\x01') + "\x86R";
       it.data = std::string("\x80\x02}(") + test::pk::str("step") + std::string("J\x07\x00\x00\x00", 5) +
-                test::pk::str("model") + it.data.substr(2, it.data.size() - 3) + test::pk::str("args") +
-                args + "u.";
+                test::pk::str("model") + it.data.substr(2, it.data.size() - 3) + test::pk::str("config") +
+                args + test::pk::str("args") + ns + test::pk::str("optimizer") + optimizer +
+                test::pk::str("best") + f8 + test::pk::str("rng_state") +
+                test::pk::tensor("x3", 16, 0, {16}, {1}, "ByteStorage") + "u.";
     }
     v2.push_back(it);
   }
   v2.insert(v2.begin() + 1, {"archive/byteorder", "little", 0});
+  v2.push_back({"archive/data/x1", std::string(8, '\0'), 0});
+  v2.push_back({"archive/data/x2", test::float_bytes({0, 0, 0, 0}), 0});
+  v2.push_back({"archive/data/x3", std::string(16, '\x07'), 0});
   v2.push_back({"archive/.data/serialization_id", "1234567890", 0});
   v2.push_back({"archive/.data/version", "3\n", 0});
   const std::string in = (dir / "v2.pt").string(), out2 = (dir / "v2.surew").string(),

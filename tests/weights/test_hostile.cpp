@@ -87,11 +87,11 @@ TEST_CASE("hostile pickles") {
                          [](std::string p) {
                            return test::replace_once(p, "ccollections\nOrderedDict\n", "cos\nsystem\n");
                          }),
-                 "forbidden global os.system");
+                 "os.system(...), never called");
   expect_refused("builtins.eval via STACK_GLOBAL",
                  small_zip("\x80\x02" + test::pk::str("builtins") + test::pk::str("eval") + "\x93" + "(" +
                            test::pk::str("1") + "tR."),
-                 "forbidden global builtins.eval");
+                 "builtins.eval(...), never called");
   expect_refused("INST opcode", pt_with(pkl, [](std::string p) { return p.insert(2, "i"); }),
                  "forbidden opcode 0x69");
   expect_refused("REDUCE on a storage class",
@@ -125,7 +125,7 @@ TEST_CASE("hostile pickles") {
   expect_refused(
       "double storage class",
       small_zip(test::pk::state_dict({{"a", test::pk::tensor("0", 4, 0, {4}, {1}, "DoubleStorage")}})),
-      "forbidden global torch.DoubleStorage");
+      "entry a is a tensor of torch.DoubleStorage, not a float32/bf16/f16 tensor");
 }
 
 TEST_CASE("bad zip archives") {

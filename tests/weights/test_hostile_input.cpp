@@ -162,6 +162,38 @@ TEST_CASE("convert: a NaN or Inf weight is refused, naming the tensor, and nothi
   }
 }
 
+TEST_CASE("convert --dtype bf16: a finite weight beyond bf16's range is refused, naming the tensor") {
+  if (!test::have_shared("golden/lingbot-tiny-a/weights.safetensors")) return;
+  std::string st = test::read_bytes(test::golden("weights.safetensors"));
+  uint64_t hlen;
+  std::memcpy(&hlen, st.data(), 8);
+  // The first element of a linear layer's weight (stored in bf16; the largest finite float rounds to Inf).
+  const std::string key = "\"aggregator.frame_blocks.0.attn.proj.weight\"";
+  const size_t at = st.find("data_offsets", st.find(key));
+  REQUIRE(at < 8 + hlen);
+  const uint64_t begin = std::strtoull(st.c_str() + st.find('[', at) + 1, nullptr, 10);
+  const float big = std::numeric_limits<float>::max();
+  std::memcpy(st.data() + 8 + hlen + begin, &big, 4);
+  const auto dir = test::fresh_dir("weights_bf16_range");
+  const std::string in = (dir / "in.safetensors").string(), out = (dir / "out.surew").string();
+  test::write_bytes(in, st);
+  wt::ConvertOptions o;
+  o.arch_json_path = test::tiny_arch_json();
+  wt::ConvertReport rep;
+  REQUIRE(wt::convert_checkpoint(in, out, o, &rep).ok());  // f32 keeps it
+  std::filesystem::remove(out);
+  o.dtype = DType::bf16;
+  const Status s = wt::convert_checkpoint(in, out, o, &rep);
+  REQUIRE(!s.ok());
+  CAPTURE(s.message());
+  CHECK(
+      s.message().find("aggregator.frame_blocks.0.attn.proj.weight element 0 is finite but outside the bf16 "
+                       "range") != std::string::npos);
+  CHECK(s.message().find(in) != std::string::npos);
+  CHECK(rep.input_fault);
+  CHECK(test::count_files(dir) == 1);  // no OUT, no OUT.tmp
+}
+
 TEST_CASE("convert: OUT is checked before any work (a folder, a missing folder)") {
   const auto dir = test::fresh_dir("weights_out");
   wt::ConvertOptions o;
