@@ -12,10 +12,8 @@
 
 namespace sure::wt {
 
-DType stored_dtype(const std::string& name, const std::vector<int64_t>& shape, DType requested) {
-  if (requested == DType::f32) return DType::f32;
-  const bool is_weight = name.size() >= 6 && name.compare(name.size() - 6, 6, "weight") == 0;
-  return is_weight && shape.size() >= 2 ? requested : DType::f32;
+DType stored_dtype(const TensorSpec& spec, DType requested) {
+  return spec.role == TensorRole::param ? DType::f32 : requested;
 }
 
 namespace {
@@ -100,7 +98,7 @@ Status convert_checkpoint(const std::string& in, const std::string& out, const C
   std::vector<SurewEntry> entries;
   int64_t params = 0;
   for (const auto& s : expected_tensors(p.arch)) {
-    entries.push_back({s.name, stored_dtype(s.name, s.shape, opts.dtype), s.shape});
+    entries.push_back({s.name, stored_dtype(s, opts.dtype), s.shape});
     params += numel(s.shape);
   }
   SurewWriter w;

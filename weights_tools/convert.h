@@ -7,6 +7,7 @@
 #include "runtime/format/arch.h"
 #include "runtime/format/dtype.h"
 #include "runtime/format/status.h"
+#include "runtime/format/tensor_table.h"
 
 namespace sure::wt {
 
@@ -29,7 +30,8 @@ struct ConvertReport {
 Status convert_checkpoint(const std::string& in, const std::string& out, const ConvertOptions& opts,
                           ConvertReport* report = nullptr);
 
-// The dtype a tensor gets in a file of the requested dtype (see ConvertOptions::dtype).
-DType stored_dtype(const std::string& name, const std::vector<int64_t>& shape, DType requested);
+// The dtype a tensor gets in a file of the requested dtype (see ConvertOptions::dtype): linear and
+// convolution weights take it, every other tensor stays f32.
+DType stored_dtype(const TensorSpec& spec, DType requested);
 
 }  // namespace sure::wt

@@ -62,7 +62,7 @@ Status write_random(const Arch& arch, const std::string& out, DType dtype, uint6
   if (dtype != DType::f32 && dtype != DType::bf16) return Status::Error("random: dtype must be f32 or bf16");
   const auto specs = expected_tensors(arch);
   std::vector<SurewEntry> entries;
-  for (const auto& s : specs) entries.push_back({s.name, stored_dtype(s.name, s.shape, dtype), s.shape});
+  for (const auto& s : specs) entries.push_back({s.name, stored_dtype(s, dtype), s.shape});
   SurewWriter w;
   SURE_RETURN_IF_ERROR(w.begin(out, arch, entries));
 

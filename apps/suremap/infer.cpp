@@ -180,7 +180,7 @@ int run_infer(int argc, char** argv) {
     std::fprintf(stderr, "suremap infer: warning: %s\n", warn.c_str());
   PreprocessOptions po;
   po.width = width;
-  po.patch_size = model->config().patch;
+  po.patch_size = model->arch().patch_size;
   StreamPreprocessor pre(po);
   std::unique_ptr<StreamingSession> session;
   std::vector<FrameOutput> outputs;

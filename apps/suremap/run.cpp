@@ -180,7 +180,7 @@ int RunRun(int argc, char** argv) {
                                                                         : SigmaSource::none;
   PreprocessOptions pre;
   pre.width = a.width;
-  pre.patch_size = model->config().patch;
+  pre.patch_size = model->arch().patch_size;
   pre.allow_resize = a.allow_resize;
   std::unique_ptr<BackboneSource> source;
   if (Status st = BackboneSource::Open(*model, a.model_path, files, pre, a.so, sigma, &source); !st.ok())

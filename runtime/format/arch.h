@@ -1,6 +1,6 @@
-// The LingBot-Map architecture blueprint (official defaults), its JSON form, shape inference from a
-// checkpoint's tensors, and the complete list of tensors (official names and shapes) an architecture
-// requires.
+// The LingBot-Map architecture blueprint (official defaults), its JSON form, and shape inference from a
+// checkpoint's tensors. The tensors an architecture requires are in tensor_table.h. The network runs on this
+// struct directly (Model::arch()).
 //
 // The JSON form (all keys optional; also stored in every .surew header) is
 //   {"embed_dim":1024,"num_heads":16,"depth":24,"selected_layers":[4,11,17,23],"patch_size":14,"img_size":518,
@@ -11,6 +11,7 @@
 // "point_head" (bool), "sigma_head":{"present","dim","features","out_channels","decoder_hidden"}.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <functional>
@@ -67,6 +68,10 @@ struct Arch {
 
   int head_dim() const { return embed_dim / num_heads; }
   int pos_grid() const { return img_size / patch_size; }  // 37
+  // Aggregator tokens before the patches: camera, the registers (as many as DINO's), scale.
+  int special_tokens() const { return dino.num_registers + 2; }
+  // The DINO block whose patch tokens give the retrieval descriptor.
+  int descriptor_block() const { return std::min(dino.depth - 1, dino.depth / 4); }
 };
 
 // Parses the JSON form onto *base (keys not present keep base's values). Unknown keys are errors. Sizes
@@ -78,27 +83,14 @@ std::string arch_to_json(const Arch&);  // every field, one line
 // Sanity: positive sizes within limits, divisibility (dims by heads), selected layers in range, and so on.
 Status validate_arch(const Arch&);
 
-struct TensorSpec {
-  std::string name;
-  std::vector<int64_t> shape;
-};
-
 // Shape of a tensor by name, or null if there is no such tensor.
 using TensorShapeLookup = std::function<const std::vector<int64_t>*(std::string_view name)>;
 
 // Infers everything the shapes determine (dims, depths, heads from head_dim 64 / 128, mlp sizes, registers,
 // patch size, pos-embed grid, DPT channels, point head, sigma head sizes) starting from *inout. A value in
 // inout->given that a shape contradicts is an error naming the tensor. Does not check the full tensor list:
-// compare against expected_tensors for that.
+// compare against the TensorTable for that. The tensors it reads, and their ranks, are the table's.
 Status infer_arch(const TensorShapeLookup& lookup, Arch* inout);
-
-// Every tensor the architecture requires, in the official state-dict order, then point_head.* and
-// sigma_head.*.
-std::vector<TensorSpec> expected_tensors(const Arch&);
-
-// The tensor set `have` (any order) must equal expected_tensors(arch): the error names the first missing
-// tensor, wrong shape, duplicate or unexpected tensor.
-Status check_tensor_set(const Arch&, const std::vector<TensorSpec>& have);
 
 int64_t numel(const std::vector<int64_t>& shape);          // product; 1 for a scalar
 std::string shape_str(const std::vector<int64_t>& shape);  // "[1, 2, 3]"

@@ -1,7 +1,7 @@
 // The .surew weights file, memory-mapped read-only and never copied (format: runtime/format/surew_format.h
 // and docs/weights-format.md). open() validates everything before returning: magic, version, file size, table
-// bounds, alignment, the architecture JSON, and that the tensor list equals expected_tensors(arch) by name
-// and shape (no missing, no extra), then (version 2) the header checksum. Errors name the file and the
+// bounds, alignment, the architecture JSON, and that the tensor list equals the architecture's TensorTable by
+// name and shape (no missing, no extra), then (version 2) the header checksum. Errors name the file and the
 // tensor. The tensors' own checksums are checked by verify_data() (a full read: `surew verify`). Version 1
 // files (no checksums) still open; warning() then says so.
 #pragma once
@@ -16,6 +16,7 @@
 #include "runtime/format/dtype.h"
 #include "runtime/format/mapped_file.h"
 #include "runtime/format/status.h"
+#include "runtime/format/tensor_table.h"
 
 namespace sure {
 

@@ -10,7 +10,7 @@ namespace sure {
 
 void special_tokens(const Model& model, int g, int scale_frames, float* out) {
   const AggregatorW& w = model.aggregator();
-  const int C = model.config().dim, R = model.config().registers;
+  const int C = model.arch().embed_dim, R = model.arch().dino.num_registers;
   const int cam = g == 0 ? 0 : 1, scale = g < scale_frames ? 0 : 1;
   std::memcpy(out, w.camera_token.data() + cam * C, sizeof(float) * C);
   std::memcpy(out + C, w.register_token.data() + static_cast<int64_t>(cam) * R * C, sizeof(float) * R * C);
@@ -19,15 +19,15 @@ void special_tokens(const Model& model, int g, int scale_frames, float* out) {
 
 Aggregator::Aggregator(const Model& model, int ph, int pw, int max_step_frames)
     : m_(model), ph_(ph), pw_(pw), max_frames_(max_step_frames) {
-  const ModelConfig& c = m_.config();
-  P_ = c.special() + ph * pw;
-  const int half = c.head_dim / 2;
+  const Arch& c = m_.arch();
+  P_ = c.special_tokens() + ph * pw;
+  const int half = c.head_dim() / 2;
   cos2_.resize(static_cast<size_t>(P_) * half);
   sin2_.resize(cos2_.size());
-  rope2d_table(ph, pw, c.special(), c.head_dim, cos2_.data(), sin2_.data());
+  rope2d_table(ph, pw, c.special_tokens(), c.head_dim(), cos2_.data(), sin2_.data());
   cos3_.resize(static_cast<size_t>(max_frames_) * P_ * half);
   sin3_.resize(cos3_.size());
-  s_.reserve(static_cast<int64_t>(max_frames_) * P_, c.dim, c.hidden);
+  s_.reserve(static_cast<int64_t>(max_frames_) * P_, c.embed_dim, c.mlp_hidden);
 }
 
 int64_t Aggregator::bytes() const {
@@ -95,7 +95,7 @@ void Aggregator::global_block(int layer, const BlockW& b, int frames, float* x, 
 
 Status Aggregator::forward(int frames, float* x, bool keep, KvCache& cache, float* const collected[4],
                            int threads) {
-  const ModelConfig& c = m_.config();
+  const Arch& c = m_.arch();
   if (frames < 1 || frames > max_frames_)
     return Status::Error(
         strformat("aggregator: step of %d frames (this run state holds at most %d)", frames, max_frames_));
@@ -104,17 +104,17 @@ Status Aggregator::forward(int frames, float* x, bool keep, KvCache& cache, floa
   segs_.resize(cache.max_segments());
   // Temporal index: cached frames before this step (a non-keyframe takes the next keyframe's index).
   const int f0 = cache.cached_frames();
-  const int half = c.head_dim / 2;
+  const int half = c.head_dim() / 2;
   for (int i = 0; i < frames; ++i)
-    rope3d_table(f0 + i, ph_, pw_, c.special(), cos3_.data() + static_cast<int64_t>(i) * P_ * half,
+    rope3d_table(f0 + i, ph_, pw_, c.special_tokens(), cos3_.data() + static_cast<int64_t>(i) * P_ * half,
                  sin3_.data() + static_cast<int64_t>(i) * P_ * half);
 
-  const int C = c.dim;
+  const int C = c.embed_dim;
   const int64_t T = static_cast<int64_t>(frames) * P_;
   const AggregatorW& w = m_.aggregator();
   auto collect = [&](int l, int half_index) {
     for (int j = 0; j < 4; ++j)
-      if (c.selected[j] == l)
+      if (c.selected_layers[j] == l)
         for (int64_t t = 0; t < T; ++t)
           std::memcpy(collected[j] + t * 2 * C + half_index * C, x + t * C, sizeof(float) * C);
   };

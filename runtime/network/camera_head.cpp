@@ -10,10 +10,10 @@ namespace sure {
 
 CameraHead::CameraHead(const Model& model, int max_step_frames, int max_cached)
     : m_(model), max_frames_(max_step_frames), max_cached_(max_cached) {
-  const ModelConfig& c = m_.config();
-  dim_ = c.cam_dim;
-  depth_ = c.cam_depth;
-  iters_ = c.cam_iters;
+  const Arch& c = m_.arch();
+  dim_ = c.camera_head.dim;
+  depth_ = c.camera_head.trunk_depth;
+  iters_ = c.camera_head.iterations;
   const int64_t cache = static_cast<int64_t>(iters_) * depth_ * max_cached_ * dim_;
   k_.reset(new float[cache]);
   v_.reset(new float[cache]);
@@ -27,7 +27,7 @@ CameraHead::CameraHead(const Model& model, int max_step_frames, int max_cached)
   h_.resize(S * D / 2);
   pred_.resize(S * 9);
   delta_.resize(S * 9);
-  s_.reserve(S, dim_, c.cam_hidden);
+  s_.reserve(S, dim_, c.camera_head.mlp_hidden);
 }
 
 int64_t CameraHead::bytes() const {

@@ -10,11 +10,11 @@
 namespace sure {
 
 Dino::Dino(const Model& model, int height, int width) : m_(model), h_(height), w_(width) {
-  const ModelConfig& c = m_.config();
-  ph_ = h_ / c.patch;
-  pw_ = w_ / c.patch;
-  const int np = ph_ * pw_, C = c.dino_dim, g = c.pos_grid;
-  tokens_ = 1 + c.dino_registers + np;
+  const Arch& c = m_.arch();
+  ph_ = h_ / c.patch_size;
+  pw_ = w_ / c.patch_size;
+  const int np = ph_ * pw_, C = c.dino.embed_dim, g = c.pos_grid();
+  tokens_ = 1 + c.dino.num_registers + np;
   pos_.resize(static_cast<size_t>(1 + np) * C);
   const std::vector<float>& src = m_.dino().pos_embed;
   std::copy(src.begin(), src.begin() + C, pos_.begin());
@@ -22,9 +22,9 @@ Dino::Dino(const Model& model, int height, int width) : m_(model), h_(height), w
     std::copy(src.begin() + C, src.end(), pos_.begin() + C);
   else
     kernels::resize_bicubic_aa(src.data() + C, g, g, C, pos_.data() + C, ph_, pw_);
-  patches_.resize(static_cast<size_t>(np) * 3 * c.patch * c.patch);
+  patches_.resize(static_cast<size_t>(np) * 3 * c.patch_size * c.patch_size);
   x_.resize(static_cast<size_t>(tokens_) * C);
-  s_.reserve(tokens_, C, c.dino_hidden);
+  s_.reserve(tokens_, C, c.dino.mlp_hidden);
 }
 
 int64_t Dino::bytes() const {
@@ -32,9 +32,9 @@ int64_t Dino::bytes() const {
 }
 
 void Dino::forward(const float* chw, float* patch_tokens, int64_t ld, float* descriptor, int threads) {
-  const ModelConfig& c = m_.config();
+  const Arch& c = m_.arch();
   const DinoW& w = m_.dino();
-  const int p = c.patch, C = c.dino_dim, R = c.dino_registers, np = ph_ * pw_, k = 3 * p * p;
+  const int p = c.patch_size, C = c.dino.embed_dim, R = c.dino.num_registers, np = ph_ * pw_, k = 3 * p * p;
 
   // Gather the 14×14 patches (the conv's im2col, OIHW order c, ky, kx).
   for (int r = 0; r < ph_; ++r)
@@ -55,7 +55,7 @@ void Dino::forward(const float* chw, float* patch_tokens, int64_t ld, float* des
   linear(w.patch_embed, np, patches_.data(), k, xp, C, threads, kernels::Act::none, nullptr, pos_.data() + C,
          C);
 
-  for (int b = 0; b < c.dino_depth; ++b) {
+  for (int b = 0; b < c.dino.depth; ++b) {
     const BlockW& blk = w.blocks[b];
     block_qkv(blk, tokens_, x, s_, threads);
     kernels::KvSegment seg{s_.qkv.data() + C, s_.qkv.data() + 2 * C, tokens_, 3 * C};
@@ -75,7 +75,7 @@ void Dino::forward(const float* chw, float* patch_tokens, int64_t ld, float* des
     kernels::attention(a, threads);
     block_finish(blk, tokens_, x, s_, threads);
 
-    if (descriptor && b == c.descriptor_block) {
+    if (descriptor && b == c.descriptor_block()) {
       std::vector<double> acc(C, 0.0);
       for (int t = 0; t < np; ++t)
         for (int i = 0; i < C; ++i) acc[i] += xp[static_cast<int64_t>(t) * C + i];

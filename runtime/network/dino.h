@@ -20,7 +20,7 @@ class Dino {
   Dino(const Model& model, int height, int width);  // height, width multiples of the patch size
 
   // chw [3, H, W] ImageNet-normalised (to_model_input). patch_tokens [ph*pw, dim] with row stride ld.
-  // descriptor [dim]: the mean of block config().descriptor_block's patch tokens, L2-normalised (null to
+  // descriptor [dim]: the mean of block arch().descriptor_block()'s patch tokens, L2-normalised (null to
   // skip).
   void forward(const float* chw, float* patch_tokens, int64_t ld, float* descriptor, int threads);
 

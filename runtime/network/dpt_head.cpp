@@ -12,6 +12,7 @@
 #include "kernels/resample/resample.h"
 #include "runtime/format/arch.h"
 #include "runtime/format/weights_file.h"
+#include "runtime/network/tensor_loader.h"
 
 namespace sure {
 
@@ -263,89 +264,78 @@ int64_t DptHead::flops(int ph, int pw) const {
 
 Status DptHead::load(const WeightsFile& wf, std::string_view prefix, const Arch& arch, DptHead* out,
                      DptMode mode, WType type) {
-  return load(tensor_fetch(wf), prefix, arch, out, mode, type);
+  TensorLoader ld(tensor_source(wf), arch);
+  return load(ld, prefix, arch, out, mode, type);
 }
 
-Status DptHead::load(const TensorFetch& fetch, std::string_view prefix, const Arch& arch, DptHead* out,
-                     DptMode mode, WType type) {
+Status DptHead::load(TensorLoader& ld, std::string_view prefix, const Arch& arch, DptHead* out, DptMode mode,
+                     WType type) {
   auto w = std::make_unique<Weights>();
   DptConfig& c = w->cfg;
   c.mode = mode;
   c.patch_size = arch.patch_size;
   const std::string p(prefix);
-  std::vector<float> a, bias;
+  std::vector<float> a;
   std::vector<int64_t> shape;
-  auto conv = [&](const std::string& name, int64_t cout, int64_t cin, int k, bool has_bias, int stride,
-                  int pad, Conv2d* dst) -> Status {
-    SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + name + ".weight", {cout, cin, k, k}, &a, &shape));
-    if (has_bias) SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + name + ".bias", {shape[0]}, &bias));
-    *dst = kernels::pack_conv2d(a.data(), has_bias ? bias.data() : nullptr, int(shape[0]), int(shape[1]), k,
-                                k, stride, pad, type);
-    w->bytes += dst->w.bytes() + int64_t(dst->bias.size() * sizeof(float));
+  auto held = [&](const PackedMatrix& m, const std::vector<float>& bias) {
+    w->bytes += m.bytes() + int64_t(bias.size() * sizeof(float));
+  };
+  auto conv = [&](const std::string& name, int stride, int pad, Conv2d* dst) -> Status {
+    SURE_RETURN_IF_ERROR(ld.conv(p + name, stride, pad, type, dst));
+    held(dst->w, dst->bias);
     return Status::Ok();
   };
 
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "norm.weight", {-1}, &w->norm_w, &shape));
+  // Sizes: the table's shapes (in depth mode those of arch.dpt; feature-only, those of its own head).
+  SURE_RETURN_IF_ERROR(ld.vec(p + "norm.weight", &w->norm_w, &shape));
   c.dim_in = int(shape[0]);
   if (c.dim_in != 2 * arch.embed_dim)
     return Status::Error(strformat("weights: '%snorm.weight' has %d channels, expected 2·embed_dim = %d",
                                    p.c_str(), c.dim_in, 2 * arch.embed_dim));
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "norm.bias", {c.dim_in}, &w->norm_b));
+  SURE_RETURN_IF_ERROR(ld.vec(p + "norm.bias", &w->norm_b));
   for (int k = 0; k < 4; ++k) {
     const std::string n = p + "projects." + std::to_string(k);
-    SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".weight", {-1, c.dim_in, 1, 1}, &a, &shape));
+    SURE_RETURN_IF_ERROR(ld.vec(n + ".weight", &a, &shape));
     c.out_channels[k] = int(shape[0]);
-    SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".bias", {shape[0]}, &w->proj_b[k]));
+    SURE_RETURN_IF_ERROR(ld.vec(n + ".bias", &w->proj_b[k]));
     w->proj_w[k] = PackedMatrix::pack(a.data(), c.dim_in, c.out_channels[k], c.dim_in, type);
-    w->bytes += w->proj_w[k].bytes() + int64_t(w->proj_b[k].size() * sizeof(float));
+    held(w->proj_w[k], w->proj_b[k]);
   }
   const auto& oc = c.out_channels;
-  for (int k : {0, 1}) {
-    const int kk = k == 0 ? 4 : 2;
-    const std::string n = p + "resize_layers." + std::to_string(k);
-    SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".weight", {oc[k], oc[k], kk, kk}, &a));
-    SURE_RETURN_IF_ERROR(fetch_checked(fetch, n + ".bias", {oc[k]}, &bias));
-    ConvTranspose2d& t = k == 0 ? w->resize0 : w->resize1;
-    t = kernels::pack_conv_transpose2d(a.data(), bias.data(), oc[k], oc[k], kk, type);
-    w->bytes += t.w.bytes() + int64_t(t.bias.size() * sizeof(float));
-  }
-  SURE_RETURN_IF_ERROR(conv("resize_layers.3", oc[3], oc[3], 3, true, 2, 1, &w->resize3));
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "scratch.layer1_rn.weight", {-1, oc[0], 3, 3}, &a, &shape));
-  c.features = int(shape[0]);
-  const int F = c.features;
+  SURE_RETURN_IF_ERROR(ld.conv_transpose(p + "resize_layers.0", type, &w->resize0));
+  held(w->resize0.w, w->resize0.bias);
+  SURE_RETURN_IF_ERROR(ld.conv_transpose(p + "resize_layers.1", type, &w->resize1));
+  held(w->resize1.w, w->resize1.bias);
+  SURE_RETURN_IF_ERROR(conv("resize_layers.3", 2, 1, &w->resize3));
   for (int k = 0; k < 4; ++k)
-    SURE_RETURN_IF_ERROR(
-        conv("scratch.layer" + std::to_string(k + 1) + "_rn", F, oc[k], 3, false, 1, 1, &w->layer_rn[k]));
+    SURE_RETURN_IF_ERROR(conv("scratch.layer" + std::to_string(k + 1) + "_rn", 1, 1, &w->layer_rn[k]));
+  c.features = w->layer_rn[0].cout;
   for (int r = 0; r < 4; ++r) {
     const std::string n = "scratch.refinenet" + std::to_string(r + 1);
     Weights::Fusion& f = w->refine[r];
     f.has_rcu1 = r != 3;  // refinenet4 has no residual input
     if (f.has_rcu1) {
-      SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit1.conv1", F, F, 3, true, 1, 1, &f.rcu1.conv1));
-      SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit1.conv2", F, F, 3, true, 1, 1, &f.rcu1.conv2));
+      SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit1.conv1", 1, 1, &f.rcu1.conv1));
+      SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit1.conv2", 1, 1, &f.rcu1.conv2));
     }
-    SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit2.conv1", F, F, 3, true, 1, 1, &f.rcu2.conv1));
-    SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit2.conv2", F, F, 3, true, 1, 1, &f.rcu2.conv2));
-    SURE_RETURN_IF_ERROR(conv(n + ".out_conv", F, F, 1, true, 1, 0, &f.out_conv));
+    SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit2.conv1", 1, 1, &f.rcu2.conv1));
+    SURE_RETURN_IF_ERROR(conv(n + ".resConfUnit2.conv2", 1, 1, &f.rcu2.conv2));
+    SURE_RETURN_IF_ERROR(conv(n + ".out_conv", 1, 0, &f.out_conv));
   }
-  SURE_RETURN_IF_ERROR(conv("scratch.output_conv1", c.out_conv1_channels(), F, 3, true, 1, 1, &w->out_conv1));
+  SURE_RETURN_IF_ERROR(conv("scratch.output_conv1", 1, 1, &w->out_conv1));
+  if (w->out_conv1.cout != c.out_conv1_channels())
+    return Status::Error(strformat("weights: '%sscratch.output_conv1' has %d outputs, the %s head needs %d",
+                                   p.c_str(), w->out_conv1.cout, mode == DptMode::depth ? "depth" : "feature",
+                                   c.out_conv1_channels()));
   if (mode == DptMode::depth) {
-    SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "scratch.output_conv2.0.weight",
-                                       {-1, c.out_conv1_channels(), 3, 3}, &a, &shape));
-    c.head_hidden = int(shape[0]);
-    SURE_RETURN_IF_ERROR(
-        conv("scratch.output_conv2.0", c.head_hidden, c.out_conv1_channels(), 3, true, 1, 1, &w->out_conv2a));
-    SURE_RETURN_IF_ERROR(conv("scratch.output_conv2.2", 2, c.head_hidden, 1, true, 1, 0, &w->out_conv2b));
-    c.output_dim = 2;
-    if (F != arch.dpt.features || oc != arch.dpt.out_channels)
-      return Status::Error(
-          strformat("weights: '%s' DPT has features %d, out_channels [%d, %d, %d, %d]; the "
-                    "architecture says %d, [%d, %d, %d, %d]",
-                    p.c_str(), F, oc[0], oc[1], oc[2], oc[3], arch.dpt.features, arch.dpt.out_channels[0],
-                    arch.dpt.out_channels[1], arch.dpt.out_channels[2], arch.dpt.out_channels[3]));
+    SURE_RETURN_IF_ERROR(conv("scratch.output_conv2.0", 1, 1, &w->out_conv2a));
+    c.head_hidden = w->out_conv2a.cout;
+    SURE_RETURN_IF_ERROR(conv("scratch.output_conv2.2", 1, 0, &w->out_conv2b));
+    c.output_dim = w->out_conv2b.cout;
   } else {
     c.output_dim = 0;
   }
+  const int F = c.features;
   if (F % 8 != 0 || c.out_conv1_channels() % 4 != 0)
     return Status::Error(strformat("weights: '%s' DPT features %d must be a multiple of 8", p.c_str(), F));
   for (int k = 0; k < 4; ++k)

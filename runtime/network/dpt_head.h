@@ -30,10 +30,10 @@
 
 #include "kernels/gemm/gemm.h"
 #include "runtime/format/status.h"
-#include "runtime/format/tensor_fetch.h"
 
 namespace sure {
 
+class TensorLoader;
 class WeightsFile;
 struct Arch;
 
@@ -81,14 +81,14 @@ class DptHead {
   DptHead& operator=(DptHead&&) noexcept;
 
   // Loads "<prefix>norm.*", "<prefix>projects.{0..3}.*", "<prefix>resize_layers.{0,1,3}.*",
-  // "<prefix>scratch.*" (prefix e.g. "depth_head." or "sigma_head.dpt."). Shapes determine DptConfig; in
-  // depth mode they must agree with arch.dpt and 2·arch.embed_dim. Errors name the tensor.
+  // "<prefix>scratch.*" (prefix e.g. "depth_head." or "sigma_head.dpt.") with the shapes of arch's tensor
+  // table, which determine DptConfig; the tokens must be 2·arch.embed_dim wide. Errors name the tensor.
   // `type` is the precision of the packed projection and convolution weights (bf16: bf16 products with
   // fp32 accumulation, like the official bf16 deployment's autocast convolutions).
   static Status load(const WeightsFile& wf, std::string_view prefix, const Arch& arch, DptHead* out,
                      DptMode mode = DptMode::depth, kernels::WType type = kernels::WType::f32);
-  // The same from any named-tensor source (tests read golden safetensors files through this).
-  static Status load(const TensorFetch& fetch, std::string_view prefix, const Arch& arch, DptHead* out,
+  // The same through a loader (the model's, or one over a test's tensor source).
+  static Status load(TensorLoader& ld, std::string_view prefix, const Arch& arch, DptHead* out,
                      DptMode mode = DptMode::depth, kernels::WType type = kernels::WType::f32);
 
   const DptConfig& config() const;

@@ -11,6 +11,7 @@
 #include "kernels/norm/norm.h"
 #include "runtime/format/arch.h"
 #include "runtime/format/weights_file.h"
+#include "runtime/network/tensor_loader.h"
 
 namespace sure {
 
@@ -112,18 +113,18 @@ bool FlowSigmaHead::present(const WeightsFile& wf, std::string_view prefix) {
 
 Status FlowSigmaHead::load(const WeightsFile& wf, std::string_view prefix, const Arch& arch,
                            FlowSigmaHead* out) {
-  return load(tensor_fetch(wf), prefix, arch, out);
+  TensorLoader ld(tensor_source(wf), arch);
+  return load(ld, prefix, arch, out);
 }
 
-Status FlowSigmaHead::load(const TensorFetch& fetch, std::string_view prefix, const Arch& arch,
-                           FlowSigmaHead* out) {
+Status FlowSigmaHead::load(TensorLoader& ld, std::string_view prefix, const Arch& arch, FlowSigmaHead* out) {
   auto w = std::make_unique<Weights>();
   SigmaHeadConfig& c = w->cfg;
   const std::string p(prefix);
   const std::string ca = p + "cross_attn.";
   std::vector<float> a;
   std::vector<int64_t> shape;
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, ca + "gamma", {-1}, &w->gamma, &shape));
+  SURE_RETURN_IF_ERROR(ld.vec(ca + "gamma", &w->gamma, &shape));
   c.dim = int(shape[0]);
   const int D = c.dim;
   if (D != 2 * arch.embed_dim)
@@ -133,31 +134,26 @@ Status FlowSigmaHead::load(const TensorFetch& fetch, std::string_view prefix, co
   if (c.num_heads <= 0 || D % c.num_heads != 0)
     return Status::Error(strformat("sigma head: %d heads do not divide the width %d", c.num_heads, D));
   c.patch_start = 6;
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, ca + "norm_q.weight", {D}, &w->norm_q_w));
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, ca + "norm_q.bias", {D}, &w->norm_q_b));
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, ca + "norm_kv.weight", {D}, &w->norm_kv_w));
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, ca + "norm_kv.bias", {D}, &w->norm_kv_b));
+  SURE_RETURN_IF_ERROR(ld.vec(ca + "norm_q.weight", &w->norm_q_w));
+  SURE_RETURN_IF_ERROR(ld.vec(ca + "norm_q.bias", &w->norm_q_b));
+  SURE_RETURN_IF_ERROR(ld.vec(ca + "norm_kv.weight", &w->norm_kv_w));
+  SURE_RETURN_IF_ERROR(ld.vec(ca + "norm_kv.bias", &w->norm_kv_b));
   std::vector<float> bias;
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, ca + "cross_attn.in_proj_weight", {3 * D, D}, &a));
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, ca + "cross_attn.in_proj_bias", {3 * D}, &bias));
+  SURE_RETURN_IF_ERROR(ld.vec(ca + "cross_attn.in_proj_weight", &a));
+  SURE_RETURN_IF_ERROR(ld.vec(ca + "cross_attn.in_proj_bias", &bias));
   w->wq = PackedMatrix::pack(a.data(), D, D, D, WType::f32);
   w->wkv = PackedMatrix::pack(a.data() + int64_t(D) * D, D, 2 * D, D, WType::f32);
   w->bq.assign(bias.begin(), bias.begin() + D);
   w->bkv.assign(bias.begin() + D, bias.end());
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, ca + "cross_attn.out_proj.weight", {D, D}, &a));
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, ca + "cross_attn.out_proj.bias", {D}, &w->bo));
+  SURE_RETURN_IF_ERROR(ld.vec(ca + "cross_attn.out_proj.weight", &a));
+  SURE_RETURN_IF_ERROR(ld.vec(ca + "cross_attn.out_proj.bias", &w->bo));
   w->wo = PackedMatrix::pack(a.data(), D, D, D, WType::f32);
   w->bytes = w->wq.bytes() + w->wkv.bytes() + w->wo.bytes() + int64_t(10 * D) * int64_t(sizeof(float));
 
-  SURE_RETURN_IF_ERROR(DptHead::load(fetch, p + "dpt.", arch, &w->dpt, DptMode::feature_only));
-  const int F = w->dpt.config().features;
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "decoder.0.weight", {-1, F, 3, 3}, &a, &shape));
-  c.decoder_hidden = int(shape[0]);
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "decoder.0.bias", {c.decoder_hidden}, &bias));
-  w->dec0 = kernels::pack_conv2d(a.data(), bias.data(), c.decoder_hidden, F, 3, 3, 1, 1, WType::f32);
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "decoder.2.weight", {2, c.decoder_hidden, 1, 1}, &a));
-  SURE_RETURN_IF_ERROR(fetch_checked(fetch, p + "decoder.2.bias", {2}, &bias));
-  w->dec2 = kernels::pack_conv2d(a.data(), bias.data(), 2, c.decoder_hidden, 1, 1, 1, 0, WType::f32);
+  SURE_RETURN_IF_ERROR(DptHead::load(ld, p + "dpt.", arch, &w->dpt, DptMode::feature_only));
+  SURE_RETURN_IF_ERROR(ld.conv(p + "decoder.0", 1, 1, WType::f32, &w->dec0));
+  c.decoder_hidden = w->dec0.cout;
+  SURE_RETURN_IF_ERROR(ld.conv(p + "decoder.2", 1, 0, WType::f32, &w->dec2));
   w->bytes += w->dec0.w.bytes() + w->dec2.w.bytes();
   out->w_ = std::move(w);
   return Status::Ok();

@@ -21,11 +21,11 @@
 #include <string_view>
 
 #include "runtime/format/status.h"
-#include "runtime/format/tensor_fetch.h"
 #include "runtime/network/dpt_head.h"
 
 namespace sure {
 
+class TensorLoader;
 class WeightsFile;
 struct Arch;
 
@@ -66,11 +66,11 @@ class FlowSigmaHead {
 
   // True if the file holds any tensor under `prefix` (the head is optional).
   static bool present(const WeightsFile& wf, std::string_view prefix = "sigma_head.");
-  // arch.sigma_head.num_heads gives the head count; the rest follows from the shapes (errors name the
-  // tensor).
+  // arch.sigma_head.num_heads gives the head count; the rest follows from the shapes of arch's tensor table
+  // (errors name the tensor).
   static Status load(const WeightsFile& wf, std::string_view prefix, const Arch& arch, FlowSigmaHead* out);
-  // The same from any named-tensor source (tests read the golden safetensors through this).
-  static Status load(const TensorFetch& fetch, std::string_view prefix, const Arch& arch, FlowSigmaHead* out);
+  // The same through a loader (the model's, or one over a test's tensor source).
+  static Status load(TensorLoader& ld, std::string_view prefix, const Arch& arch, FlowSigmaHead* out);
 
   const SigmaHeadConfig& config() const;
   const DptConfig& dpt_config() const;

@@ -14,29 +14,29 @@ StreamingSession::StreamingSession(const Model& model, int height, int width, co
       opt_(o),
       h_(height),
       w_(width),
-      ph_(height / model.config().patch),
-      pw_(width / model.config().patch),
-      P_(model.config().special() + ph_ * pw_),
+      ph_(height / model.arch().patch_size),
+      pw_(width / model.arch().patch_size),
+      P_(model.arch().special_tokens() + ph_ * pw_),
       step_max_(o.scale_frames),
       dino_(model, height, width),
       agg_(model, ph_, pw_, o.scale_frames),
       cam_(model, o.scale_frames, o.max_frames) {
-  const ModelConfig& c = m_.config();
+  const Arch& c = m_.arch();
   const int64_t T = static_cast<int64_t>(step_max_) * P_;
   input_.resize(static_cast<size_t>(3) * h_ * w_);
-  tokens_.resize(T * c.dim);
-  for (auto& v : collected_) v.resize(T * 2 * c.dim);
-  if (m_.sigma_head()) prev_last_.resize(static_cast<size_t>(P_) * 2 * c.dim);
+  tokens_.resize(T * c.embed_dim);
+  for (auto& v : collected_) v.resize(T * 2 * c.embed_dim);
+  if (m_.sigma_head()) prev_last_.resize(static_cast<size_t>(P_) * 2 * c.embed_dim);
   pose_.resize(static_cast<size_t>(step_max_) * 9);
-  iters_.resize(static_cast<size_t>(step_max_) * c.cam_iters * 9);
-  pending_desc_.assign(step_max_, std::vector<float>(c.dino_dim));
+  iters_.resize(static_cast<size_t>(step_max_) * c.camera_head.iterations * 9);
+  pending_desc_.assign(step_max_, std::vector<float>(c.dino.embed_dim));
   pending_dino_.assign(step_max_, std::vector<float>());
   dpt_ws_.reserve(m_.depth_head(), ph_, pw_);
 }
 
 Status StreamingSession::create(const Model& model, int height, int width, const SessionOptions& o,
                                 std::unique_ptr<StreamingSession>* out) {
-  const int p = model.config().patch;
+  const int p = model.arch().patch_size;
   if (height <= 0 || width <= 0 || height % p != 0 || width % p != 0)
     return Status::Error(strformat(
         "session: image size %dx%d (WxH) is not a positive multiple of the patch size %d", width, height, p));
@@ -53,10 +53,10 @@ Status StreamingSession::create(const Model& model, int height, int width, const
                                    precision_name(o.precision), precision_name(model.precision())));
   auto s = std::unique_ptr<StreamingSession>(new StreamingSession(model, height, width, o));
   KvCacheLimits l;
-  l.layers = model.config().depth;
+  l.layers = model.arch().depth;
   l.tokens_per_frame = s->P_;
-  l.special = model.config().special();
-  l.dim = model.config().dim;
+  l.special = model.arch().special_tokens();
+  l.dim = model.arch().embed_dim;
   l.scale_frames = o.scale_frames;
   l.window = o.window;
   l.max_frames = o.max_frames;
@@ -87,19 +87,19 @@ Status StreamingSession::push(const ImageU8& frame, std::vector<FrameOutput>* ou
 
 Status StreamingSession::push_normalized(const float* chw, std::vector<FrameOutput>* out) {
   if (finished_) return Status::Error("session: push after finish()");
-  const ModelConfig& c = m_.config();
+  const Arch& c = m_.arch();
   const int n = opt_.scale_frames;
   const int i = pushed_;
   const int slot = i < n ? buffered_ : 0;
   // Embed: special tokens (variants from the frame's index among cached frames) + DINO patch tokens.
   const int g = i < n ? i : cache_.cached_frames();
-  float* tok = tokens_.data() + static_cast<int64_t>(slot) * P_ * c.dim;
+  float* tok = tokens_.data() + static_cast<int64_t>(slot) * P_ * c.embed_dim;
   special_tokens(m_, g, n, tok);
-  dino_.forward(chw, tok + static_cast<int64_t>(c.special()) * c.dim, c.dim, pending_desc_[slot].data(),
-                opt_.threads);
+  dino_.forward(chw, tok + static_cast<int64_t>(c.special_tokens()) * c.embed_dim, c.embed_dim,
+                pending_desc_[slot].data(), opt_.threads);
   if (opt_.keep_intermediates)
-    pending_dino_[slot].assign(tok + static_cast<int64_t>(c.special()) * c.dim,
-                               tok + static_cast<int64_t>(P_) * c.dim);
+    pending_dino_[slot].assign(tok + static_cast<int64_t>(c.special_tokens()) * c.embed_dim,
+                               tok + static_cast<int64_t>(P_) * c.embed_dim);
   ++pushed_;
   if (i < n) {
     ++buffered_;
@@ -145,8 +145,8 @@ Status StreamingSession::check_finite(const FrameOutput& f) const {
 }
 
 Status StreamingSession::run_step(int S, bool keep, std::vector<FrameOutput>* out) {
-  const ModelConfig& c = m_.config();
-  const int C = c.dim, I = c.cam_iters;
+  const Arch& c = m_.arch();
+  const int C = c.embed_dim, I = c.camera_head.iterations;
   const int64_t fstride = static_cast<int64_t>(P_) * 2 * C;  // one frame in a collected buffer
   std::vector<std::vector<float>> tokens_in;
   if (opt_.keep_intermediates)

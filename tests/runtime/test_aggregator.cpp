@@ -29,7 +29,7 @@ TEST_CASE(
   REQUIRE_MESSAGE(c.error.empty(), c.error);
   const Model* m = tiny_model(Precision::fp32);
   REQUIRE(m);
-  const int C = m->config().dim;
+  const int C = m->arch().embed_dim;
 
   // Position embedding resampled to the case's grid (DINO's own, from a session's run state).
   {

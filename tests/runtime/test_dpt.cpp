@@ -17,6 +17,7 @@
 #include "runtime/format/arch.h"
 #include "runtime/format/weights_file.h"
 #include "runtime/network/dpt_head.h"
+#include "runtime/network/tensor_loader.h"
 #include "tests/runtime/golden_heads.h"
 #include "tests/test_support.h"
 
@@ -101,11 +102,12 @@ TEST_CASE("dpt: a wrong-architecture or incomplete weights source is a clear err
   CHECK(st.message().find("no_such_head.norm.weight") != std::string::npos);
   CHECK_FALSE(head.loaded());
   // A source missing one tensor names it.
-  const TensorFetch base = tensor_fetch(*wf);
-  TensorFetch holed = [&](std::string_view n, std::vector<int64_t>* s, std::vector<float>* d) {
-    return n == "depth_head.scratch.refinenet2.resConfUnit1.conv2.bias" ? false : base(n, s, d);
+  TensorSource holed = tensor_source(*wf);
+  holed.find = [&](std::string_view n) {
+    return n == "depth_head.scratch.refinenet2.resConfUnit1.conv2.bias" ? nullptr : wf->find(n);
   };
-  st = DptHead::load(holed, "depth_head.", wf->arch(), &head);
+  TensorLoader ld(holed, wf->arch());
+  st = DptHead::load(ld, "depth_head.", wf->arch(), &head);
   CHECK_FALSE(st.ok());
   CHECK(st.message().find("refinenet2.resConfUnit1.conv2.bias") != std::string::npos);
 }

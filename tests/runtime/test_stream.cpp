@@ -188,11 +188,12 @@ TEST_CASE("session: memory is bounded by (n + k) frames, the trajectory specials
   std::unique_ptr<StreamingSession> s;
   REQUIRE(StreamingSession::create(*m, kH, kW, o, &s).ok());
   const int64_t reserved = s->memory_bytes();
-  const ModelConfig& mc = m->config();
-  const int64_t P = mc.special() + (kH / mc.patch) * (kW / mc.patch);
-  const int64_t frame_kv = 2 * static_cast<int64_t>(mc.depth) * P * mc.dim * 4;
-  const int64_t special_kv = 2 * static_cast<int64_t>(mc.depth) * mc.special() * mc.dim * 4;
-  const int64_t camera = 2 * static_cast<int64_t>(mc.cam_iters) * mc.cam_depth * mc.cam_dim * 4;
+  const Arch& mc = m->arch();
+  const int64_t P = mc.special_tokens() + (kH / mc.patch_size) * (kW / mc.patch_size);
+  const int64_t frame_kv = 2 * static_cast<int64_t>(mc.depth) * P * mc.embed_dim * 4;
+  const int64_t special_kv = 2 * static_cast<int64_t>(mc.depth) * mc.special_tokens() * mc.embed_dim * 4;
+  const int64_t camera = 2 * static_cast<int64_t>(mc.camera_head.iterations) * mc.camera_head.trunk_depth *
+                         mc.camera_head.dim * 4;
   std::vector<FrameOutput> out;
   constexpr int kFrames = 300;  // the issue asks for at least 300 frames at a small resolution
   for (int i = 0; i < kFrames; ++i) {

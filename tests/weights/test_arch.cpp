@@ -7,6 +7,7 @@
 
 #include "runtime/format/arch.h"
 #include "runtime/format/json.h"
+#include "runtime/format/tensor_table.h"
 #include "tests/weights/weights_test_util.h"
 #include "weights_tools/checkpoint.h"
 
@@ -93,6 +94,28 @@ TEST_CASE("full-size sigma head: 71 tensors, 49,782,114 parameters (sigma-head.m
     if (t.name.rfind("sigma_head.", 0) == 0) s.push_back(t);
   CHECK(s.size() == 71);
   CHECK(total(s) == 49'782'114);
+}
+
+TEST_CASE(
+    "tensor table: the Linear and convolution weights are exactly the rank >= 2 weights; lookup by name") {
+  Arch a;
+  a.point_head = true;
+  a.sigma_head.present = true;
+  const TensorTable table(a);
+  int weights = 0;
+  for (const auto& t : table.specs()) {
+    CAPTURE(t.name);
+    const bool weight = t.name.size() >= 6 && t.name.compare(t.name.size() - 6, 6, "weight") == 0;
+    CHECK((t.role != TensorRole::param) == (weight && t.shape.size() >= 2));
+    if (t.role == TensorRole::linear) CHECK(t.shape.size() == 2);
+    if (t.role == TensorRole::conv) CHECK(t.shape.size() == 4);
+    weights += t.role != TensorRole::param;
+    REQUIRE(table.find(t.name) == &t);
+  }
+  CHECK(weights > 0);
+  CHECK(table.find("aggregator.frame_blocks.0.attn.qkv.weight")->role == TensorRole::linear);
+  CHECK(table.find("depth_head.resize_layers.0.weight")->role == TensorRole::conv);
+  CHECK(table.find("aggregator.frame_blocks.24.attn.qkv.weight") == nullptr);
 }
 
 TEST_CASE("tiny golden: inferred arch reproduces the checkpoint's names, order and shapes") {

@@ -1,7 +1,5 @@
-// expected_tensors: the official LingBot-Map state-dict (names, shapes, order), plus the optional heads.
-#include <unordered_map>
-
-#include "runtime/format/arch.h"
+// The tensor table: the official LingBot-Map state-dict (names, shapes, order), plus the optional heads.
+#include "runtime/format/tensor_table.h"
 
 namespace sure {
 namespace {
@@ -11,17 +9,19 @@ using Shape = std::vector<int64_t>;
 class SpecList {
  public:
   explicit SpecList(std::vector<TensorSpec>* out) : out_(out) {}
-  void add(const std::string& name, Shape shape) { out_->push_back({name, std::move(shape)}); }
+  void add(const std::string& name, Shape shape, TensorRole role = TensorRole::param) {
+    out_->push_back({name, std::move(shape), role});
+  }
   void norm(const std::string& p, int64_t d) {  // LayerNorm weight + bias
     add(p + ".weight", {d});
     add(p + ".bias", {d});
   }
   void linear(const std::string& p, int64_t out, int64_t in) {
-    add(p + ".weight", {out, in});
+    add(p + ".weight", {out, in}, TensorRole::linear);
     add(p + ".bias", {out});
   }
   void conv(const std::string& p, int64_t out, int64_t in, int64_t k, bool bias = true) {
-    add(p + ".weight", {out, in, k, k});
+    add(p + ".weight", {out, in, k, k}, TensorRole::conv);
     if (bias) add(p + ".bias", {out});
   }
 
@@ -51,9 +51,9 @@ void dpt(SpecList& s, const std::string& p, int64_t dim_in, int64_t f, const std
          int64_t output_dim) {
   s.norm(p + ".norm", dim_in);
   for (int k = 0; k < 4; ++k) s.conv(p + ".projects." + std::to_string(k), oc[k], dim_in, 1);
-  s.add(p + ".resize_layers.0.weight", {oc[0], oc[0], 4, 4});  // ConvTranspose2d: [in, out, kh, kw]
+  s.add(p + ".resize_layers.0.weight", {oc[0], oc[0], 4, 4}, TensorRole::conv);  // ConvTranspose2d
   s.add(p + ".resize_layers.0.bias", {oc[0]});
-  s.add(p + ".resize_layers.1.weight", {oc[1], oc[1], 2, 2});
+  s.add(p + ".resize_layers.1.weight", {oc[1], oc[1], 2, 2}, TensorRole::conv);
   s.add(p + ".resize_layers.1.bias", {oc[1]});
   s.conv(p + ".resize_layers.3", oc[3], oc[3], 3);
   for (int k = 0; k < 4; ++k)
@@ -79,9 +79,8 @@ void dpt(SpecList& s, const std::string& p, int64_t dim_in, int64_t f, const std
 
 }  // namespace
 
-std::vector<TensorSpec> expected_tensors(const Arch& a) {
-  std::vector<TensorSpec> out;
-  SpecList s(&out);
+TensorTable::TensorTable(const Arch& a) {
+  SpecList s(&specs_);
   const int64_t E = a.embed_dim, De = a.dino.embed_dim, R = a.dino.num_registers, g = a.pos_grid();
 
   s.add("aggregator.camera_token", {1, 2, 1, E});
@@ -122,29 +121,27 @@ std::vector<TensorSpec> expected_tensors(const Arch& a) {
     s.add(p + "cross_attn.gamma", {h.dim});
     s.norm(p + "cross_attn.norm_q", h.dim);
     s.norm(p + "cross_attn.norm_kv", h.dim);
-    s.add(p + "cross_attn.cross_attn.in_proj_weight", {3 * int64_t{h.dim}, h.dim});
+    s.add(p + "cross_attn.cross_attn.in_proj_weight", {3 * int64_t{h.dim}, h.dim}, TensorRole::linear);
     s.add(p + "cross_attn.cross_attn.in_proj_bias", {3 * int64_t{h.dim}});
     s.linear(p + "cross_attn.cross_attn.out_proj", h.dim, h.dim);
     dpt(s, p + "dpt", h.dim, h.features, h.out_channels, 0);
     s.conv(p + "decoder.0", h.decoder_hidden, h.features, 3);
     s.conv(p + "decoder.2", 2, h.decoder_hidden, 1);
   }
-  return out;
+  for (size_t i = 0; i < specs_.size(); ++i) index_.emplace(specs_[i].name, i);
 }
 
-}  // namespace sure
+const TensorSpec* TensorTable::find(std::string_view name) const {
+  const auto it = index_.find(std::string(name));
+  return it == index_.end() ? nullptr : &specs_[it->second];
+}
 
-namespace sure {
-
-Status check_tensor_set(const Arch& arch, const std::vector<TensorSpec>& have) {
+Status TensorTable::check(const std::vector<TensorSpec>& have) const {
   std::unordered_map<std::string_view, const TensorSpec*> by_name;
   for (const auto& t : have)
     if (!by_name.emplace(t.name, &t).second)
       return Status::Error(strformat("duplicate tensor %s", t.name.c_str()));
-  const auto expected = expected_tensors(arch);
-  std::unordered_map<std::string_view, int> wanted;
-  for (const auto& e : expected) {
-    wanted.emplace(e.name, 1);
+  for (const auto& e : specs_) {
     const auto it = by_name.find(e.name);
     if (it == by_name.end())
       return Status::Error(strformat("missing tensor %s %s", e.name.c_str(), shape_str(e.shape).c_str()));
@@ -153,10 +150,18 @@ Status check_tensor_set(const Arch& arch, const std::vector<TensorSpec>& have) {
                                      shape_str(it->second->shape).c_str(), shape_str(e.shape).c_str()));
   }
   for (const auto& t : have)
-    if (!wanted.count(t.name))
+    if (!find(t.name))
       return Status::Error(strformat("unexpected tensor %s %s (not part of the architecture)", t.name.c_str(),
                                      shape_str(t.shape).c_str()));
   return Status::Ok();
+}
+
+std::vector<TensorSpec> expected_tensors(const Arch& arch) {
+  return TensorTable(arch).specs();
+}
+
+Status check_tensor_set(const Arch& arch, const std::vector<TensorSpec>& have) {
+  return TensorTable(arch).check(have);
 }
 
 }  // namespace sure
