@@ -21,7 +21,9 @@ foreach(dir IN LISTS SURE_TEST_SUITES)
       if(suite STREQUAL "kernels")
         set(libs sure_kernels)
       elseif(suite STREQUAL "surecore")
-        set(libs sure_core)
+        # + the program's one RGB reader, for the 7-Scenes colour frames (tests/seven_scenes.h); the surecore
+        # library itself never links it.
+        set(libs sure_core sure_runtime_image)
       elseif(suite STREQUAL "weights")
         set(libs sure_weights_tools sure_runtime)
       else()

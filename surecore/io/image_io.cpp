@@ -150,23 +150,6 @@ Status ReadPng16(const std::string& path, Image16* out, int want_w, int want_h) 
   return Status::Ok();
 }
 
-Status ReadImageRgb8(const std::string& path, ImageRgb8* out) {
-  std::string bytes;
-  SURE_CORE_RETURN_IF_ERROR(ReadFileToString(path, &bytes));
-  ImageInfo info;
-  SURE_CORE_RETURN_IF_ERROR(StbInfo(path, bytes, &info));
-  int w, h, c;
-  std::unique_ptr<stbi_uc, void (*)(void*)> pix(
-      stbi_load_from_memory(reinterpret_cast<const stbi_uc*>(bytes.data()), int(bytes.size()), &w, &h, &c, 3),
-      stbi_image_free);
-  if (!pix)
-    return Status::Error(strformat("cannot decode image '%s': %s", path.c_str(), stbi_failure_reason()));
-  out->w = w;
-  out->h = h;
-  out->data.assign(pix.get(), pix.get() + size_t(w) * h * 3);
-  return Status::Ok();
-}
-
 Status WritePfm(const std::string& path, const float* data, int w, int h, int channels) {
   if (channels != 1 && channels != 3)
     return Status::Error(strformat("PFM '%s': %d channels (expected 1 or 3)", path.c_str(), channels));

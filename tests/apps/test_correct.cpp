@@ -2,7 +2,6 @@
 // simulated model errors: segment-wise translation scale drift, translation noise, a few bad frames, depth
 // noise; keyframe windows from the ground truth at another scale), and its refusal of bad input.
 #include <doctest/doctest.h>
-#include <stb_image.h>
 #include <stb_image_write.h>
 
 #include <cmath>
@@ -14,6 +13,8 @@
 #include "surecore/lie.h"
 #include "tests/apps/app_runner.h"
 #include "tests/apps/predictions_writer.h"
+#include "tests/jpeg_fixture.h"
+#include "tests/seven_scenes.h"
 
 namespace fs = std::filesystem;
 using namespace sure::test;
@@ -25,30 +26,18 @@ constexpr int kFrames = 350;  // 700 source frames
 constexpr int kSub = 4;       // every 4th pixel: 160 x 120
 
 Eigen::Isometry3d read_pose(const fs::path& p) {
-  std::ifstream f(p);
-  Eigen::Matrix4d M;
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) f >> M(r, c);
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = sure::core::so3_orthonormalize(M.topLeftCorner<3, 3>());
-  T.translation() = M.topRightCorner<3, 1>();
+  Eigen::Isometry3d T;
+  if (!seven_scenes::ReadPose(p.string(), &T)) FAIL(p.string() << ": missing or not 16 numbers");
   return T;
 }
 
 // Ground-truth depth [m] subsampled by kSub (0 invalid).
 std::vector<float> read_depth(const fs::path& p, int* w, int* h) {
-  int W = 0, H = 0, c = 0;
-  stbi_us* px = stbi_load_16(p.string().c_str(), &W, &H, &c, 1);
-  REQUIRE(px);
-  *w = W / kSub;
-  *h = H / kSub;
-  std::vector<float> d(static_cast<size_t>(*w) * *h);
-  for (int y = 0; y < *h; ++y)
-    for (int x = 0; x < *w; ++x) {
-      const stbi_us v = px[static_cast<size_t>(y * kSub) * W + x * kSub];
-      d[static_cast<size_t>(y) * *w + x] = v == 0 || v == 65535 || v > 10000 ? 0.0f : v / 1000.0f;
-    }
-  stbi_image_free(px);
+  std::vector<uint16_t> mm;
+  REQUIRE(seven_scenes::ReadDepthMm(p.string(), kSub, &mm, w, h));
+  std::vector<float> d(mm.size());
+  for (size_t i = 0; i < d.size(); ++i)
+    d[i] = mm[i] == 0 || mm[i] == 65535 || mm[i] > 10000 ? 0.0f : mm[i] / 1000.0f;
   return d;
 }
 
@@ -158,19 +147,11 @@ Built build_7scenes_predictions() {
   // Colour images (every 4th pixel, as the depth): the map's colours and the model-free loop descriptors.
   fs::create_directories(b.dir / "images");
   for (int k = 0; k < kFrames; ++k) {
-    int W = 0, H = 0, c = 0;
-    const std::string src_img = (src / ("frame-" + frame_name(k * kStep, ".color.jpg"))).string();
-    unsigned char* px = stbi_load(src_img.c_str(), &W, &H, &c, 3);
-    REQUIRE(px);
-    std::vector<unsigned char> sub(static_cast<size_t>(w) * h * 3);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x)
-        for (int ch = 0; ch < 3; ++ch)
-          sub[(static_cast<size_t>(y) * w + x) * 3 + ch] =
-              px[(static_cast<size_t>(y * kSub) * W + x * kSub) * 3 + ch];
-    stbi_image_free(px);
-    REQUIRE(stbi_write_png((b.dir / "images" / frame_name(k, ".png")).string().c_str(), w, h, 3, sub.data(),
-                           w * 3));
+    sure::ImageU8 sub;
+    REQUIRE(seven_scenes::ReadColor((src / ("frame-" + frame_name(k * kStep, ".color.jpg"))).string(), kSub,
+                                    &sub));
+    REQUIRE(stbi_write_png((b.dir / "images" / frame_name(k, ".png")).string().c_str(), w, h, 3,
+                           sub.rgb.data(), w * 3));
   }
   write_text(b.dir / "done_v3", "");
   return b;
@@ -376,28 +357,6 @@ TEST_CASE("correct: bad input gives one line, exit code 2 and no output") {
     CHECK(r.out.find("meta.json") != std::string::npos);
   }
 }
-
-namespace {
-
-// A JPEG (quality 95) of w × h pixels whose EXIF orientation (APP1, tag 0x0112) is `orientation`.
-std::string jpeg_with_orientation(int w, int h, const std::vector<uint8_t>& rgb, int orientation) {
-  std::string jpg;
-  stbi_write_jpg_to_func(
-      [](void* ctx, void* data, int size) {
-        static_cast<std::string*>(ctx)->append(static_cast<char*>(data), size);
-      },
-      &jpg, w, h, 3, rgb.data(), 95);
-  const std::string tiff = {'M',  'M',  0, 0x2A, 0, 0, 0, 8, 0, 1,
-                            0x01, 0x12, 0, 3,    0, 0, 0, 1, 0, static_cast<char>(orientation),
-                            0,    0,    0, 0,    0, 0};
-  const size_t len = 2 + 6 + tiff.size();
-  std::string app1 = {static_cast<char>(0xFF), static_cast<char>(0xE1), static_cast<char>(len >> 8),
-                      static_cast<char>(len & 0xFF)};
-  app1 += std::string("Exif\0\0", 6) + tiff;
-  return jpg.substr(0, 2) + app1 + jpg.substr(2);  // right after SOI
-}
-
-}  // namespace
 
 TEST_CASE("correct reads images as run does: one reader, EXIF orientation applied (a rotated JPEG)") {
   const fs::path base = tmp_dir("apps_correct_exif"), dir = base / "pred", out = base / "out";

@@ -1,6 +1,6 @@
 // Bounded mutation fuzzing of every reader besides the checkpoints (those are in tests/weights/test_fuzz.cpp;
-// the y4m reader has its own): JSON, the PNG/JPEG front ends (runtime decode_image, surecore's ReadPng16,
-// ReadImageRgb8 and ReadImageInfo), PFM, PLY (binary and ASCII), TUM / KITTI trajectories and g2o graphs.
+// the y4m reader has its own): JSON, the PNG/JPEG front ends (runtime decode_image, surecore's ReadPng16
+// and ReadImageInfo), PFM, PLY (binary and ASCII), TUM / KITTI trajectories and g2o graphs.
 // Each seed is a valid file built here; each mutated input must parse or fail with one non-empty line. Under
 // SURE_SANITIZE=ON (ASan + UBSan, .ci/run) a memory or UB error is the failure this looks for.
 // SURE_FUZZ_ITERS sets the iterations per target (default 300).
@@ -139,9 +139,7 @@ TEST_CASE("fuzz: PNG and JPEG front ends (runtime decode, 16-bit depth, RGB, hea
     write_file(p, b);
     sure::core::Image16 im;
     sure::core::ImageInfo info;
-    sure::core::ImageRgb8 rgb;
     (void)sure::core::ReadImageInfo(p.string(), &info);
-    (void)sure::core::ReadImageRgb8(p.string(), &rgb);
     sure::ImageU8 u8;
     (void)sure::decode_image(reinterpret_cast<const uint8_t*>(b.data()), b.size(), "m.png", &u8);
     return msg(sure::core::ReadPng16(p.string(), &im));

@@ -10,6 +10,7 @@
 
 #include "runtime/image/image.h"
 #include "runtime/image/preprocess.h"
+#include "tests/jpeg_fixture.h"
 #include "tests/test_support.h"
 
 using namespace sure;
@@ -219,6 +220,43 @@ TEST_CASE("image: EXIF orientation tag read from a JPEG APP1 segment (both byte 
   }
   const uint8_t png_sig[8] = {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A};
   CHECK(jpeg_exif_orientation(png_sig, sizeof png_sig) == 1);
+}
+
+TEST_CASE(
+    "image: a rotated JPEG file (EXIF orientation 6 and 8) is read upright, its pixels where PIL puts them") {
+  // Stored 32 wide × 16 high: the left half red, the right half blue (flat blocks, so the JPEG keeps them).
+  const int w = 32, h = 16;
+  std::vector<uint8_t> rgb(size_t(w) * h * 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      uint8_t* p = &rgb[(size_t(y) * w + x) * 3];
+      p[0] = x < w / 2 ? 220 : 20;
+      p[1] = 20;
+      p[2] = x < w / 2 ? 20 : 220;
+    }
+  auto near = [](const uint8_t* p, int r, int b) {
+    return std::abs(p[0] - r) < 40 && std::abs(p[2] - b) < 40;
+  };
+  // 6: rotate 90° clockwise to view (the stored left half comes on top); 8: counter-clockwise (at the
+  // bottom).
+  for (int o : {6, 8}) {
+    CAPTURE(o);
+    const auto path = test::tmp_dir("image_exif") / ("rotated" + std::to_string(o) + ".jpg");
+    const std::string jpg = test::jpeg_with_orientation(w, h, rgb, o);
+    {
+      std::FILE* f = std::fopen(path.string().c_str(), "wb");
+      REQUIRE(f);
+      REQUIRE(std::fwrite(jpg.data(), 1, jpg.size(), f) == jpg.size());
+      std::fclose(f);
+    }
+    ImageU8 img;
+    REQUIRE(load_image(path.string(), &img).ok());
+    CHECK(img.width == h);
+    CHECK(img.height == w);
+    const bool red_on_top = o == 6;
+    CHECK(near(img.pixel(h / 2, 4), red_on_top ? 220 : 20, red_on_top ? 20 : 220));
+    CHECK(near(img.pixel(h / 2, w - 5), red_on_top ? 20 : 220, red_on_top ? 220 : 20));
+  }
 }
 
 TEST_CASE("image: RGBA PNG is composited over white like Pillow's alpha_composite; grey+alpha drops alpha") {

@@ -13,12 +13,8 @@
 // clang-format on
 #pragma once
 
-#include <stb_image.h>
-
 #include <Eigen/Geometry>
 #include <cmath>
-#include <cstdio>
-#include <fstream>
 #include <functional>
 #include <memory>
 #include <random>
@@ -27,6 +23,7 @@
 
 #include "surecore/corrector.h"
 #include "surecore/lie.h"
+#include "tests/seven_scenes.h"
 #include "tests/surecore/pose_ate.h"
 
 namespace sure::test {
@@ -42,39 +39,22 @@ struct SevenScenesData {
 // Loads frames [0, n_frames) with the given frame step; pixels subsampled by pixel_step (K scaled to match).
 inline bool LoadSevenScenes(const std::string& dir, int n_frames, int frame_step, int pixel_step,
                             SevenScenesData* out, std::string* error) {
-  const sure::core::Pinhole K_full{585.0, 585.0, 320.0, 240.0};  // camera-intrinsics.txt
-  out->K = K_full.Subsampled(pixel_step);
+  out->K = seven_scenes::kIntrinsics.Subsampled(pixel_step);
   for (int f = 0; f < n_frames; f += frame_step) {
-    char name[64];
-    std::snprintf(name, sizeof(name), "/frame-%06d", f);
-    const std::string base = dir + name;
-    std::ifstream pose_file(base + ".pose.txt");
-    Eigen::Matrix4d M;
-    for (int k = 0; k < 16 && pose_file; ++k) pose_file >> M(k / 4, k % 4);
-    if (!pose_file) {
-      *error = base + ".pose.txt: missing or not 16 numbers";
+    Eigen::Isometry3d T;
+    const std::string pose = seven_scenes::FramePath(f, "pose.txt", dir);
+    if (!seven_scenes::ReadPose(pose, &T)) {
+      *error = pose + ": missing or not 16 numbers";
       return false;
     }
-    int w = 0, h = 0, c = 0;
-    stbi_us* img = stbi_load_16((base + ".depth.png").c_str(), &w, &h, &c, 1);
-    if (!img) {
-      *error = base + ".depth.png: not a readable 16-bit PNG";
+    std::vector<uint16_t> mm;
+    const std::string depth = seven_scenes::FramePath(f, "depth.png", dir);
+    if (!seven_scenes::ReadDepthMm(depth, pixel_step, &mm, &out->w, &out->h)) {
+      *error = depth + ": not a readable 16-bit PNG";
       return false;
     }
-    const int sw = w / pixel_step, sh = h / pixel_step;
-    std::vector<float> d(static_cast<size_t>(sw) * sh);
-    for (int y = 0; y < sh; ++y)
-      for (int x = 0; x < sw; ++x) {
-        const stbi_us v = img[static_cast<size_t>(y * pixel_step) * w + x * pixel_step];
-        d[static_cast<size_t>(y) * sw + x] =
-            (v == 0 || v == 65535) ? 0.0f : v * 1e-3f;  // mm, 0/65535 invalid
-      }
-    stbi_image_free(img);
-    out->w = sw;
-    out->h = sh;
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.linear() = sure::core::so3_orthonormalize(M.topLeftCorner<3, 3>());  // files carry 7 digits
-    T.translation() = M.topRightCorner<3, 1>();
+    std::vector<float> d(mm.size());
+    for (size_t i = 0; i < d.size(); ++i) d[i] = (mm[i] == 0 || mm[i] == 65535) ? 0.0f : mm[i] * 1e-3f;
     out->frame_ids.push_back(f);
     out->gt.push_back(T);
     out->depth.push_back(std::move(d));

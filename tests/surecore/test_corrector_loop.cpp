@@ -393,11 +393,9 @@ TEST_CASE("corrector loop: 7-Scenes online loop closure lowers the ATE of the si
   // Model-free descriptors of the fixed keyframes (every 5th frame), from the colour images.
   std::vector<Eigen::VectorXf> desc(n);
   for (int k = 0; k < n; k += 5) {
-    char name[64];
-    std::snprintf(name, sizeof name, "/frame-%06d.color.jpg", k);
-    ImageRgb8 im;
-    REQUIRE(ReadImageRgb8((sure::test::shared_dir() / rel).string() + name, &im).ok());
-    desc[k] = ColorHistogramDescriptor(im.data.data(), im.w, im.h);
+    sure::ImageU8 im;
+    REQUIRE(sure::test::seven_scenes::ReadColor(sure::test::seven_scenes::FramePath(k, "color.jpg"), 1, &im));
+    desc[k] = ColorHistogramDescriptor(im.rgb.data(), im.width, im.height);
   }
   auto run = [&](bool loops, std::unique_ptr<Corrector>* keep) {
     Config cfg;

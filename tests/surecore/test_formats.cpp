@@ -8,6 +8,7 @@
 #include <fstream>
 #include <random>
 
+#include "runtime/image/image.h"
 #include "surecore/io/image_io.h"
 #include "surecore/io/ply_io.h"
 #include "surecore/io/trajectory_io.h"
@@ -75,10 +76,11 @@ TEST_CASE("formats: 16-bit PNG from the stored-deflate encoder decodes to the sa
         ReadPng16((sure::test::shared_dir() / "data/7scenes-700/frame-000000.depth.png").string(), &d).ok());
     CHECK(d.w == 640);
     CHECK(d.h == 480);
-    ImageRgb8 c;
-    REQUIRE(ReadImageRgb8((sure::test::shared_dir() / "data/7scenes-700/frame-000000.color.jpg").string(), &c)
-                .ok());
-    CHECK(c.data.size() == size_t(640) * 480 * 3);
+    sure::ImageU8 c;
+    REQUIRE(
+        sure::load_image((sure::test::shared_dir() / "data/7scenes-700/frame-000000.color.jpg").string(), &c)
+            .ok());
+    CHECK(c.rgb.size() == size_t(640) * 480 * 3);
     // A colour JPEG is not a 16-bit depth map.
     const Status st =
         ReadPng16((sure::test::shared_dir() / "data/7scenes-700/frame-000000.color.jpg").string(), &d);

@@ -13,6 +13,7 @@
 #include "surecore/io/image_io.h"
 #include "surecore/loop_closure.h"
 #include "surecore/pose_graph.h"
+#include "tests/seven_scenes.h"
 #include "tests/test_support.h"
 
 using namespace sure::core;
@@ -132,30 +133,26 @@ TEST_CASE("loop: verification rejects weak measurements and weights accepted one
 // ---- 7-Scenes real data ----
 namespace {
 
-const std::string kScenes = "data/7scenes-700";
+namespace ss = sure::test::seven_scenes;
 
 std::string frame_path(int k, const char* what) {
-  char b[64];
-  std::snprintf(b, sizeof b, "frame-%06d.%s", k, what);
-  return (sure::test::shared_dir() / kScenes / b).string();
+  return ss::FramePath(k, what);
 }
 
 Eigen::Isometry3d read_pose(int k) {
-  std::ifstream f(frame_path(k, "pose.txt"));
-  Eigen::Matrix4d M;
-  for (int i = 0; i < 16; ++i) f >> M(i / 4, i % 4);
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = so3_orthonormalize(M.topLeftCorner<3, 3>());
-  T.translation() = M.topRightCorner<3, 1>();
+  Eigen::Isometry3d T;
+  if (!ss::ReadPose(frame_path(k, "pose.txt"), &T))
+    FAIL(frame_path(k, "pose.txt") << ": missing or not 16 numbers");
   return T;
 }
 
 std::vector<float> read_depth_m(int k) {
-  Image16 im;
-  REQUIRE(ReadPng16(frame_path(k, "depth.png"), &im).ok());
-  std::vector<float> d(im.data.size());
+  std::vector<uint16_t> mm;
+  int w = 0, h = 0;
+  REQUIRE(ss::ReadDepthMm(frame_path(k, "depth.png"), 1, &mm, &w, &h));
+  std::vector<float> d(mm.size());
   for (size_t i = 0; i < d.size(); ++i)
-    d[i] = (im.data[i] == 0 || im.data[i] == 65535) ? std::nanf("") : float(im.data[i]) * 1e-3f;
+    d[i] = (mm[i] == 0 || mm[i] == 65535) ? std::nanf("") : float(mm[i]) * 1e-3f;
   return d;
 }
 
@@ -170,7 +167,7 @@ double ate_sim3(const std::vector<Sim3>& est, const std::vector<Eigen::Isometry3
 }  // namespace
 
 TEST_CASE("loop: 7-Scenes revisit — thumbnail/histogram retrieval, ICP verification, PGO lowers the ATE") {
-  if (!sure::test::have_shared(kScenes + "/frame-000699.depth.png")) return;
+  if (!sure::test::have_shared(ss::kDir + "/frame-000699.depth.png")) return;
   const int n = 700, kf_step = 5, W = 640, H = 480;
   const Pinhole K{585.0, 585.0, 320.0, 240.0};  // camera-intrinsics.txt of this copy
   std::vector<Eigen::Isometry3d> gt(n);
@@ -198,10 +195,10 @@ TEST_CASE("loop: 7-Scenes revisit — thumbnail/histogram retrieval, ICP verific
   std::vector<int> kf;
   std::vector<Eigen::VectorXf> desc;
   for (int k = 0; k < n; k += kf_step) {
-    ImageRgb8 im;
-    REQUIRE(ReadImageRgb8(frame_path(k, "color.jpg"), &im).ok());
+    sure::ImageU8 im;
+    REQUIRE(ss::ReadColor(frame_path(k, "color.jpg"), 1, &im));
     kf.push_back(k);
-    desc.push_back(ColorHistogramDescriptor(im.data.data(), im.w, im.h));
+    desc.push_back(ColorHistogramDescriptor(im.rgb.data(), im.width, im.height));
   }
   RetrievalConfig rc;
   rc.min_gap = 100 / kf_step;  // 100 frames

@@ -51,12 +51,11 @@ const RealStream& Stream() {
     r.descriptor.resize(kFrames);
     r.gray.resize(kFrames);
     for (int k = 0; k < kFrames; k += 5) {
-      char name[64];
-      std::snprintf(name, sizeof name, "/frame-%06d.color.jpg", kFirst + k);
-      ImageRgb8 im;
-      REQUIRE(ReadImageRgb8(dir + name, &im).ok());
-      r.descriptor[k] = ColorHistogramDescriptor(im.data.data(), im.w, im.h);
-      r.gray[k] = GrayFromRgb(im.data.data(), im.w, im.h, 2, &r.gray_w, &r.gray_h);
+      sure::ImageU8 im;
+      REQUIRE(sure::test::seven_scenes::ReadColor(
+          sure::test::seven_scenes::FramePath(kFirst + k, "color.jpg", dir), 1, &im));
+      r.descriptor[k] = ColorHistogramDescriptor(im.rgb.data(), im.width, im.height);
+      r.gray[k] = GrayFromRgb(im.rgb.data(), im.width, im.height, 2, &r.gray_w, &r.gray_h);
     }
     return r;
   }();
