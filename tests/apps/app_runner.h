@@ -13,6 +13,7 @@
 #include <string>
 
 #include "runtime/format/json.h"
+#include "tests/json_number.h"
 #include "tests/test_support.h"
 
 namespace sure::test {
@@ -61,12 +62,6 @@ inline int count_lines(const std::string& s) {
   int n = 0;
   for (char c : s) n += c == '\n';
   return n;
-}
-
-// Number member of a JSON object (NaN when absent or not a number).
-inline double json_number(const JsonValue& v, const char* key) {
-  const JsonValue* x = v.find(key);
-  return x && x->is_number() ? x->as_double() : std::nan("");
 }
 
 }  // namespace sure::test

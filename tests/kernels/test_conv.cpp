@@ -14,6 +14,7 @@
 #include "kernels/conv/conv.h"
 #include "kernels/cpu.h"
 #include "tests/kernels/isa_scope.h"
+#include "tests/random_data.h"
 
 namespace sk = sure::kernels;
 
@@ -25,14 +26,6 @@ using sure::test::IsaScope;
 // Named tolerances, relative to Σ|w|·|x| + |b| of each output (the natural scale of its rounding error).
 constexpr double kConvF32Rel = 1e-5;   // fp32 GEMM: reordered fp32 sums over K <= 600 (observed ~1e-7)
 constexpr double kConvBf16Rel = 8e-3;  // weights and activations rounded to bf16 (RNE, 2 × 2^-8) + fp32 sums
-
-std::vector<float> random_vec(size_t n, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> d(-1.0f, 1.0f);
-  std::vector<float> v(n);
-  for (auto& x : v) x = d(rng);
-  return v;
-}
 
 std::vector<float> abs_of(const std::vector<float>& v) {
   std::vector<float> a(v.size());
@@ -61,10 +54,11 @@ void run_conv_case(const ConvCase& t, sk::WType type, int threads, std::vector<f
             ow = sk::conv2d_out_size(t.w, kw, t.stride, t.pad);
   REQUIRE(oh > 0);
   REQUIRE(ow > 0);
-  const auto wts = random_vec(static_cast<size_t>(t.cout) * t.cin * kh * kw, 100u + t.cin * 7 + t.cout);
-  const auto bias = random_vec(t.cout, 5u + t.cout);
-  const auto x = random_vec(static_cast<size_t>(t.h) * t.w * t.cin, 17u + t.h * 3 + t.w);
-  const auto res = random_vec(static_cast<size_t>(oh) * ow * t.cout, 23u);
+  const auto wts =
+      sure::test::uniform_floats(static_cast<size_t>(t.cout) * t.cin * kh * kw, 100u + t.cin * 7 + t.cout);
+  const auto bias = sure::test::uniform_floats(t.cout, 5u + t.cout);
+  const auto x = sure::test::uniform_floats(static_cast<size_t>(t.h) * t.w * t.cin, 17u + t.h * 3 + t.w);
+  const auto res = sure::test::uniform_floats(static_cast<size_t>(oh) * ow * t.cout, 23u);
   const float* b = t.bias ? bias.data() : nullptr;
   sk::ConvParams p;
   p.act = t.relu_out ? sk::Act::relu : sk::Act::none;
@@ -158,10 +152,10 @@ TEST_CASE("conv2d: 1 vs 2 threads bit-identical (sequential bands, parallel band
 TEST_CASE("conv2d: residual may be the output buffer itself (y += conv(x))") {
   IsaScope scope;
   const int h = 9, w = 6, cin = 17, cout = 33;
-  const auto wts = random_vec(static_cast<size_t>(cout) * cin * 9, 41u);
-  const auto bias = random_vec(cout, 42u);
-  const auto x = random_vec(static_cast<size_t>(h) * w * cin, 43u);
-  const auto r = random_vec(static_cast<size_t>(h) * w * cout, 44u);
+  const auto wts = sure::test::uniform_floats(static_cast<size_t>(cout) * cin * 9, 41u);
+  const auto bias = sure::test::uniform_floats(cout, 42u);
+  const auto x = sure::test::uniform_floats(static_cast<size_t>(h) * w * cin, 43u);
+  const auto r = sure::test::uniform_floats(static_cast<size_t>(h) * w * cout, 44u);
   for (sk::Isa isa : available_isas()) {
     REQUIRE(sk::set_isa(isa));
     for (int k : {1, 3}) {
@@ -246,9 +240,10 @@ TEST_CASE("conv_transpose2d (kernel == stride): every ISA vs the reference, thre
         CAPTURE(t.w);
         CAPTURE(t.cin);
         CAPTURE(t.cout);
-        const auto wts = random_vec(static_cast<size_t>(t.cin) * t.cout * t.k * t.k, 31u + t.cin);
-        const auto bias = random_vec(t.cout, 3u);
-        const auto x = random_vec(static_cast<size_t>(t.h) * t.w * t.cin, 9u + t.h);
+        const auto wts =
+            sure::test::uniform_floats(static_cast<size_t>(t.cin) * t.cout * t.k * t.k, 31u + t.cin);
+        const auto bias = sure::test::uniform_floats(t.cout, 3u);
+        const auto x = sure::test::uniform_floats(static_cast<size_t>(t.h) * t.w * t.cin, 9u + t.h);
         const float* b = t.bias ? bias.data() : nullptr;
         const sk::Act act = t.relu ? sk::Act::relu : sk::Act::none;
         const size_t n = static_cast<size_t>(t.h) * t.k * t.w * t.k * t.cout;

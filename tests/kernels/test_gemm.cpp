@@ -16,6 +16,7 @@
 #include "kernels/gemm/gemm_kernels.h"
 #include "kernels/tuning.h"
 #include "tests/kernels/isa_scope.h"
+#include "tests/random_data.h"
 
 using namespace sure::kernels;
 
@@ -27,13 +28,6 @@ using sure::test::IsaScope;
 // Error bound per element: kTol × Σ_k |x_ik w_jk| (the conditioning of the dot product), plus epilogue
 // rounding.
 constexpr double kGemmF32Tol = 4e-6;
-
-std::vector<float> random_vec(size_t n, std::mt19937& rng, float scale = 1.f) {
-  std::normal_distribution<float> d(0.f, scale);
-  std::vector<float> v(n);
-  for (auto& x : v) x = d(rng);
-  return v;
-}
 
 std::vector<float> bf16_round(std::vector<float> v) {
   for (auto& x : v) x = bf16_to_f32(f32_to_bf16(x));
@@ -67,11 +61,11 @@ void check_case(const Setup& su, int m, int n, int k, int variant, std::mt19937&
   CAPTURE(k);
   CAPTURE(variant);
   const int64_t ldx = k + 3, ldw = k + 1, ldy = n + 5;
-  auto x = random_vec(size_t(m) * ldx, rng);
-  auto w = random_vec(size_t(n) * ldw, rng, 1.f / std::sqrt(float(k)));
-  auto bias = random_vec(n, rng, 0.1f);
-  auto gamma = random_vec(n, rng, 0.5f);
-  auto res = random_vec(size_t(m) * ldy, rng);
+  auto x = sure::test::normal_floats(size_t(m) * ldx, rng);
+  auto w = sure::test::normal_floats(size_t(n) * ldw, rng, 1.f / std::sqrt(float(k)));
+  auto bias = sure::test::normal_floats(n, rng, 0.1f);
+  auto gamma = sure::test::normal_floats(n, rng, 0.5f);
+  auto res = sure::test::normal_floats(size_t(m) * ldy, rng);
   Epilogue ep;
   if (variant >= 1) ep.bias = bias.data();
   if (variant == 2) ep.act = Act::gelu;
@@ -146,7 +140,7 @@ TEST_CASE(
   IsaScope guard;
   std::mt19937 rng(5);
   const int m = 50, n = 70, k = 300;
-  auto x = random_vec(size_t(m) * k, rng), w = random_vec(size_t(n) * k, rng);
+  auto x = sure::test::normal_floats(size_t(m) * k, rng), w = sure::test::normal_floats(size_t(n) * k, rng);
   for (Isa isa : available_isas()) {
     CAPTURE(isa_name(isa));
     REQUIRE(set_isa(isa));
@@ -215,8 +209,9 @@ TEST_CASE("gemm: in-place residual (y aliases the residual) equals the out-of-pl
   IsaScope guard;
   std::mt19937 rng(3);
   const int m = 37, n = 70, k = 50;
-  auto x = random_vec(size_t(m) * k, rng), w = random_vec(size_t(n) * k, rng), g = random_vec(n, rng);
-  auto res = random_vec(size_t(m) * n, rng);
+  auto x = sure::test::normal_floats(size_t(m) * k, rng), w = sure::test::normal_floats(size_t(n) * k, rng),
+       g = sure::test::normal_floats(n, rng);
+  auto res = sure::test::normal_floats(size_t(m) * n, rng);
   for (Isa isa : available_isas()) {
     CAPTURE(isa_name(isa));
     REQUIRE(set_isa(isa));
@@ -240,7 +235,7 @@ TEST_CASE("bf16 conversion rounds to nearest even and keeps NaN") {
 
 TEST_CASE("bf16 array conversion equals the scalar one bit for bit") {
   std::mt19937 rng(5);
-  std::vector<float> x = random_vec(1000, rng, 100.f);
+  std::vector<float> x = sure::test::normal_floats(1000, rng, 100.f);
   x[0] = std::nanf("");
   x[1] = -std::numeric_limits<float>::infinity();
   x[2] = std::numeric_limits<float>::denorm_min();

@@ -18,6 +18,7 @@
 #include "kernels/cpu.h"
 #include "kernels/resample/resample.h"
 #include "tests/kernels/isa_scope.h"
+#include "tests/random_data.h"
 #include "tests/test_support.h"
 
 namespace sk = sure::kernels;
@@ -39,14 +40,6 @@ constexpr double kPosEmbedF32Tol = 2.4e-7;  // torch-order fp32 path: 2 ulp at t
 constexpr int kJpegDecoderTol = 4;
 constexpr double kJpegDecoderMeanTol = 0.25;
 constexpr int kPillowVsFloatTol = 2;  // uint8 Pillow vs rounded double resize (intermediate rounding)
-
-std::vector<float> random_vec(size_t n, uint32_t seed, float lo = -1.0f, float hi = 1.0f) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> d(lo, hi);
-  std::vector<float> v(n);
-  for (auto& x : v) x = d(rng);
-  return v;
-}
 
 float max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
   float m = 0.0f;
@@ -150,7 +143,7 @@ TEST_CASE("bilinear align_corners: every ISA bit-identical to the reference, any
       CAPTURE(s.c);
       CAPTURE(s.oh);
       CAPTURE(s.ow);
-      const auto x = random_vec(static_cast<size_t>(s.h) * s.w * s.c, 7u + s.c);
+      const auto x = sure::test::uniform_floats(static_cast<size_t>(s.h) * s.w * s.c, 7u + s.c);
       std::vector<float> ref(static_cast<size_t>(s.oh) * s.ow * s.c), y1(ref.size(), -9.0f),
           y2(ref.size(), 9.0f);
       sk::resize_bilinear_align_corners_reference(x.data(), s.h, s.w, s.c, ref.data(), s.oh, s.ow);
@@ -198,7 +191,7 @@ TEST_CASE("bicubic antialias: fp32 torch weights vs the double formula, identity
     CAPTURE(s.c);
     CAPTURE(s.oh);
     CAPTURE(s.ow);
-    const auto x = random_vec(static_cast<size_t>(s.h) * s.w * s.c, 11u + s.oh);
+    const auto x = sure::test::uniform_floats(static_cast<size_t>(s.h) * s.w * s.c, 11u + s.oh);
     std::vector<float> a(static_cast<size_t>(s.oh) * s.ow * s.c), b(a.size());
     sk::resize_bicubic_aa(x.data(), s.h, s.w, s.c, a.data(), s.oh, s.ow);
     sk::resize_bicubic_aa_reference(x.data(), s.h, s.w, s.c, b.data(), s.oh, s.ow);
@@ -208,7 +201,7 @@ TEST_CASE("bicubic antialias: fp32 torch weights vs the double formula, identity
     sk::resize_bicubic_aa(k.data(), s.h, s.w, s.c, ky.data(), s.oh, s.ow);
     for (float v : ky) CHECK(std::abs(v - 0.75f) <= 1e-6f);
   }
-  const auto x = random_vec(37 * 37 * 4, 3);
+  const auto x = sure::test::uniform_floats(37 * 37 * 4, 3);
   std::vector<float> y(x.size());
   sk::resize_bicubic_aa(x.data(), 37, 37, 4, y.data(), 37, 37);
   CHECK(y == x);  // 37 -> 37 is the identity

@@ -18,28 +18,14 @@
 #include "surecore/io/image_io.h"
 #include "surecore/io/ply_io.h"
 #include "surecore/io/trajectory_io.h"
+#include "tests/fuzz_support.h"
 #include "tests/test_support.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-int iterations() {
-  const char* e = std::getenv("SURE_FUZZ_ITERS");
-  const int n = e ? std::atoi(e) : 0;
-  return n > 0 ? n : 300;
-}
-
-struct Rng {
-  uint64_t s;
-  uint64_t next() {
-    uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  size_t below(size_t n) { return n ? static_cast<size_t>(next() % n) : 0; }
-};
+using Rng = sure::test::FuzzRng;
 
 // 1-3 edits, biased to the first `head` bytes (the header) three times in four.
 std::string mutate(std::string b, Rng& r, size_t head) {
@@ -88,13 +74,14 @@ void write_file(const fs::path& p, const std::string& b) {
   std::ofstream(p, std::ios::binary).write(b.data(), static_cast<std::streamsize>(b.size()));
 }
 
-// Runs `parse` on `iterations()` mutations of `seed`; every failure must be one non-empty line.
+// Runs `parse` on `sure::test::fuzz_iterations()` mutations of `seed`; every failure must be one non-empty
+// line.
 template <class Parse>
 void fuzz(const char* label, const std::string& seed, size_t head, uint64_t rng_seed, Parse parse) {
   Rng r{rng_seed};
   int ok = 0, refused = 0;
   REQUIRE(parse(seed).empty());  // the seed itself is valid
-  for (int i = 0; i < iterations(); ++i) {
+  for (int i = 0; i < sure::test::fuzz_iterations(); ++i) {
     const std::string err = parse(mutate(seed, r, head));
     if (err.empty()) {
       ++ok;

@@ -15,6 +15,7 @@
 #include "surecore/io/ply_io.h"
 #include "surecore/kdtree.h"
 #include "surecore/lie.h"
+#include "tests/json_number.h"
 #include "tests/test_support.h"
 
 using namespace sure::core;
@@ -39,11 +40,7 @@ int run_cli(const std::string& args, std::string* out) {
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
-double json_number(const std::string& json, const std::string& key) {
-  const size_t p = json.find("\"" + key + "\":");
-  if (p == std::string::npos) return std::nan("");
-  return std::strtod(json.c_str() + p + key.size() + 3, nullptr);
-}
+using sure::test::json_number;
 
 }  // namespace
 

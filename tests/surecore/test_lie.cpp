@@ -6,6 +6,7 @@
 #include <random>
 
 #include "surecore/lie.h"
+#include "tests/random_data.h"
 
 using namespace sure::core;
 
@@ -18,10 +19,8 @@ constexpr double kH = 1e-6;
 std::mt19937 rng(1234);
 
 Eigen::VectorXd random_vec(int n, double scale) {
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  Eigen::VectorXd v(n);
-  for (int i = 0; i < n; ++i) v[i] = scale * u(rng);
-  return v;
+  const std::vector<double> u = sure::test::uniform_values<double>(n, rng);
+  return scale * Eigen::Map<const Eigen::VectorXd>(u.data(), n);
 }
 
 Eigen::Vector3d random_axis_angle(double angle) {

@@ -8,6 +8,7 @@
 #include <cstdlib>
 
 #include "runtime/format/weights_file.h"
+#include "tests/fuzz_support.h"
 #include "tests/weights/small_arch.h"
 #include "tests/weights/weights_test_util.h"
 #include "weights_tools/checkpoint.h"
@@ -18,22 +19,7 @@ using namespace sure;
 
 namespace {
 
-int iterations() {
-  const char* e = std::getenv("SURE_FUZZ_ITERS");
-  const int n = e ? std::atoi(e) : 0;
-  return n > 0 ? n : 300;
-}
-
-struct Rng {
-  uint64_t s;
-  uint64_t next() {
-    uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  size_t below(size_t n) { return n ? static_cast<size_t>(next() % n) : 0; }
-};
+using Rng = sure::test::FuzzRng;
 
 // A position: with probability 3/4 inside [lo, hi) (the structural region), else anywhere.
 size_t pick(Rng& r, size_t size, size_t lo, size_t hi) {
@@ -129,7 +115,7 @@ TEST_CASE("fuzz: torch zip archives (raw bytes: zip directory, local headers, CR
   REQUIRE(phi > plo);
   Rng r{11};
   Tally t;
-  for (int i = 0; i < iterations(); ++i) {
+  for (int i = 0; i < sure::test::fuzz_iterations(); ++i) {
     // Alternate between the pickle region and the central directory at the end.
     const bool tail = i % 2;
     const size_t lo = tail ? pt.size() - std::min<size_t>(pt.size(), 8000) : 0, hi = tail ? pt.size() : phi;
@@ -148,7 +134,7 @@ TEST_CASE(
   const std::string pkl = items[0].data;
   Rng r{12};
   Tally t;
-  for (int i = 0; i < iterations(); ++i) {
+  for (int i = 0; i < sure::test::fuzz_iterations(); ++i) {
     items[0].data = mutate(pkl, pkl, r, 0, pkl.size());
     run_checkpoint(test::make_zip(items), &t);
   }
@@ -163,7 +149,7 @@ TEST_CASE("fuzz: pickle parser alone on the golden state dict") {
   const std::string pkl = items[0].data;
   Rng r{13};
   int ok = 0;
-  for (int i = 0; i < 4 * iterations(); ++i) {
+  for (int i = 0; i < 4 * sure::test::fuzz_iterations(); ++i) {
     const std::string b = mutate(pkl, pkl, r, 0, pkl.size());
     wt::Pickle p;
     const Status s = wt::parse_pickle(reinterpret_cast<const uint8_t*>(b.data()), b.size(), &p);
@@ -174,7 +160,7 @@ TEST_CASE("fuzz: pickle parser alone on the golden state dict") {
       CHECK(s.message().find("pickle") != std::string::npos);
     }
   }
-  MESSAGE("pickle: " << ok << " of " << 4 * iterations() << " parsed");
+  MESSAGE("pickle: " << ok << " of " << 4 * sure::test::fuzz_iterations() << " parsed");
 }
 
 TEST_CASE("fuzz: safetensors (header-biased)") {
@@ -185,7 +171,8 @@ TEST_CASE("fuzz: safetensors (header-biased)") {
   std::memcpy(&hlen, st.data(), 8);
   Rng r{14};
   Tally t;
-  for (int i = 0; i < iterations(); ++i) run_checkpoint(mutate(st, donor, r, 0, 8 + hlen), &t);
+  for (int i = 0; i < sure::test::fuzz_iterations(); ++i)
+    run_checkpoint(mutate(st, donor, r, 0, 8 + hlen), &t);
   MESSAGE("safetensors: " << t.ok << " parsed, " << t.refused << " refused");
   CHECK(t.refused > 0);
 }
@@ -202,7 +189,7 @@ TEST_CASE("fuzz: .surew loader (header and table biased)") {
   const std::string mpath = (test::tmp_dir("weights_fuzz") / "mutated.surew").string();
   Rng r{15};
   Tally t;
-  const int n = std::max(50, iterations() / 3);
+  const int n = std::max(50, sure::test::fuzz_iterations() / 3);
   for (int i = 0; i < n; ++i) {
     test::write_bytes(mpath, mutate(good, good, r, 0, table_end));
     WeightsFile w;
