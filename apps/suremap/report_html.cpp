@@ -341,13 +341,16 @@ std::vector<std::pair<int, Eigen::Isometry3d>> MatchGroundTruth(const std::vecto
   return out;
 }
 
-std::string BuildReportHtml(const Pipeline& p, const HtmlReportInput& in) {
+namespace {
+
+// The raw, corrected and (if given) ground-truth paths; with ground truth each estimate is Sim(3)-aligned to
+// it over the matched frames (as the ATE is computed). *note says which frame the plot is in.
+std::vector<Polyline> TrajectoryLines(const Pipeline& p, const HtmlReportInput& in, std::string* note) {
   const auto raw_T = p.Trajectory(Stage::raw), full_T = p.Trajectory(Stage::full);
   std::vector<Eigen::Vector3d> raw, full, gt;
   for (const auto& T : raw_T) raw.push_back(T.translation());
   for (const auto& T : full_T) full.push_back(T.translation());
-  // With ground truth: each estimate Sim(3)-aligned to it over the matched frames (as the ATE is computed).
-  std::string frame_note = "poses as estimated (both start at the first raw pose)";
+  *note = "poses as estimated (both start at the first raw pose)";
   if (in.gt.size() >= 3) {
     for (const auto& [k, T] : in.gt) gt.push_back(T.translation());
     for (std::vector<Eigen::Vector3d>* est : {&raw, &full}) {
@@ -360,17 +363,26 @@ std::string BuildReportHtml(const Pipeline& p, const HtmlReportInput& in) {
       if (!S.allFinite()) continue;
       for (Eigen::Vector3d& q : *est) q = S.topLeftCorner<3, 3>() * q + S.topRightCorner<3, 1>();
     }
-    frame_note = "ground-truth frame; each estimate Sim(3)-aligned to it (Umeyama)";
+    *note = "ground-truth frame; each estimate Sim(3)-aligned to it (Umeyama)";
   }
   std::vector<Polyline> lines = {{"raw", "#ff7f0e", "", raw}, {"corrected", "#1f77b4", "", full}};
   if (!gt.empty()) lines.insert(lines.begin(), Polyline{"ground truth", "#2ca02c", "5,3", gt});
-  // Principal axes of the reference path: 1–2 is the top view, 1–3 the side view.
-  const std::vector<Eigen::Vector3d>& ref = gt.empty() ? full : gt;
+  return lines;
+}
+
+// The trajectory section: two views along the principal axes of the reference path (the ground truth if
+// given, else the corrected path): 1–2 is the top view, 1–3 the side view; accepted loops drawn between
+// corrected poses.
+std::string TrajectorySection(const Pipeline& p, const HtmlReportInput& in) {
+  std::string frame_note;
+  const std::vector<Polyline> lines = TrajectoryLines(p, in, &frame_note);
+  const std::vector<Eigen::Vector3d>& full = lines.back().pts;
+  const std::vector<Eigen::Vector3d>& axes = lines.size() == 3 ? lines.front().pts : full;  // gt if given
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
-  for (const auto& q : ref) centre += q;
-  if (!ref.empty()) centre /= static_cast<double>(ref.size());
+  for (const auto& q : axes) centre += q;
+  if (!axes.empty()) centre /= static_cast<double>(axes.size());
   Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const auto& q : ref) cov += (q - centre) * (q - centre).transpose();
+  for (const auto& q : axes) cov += (q - centre) * (q - centre).transpose();
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
   Eigen::Matrix3d basis;  // columns: principal axes, largest first
   for (int k = 0; k < 3; ++k) basis.col(k) = es.eigenvectors().col(2 - k);
@@ -380,13 +392,14 @@ std::string BuildReportHtml(const Pipeline& p, const HtmlReportInput& in) {
   for (const core::LoopRecord& l : p.loops())
     if (l.accepted && l.i < static_cast<int>(full.size()) && l.j < static_cast<int>(full.size()))
       loop_lines.emplace_back(full[l.i], full[l.j]);
+  std::string h = "<h2>Trajectory</h2>\n" + Legend(lines) + "<div class=\"plots\">";
+  h += PlotSvg("top view (principal axes 1-2), " + frame_note, lines, loop_lines, basis, centre, 0, 1);
+  h += PlotSvg("side view (principal axes 1-3)", lines, loop_lines, basis, centre, 0, 2);
+  return h + "</div>\n";
+}
 
-  std::string h;
-  h.reserve(1 << 20);
-  h += "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>SURE-Map " +
-       Escape(in.command) + " report</title>" + kStyle + "</head><body>\n";
-  h += "<h1>SURE-Map report: <code>suremap " + Escape(in.command) + "</code></h1>\n";
-  h += "<table>";
+std::string SummaryTable(const Pipeline& p, const HtmlReportInput& in) {
+  std::string h = "<table>";
   h += "<tr><th>frames</th><td class=\"n\">" + std::to_string(p.frames()) + "</td></tr>";
   h += "<tr><th>GN edges accepted / run</th><td class=\"n\">" + std::to_string(p.gn_edges_accepted()) +
        " / " + std::to_string(p.gn_edges_run()) + "</td></tr>";
@@ -397,28 +410,23 @@ std::string BuildReportHtml(const Pipeline& p, const HtmlReportInput& in) {
   h += "<tr><th>loops accepted / candidates</th><td class=\"n\">" + std::to_string(p.loops_accepted()) +
        " / " + std::to_string(p.loops().size()) + "</td></tr>";
   for (const auto& [k, v] : in.facts) h += "<tr><th>" + Escape(k) + "</th><td>" + Escape(v) + "</td></tr>";
-  h += "</table>\n";
+  return h + "</table>\n";
+}
 
-  h += "<h2>Trajectory</h2>\n" + Legend(lines) + "<div class=\"plots\">";
-  h += PlotSvg("top view (principal axes 1-2), " + frame_note, lines, loop_lines, basis, centre, 0, 1);
-  h += PlotSvg("side view (principal axes 1-3)", lines, loop_lines, basis, centre, 0, 2);
-  h += "</div>\n";
+std::string AteSection(const HtmlReportInput& in) {
+  std::string h = "<h2>ATE per stage</h2>\n";
+  if (in.ate.empty())
+    return h + "<p class=\"note\">No ground truth given: no ATE (pass <code>--gt</code>).</p>\n";
+  const double raw_ate = in.ate.front().second;
+  h += "<table><tr><th>stage</th><th>ATE-RMSE [m] (Sim(3), frame 0 excluded)</th><th>vs raw</th></tr>";
+  for (const auto& [name, v] : in.ate)
+    h += "<tr><td>" + Escape(name) + "</td><td class=\"n\">" + Fmt("%.4f", v) + "</td><td class=\"n\">" +
+         (raw_ate > 0 ? Fmt("%+.1f %%", 100.0 * (v / raw_ate - 1.0)) : std::string("")) + "</td></tr>";
+  return h + "</table>\n";
+}
 
-  h += "<h2>ATE per stage</h2>\n";
-  if (in.ate.empty()) {
-    h += "<p class=\"note\">No ground truth given: no ATE (pass <code>--gt</code>).</p>\n";
-  } else {
-    const double raw_ate = in.ate.front().second;
-    h += "<table><tr><th>stage</th><th>ATE-RMSE [m] (Sim(3), frame 0 excluded)</th><th>vs raw</th></tr>";
-    for (const auto& [name, v] : in.ate)
-      h += "<tr><td>" + Escape(name) + "</td><td class=\"n\">" + Fmt("%.4f", v) + "</td><td class=\"n\">" +
-           (raw_ate > 0 ? Fmt("%+.1f %%", 100.0 * (v / raw_ate - 1.0)) : std::string("")) + "</td></tr>";
-    h += "</table>\n";
-  }
-
-  h += "<h2>Timeline</h2>\n" + TimelineSvg(p) + "\n";
-
-  h += "<h2>Depth and uncertainty</h2>\n";
+std::string ThumbnailSection(const HtmlReportInput& in) {
+  std::string h = "<h2>Depth and uncertainty</h2>\n";
   const std::vector<ReportThumbnails::Thumb> thumbs =
       in.thumbnails ? in.thumbnails->Pick() : std::vector<ReportThumbnails::Thumb>{};
   if (thumbs.empty()) h += "<p class=\"note\">No frames kept.</p>\n";
@@ -435,9 +443,11 @@ std::string BuildReportHtml(const Pipeline& p, const HtmlReportInput& in) {
            Base64(t.sigma_png.data(), t.sigma_png.size()) + "\"><figcaption>sigma_geo, frame " + stamp +
            " (blue 0.5 px - red 20 px)</figcaption></figure>";
   }
-  h += "</div>\n";
+  return h + "</div>\n";
+}
 
-  h += "<h2>Point cloud</h2>\n";
+// At most in.max_points map points (every step-th), positions and colours base64-encoded for the script.
+std::string PointCloudSection(const Pipeline& p, const HtmlReportInput& in) {
   std::vector<Eigen::Vector3f> pts;
   std::vector<std::array<uint8_t, 3>> rgb;
   p.Map(&pts, &rgb);
@@ -450,10 +460,28 @@ std::string BuildReportHtml(const Pipeline& p, const HtmlReportInput& in) {
     const std::array<uint8_t, 3> cc = k < rgb.size() ? rgb[k] : std::array<uint8_t, 3>{200, 200, 200};
     col.insert(col.end(), cc.begin(), cc.end());
   }
+  std::string h = "<h2>Point cloud</h2>\n";
   h += "<canvas id=\"cloud\" width=\"720\" height=\"480\"></canvas><p class=\"note\" id=\"cloud-note\">" +
        std::string(pts.empty() ? "No map points (--no-map?)." : "Loading the point cloud ...") + "</p>\n";
   h += "<div id=\"cloud-data\" hidden data-pos=\"" + Base64(pos.data(), pos.size() * sizeof(float)) +
        "\" data-col=\"" + Base64(col.data(), col.size()) + "\"></div>\n";
+  return h;
+}
+
+}  // namespace
+
+std::string BuildReportHtml(const Pipeline& p, const HtmlReportInput& in) {
+  std::string h;
+  h.reserve(1 << 20);
+  h += "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>SURE-Map " +
+       Escape(in.command) + " report</title>" + kStyle + "</head><body>\n";
+  h += "<h1>SURE-Map report: <code>suremap " + Escape(in.command) + "</code></h1>\n";
+  h += SummaryTable(p, in);
+  h += TrajectorySection(p, in);
+  h += AteSection(in);
+  h += "<h2>Timeline</h2>\n" + TimelineSvg(p) + "\n";
+  h += ThumbnailSection(in);
+  h += PointCloudSection(p, in);
   h += kScript;
   h += "\n</body></html>\n";
   return h;

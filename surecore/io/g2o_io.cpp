@@ -63,6 +63,41 @@ bool parse_pose(const std::vector<std::string>& t, size_t first, Eigen::Isometry
   return true;
 }
 
+// The fields of an EDGE_SE3:QUAT line: vertex ids a, b, the measurement and the upper triangle of the 6×6
+// information (row-major), mirrored.
+bool parse_edge(const std::vector<std::string>& t, Se3Edge* e, long* a, long* b, std::string* why) {
+  if (t.size() != 31) {
+    *why = strformat(
+        "EDGE_SE3:QUAT has %zu fields; expected 30 (i j, x y z qx qy qz qw, 21 information entries)",
+        t.size() - 1);
+    return false;
+  }
+  for (int n : {1, 2})
+    if (!parse_id(t[n], n == 1 ? a : b)) {
+      *why = "vertex id '" + t[n] + "' is not a non-negative integer";
+      return false;
+    }
+  if (*a == *b) {
+    *why = strformat("edge from vertex %ld to itself", *a);
+    return false;
+  }
+  if (!parse_pose(t, 3, &e->i_T_j, why)) {
+    *why = "edge measurement: " + *why;
+    return false;
+  }
+  size_t k = 10;
+  for (int r = 0; r < 6; ++r)
+    for (int c = r; c < 6; ++c, ++k) {
+      double v;
+      if (!parse_double(t[k], &v)) {
+        *why = "information entry '" + t[k] + "' is not a finite number";
+        return false;
+      }
+      e->information(r, c) = e->information(c, r) = v;
+    }
+  return true;
+}
+
 }  // namespace
 
 Status ParseG2o(const std::string& text, const std::string& name, G2oFile* out) {
@@ -103,24 +138,9 @@ Status ParseG2o(const std::string& text, const std::string& name, G2oFile* out) 
       f.graph.nodes.push_back(T);
       f.vertex_id.push_back(id);
     } else if (t[0] == "EDGE_SE3:QUAT") {
-      if (t.size() != 31)
-        return fail(
-            strformat("EDGE_SE3:QUAT has %zu fields; expected 30 (i j, x y z qx qy qz qw, 21 "
-                      "information entries)",
-                      t.size() - 1));
       long a, b;
-      if (!parse_id(t[1], &a)) return fail("vertex id '" + t[1] + "' is not a non-negative integer");
-      if (!parse_id(t[2], &b)) return fail("vertex id '" + t[2] + "' is not a non-negative integer");
-      if (a == b) return fail(strformat("edge from vertex %ld to itself", a));
       Se3Edge e;
-      if (!parse_pose(t, 3, &e.i_T_j, &why)) return fail("edge measurement: " + why);
-      size_t k = 10;
-      for (int r = 0; r < 6; ++r)
-        for (int c = r; c < 6; ++c, ++k) {
-          double v;
-          if (!parse_double(t[k], &v)) return fail("information entry '" + t[k] + "' is not a finite number");
-          e.information(r, c) = e.information(c, r) = v;
-        }
+      if (!parse_edge(t, &e, &a, &b, &why)) return fail(why);
       f.graph.edges.push_back(e);
       pending.push_back({a, b, line_no});
     } else if (t[0] == "FIX") {

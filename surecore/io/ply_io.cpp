@@ -39,35 +39,39 @@ double read_binary(const char* p, const std::string& t, bool swap) {
   return std::memcpy(&d, b, 8), d;
 }
 
-}  // namespace
+// The header: the format, the vertex count and the vertex properties (type, name), and where the data
+// starts.
+struct PlyHeader {
+  std::string format;
+  long nvert = -1;
+  std::vector<std::pair<std::string, std::string>> props;
+  size_t data = 0;
+};
 
-Status ReadPly(const std::string& path, PointCloud* out) {
-  std::string bytes;
-  SURE_CORE_RETURN_IF_ERROR(ReadFileToString(path, &bytes));
+Status ParsePlyHeader(const std::string& path, const std::string& bytes, PlyHeader* h) {
   const size_t end = bytes.find("end_header");
   if (bytes.rfind("ply", 0) != 0 || end == std::string::npos)
     return Status::Error(strformat("'%s' is not a PLY file (no 'ply' magic or no end_header)", path.c_str()));
-  size_t data = bytes.find('\n', end);
-  if (data == std::string::npos) return Status::Error(strformat("'%s': truncated PLY header", path.c_str()));
-  ++data;
+  h->data = bytes.find('\n', end);
+  if (h->data == std::string::npos)
+    return Status::Error(strformat("'%s': truncated PLY header", path.c_str()));
+  ++h->data;
   std::istringstream hdr(bytes.substr(0, end));
-  std::string line, format;
-  long nvert = -1;
+  std::string line;
   bool in_vertex = false, vertex_seen = false;
-  std::vector<std::pair<std::string, std::string>> props;  // (type, name) of the vertex element
   while (std::getline(hdr, line)) {
     std::istringstream ls(line);
     std::string kw;
     ls >> kw;
     if (kw == "format") {
-      ls >> format;
+      ls >> h->format;
     } else if (kw == "element") {
       std::string name;
       long count;
       ls >> name >> count;
       if (vertex_seen && name != "vertex") in_vertex = false;
       if (name == "vertex") {
-        nvert = count;
+        h->nvert = count;
         in_vertex = vertex_seen = true;
       } else if (!vertex_seen && count > 0) {
         return Status::Error(
@@ -82,12 +86,27 @@ Status ReadPly(const std::string& path, PointCloud* out) {
         return Status::Error(strformat("'%s': list property in the vertex element", path.c_str()));
       if (type_size(type) == 0)
         return Status::Error(strformat("'%s': unknown property type '%s'", path.c_str(), type.c_str()));
-      props.emplace_back(type, name);
+      h->props.emplace_back(type, name);
     }
   }
+  const std::string& format = h->format;
   if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
     return Status::Error(strformat("'%s': unsupported PLY format '%s'", path.c_str(), format.c_str()));
-  if (nvert < 0) return Status::Error(strformat("'%s': no vertex element", path.c_str()));
+  if (h->nvert < 0) return Status::Error(strformat("'%s': no vertex element", path.c_str()));
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status ReadPly(const std::string& path, PointCloud* out) {
+  std::string bytes;
+  SURE_CORE_RETURN_IF_ERROR(ReadFileToString(path, &bytes));
+  PlyHeader hd;
+  SURE_CORE_RETURN_IF_ERROR(ParsePlyHeader(path, bytes, &hd));
+  const std::string& format = hd.format;
+  const long nvert = hd.nvert;
+  const auto& props = hd.props;
+  const size_t data = hd.data;
   int ix = -1, iy = -1, iz = -1, ir = -1, ig = -1, ib = -1;
   for (int k = 0; k < int(props.size()); ++k) {
     const std::string& n = props[k].second;
