@@ -9,6 +9,11 @@
 //     Write        depth / uncertainty PNGs, the trajectories every `rewrite_every` frames
 //   at the end: wait for the queued windows, write the trajectories and the map, build the report.
 //
+// SIGINT / SIGTERM (apps/signals.h, cooperative while a run lasts): the source delivers what it still holds,
+// the windows not started are dropped, and the run ends as at the end of its input (report.json
+// source.stopped "signal"). A source whose input turned out malformed mid-stream (end_status) is finished the
+// same way; its error is then returned (exit code 2) with every output written for the good frames.
+//
 // The window queue is FIFO with one job running at a time: on the worker thread (WindowMode::worker, the
 // backbone's full-attention windows) or on the streaming thread `latency` frames after the request
 // (WindowMode::deferred, the simulated demo). Loop-verification windows are at most kMaxLoopJobs waiting and
@@ -80,6 +85,7 @@ class OnlineRunner {
   Status ApplyWindows(int k, bool wait_all);
   Status ApplyJob(const WindowRequest& request, const std::pair<Status, WindowPrediction>& r, int k);
   void StartFront();
+  void DropWaitingJobs();
   void ApplyLoopWindow(const WindowRequest& req, const std::pair<Status, WindowPrediction>& r);
   void Release(const core::FrameReport& rep, int index);
   Status WriteFrame(const SourceFrame& sf, int k);
@@ -98,6 +104,7 @@ class OnlineRunner {
   std::vector<double> source_ms_, correction_ms_;
   int windows_run_ = 0;
   bool input_fault_ = false;  // the last failed status came from the source's input
+  bool stopped_ = false;      // a signal asked the run to stop
   RunReport report_;
   ReportThumbnails thumbs_;  // a few frames' depth and σ for report.html
 };
