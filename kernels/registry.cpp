@@ -38,6 +38,10 @@ bool has_feature(Feature f) {
       return cpu_features().avx512_bf16;
     case Feature::arm_bf16:
       return cpu_features().bf16;
+    case Feature::arm_dotprod:
+      return cpu_features().dotprod;
+    case Feature::arm_i8mm:
+      return cpu_features().i8mm;
   }
   return false;
 }

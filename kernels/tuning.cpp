@@ -26,8 +26,11 @@ const GemmVariant* find_variant(std::string_view name) {
 }
 
 std::string check_blocking(const GemmVariant& v, GemmBlocking b) {
-  if (b.kc < 16 || b.kc > 8192 || (v.type == WType::bf16 && b.kc % 2))
-    return "kc must be in 16..8192" + std::string(v.type == WType::bf16 ? " and even" : "");
+  if (b.kc < 16 || b.kc > 8192 || (v.type == WType::bf16 && b.kc % 2) ||
+      (v.type == WType::q8 && b.kc % kQ8Block))
+    return "kc must be in 16..8192" + std::string(v.type == WType::bf16 ? " and even"
+                                                  : v.type == WType::q8 ? " and a multiple of 32"
+                                                                        : "");
   if (b.mc < v.mr || b.mc > 4096 || b.mc % v.mr)
     return "mc must be a multiple of " + std::to_string(v.mr) + " up to 4096";
   if (b.nc < v.panel || b.nc > 8192 || b.nc % v.panel)

@@ -7,9 +7,9 @@
 //
 //     f32_gemm_6x16__avx2 kc=256 mc=96 nc=512
 //
-// kc: the K block (even for bf16 variants, 16..8192); mc: rows per task (a multiple of the variant's mr,
-// up to 4096); nc: columns per task (a multiple of its panel width, up to 8192). The blocking sets the order
-// of the K sums, so it changes results in the last bits; the thread count never does.
+// kc: the K block (even for bf16 variants, a multiple of 32 for q8, 16..8192); mc: rows per task (a multiple
+// of the variant's mr, up to 4096); nc: columns per task (a multiple of its panel width, up to 8192). The
+// blocking sets the order of the K sums, so it changes results in the last bits; the thread count never does.
 #pragma once
 
 #include <string>

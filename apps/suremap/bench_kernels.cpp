@@ -97,6 +97,7 @@ void bench_gemm(Bench& b) {
       for (const GemmVariant* v : variants) {
         const PackedMatrix pw = PackedMatrix::pack(w.data(), k, n, k, v->type, v->panel);
         const bool f32 = v->type == WType::f32;
+        const char* op = f32 ? "gemm_f32" : v->type == WType::bf16 ? "gemm_bf16" : "gemm_q8";
         for (int t : b.threads) {
           const GemmBlocking blk = gemm_blocking(*v);
           Timing tv =
@@ -107,8 +108,7 @@ void bench_gemm(Bench& b) {
                  TimeIt([&] { b.blas->gemm(m, n, k, x.data(), w.data(), y.data(), t); }, b.reps, b.min_s)
                      .median_s *
                  1e-9;
-          b.report({f32 ? "gemm_f32" : "gemm_bf16", v->info.name, shape_name(m, n, k), t,
-                    flops / tv.median_s * 1e-9, ob, tv});
+          b.report({op, v->info.name, shape_name(m, n, k), t, flops / tv.median_s * 1e-9, ob, tv});
         }
       }
     }
@@ -200,10 +200,11 @@ void bench_memory_bound(Bench& b) {
 
 void print_json(const Bench& b, const char* cpu_model) {
   std::printf(
-      "{\"cpu\":\"%s\",\"isa\":\"%s\",\"bf16_native\":%s,\"peak_gflops_per_core\":%.2f,"
+      "{\"cpu\":\"%s\",\"isa\":\"%s\",\"bf16_native\":%s,\"vnni\":%s,\"peak_gflops_per_core\":%.2f,"
       "\"peak_gflops_2_threads\":%.2f,\"openblas\":%s,\"openblas_core\":\"%s\",\"results\":[",
-      cpu_model, isa_name(active_isa()), bf16_native() ? "true" : "false", b.peak, b.peak2,
-      b.blas->ok() ? "true" : "false", b.blas->core.c_str());
+      cpu_model, isa_name(active_isa()), bf16_native() ? "true" : "false",
+      cpu_features().vnni ? "true" : "false", b.peak, b.peak2, b.blas->ok() ? "true" : "false",
+      b.blas->core.c_str());
   for (size_t i = 0; i < b.rows.size(); ++i) {
     const Row& r = b.rows[i];
     std::printf("%s{\"op\":\"%s\",\"variant\":\"%s\",\"shape\":\"%s\",\"threads\":%d,\"gflops\":%.2f",
@@ -219,13 +220,15 @@ void print_json(const Bench& b, const char* cpu_model) {
 void print_help() {
   std::printf(
       "usage: suremap bench kernels [--quick] [--json] [--threads 1,2] [--sweep [--sweep-out FILE]]\n"
-      "  Every SIMD variant of the kernel registry that runs here (GEMM fp32 and bf16, fused attention),\n"
+      "  Every SIMD variant of the kernel registry that runs here (GEMM fp32, bf16 and q8, fused "
+      "attention),\n"
       "  the 3x3 conv, in GFLOP/s on LingBot-Map's shapes at each thread count (layer norm, GELU, RoPE and\n"
       "  the bilinear resize in GB/s), the fp32 FMA peak measured\n"
       "  in the same run, and OpenBLAS sgemm side by side when installed (its native kernels; with\n"
       "  SURE_ISA=avx2 on an AVX-512 CPU, its Haswell AVX2 kernels, so both AVX2 paths are compared).\n"
       "  --quick       fewer shapes and repetitions (about a minute)\n"
-      "  --json        one JSON object {cpu, isa, peak_gflops_per_core, openblas_core, results: [...]}\n"
+      "  --json        one JSON object {cpu, isa, vnni, peak_gflops_per_core, openblas_core, results: "
+      "[...]}\n"
       "  --sweep       time candidate blockings (kc, mc, nc) of each GEMM variant on the model's shapes\n"
       "                and print the best as a tuning file; load it with SURE_TUNING=FILE\n"
       "  --sweep-out FILE  also write that tuning file\n"
@@ -257,9 +260,10 @@ int run(int argc, char** argv) {
   const std::string cpu = sure::app::CpuModelName();
   if (!b.json)
     std::printf(
-        "cpu %s | isa %s%s | fp32 FMA peak (measured) %.1f GFLOP/s on 1 thread, %.1f on 2 | OpenBLAS %s\n",
-        cpu.c_str(), isa_name(active_isa()), bf16_native() ? "+bf16" : "", b.peak, b.peak2,
-        blas.ok() ? (blas.core.empty() ? "yes" : blas.core.c_str()) : "not found");
+        "cpu %s | isa %s%s | vnni %s | fp32 FMA peak (measured) %.1f GFLOP/s on 1 thread, %.1f on 2 | "
+        "OpenBLAS %s\n",
+        cpu.c_str(), isa_name(active_isa()), bf16_native() ? "+bf16" : "", cpu_features().vnni ? "yes" : "no",
+        b.peak, b.peak2, blas.ok() ? (blas.core.empty() ? "yes" : blas.core.c_str()) : "not found");
   bench_gemm(b);
   bench_attention(b);
   bench_conv(b);

@@ -60,6 +60,15 @@ constexpr GemmVariant kVariants[] = {
                   nullptr, gd::bf16_pack_a_6__avx2, nullptr, {512, 396, 256}, 2})
     {{"bf16_gemm_4x16__scalar", Isa::scalar}, WType::bf16, 4, 16, 16, nullptr, gd::bf16_gemm_4x16__scalar,
      nullptr, nullptr, nullptr, {512, 32, 256}},
+    // q8: every variant reads the 16-wide panel (4-k groups) and the same packed A (4 rows).
+    SURE_IF_NEON({.info = {"q8_gemm_4x16__neoni8mm", Isa::neon, Feature::arm_i8mm}, .type = WType::q8, .mr = 4,
+                  .nr = 16, .panel = 16, .blocking = {256, 96, 192}, .q8 = gd::q8_gemm_4x16__neoni8mm})
+    SURE_IF_NEON({.info = {"q8_gemm_4x16__neondot", Isa::neon, Feature::arm_dotprod}, .type = WType::q8, .mr = 4,
+                  .nr = 16, .panel = 16, .blocking = {256, 96, 192}, .q8 = gd::q8_gemm_4x16__neondot})
+    SURE_IF_AVX2({.info = {"q8_gemm_4x16__avx2", Isa::avx2}, .type = WType::q8, .mr = 4, .nr = 16, .panel = 16,
+                  .blocking = {512, 396, 256}, .q8 = gd::q8_gemm_4x16__avx2})
+    {.info = {"q8_gemm_4x16__scalar", Isa::scalar}, .type = WType::q8, .mr = 4, .nr = 16, .panel = 16,
+     .blocking = {512, 32, 256}, .q8 = gd::q8_gemm_4x16__scalar},
 };
 // clang-format on
 
@@ -125,6 +134,24 @@ void pack_a_bf16(const GemmVariant& v, const float* x, int64_t ldx, int rows, in
   }
 }
 
+// The q8 A micro-panels of rows [0, rows) of X (kvalid real columns of a K block of kc, a multiple of 32):
+// per micro-panel and block, the mr rows' int8 values in groups of 4 k, then their mr scales
+// (gemm_kernels.h); rows past `rows` and columns past kvalid are zero. Quantising here is the only pass over
+// the activations.
+void pack_a_q8(const GemmVariant& v, const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* out) {
+  const int mr = v.mr;
+  int8_t q[kQ8Block];
+  for (int r0 = 0; r0 < rows; r0 += mr)
+    for (int kb = 0; kb < kc; kb += kQ8Block, out += (kQ8Block + 4) * mr) {
+      float* scales = reinterpret_cast<float*>(out + kQ8Block * mr);
+      for (int r = 0; r < mr; ++r) {
+        const int n = r0 + r < rows ? std::clamp(kvalid - kb, 0, kQ8Block) : 0;
+        scales[r] = quantize_q8_block(x + (r0 + r) * ldx + kb, n, q);
+        for (int g = 0; g < kQ8Block / 4; ++g) std::memcpy(out + 4 * (g * mr + r), q + 4 * g, 4);
+      }
+    }
+}
+
 // Applies the epilogue to the task's accumulators (rows × cols, row stride ldc) and stores them at y. The
 // residual is read before y is written, element by element, so it may alias y.
 void store_block(float* c, int64_t ldc, int rows, int cols, int n0, float* y, int64_t ldy, const Epilogue& ep,
@@ -158,7 +185,9 @@ struct Call {
   bool row_kernel;  // m == 1 with a one-row kernel: A needs no packing, its panel is the row itself
   uint64_t id;
   bool bf16() const { return w.type() == WType::bf16; }
-  size_t a_block() const { return size_t(b.mc) * b.kc; }  // floats (or bf16 pairs) per packed K block
+  bool q8() const { return w.type() == WType::q8; }
+  // floats (bf16 pairs, or 4-byte words of q8 values and scales: 36 bytes per 32) per packed K block
+  size_t a_block() const { return q8() ? size_t(b.mc) * b.kc / kQ8Block * 9 : size_t(b.mc) * b.kc; }
 };
 
 // Packs the task's A block (rows [m0, m0 + rows), all of K) into s.a unless it is there already.
@@ -169,7 +198,9 @@ void pack_a_block(const Call& c, int m0, int rows, Scratch& s) {
   for (int pc = 0; pc < kp; pc += c.b.kc) {
     const int kc = std::min(c.b.kc, kp - pc);
     float* dst = s.a.data() + c.a_block() * (pc / c.b.kc);
-    if (!c.bf16())
+    if (c.q8())
+      pack_a_q8(c.v, c.x + m0 * c.ldx + pc, c.ldx, rows, k - pc, kc, reinterpret_cast<int8_t*>(dst));
+    else if (!c.bf16())
       pack_a_f32(c.v, c.x + m0 * c.ldx + pc, c.ldx, rows, kc, dst);
     else
       pack_a_bf16(c.v, c.x + m0 * c.ldx + pc, c.ldx, rows, std::min(kc, k - pc), kc,
@@ -190,7 +221,12 @@ void run_k_block(const Call& c, int pc, int kc, int rows, int p0, int p1, const 
       float* tile = ct + (p - p0) * L + s * v.nr;
       const int64_t b_off = (int64_t(p) * kp + pc) * L;
       for (int r0 = 0; r0 < rows; r0 += v.mr) {
-        if (!c.bf16()) {
+        if (c.q8()) {
+          // Block stride 36·L bytes: the panel's blocks, then this slice's columns (values and scales alike).
+          const int8_t* b = static_cast<const int8_t*>(c.w.data()) + b_off / kQ8Block * 36 + 4 * s * v.nr;
+          const int8_t* a = reinterpret_cast<const int8_t*>(a_pc) + int64_t(r0) * kc / kQ8Block * 36;
+          v.q8(kc / kQ8Block, a, b, L, tile + r0 * ldt, ldt, pc > 0);
+        } else if (!c.bf16()) {
           const float* b = static_cast<const float*>(c.w.data()) + b_off + s * v.nr;
           (c.row_kernel ? v.f32_row : v.f32)(kc, a_pc + int64_t(r0) * kc, b, L, tile + r0 * ldt, ldt, pc > 0);
         } else {
@@ -229,8 +265,9 @@ PackedMatrix PackedMatrix::allocate(int n, int k, WType type, int panel) {
   pm.k_ = k;
   pm.panel_ = panel;
   pm.type_ = type;
-  const int64_t elem = type == WType::bf16 ? 2 : 4;
-  pm.bytes_ = int64_t(pm.panels()) * panel * pm.k_padded() * elem;
+  // Bytes per weight, times 8: 36 bytes per 32 for q8.
+  const int64_t eighths = type == WType::bf16 ? 16 : type == WType::q8 ? 9 : 32;
+  pm.bytes_ = int64_t(pm.panels()) * panel * pm.k_padded() * eighths / 8;
   const int64_t rounded = (std::max<int64_t>(pm.bytes_, 64) + 63) / 64 * 64;
   pm.data_.reset(huge_alloc(rounded));  // 2 MiB pages for the large matrices
   if (!pm.data_) throw std::bad_alloc();
@@ -239,6 +276,17 @@ PackedMatrix PackedMatrix::allocate(int n, int k, WType type, int panel) {
 }
 
 PackedMatrix PackedMatrix::pack(const float* w, int64_t ldw, int n, int k, WType type, int panel) {
+  if (type == WType::q8) {
+    const int kb = (k + kQ8Block - 1) / kQ8Block;
+    std::vector<int8_t> q(size_t(n) * kb * kQ8Block);
+    std::vector<float> scales(size_t(n) * kb);
+    for (int j = 0; j < n; ++j)
+      for (int b = 0; b < kb; ++b)
+        scales[size_t(j) * kb + b] =
+            quantize_q8_block(w + j * ldw + b * kQ8Block, std::min(kQ8Block, k - b * kQ8Block),
+                              q.data() + (size_t(j) * kb + b) * kQ8Block);
+    return pack_q8(q.data(), int64_t(kb) * kQ8Block, scales.data(), n, k, panel);
+  }
   PackedMatrix pm = allocate(n, k, type, panel);
   const int L = pm.panel_, kp = pm.k_padded();
   for (int p = 0; p < pm.panels(); ++p) {
@@ -271,6 +319,24 @@ PackedMatrix PackedMatrix::pack_bf16(const uint16_t* w, int64_t ldw, int n, int 
       for (int64_t q = 0; q < k; ++q) dst[(q / 2) * 2 * L + 2 * j + (q & 1)] = src[q];
     }
   }
+  return pm;
+}
+
+PackedMatrix PackedMatrix::pack_q8(const int8_t* q, int64_t ldq, const float* scales, int n, int k,
+                                   int panel) {
+  PackedMatrix pm = allocate(n, k, WType::q8, panel);
+  const int L = pm.panel_, kb = pm.k_padded() / kQ8Block;
+  for (int p = 0; p < pm.panels(); ++p)
+    for (int b = 0; b < kb; ++b) {
+      int8_t* dst = static_cast<int8_t*>(pm.data_.get()) + (int64_t(p) * kb + b) * 36 * L;
+      float* sd = reinterpret_cast<float*>(dst + kQ8Block * L);
+      const int kv = std::min(kQ8Block, k - b * kQ8Block);
+      for (int j = 0; j < std::min(L, n - p * L); ++j) {
+        const int8_t* src = q + int64_t(p * L + j) * ldq + b * kQ8Block;
+        for (int i = 0; i < kv; ++i) dst[4 * ((i / 4) * L + j) + i % 4] = std::max<int8_t>(src[i], -127);
+        sd[j] = scales[int64_t(p * L + j) * kb + b];
+      }
+    }
   return pm;
 }
 
@@ -329,6 +395,15 @@ void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const floa
       y[i * ldy + j] = v;
     }
   }
+}
+
+float quantize_q8_block(const float* x, int n, int8_t* q) {
+  float amax = 0.f;
+  for (int i = 0; i < n; ++i) amax = std::max(amax, std::fabs(x[i]));
+  const float s = amax / 127.f, inv = amax > 0.f ? 127.f / amax : 0.f;
+  for (int i = 0; i < n; ++i) q[i] = int8_t(std::clamp(std::nearbyint(x[i] * inv), -127.f, 127.f));
+  for (int i = n; i < kQ8Block; ++i) q[i] = 0;
+  return s;
 }
 
 void f32_to_bf16_n(const float* x, uint16_t* y, int64_t n) {

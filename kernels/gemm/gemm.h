@@ -13,6 +13,14 @@
 // values; K is zero-padded to even. Activations are rounded to bf16 (RNE) on the fly and products are
 // accumulated in fp32, at every ISA level (AVX512-BF16 natively, otherwise by widening).
 //
+// q8 (8-bit weights, llama.cpp q8_0-like): K is cut into blocks of kQ8Block = 32 (zero-padded); each weight
+// row n and block b has one fp32 scale s = max|w| / 127 and 32 int8 values round(w / s) in [-127, 127] (never
+// -128: the AVX2 kernel's sign trick needs -w representable). Panel p, block b holds 36·L bytes: first the
+// int8 values in groups of 4 k, group g (k = 32b + 4g .. +3) holding the 4 values of column j at byte
+// 4(gL + j), then the L scales (fp32). Activations are quantised the same way, per row and block of 32, while
+// the A block is packed (gemm_detail), so every product is an exact int32 dot of one block, then
+// acc += float(dot) · (s_x · s_w) in fp32 (kernels/gemm/gemm_kernels.h).
+//
 // Micro-kernels (see gemm_kernels.h) keep a full MR×NR tile of accumulators in registers over a K block, so
 // Y is written exactly once per tile, by the epilogue, never read unless the epilogue adds a residual, and
 // the residual may alias Y (in-place x += gamma ⊙ f(x)). Edge tiles compute on zero-padded panels and store
@@ -40,7 +48,9 @@ struct Epilogue {
   int64_t ldr = 0;
 };
 
-enum class WType : uint8_t { f32, bf16 };
+enum class WType : uint8_t { f32, bf16, q8 };
+
+inline constexpr int kQ8Block = 32;  // q8: values per scale along K
 
 class PackedMatrix {
  public:
@@ -50,6 +60,9 @@ class PackedMatrix {
   static PackedMatrix pack(const float* w, int64_t ldw, int n, int k, WType type, int panel = 0);
   // w: [N, K] bf16 (raw uint16 bit patterns), packed as bf16.
   static PackedMatrix pack_bf16(const uint16_t* w, int64_t ldw, int n, int k, int panel = 0);
+  // w: [N, K] already quantised (q: int8 in [-127, 127], row stride ldq; scales: [N, ceil(K/32)] row-major),
+  // packed as q8.
+  static PackedMatrix pack_q8(const int8_t* q, int64_t ldq, const float* scales, int n, int k, int panel = 0);
 
   int n() const { return n_; }
   int k() const { return k_; }
@@ -59,7 +72,11 @@ class PackedMatrix {
   const void* data() const { return data_.get(); }
   int panel() const { return panel_; }  // panel width L
   int panels() const { return (n_ + panel_ - 1) / panel_; }
-  int k_padded() const { return type_ == WType::bf16 ? (k_ + 1) & ~1 : k_; }
+  int k_padded() const {
+    return type_ == WType::bf16 ? (k_ + 1) & ~1
+           : type_ == WType::q8 ? (k_ + kQ8Block - 1) / kQ8Block * kQ8Block
+                                : k_;
+  }
 
  private:
   struct Free {
@@ -96,5 +113,10 @@ static inline float bf16_to_f32(uint16_t v) {
   return f;
 }
 void f32_to_bf16_n(const float* x, uint16_t* y, int64_t n);  // y[i] = f32_to_bf16(x[i]), vectorised
+
+// The one q8 quantiser (weights and activations): n <= 32 values of x (the rest of the block is zero) to
+// q[0..32) = round-to-nearest-even(x / s) with s = max|x| / 127 (s = 0 and q = 0 for an all-zero block);
+// returns s. Every q is in [-127, 127].
+float quantize_q8_block(const float* x, int n, int8_t* q);
 
 }  // namespace sure::kernels

@@ -6,6 +6,8 @@
 // is its low half shifted up, the odd one its high half masked; the activations come pre-widened.
 #include <immintrin.h>
 
+#include <cstring>
+
 #include "kernels/gemm/gemm_kernels.h"
 
 namespace sure::kernels::gemm_detail {
@@ -85,6 +87,54 @@ void bf16_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int kvalid, int6
       const int64_t k0 = 2 * q, k1 = 2 * q + 1;
       a[q * 12 + r] = r < rows && k0 < kvalid ? uint32_t(f32_to_bf16(x[r * ldx + k0])) << 16 : 0u;
       a[q * 12 + 6 + r] = r < rows && k1 < kvalid ? uint32_t(f32_to_bf16(x[r * ldx + k1])) << 16 : 0u;
+    }
+}
+
+// q8, 4 rows × 16 columns. Per group of 4 k and row: a's 4 bytes broadcast, vpmaddubsw(|a|, sign(b, a))
+// gives 16 int16 sums of 2 products (|a| ≤ 128, |b| ≤ 127: at most 32512, never saturating), vpmaddwd with
+// ones adds them in pairs to 8 int32 (one 4-k dot per column): 8 int32 accumulators for the block, its scales
+// applied once per block (multiply and add, no FMA, as the scalar reference).
+void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
+                        int64_t ldt, bool accumulate) {
+  __m256 acc[4][2];
+  for (auto& row : acc) row[0] = row[1] = _mm256_setzero_ps();
+  const __m256i ones = _mm256_set1_epi16(1);
+  for (int64_t kb = 0; kb < kblocks; ++kb, a += 36 * 4, b += 36 * ldb) {
+    __m256i d00 = _mm256_setzero_si256(), d01 = d00, d10 = d00, d11 = d00, d20 = d00, d21 = d00, d30 = d00,
+            d31 = d00;
+#pragma GCC unroll 8
+    for (int g = 0; g < kQ8Block / 4; ++g) {
+      const __m256i b0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 4 * g * ldb));
+      const __m256i b1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 4 * g * ldb + 32));
+#define SURE_DOT(r)                                                                                          \
+  {                                                                                                          \
+    int32_t bits;                                                                                            \
+    std::memcpy(&bits, a + 4 * (g * 4 + r), 4);                                                              \
+    const __m256i ar = _mm256_set1_epi32(bits), au = _mm256_abs_epi8(ar);                                    \
+    d##r##0 = _mm256_add_epi32(d##r##0,                                                                      \
+                               _mm256_madd_epi16(_mm256_maddubs_epi16(au, _mm256_sign_epi8(b0, ar)), ones)); \
+    d##r##1 = _mm256_add_epi32(d##r##1,                                                                      \
+                               _mm256_madd_epi16(_mm256_maddubs_epi16(au, _mm256_sign_epi8(b1, ar)), ones)); \
+  }
+      SURE_DOT(0) SURE_DOT(1) SURE_DOT(2) SURE_DOT(3)
+#undef SURE_DOT
+    }
+    const float* sa = reinterpret_cast<const float*>(a + kQ8Block * 4);
+    const float* sb = reinterpret_cast<const float*>(b + kQ8Block * ldb);
+    const __m256 sb0 = _mm256_loadu_ps(sb), sb1 = _mm256_loadu_ps(sb + 8);
+#define SURE_SCALE(r)                                                                                        \
+  {                                                                                                          \
+    const __m256 s = _mm256_broadcast_ss(sa + r);                                                            \
+    acc[r][0] = _mm256_add_ps(acc[r][0], _mm256_mul_ps(_mm256_cvtepi32_ps(d##r##0), _mm256_mul_ps(s, sb0))); \
+    acc[r][1] = _mm256_add_ps(acc[r][1], _mm256_mul_ps(_mm256_cvtepi32_ps(d##r##1), _mm256_mul_ps(s, sb1))); \
+  }
+    SURE_SCALE(0) SURE_SCALE(1) SURE_SCALE(2) SURE_SCALE(3)
+#undef SURE_SCALE
+  }
+  for (int r = 0; r < 4; ++r)
+    for (int h = 0; h < 2; ++h) {
+      float* t = tile + r * ldt + 8 * h;
+      _mm256_storeu_ps(t, accumulate ? _mm256_add_ps(_mm256_loadu_ps(t), acc[r][h]) : acc[r][h]);
     }
 }
 

@@ -17,6 +17,14 @@
 // epilogue to the tile and stores only the valid part, so edge tiles need no special code here. Kernels are
 // single-threaded and pure.
 //
+// q8 kernels take K/32 blocks. a: per block, the MR rows' int8 values in groups of 4 k (group g, row r at
+// byte 4(g·MR + r)), then MR fp32 scales: 36·MR bytes per block. b: the NR columns of one q8 panel (gemm.h
+// layout, panel width ldb = L) at this block: int8 of column j, group g at b[4(g·L + j)], its scale at float
+// offset 32L bytes on, blocks 36·L bytes apart. Per block the kernel forms the exact int32 dot d[r][j] (a in
+// [-128, 127], b in [-127, 127]: no intermediate can saturate) and accumulates acc[r][j] += float(d) ·
+// (sa[r] · sb[j]) in fp32 with separate rounding of each operation (no FMA), acc starting at 0, so every
+// variant's result is bit-identical to the scalar one.
+//
 // Blocking (per variant, tunable at run time, kernels/tuning.h): the driver cuts M into blocks of MC rows and
 // N into blocks of NC columns; one (M block × N block) pair is one task, tasks are split statically over the
 // threads (N blocks innermost, so a thread's consecutive tasks share their packed A block). Within a task, K
@@ -37,6 +45,9 @@ using F32Kernel = void (*)(int64_t k, const float* a, const float* b, int64_t ld
 using Bf16Kernel = void (*)(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
                             int64_t ldt, bool accumulate);
 
+using Q8Kernel = void (*)(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
+                          int64_t ldt, bool accumulate);
+
 // Packs one A micro-panel: rows (<= MR) rows of X, k columns, into a[p*MR + r], rows past `rows` zero. The
 // bf16 form packs kpairs pairs of which the first kvalid columns are real (the rest zero).
 using F32PackA = void (*)(const float* x, int64_t ldx, int rows, int64_t k, float* a);
@@ -46,6 +57,8 @@ void f32_gemm_4x16__scalar(int64_t k, const float* a, const float* b, int64_t ld
                            bool accumulate);
 void bf16_gemm_4x16__scalar(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
                             int64_t ldt, bool accumulate);
+void q8_gemm_4x16__scalar(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
+                          int64_t ldt, bool accumulate);
 
 #if defined(SURE_KERNELS_AVX2)
 void f32_gemm_6x16__avx2(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
@@ -53,12 +66,18 @@ void f32_gemm_6x16__avx2(int64_t k, const float* a, const float* b, int64_t ldb,
 void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
                           int64_t ldt, bool accumulate);  // a pre-widened: bf16_pack_a_6__avx2
 void bf16_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs, uint32_t* a);
+void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
+                        int64_t ldt, bool accumulate);  // vpmaddubsw on |a| and sign(b, a), vpmaddwd
 #endif
 #if defined(SURE_KERNELS_NEON)
 void f32_gemm_8x12__neon(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                          bool accumulate);
 void bf16_gemm_8x12__neonbf16(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
                               int64_t ldt, bool accumulate);  // FEAT_BF16 (BFDOT)
+void q8_gemm_4x16__neondot(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
+                           int64_t ldt, bool accumulate);  // FEAT_DotProd (SDOT)
+void q8_gemm_4x16__neoni8mm(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
+                            int64_t ldt, bool accumulate);  // FEAT_I8MM (SMMLA)
 #endif
 #if defined(SURE_KERNELS_AVX512)
 void f32_gemm_14x32__avx512(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
@@ -77,7 +96,7 @@ void bf16_pack_a_14__avx512bf16(const float* x, int64_t ldx, int rows, int kvali
 namespace sure::kernels {
 
 struct GemmBlocking {
-  int kc;  // K block (even for bf16)
+  int kc;  // K block (even for bf16, a multiple of 32 for q8)
   int mc;  // rows per task, a multiple of mr
   int nc;  // columns per task, a multiple of the panel width
 };
@@ -96,6 +115,7 @@ struct GemmVariant {
   gemm_detail::F32Kernel f32_row = nullptr;  // one-row f32 kernel for m == 1 (a = the row itself), or null
   GemmBlocking blocking{};
   int a_words = 1;  // bf16: 32-bit words per (pair, row) of the packed A (2: pre-widened by its packer)
+  gemm_detail::Q8Kernel q8 = nullptr;  // type == q8 (A by the generic q8 packer: 36·mr bytes per block)
 };
 
 // Every GEMM variant, best first per weight type; the scalar ones (any panel width) last.

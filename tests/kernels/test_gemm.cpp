@@ -40,11 +40,11 @@ std::vector<float> bf16_round(std::vector<float> v) {
   return v;
 }
 
-// The variants of the registry that run here.
+// The floating-point variants of the registry that run here (q8: tests/kernels/test_gemm_q8.cpp).
 std::vector<const GemmVariant*> runnable_gemm_variants() {
   std::vector<const GemmVariant*> out;
   for (const GemmVariant& v : gemm_variants())
-    if (runnable(v.info)) out.push_back(&v);
+    if (runnable(v.info) && v.type != WType::q8) out.push_back(&v);
   return out;
 }
 
@@ -112,7 +112,7 @@ void check_case(const Setup& su, int m, int n, int k, int variant, std::mt19937&
 std::vector<int> readable_panels(const GemmVariant& v) {
   std::vector<int> out;
   for (const GemmVariant& o : gemm_variants())
-    if (o.panel % v.nr == 0 && std::find(out.begin(), out.end(), o.panel) == out.end())
+    if (o.type != WType::q8 && o.panel % v.nr == 0 && std::find(out.begin(), out.end(), o.panel) == out.end())
       out.push_back(o.panel);
   std::sort(out.rbegin(), out.rend());
   return out;

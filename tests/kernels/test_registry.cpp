@@ -138,6 +138,8 @@ TEST_CASE("cpu: the detected features are the ones SURE_TEST_EXPECT_FEATURES nam
   for (const Family& fam : all_families())
     for (const sk::VariantInfo& v : fam.variants)
       if ((v.needs == sk::Feature::arm_bf16 && !f.bf16) ||
-          (v.needs == sk::Feature::avx512_bf16 && !f.avx512_bf16))
+          (v.needs == sk::Feature::avx512_bf16 && !f.avx512_bf16) ||
+          (v.needs == sk::Feature::arm_dotprod && !f.dotprod) ||
+          (v.needs == sk::Feature::arm_i8mm && !f.i8mm))
         CHECK_FALSE(sk::runnable(v));
 }
