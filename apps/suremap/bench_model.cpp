@@ -102,7 +102,7 @@ int ParseBenchArgs(cli::Args& args, BenchArgs* a) {
   if (!app::ParseInt(args.get("frames", std::to_string(a->steady_from + 2)), 1, 1 << 24, &a->frames))
     return app::UsageError("bench model", "--frames must be an integer >= 1");
   if (!parse_precision(args.get("precision", "fp32"), &opt.precision)) {
-    std::fprintf(stderr, "suremap bench model: --precision must be fp32 or bf16\n");
+    std::fprintf(stderr, "suremap bench model: --precision must be fp32, bf16 or q8\n");
     return 2;
   }
   a->json = args.flag("json");
@@ -180,7 +180,7 @@ int run(int argc, char** argv) {
     std::printf(
         "usage: suremap bench model --model M.surew [--frames F] [--width 518] [--height 294]\n"
         "                           [--scale-frames 8] [--kv-window 8] [--kv-keyframe-interval 1]\n"
-        "                           [--precision fp32|bf16] [--threads 2] [--profile] [--json]\n"
+        "                           [--precision fp32|bf16|q8] [--threads 2] [--profile] [--json]\n"
         "  Streams F synthetic frames (default n + (k + 1)·N + 2: two frames after every cache slot has\n"
         "  been written once) and prints per frame: seconds, GFLOP counted by the kernels (every GEMM,\n"
         "  convolution and attention), GFLOP/s and the fraction of the fp32 FMA peak measured in this run "

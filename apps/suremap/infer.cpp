@@ -39,7 +39,9 @@ constexpr const char* kHelp =
     "  --kv-keyframe-interval N  every N-th streamed frame is cached (default 1; old spelling\n"
     "                          --keyframe-interval still accepted)\n"
     "  --full-window i,j,...   also run a full-attention window over these 0-based frame positions\n"
-    "  --precision fp32|bf16   aggregator weights and KV cache (default fp32; camera head always fp32)\n"
+    "  --precision fp32|bf16|q8  aggregator weights and KV cache (default fp32; q8: int8 linear layers, "
+    "bf16\n"
+    "                          KV cache; camera head always fp32)\n"
     "  --threads T             worker threads (default: all)\n"
     "  --max-pixels N          refuse images above N pixels, from their header (default 50000000)\n";
 
@@ -161,7 +163,7 @@ int run_infer(int argc, char** argv) {
   if (!app::ParseInt(kf_s, 1, 1 << 24, &so.keyframe_interval))
     return usage_error("--kv-keyframe-interval must be an integer >= 1");
   if (!app::ParseInt(thr_s, 1, 1 << 24, &so.threads)) return usage_error("--threads must be an integer >= 1");
-  if (!parse_precision(prec_s, &so.precision)) return usage_error("--precision must be fp32 or bf16");
+  if (!parse_precision(prec_s, &so.precision)) return usage_error("--precision must be fp32, bf16 or q8");
   std::vector<int> window;
   if (!win_s.empty() && !app::ParseIntList(win_s, 0, 1 << 24, &window))
     return usage_error("--full-window takes 0-based frame positions i,j,...");

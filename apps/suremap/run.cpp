@@ -32,7 +32,7 @@ constexpr const char* kHelp =
     "                          spelling --window still accepted)\n"
     "  --kv-keyframe-interval N  every N-th streamed frame enters the KV cache (default 1; old spelling\n"
     "                          --keyframe-interval still accepted)\n"
-    "  --precision fp32|bf16   aggregator precision (default fp32)\n"
+    "  --precision fp32|bf16|q8  aggregator precision (default fp32)\n"
     "  --threads T             worker threads (default: all)\n"
     "  --uncertainty auto|head|consistency|none   sigma source (auto: the head if the model has one, else\n"
     "                          consistency = depth-reprojection residuals between consecutive frames)\n"
@@ -100,7 +100,8 @@ int ParseRunArgs(cli::Args& args, RunArgs* a) {
     return UsageError("run", "--kv-keyframe-interval must be >= 1");
   if (!ParseInt(args.get("threads", std::to_string(kernels::max_threads())), 1, 1024, &so.threads))
     return UsageError("run", "--threads must be >= 1");
-  if (!parse_precision(prec_s, &so.precision)) return UsageError("run", "--precision must be fp32 or bf16");
+  if (!parse_precision(prec_s, &so.precision))
+    return UsageError("run", "--precision must be fp32, bf16 or q8");
   if (!ParseInt(args.get("kf-interval", "5"), 1, 100000, &cfg.keyframes.regular_interval))
     return UsageError("run", "--kf-interval must be an integer >= 1");
   if (!ParseInt(args.get("kf-window-size", "20"), 2, 1000, &cfg.keyframes.window_size))

@@ -10,13 +10,15 @@ bool parse_precision(std::string_view text, Precision* out) {
     *out = Precision::fp32;
   else if (text == "bf16")
     *out = Precision::bf16;
+  else if (text == "q8")
+    *out = Precision::q8;
   else
     return false;
   return true;
 }
 
 const char* precision_name(Precision p) {
-  return p == Precision::bf16 ? "bf16" : "fp32";
+  return p == Precision::bf16 ? "bf16" : p == Precision::q8 ? "q8" : "fp32";
 }
 
 namespace {
@@ -150,13 +152,16 @@ Status Model::load() {
     return Status::Error(
         strformat("arch: camera head dim %d not divisible by %d heads", c.cam_dim, c.cam_heads));
 
-  const WType agg_type = precision_ == Precision::bf16 ? WType::bf16 : WType::f32;
+  // The reduced modes: bf16 for the patch embedding and the depth head's convolutions, and bf16 or q8 for the
+  // linear layers of DINO and the aggregator.
+  const WType low_type = precision_ == Precision::fp32 ? WType::f32 : WType::bf16;
+  const WType agg_type = precision_ == Precision::q8 ? WType::q8 : low_type;
   Loader ld(file_, &packed_bytes_);
   const int C = c.dim, p = c.patch, R = c.registers;
 
   // DINOv2.
   const std::string d = "aggregator.patch_embed.";
-  SURE_RETURN_IF_ERROR(ld.linear(d + "patch_embed.proj", {C, 3, p, p}, agg_type, &dino_.patch_embed));
+  SURE_RETURN_IF_ERROR(ld.linear(d + "patch_embed.proj", {C, 3, p, p}, low_type, &dino_.patch_embed));
   SURE_RETURN_IF_ERROR(ld.vec(d + "cls_token", {1, 1, C}, &dino_.cls));
   SURE_RETURN_IF_ERROR(ld.vec(d + "pos_embed", {1, 1 + c.pos_grid * c.pos_grid, C}, &dino_.pos_embed));
   SURE_RETURN_IF_ERROR(ld.vec(d + "register_tokens", {1, c.dino_registers, C}, &dino_.registers));
@@ -199,7 +204,7 @@ Status Model::load() {
   // Heads.
   // bf16 mode: the depth head's convolutions in bf16 too (the official deployment runs the heads' weights in
   // fp32 but under bf16 autocast, which computes convolutions in bf16); the camera head stays fp32.
-  SURE_RETURN_IF_ERROR(DptHead::load(file_, "depth_head.", a, &dpt_, DptMode::depth, agg_type));
+  SURE_RETURN_IF_ERROR(DptHead::load(file_, "depth_head.", a, &dpt_, DptMode::depth, low_type));
   packed_bytes_ += dpt_.weight_bytes();
   if (FlowSigmaHead::present(file_)) {
     SURE_RETURN_IF_ERROR(FlowSigmaHead::load(file_, "sigma_head.", a, &sigma_));

@@ -1,7 +1,8 @@
 // The LingBot-Map network's weights, loaded once from a .surew file: every linear layer packed for the GEMM
-// (fp32, or bf16 for the aggregator — DINO, frame and global blocks — in bf16 mode; the camera head is always
-// fp32), norms, gammas and tokens as fp32 copies, and the DPT / sigma heads. A Model is immutable after
-// open() and may be shared by any number of sessions on any threads (streaming and window runs at once).
+// (fp32, or bf16 / q8 for the aggregator — DINO, frame and global blocks — in bf16 / q8 mode; the camera head
+// is always fp32), norms, gammas and tokens as fp32 copies, and the DPT / sigma heads. A Model is immutable
+// after open() and may be shared by any number of sessions on any threads (streaming and window runs at
+// once).
 #pragma once
 
 #include <array>
@@ -20,8 +21,11 @@
 
 namespace sure {
 
-enum class Precision : uint8_t { fp32, bf16 };
-bool parse_precision(std::string_view text, Precision* out);  // "fp32" | "bf16"
+// fp32; bf16: DINO's and the aggregator's weights, the depth head's convolutions and the KV cache in bf16;
+// q8: as bf16, but DINO's and the aggregator's linear layers (not the patch embedding) in q8 (int8 GEMM,
+// kernels/gemm/gemm.h). The camera head is fp32 in every mode.
+enum class Precision : uint8_t { fp32, bf16, q8 };
+bool parse_precision(std::string_view text, Precision* out);  // "fp32" | "bf16" | "q8"
 const char* precision_name(Precision p);
 
 // The blueprint the forward passes read (derived from the file's Arch and tensor shapes).

@@ -60,7 +60,7 @@ Status StreamingSession::create(const Model& model, int height, int width, const
   l.scale_frames = o.scale_frames;
   l.window = o.window;
   l.max_frames = o.max_frames;
-  l.type = o.precision == Precision::bf16 ? kernels::KvType::bf16 : kernels::KvType::f32;
+  l.type = o.precision == Precision::fp32 ? kernels::KvType::f32 : kernels::KvType::bf16;
   l.share_layers = o.single_step;
   SURE_RETURN_IF_ERROR(s->cache_.init(l));
   *out = std::move(s);

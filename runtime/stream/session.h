@@ -32,7 +32,7 @@ struct SessionOptions {
   int window = 64;            // k: the KV window, cached frames kept whole besides the scale frames
   int keyframe_interval = 1;  // N
   int threads = 1;
-  Precision precision = Precision::fp32;  // KV-cache storage; must equal the model's precision
+  Precision precision = Precision::fp32;  // KV-cache storage (bf16 for bf16 and q8); must equal the model's
   int max_frames = 1024;            // kept frames over the whole stream (the official 3D-RoPE table size)
   bool keep_intermediates = false;  // fill the FrameOutput fields marked "intermediates" (tests, debugging)
   bool single_step =

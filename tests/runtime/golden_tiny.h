@@ -145,7 +145,7 @@ inline const TinyCase& tiny_case() {
 
 // The model opened once per precision.
 inline const Model* tiny_model(Precision p) {
-  static std::unique_ptr<Model> models[2];
+  static std::unique_ptr<Model> models[3];
   auto& m = models[static_cast<int>(p)];
   if (!m && tiny_case().error.empty()) {
     if (Status st = Model::open(tiny_case().surew, p, &m); !st.ok()) {

@@ -108,6 +108,35 @@ TEST_CASE("lingbot-tiny-a: bf16 mode (aggregator weights and KV cache in bf16, c
   CHECK(e.depth > 1e-6);
 }
 
+// The accuracy ladder: max|Δ|/max|ref| against the official fp32 outputs for fp32, bf16 and q8 (int8 linear
+// layers in DINO and the aggregator, the rest as bf16). The q8 bound is the issue's target (1e-2 on pose_enc
+// and depth; c2w and depth_conf are held to it too): q8_0 rounding is about 1/254 of each block's largest
+// value, twice (weights and activations), so without error growth through the 2 × depth blocks the outputs
+// stay near bf16's noise; a bug (a wrong scale, a lost block) gives O(1).
+TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16 and q8 (int8 DINO and aggregator linear layers)") {
+  if (!have_shared(kTinyCase)) return;
+  const TinyCase& c = tiny_case();
+  REQUIRE_MESSAGE(c.error.empty(), c.error);
+  Errors by[3];
+  for (Precision p : {Precision::fp32, Precision::bf16, Precision::q8}) {
+    const Model* m = tiny_model(p);
+    REQUIRE(m);
+    std::vector<FrameOutput> out;
+    const Status st = run_tiny_stream(*m, 2, false, &out);
+    REQUIRE_MESSAGE(st.ok(), st.message());
+    const Errors e = by[int(p)] = stream_errors(out);
+    MESSAGE(precision_name(p) << " vs official fp32: pose_enc " << e.pose << ", c2w " << e.c2w << ", depth "
+                              << e.depth << ", depth_conf " << e.conf << " (max|d|/max|ref|)");
+  }
+  constexpr double kQ8Tol = 1e-2;
+  const Errors& q = by[int(Precision::q8)];
+  CHECK(q.pose <= kQ8Tol);
+  CHECK(q.c2w <= kQ8Tol);
+  CHECK(q.depth <= kQ8Tol);
+  CHECK(q.conf <= kQ8Tol);
+  CHECK(q.depth > by[int(Precision::fp32)].depth);  // q8 is really quantised (not silently fp32)
+}
+
 TEST_CASE("lingbot-tiny-a + sigma head: frame t gets head(t-1, t), frame 0 the median of frame 1's map") {
   if (!have_shared(std::string(kTinyCase) + "/sigma_head")) return;
   const SigmaCase& sc = sigma_case();
