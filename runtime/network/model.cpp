@@ -12,13 +12,15 @@ bool parse_precision(std::string_view text, Precision* out) {
     *out = Precision::fp32;
   else if (text == "bf16")
     *out = Precision::bf16;
+  else if (text == "q8")
+    *out = Precision::q8;
   else
     return false;
   return true;
 }
 
 const char* precision_name(Precision p) {
-  return p == Precision::bf16 ? "bf16" : "fp32";
+  return p == Precision::bf16 ? "bf16" : p == Precision::q8 ? "q8" : "fp32";
 }
 
 namespace {
@@ -83,13 +85,16 @@ Status Model::open(const std::string& path, Precision precision, std::unique_ptr
 Status Model::load() {
   const Arch& a = file_.arch();
   SURE_RETURN_IF_ERROR(check_runnable(a));
-  const WType agg_type = precision_ == Precision::bf16 ? WType::bf16 : WType::f32;
+  // The reduced modes: bf16 for the patch embedding and the depth head's convolutions, and bf16 or q8 for the
+  // linear layers of DINO and the aggregator.
+  const WType low_type = precision_ == Precision::fp32 ? WType::f32 : WType::bf16;
+  const WType agg_type = precision_ == Precision::q8 ? WType::q8 : low_type;
   TensorLoader ld(tensor_source(file_), a);
 
   // DINOv2.
   const std::string d = "aggregator.patch_embed.";
   const auto& dn = a.dino;
-  SURE_RETURN_IF_ERROR(ld.linear(d + "patch_embed.proj", agg_type, &dino_.patch_embed));
+  SURE_RETURN_IF_ERROR(ld.linear(d + "patch_embed.proj", low_type, &dino_.patch_embed));
   SURE_RETURN_IF_ERROR(ld.vec(d + "cls_token", &dino_.cls));
   SURE_RETURN_IF_ERROR(ld.vec(d + "pos_embed", &dino_.pos_embed));
   SURE_RETURN_IF_ERROR(ld.vec(d + "register_tokens", &dino_.registers));
@@ -133,7 +138,7 @@ Status Model::load() {
   // Heads.
   // bf16 mode: the depth head's convolutions in bf16 too (the official deployment runs the heads' weights in
   // fp32 but under bf16 autocast, which computes convolutions in bf16); the camera head stays fp32.
-  SURE_RETURN_IF_ERROR(DptHead::load(ld, "depth_head.", a, &dpt_, DptMode::depth, agg_type));
+  SURE_RETURN_IF_ERROR(DptHead::load(ld, "depth_head.", a, &dpt_, DptMode::depth, low_type));
   packed_bytes_ += dpt_.weight_bytes();
   if (FlowSigmaHead::present(file_)) {
     SURE_RETURN_IF_ERROR(FlowSigmaHead::load(ld, "sigma_head.", a, &sigma_));
