@@ -38,6 +38,7 @@ struct PgoSummary {
   PgoStatus status = PgoStatus::kBadInput;
   int iterations = 0;         // LM iterations run (accepted + rejected)
   int accepted_steps = 0;     //
+  int factorizations = 0;     // numeric factorisations (chord steps reuse the last one)
   double initial_cost = 0.0;  // the problem's cost before (pose_graph.h: ½ Σ rᵀΩr)
   double final_cost = 0.0;    // ... and after
   std::string message;        // why it stopped, in words
@@ -46,89 +47,44 @@ struct PgoSummary {
 
 const char* ToString(PgoStatus status);
 
+// The symbolic part, independent of the block size D: which nodes are unknowns, the AMD ordering, L's block
+// pattern and where each pair's blocks go. Built once per graph structure and shared by systems of any D
+// (the chordal initialisation solves D = 3 and D = 1 systems on the pattern of the D = 6 optimisation).
+struct BlockPattern {
+  struct PairBlocks {
+    int a = -1, b = -1;             // variables of the two nodes (−1 when fixed)
+    int ii = -1, jj = -1, ij = -1;  // indices of H's blocks (h_block) the pair adds to
+    bool ij_transposed = false;     // the stored lower block is H_ijᵀ
+  };
+  std::vector<int> var_of_node;
+  int num_vars = 0;
+  std::vector<int> col_start, rows;  // block compressed columns of L (diagonal first, then sorted rows)
+  std::vector<int> h_block;          // L's block index of each block of H's lower pattern (diagonals first)
+  std::vector<PairBlocks> pair_blocks;
+};
+// Pattern of the graph: `fixed[k]` nodes are left out of the unknowns; pairs are (i, j) node ids.
+BlockPattern BuildBlockPattern(const std::vector<std::pair<int, int>>& pairs, const std::vector<bool>& fixed);
+
 template <int D>
 class BlockSparseSystem {
  public:
   using Block = Eigen::Matrix<double, D, D>;
   using Vec = Eigen::Matrix<double, D, 1>;
 
-  // Pattern of the graph: `fixed[k]` nodes are left out of the unknowns; pairs are (i, j) node ids.
   void Build(const std::vector<std::pair<int, int>>& pairs, const std::vector<bool>& fixed) {
-    var_of_node_.assign(fixed.size(), -1);
-    num_vars_ = 0;
-    for (size_t k = 0; k < fixed.size(); ++k)
-      if (!fixed[k]) var_of_node_[k] = num_vars_++;
-    {
-      std::vector<Eigen::Triplet<double>> pattern;
-      for (int v = 0; v < num_vars_; ++v) pattern.emplace_back(v, v, 1.0);
-      for (const auto& [i, j] : pairs) {
-        const int a = var_of_node_[i], b = var_of_node_[j];
-        if (a >= 0 && b >= 0 && a != b) pattern.emplace_back(a, b, 1.0), pattern.emplace_back(b, a, 1.0);
-      }
-      Eigen::SparseMatrix<double> B(num_vars_, num_vars_);
-      B.setFromTriplets(pattern.begin(), pattern.end());
-      Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> pinv;
-      Eigen::AMDOrdering<int>()(B, pinv);
-      const Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> perm = pinv.inverse();  // old->new
-      for (int& v : var_of_node_)
-        if (v >= 0) v = perm.indices()[v];
-    }
-    // Lower block pattern of H per column (rows > column), then the symbolic factorisation: column j of L
-    // holds the rows of H's column j and those of its children in the elimination tree (parent = first row).
-    std::vector<std::vector<int>> lower(num_vars_);
-    for (const auto& [i, j] : pairs) {
-      const int a = var_of_node_[i], b = var_of_node_[j];
-      if (a >= 0 && b >= 0 && a != b) lower[std::min(a, b)].push_back(std::max(a, b));
-    }
-    std::vector<std::vector<int>> children(num_vars_);
-    std::vector<int> mark(num_vars_, -1);
-    col_start_.assign(num_vars_ + 1, 0);
-    rows_.clear();
-    std::vector<std::vector<int>> col_rows(num_vars_);
-    for (int j = 0; j < num_vars_; ++j) {
-      std::vector<int>& s = col_rows[j];
-      mark[j] = j;
-      auto add = [&](int r) {
-        if (mark[r] != j) mark[r] = j, s.push_back(r);
-      };
-      for (int r : lower[j]) add(r);
-      for (int c : children[j])
-        for (int r : col_rows[c])
-          if (r != j) add(r);
-      std::sort(s.begin(), s.end());
-      if (!s.empty()) children[s.front()].push_back(j);
-    }
-    for (int j = 0; j < num_vars_; ++j) {
-      col_start_[j + 1] = col_start_[j] + 1 + static_cast<int>(col_rows[j].size());
-      rows_.push_back(j);  // the diagonal block first
-      rows_.insert(rows_.end(), col_rows[j].begin(), col_rows[j].end());
-    }
-    auto find = [&](int r, int c) {  // index of block (r, c), r ≥ c, in column c
-      return col_start_[c] + static_cast<int>(std::lower_bound(rows_.begin() + col_start_[c] + 1,
-                                                               rows_.begin() + col_start_[c + 1], r) -
-                                              (rows_.begin() + col_start_[c])) *
-                                 (r != c);
-    };
-    pair_blocks_.assign(pairs.size(), {});
-    for (size_t e = 0; e < pairs.size(); ++e) {
-      const int a = var_of_node_[pairs[e].first], b = var_of_node_[pairs[e].second];
-      PairBlocks& pb = pair_blocks_[e];
-      pb.a = a, pb.b = b;
-      if (a >= 0) pb.ii = find(a, a);
-      if (b >= 0) pb.jj = find(b, b);
-      if (a >= 0 && b >= 0 && a != b) {
-        pb.ij = find(std::max(a, b), std::min(a, b));
-        pb.ij_transposed = a < b;  // the stored lower block (b, a) is H_ijᵀ
-      }
-    }
-    H_.assign(rows_.size(), Block::Zero());
-    L_.assign(rows_.size(), Block::Zero());
-    g_.resize(D * num_vars_);
-    h_diag_.resize(D * num_vars_);
+    Build(BuildBlockPattern(pairs, fixed));
+  }
+  // H holds only its own blocks (a few per edge); L, with the fill, is written by Factorize.
+  void Build(BlockPattern pattern) {
+    p_ = std::move(pattern);
+    H_.assign(p_.h_block.size(), Block::Zero());
+    L_.assign(p_.rows.size(), Block::Zero());
+    g_.resize(D * p_.num_vars);
+    h_diag_.resize(D * p_.num_vars);
   }
 
-  int num_vars() const { return num_vars_; }
-  int var_of_node(int node) const { return var_of_node_[node]; }
+  int num_vars() const { return p_.num_vars; }
+  int var_of_node(int node) const { return p_.var_of_node[node]; }
 
   void SetZero() {
     std::fill(H_.begin(), H_.end(), Block::Zero());
@@ -136,7 +92,7 @@ class BlockSparseSystem {
   }
   // Adds pair e's blocks: H_ii, H_ij (= H_jiᵀ), H_jj and the gradient parts g_i, g_j (fixed nodes dropped).
   void AddPair(size_t e, const Block& Hii, const Block& Hij, const Block& Hjj, const Vec& gi, const Vec& gj) {
-    const PairBlocks& pb = pair_blocks_[e];
+    const BlockPattern::PairBlocks& pb = p_.pair_blocks[e];
     if (pb.a >= 0) {
       H_[pb.ii] += Hii;
       g_.template segment<D>(D * pb.a) += gi;
@@ -155,18 +111,20 @@ class BlockSparseSystem {
   Eigen::VectorXd& g() { return g_; }
   // Call once after assembly: remembers diag H for the damping.
   void FinishAssembly() {
-    for (int v = 0; v < num_vars_; ++v) h_diag_.template segment<D>(D * v) = H_[col_start_[v]].diagonal();
+    for (int v = 0; v < p_.num_vars; ++v) h_diag_.template segment<D>(D * v) = H_[v].diagonal();
   }
   // Factorises H + λ |diag H| (entries floored at 1e-9; |·| so that a large λ also repairs an indefinite
   // Newton Hessian) as L Lᵀ with D×D blocks
   // (right-looking); false unless positive definite.
   bool Factorize(double lambda) {
-    L_ = H_;
-    for (int v = 0; v < num_vars_; ++v)
+    const std::vector<int>&col_start = p_.col_start, &rows = p_.rows;
+    std::fill(L_.begin(), L_.end(), Block::Zero());
+    for (size_t h = 0; h < H_.size(); ++h) L_[p_.h_block[h]] = H_[h];
+    for (int v = 0; v < p_.num_vars; ++v)
       for (int c = 0; c < D; ++c)
-        L_[col_start_[v]](c, c) = h_diag_[D * v + c] + lambda * std::max(std::abs(h_diag_[D * v + c]), 1e-9);
-    for (int j = 0; j < num_vars_; ++j) {
-      const int p0 = col_start_[j], p1 = col_start_[j + 1];
+        L_[col_start[v]](c, c) = h_diag_[D * v + c] + lambda * std::max(std::abs(h_diag_[D * v + c]), 1e-9);
+    for (int j = 0; j < p_.num_vars; ++j) {
+      const int p0 = col_start[j], p1 = col_start[j + 1];
       Eigen::LLT<Block> llt(L_[p0]);
       if (llt.info() != Eigen::Success) return false;
       L_[p0] = llt.matrixL();
@@ -174,12 +132,12 @@ class BlockSparseSystem {
       for (int p = p0 + 1; p < p1; ++p) L_[p] = L_[p] * Linv_T;
       // Schur update of the trailing columns: block (r_p, r_q) −= L_pj L_qjᵀ for q ≤ p.
       for (int q = p0 + 1; q < p1; ++q) {
-        const int c = rows_[q];
+        const int c = rows[q];
         const Block Lq_T = L_[q].transpose();
-        int t = col_start_[c];  // walks column c's sorted rows alongside
+        int t = col_start[c];  // walks column c's sorted rows alongside
         for (int p = q; p < p1; ++p) {
-          const int r = rows_[p];
-          while (rows_[t] < r) ++t;
+          const int r = rows[p];
+          while (rows[t] < r) ++t;
           L_[t].noalias() -= L_[p] * Lq_T;
         }
       }
@@ -188,33 +146,26 @@ class BlockSparseSystem {
   }
   Eigen::VectorXd Solve(const Eigen::VectorXd& rhs) const {
     Eigen::VectorXd x = rhs;
-    for (int j = 0; j < num_vars_; ++j) {  // L y = b
-      const int p0 = col_start_[j];
+    const std::vector<int>&col_start = p_.col_start, &rows = p_.rows;
+    for (int j = 0; j < p_.num_vars; ++j) {  // L y = b
+      const int p0 = col_start[j];
       const Vec y = L_[p0].template triangularView<Eigen::Lower>().solve(Vec(x.template segment<D>(D * j)));
       x.template segment<D>(D * j) = y;
-      for (int p = p0 + 1; p < col_start_[j + 1]; ++p) x.template segment<D>(D * rows_[p]) -= L_[p] * y;
+      for (int p = p0 + 1; p < col_start[j + 1]; ++p) x.template segment<D>(D * rows[p]) -= L_[p] * y;
     }
-    for (int j = num_vars_ - 1; j >= 0; --j) {  // Lᵀ x = y
-      const int p0 = col_start_[j];
+    for (int j = p_.num_vars - 1; j >= 0; --j) {  // Lᵀ x = y
+      const int p0 = col_start[j];
       Vec s = x.template segment<D>(D * j);
-      for (int p = p0 + 1; p < col_start_[j + 1]; ++p)
-        s -= L_[p].transpose() * x.template segment<D>(D * rows_[p]);
+      for (int p = p0 + 1; p < col_start[j + 1]; ++p)
+        s -= L_[p].transpose() * x.template segment<D>(D * rows[p]);
       x.template segment<D>(D * j) = L_[p0].template triangularView<Eigen::Lower>().transpose().solve(s);
     }
     return x;
   }
 
  private:
-  struct PairBlocks {
-    int a = -1, b = -1;             // variables of the two nodes (−1 when fixed)
-    int ii = -1, jj = -1, ij = -1;  // block indices in the lower pattern
-    bool ij_transposed = false;
-  };
-  std::vector<int> var_of_node_;
-  int num_vars_ = 0;
-  std::vector<int> col_start_, rows_;  // block compressed columns of L (diagonal first, then sorted rows)
-  std::vector<Block, Eigen::aligned_allocator<Block>> H_, L_;
-  std::vector<PairBlocks> pair_blocks_;
+  BlockPattern p_;
+  std::vector<Block, Eigen::aligned_allocator<Block>> H_, L_;  // H: its own blocks; L: with the fill
   Eigen::VectorXd g_, h_diag_;
 };
 
@@ -223,6 +174,10 @@ class BlockSparseSystem {
 //   double Cost(const std::vector<State>&)
 //   State Retract(const State&, const Eigen::Matrix<double, D, 1>&)     // right perturbation
 // `sys` must have been built on the problem's pattern; `nodes` is updated in place with the best poses.
+// With cfg.reuse_factorization_below > 0, an accepted step that lowered the cost by less than that (relative)
+// is followed by a step from the same factorisation and the new gradient (a chord step: no factorisation;
+// near the optimum the Hessian barely changes); kept only if it lowers the cost, else the iteration
+// factorises as usual, and chord steps go on only while each gains at most ¼ of the one before.
 template <int D, class Problem>
 PgoSummary MinimizeLevenbergMarquardt(Problem& problem, BlockSparseSystem<D>& sys,
                                       std::vector<typename Problem::State>& nodes, const PgoConfig& cfg) {
@@ -236,13 +191,15 @@ PgoSummary MinimizeLevenbergMarquardt(Problem& problem, BlockSparseSystem<D>& sy
     return sum;
   }
   double lambda = cfg.lambda_init;
+  bool chord = false;   // this iteration reuses the last factorisation
+  double last_rel = 0;  // relative decrease of the last accepted step
   std::vector<typename Problem::State> candidate(nodes.size());
   sum.status = PgoStatus::kMaxIterations;
   sum.message = "reached max_iterations";
   while (sum.iterations < cfg.max_iterations) {
     ++sum.iterations;
     Eigen::VectorXd delta;
-    bool solved = sys.Factorize(lambda);
+    bool solved = chord || (++sum.factorizations, sys.Factorize(lambda));
     if (solved) {
       delta = sys.Solve(-sys.g());
       solved = delta.allFinite();
@@ -259,14 +216,22 @@ PgoSummary MinimizeLevenbergMarquardt(Problem& problem, BlockSparseSystem<D>& sy
         const double rel = (cost - new_cost) / cost;
         cost = new_cost;
         ++sum.accepted_steps;
-        lambda = std::max(lambda * cfg.lambda_down, 1e-15);
+        if (!chord) lambda = std::max(lambda * cfg.lambda_down, 1e-15);
         if (rel < cfg.function_tolerance || max_step < cfg.step_tolerance || cost <= 1e-30) {
           sum.status = PgoStatus::kConverged;
           sum.message = strformat("converged: relative cost decrease %.3g, max step %.3g", rel, max_step);
           break;
         }
+        // Chord steps converge linearly: go on with them only while each gains at most a quarter of the
+        // step before it (else a fresh factorisation is worth its cost).
+        chord = rel < cfg.reuse_factorization_below && (!chord || rel <= 0.25 * last_rel);
+        last_rel = rel;
         problem.Linearize(nodes, sys);
         sys.FinishAssembly();
+        continue;
+      }
+      if (chord) {  // the old factorisation no longer helps: factorise at this point
+        chord = false;
         continue;
       }
       if (max_step < cfg.step_tolerance) {
@@ -283,6 +248,7 @@ PgoSummary MinimizeLevenbergMarquardt(Problem& problem, BlockSparseSystem<D>& sy
         break;
       }
     }
+    chord = false;
     lambda *= cfg.lambda_up;
     if (lambda > cfg.lambda_max) {
       sum.status = solved ? PgoStatus::kConverged : PgoStatus::kSolverFailed;

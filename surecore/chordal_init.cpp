@@ -17,16 +17,15 @@ int find_root(std::vector<int>& parent, int k) {
 // weight w_ij (x ∈ R^D, A_ij a D×D matrix with A_ij A_ijᵀ = I, the anchor's value given), for `rhs` columns
 // at once: result[k].col(c) is node k's value for right-hand side c.
 template <int D>
-bool SolveGraphLeastSquares(int num_nodes, const std::vector<std::pair<int, int>>& pairs,
+bool SolveGraphLeastSquares(const BlockPattern& pattern, int num_nodes,
+                            const std::vector<std::pair<int, int>>& pairs,
                             const std::vector<Eigen::Matrix<double, D, D>>& A,
                             const std::vector<Eigen::MatrixXd>& b, const std::vector<double>& w, int anchor,
                             const Eigen::MatrixXd& anchor_value, std::vector<Eigen::MatrixXd>* result) {
   using Block = Eigen::Matrix<double, D, D>;
   using Vec = Eigen::Matrix<double, D, 1>;
-  std::vector<bool> fixed(num_nodes, false);
-  fixed[anchor] = true;
   BlockSparseSystem<D> sys;
-  sys.Build(pairs, fixed);
+  sys.Build(pattern);
   sys.SetZero();
   // J_i = −A_ij, J_j = I:  H_ii = w A Aᵀ = w I, H_jj = w I, H_ij = J_iᵀ w J_j = −w A_ijᵀ.
   for (size_t e = 0; e < pairs.size(); ++e)
@@ -94,6 +93,9 @@ Status ChordalInitialization(const std::vector<RelativeMotion>& edges, int ancho
   if (n == 1) return Status::Ok();
   const Sim3 T0 = (*poses)[anchor];
   const size_t m = edges.size();
+  std::vector<bool> fixed(n, false);
+  fixed[anchor] = true;
+  const BlockPattern pattern = BuildBlockPattern(pairs, fixed);  // shared by the three solves
   std::vector<double> w(m);
 
   // Rotations: row r of R_j − R_i R_ij is x_j − R_ijᵀ x_i with x_k = row r of R_k (as a column).
@@ -101,7 +103,8 @@ Status ChordalInitialization(const std::vector<RelativeMotion>& edges, int ancho
   std::vector<Eigen::MatrixXd> b3(m, Eigen::MatrixXd::Zero(3, 3));
   for (size_t e = 0; e < m; ++e) A3[e] = edges[e].i_T_j.R.transpose(), w[e] = edges[e].kappa;
   std::vector<Eigen::MatrixXd> rows;
-  if (!SolveGraphLeastSquares<3>(n, pairs, A3, b3, w, anchor, Eigen::MatrixXd(T0.R.transpose()), &rows))
+  if (!SolveGraphLeastSquares<3>(pattern, n, pairs, A3, b3, w, anchor, Eigen::MatrixXd(T0.R.transpose()),
+                                 &rows))
     return Status::Error("the chordal rotation system could not be factorised");
   std::vector<Sim3> out(n);
   for (int k = 0; k < n; ++k)
@@ -116,7 +119,7 @@ Status ChordalInitialization(const std::vector<RelativeMotion>& edges, int ancho
       w[e] = edges[e].w_scale;
     }
     std::vector<Eigen::MatrixXd> ls;
-    if (!SolveGraphLeastSquares<1>(n, pairs, A1, b1, w, anchor,
+    if (!SolveGraphLeastSquares<1>(pattern, n, pairs, A1, b1, w, anchor,
                                    Eigen::MatrixXd::Constant(1, 1, std::log(T0.s)), &ls))
       return Status::Error("the log-scale system could not be factorised");
     for (int k = 0; k < n; ++k) out[k].s = k == anchor ? T0.s : std::exp(ls[k](0, 0));
@@ -131,7 +134,8 @@ Status ChordalInitialization(const std::vector<RelativeMotion>& edges, int ancho
     w[e] = edges[e].tau;
   }
   std::vector<Eigen::MatrixXd> ts;
-  if (!SolveGraphLeastSquares<1>(n, pairs, A1, bt, w, anchor, Eigen::MatrixXd(T0.t.transpose()), &ts))
+  if (!SolveGraphLeastSquares<1>(pattern, n, pairs, A1, bt, w, anchor, Eigen::MatrixXd(T0.t.transpose()),
+                                 &ts))
     return Status::Error("the chordal translation system could not be factorised");
   for (int k = 0; k < n; ++k) out[k].t = k == anchor ? T0.t : Eigen::Vector3d(ts[k].transpose());
   *poses = std::move(out);

@@ -122,13 +122,16 @@ struct IcpConfig {
 };
 
 struct PgoConfig {
-  int max_iterations = 30;            // LM iterations (peers: 30)
-  double lambda_init = 1e-6;          // initial damping λ0 (peers: 1e−6), Marquardt scaling of diag(H)
-  double lambda_down = 0.5;           // λ ← 0.5 λ on an accepted step
-  double lambda_up = 2.0;             // λ ← 2 λ on a rejected step
-  double lambda_max = 1e8;            // give up when λ grows past this
-  double function_tolerance = 1e-12;  // stop when the relative cost decrease is below this
-  double step_tolerance = 1e-12;      // ... or the largest step component is below this
+  int max_iterations = 30;               // LM iterations (peers: 30)
+  double lambda_init = 1e-6;             // initial damping λ0 (peers: 1e−6), Marquardt scaling of diag(H)
+  double lambda_down = 0.5;              // λ ← 0.5 λ on an accepted step
+  double lambda_up = 2.0;                // λ ← 2 λ on a rejected step
+  double lambda_max = 1e8;               // give up when λ grows past this
+  double function_tolerance = 1e-12;     // stop when the relative cost decrease is below this
+  double step_tolerance = 1e-12;         // ... or the largest step component is below this
+  double reuse_factorization_below = 0;  // after an accepted step lowering the cost by less than this
+                                         // (relative), try a step from the same factorisation first
+                                         // (block_lm.h; 0 = always factorise)
 };
 
 // The Corrector's online loop closure (corrector.h): retrieval at every fixed keyframe that carries a

@@ -1,6 +1,7 @@
 #include "surecore/pose_graph_se3.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -85,6 +86,10 @@ struct EdgeWeights {
 
 bool finite_pose(const Eigen::Isometry3d& T) {
   return T.matrix().allFinite();
+}
+
+double min_eigenvalue(const Matrix6d& O) {
+  return Eigen::SelfAdjointEigenSolver<Matrix6d>(O, Eigen::EigenvaluesOnly).eigenvalues()(0);
 }
 
 std::vector<EdgeWeights> chordal_weights(const Se3Graph& g) {
@@ -208,11 +213,9 @@ Status ValidateSe3Graph(const Se3Graph& g, Se3Objective objective, int* bad_edge
             strformat("edge %zu (%d -> %d): the translation and rotation blocks of the "
                       "information matrix must be positive definite",
                       e, ed.i, ed.j));
-    } else {
-      const Eigen::LLT<Matrix6d> llt(ed.information);
-      if (llt.info() != Eigen::Success)
-        return Status::Error(
-            strformat("edge %zu (%d -> %d): the information matrix is not positive definite", e, ed.i, ed.j));
+    } else if (min_eigenvalue(ed.information) < -1e-12 * ed.information.norm()) {
+      return Status::Error(strformat(
+          "edge %zu (%d -> %d): the information matrix is not positive semidefinite", e, ed.i, ed.j));
     }
   }
   if (bad_edge) *bad_edge = -1;
@@ -226,6 +229,19 @@ double ObjectiveValue(const Se3Graph& g, Se3Objective objective) {
     return problem.Cost(g.nodes);
   }
   return G2oProblem{g.edges}.Cost(g.nodes);
+}
+
+std::vector<NonPositiveInformation> ProjectInformationToPsd(Se3Graph* g) {
+  std::vector<NonPositiveInformation> out;
+  for (size_t e = 0; e < g->edges.size(); ++e) {
+    Matrix6d& O = g->edges[e].information;
+    if (Eigen::LLT<Matrix6d>(O).info() == Eigen::Success) continue;
+    const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(O);
+    out.push_back({static_cast<int>(e), eig.eigenvalues()(0)});
+    O = eig.eigenvectors() * eig.eigenvalues().cwiseMax(0.0).asDiagonal() * eig.eigenvectors().transpose();
+    O = 0.5 * (O + O.transpose());
+  }
+  return out;
 }
 
 Status ChordalInitialization(Se3Graph* g) {

@@ -57,9 +57,21 @@ Vector6d G2oEdgeError(const Eigen::Isometry3d& world_T_i, const Eigen::Isometry3
 Eigen::Isometry3d Se3Retract(const Eigen::Isometry3d& T, const Vector6d& delta);
 
 // Checks indices, finiteness and the information matrices the objective needs (chordal: both diagonal blocks
-// positive definite; g2o: Ω positive definite). The message names the edge by its index.
+// positive definite; g2o: Ω positive semidefinite, see ProjectInformationToPsd). The message names the edge
+// by its index.
 Status ValidateSe3Graph(const Se3Graph& graph, Se3Objective objective, int* bad_edge = nullptr);
 double ObjectiveValue(const Se3Graph& graph, Se3Objective objective);  // F or χ² at the current nodes
+
+// For the g2o objective: every information matrix that is not positive definite is replaced by the nearest
+// positive semidefinite matrix in the Frobenius norm (its negative eigenvalues set to 0, Higham 1988): a
+// negative eigenvalue would reward error along its direction (χ² unbounded below), a zero one means "no
+// information" there, the rest of the edge is kept. Returns the edges found not positive definite (file
+// order) with their smallest eigenvalue before the projection.
+struct NonPositiveInformation {
+  int edge = 0;
+  double min_eigenvalue = 0;
+};
+std::vector<NonPositiveInformation> ProjectInformationToPsd(Se3Graph* graph);
 
 // Replaces the nodes by the chordal initialisation (anchor: the first fixed node, node 0 by default).
 Status ChordalInitialization(Se3Graph* graph);

@@ -1,4 +1,5 @@
 // suremap eval pgo: surecore's pose-graph optimiser (SE(3) mode) on a standard g2o benchmark graph.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <string>
@@ -21,12 +22,35 @@ constexpr const char* kUsage =
     "the\n"
     "               isotropic weights t = 3/tr(Ott^-1), k = 3/(2 tr(Orr^-1)); g2o: g2o's EdgeSE3 chi2 with "
     "the\n"
-    "               full information matrix (refused when one is not positive definite)\n"
+    "               full information matrix (one that is not positive definite: a warning naming the\n"
+    "               edge, then its negative eigenvalues set to 0, the nearest positive semidefinite matrix)\n"
     "  --init       chordal (default): chordal relaxation (Carlone et al., ICRA 2015); file: the vertices\n"
     "  --json       one JSON object: objective, init, initial_objective, final_objective, iterations, "
     "seconds,\n"
-    "               init_seconds, solve_seconds, poses, edges, status\n"
+    "               init_seconds, solve_seconds, poses, edges, projected_information (edges projected to\n"
+    "               positive semidefinite), factorizations, status\n"
     "  --out        write the optimised graph (g2o; written to a temp file and renamed)\n";
+
+// --objective g2o: each information matrix that is not positive definite is projected to the nearest
+// positive semidefinite one (ProjectInformationToPsd), one warning line per edge, at most 10, then a count.
+int warn_and_project(const std::string& path, sure::core::G2oFile* file) {
+  const auto bad = sure::core::ProjectInformationToPsd(&file->graph);
+  constexpr size_t kMaxLines = 10;
+  for (size_t k = 0; k < std::min(bad.size(), kMaxLines); ++k) {
+    const sure::core::Se3Edge& e = file->graph.edges[bad[k].edge];
+    std::fprintf(stderr,
+                 "suremap eval pgo: warning: %s:%d: edge %ld -> %ld: the information matrix is not positive "
+                 "definite (smallest eigenvalue %.3g); its negative eigenvalues are set to 0\n",
+                 path.c_str(), file->edge_line[bad[k].edge], file->vertex_id[e.i], file->vertex_id[e.j],
+                 bad[k].min_eigenvalue);
+  }
+  if (bad.size() > kMaxLines)
+    std::fprintf(stderr,
+                 "suremap eval pgo: warning: %s: %zu more edges whose information matrix is not positive "
+                 "definite, projected the same way\n",
+                 path.c_str(), bad.size() - kMaxLines);
+  return static_cast<int>(bad.size());
+}
 
 int run(int argc, char** argv) {
   using namespace sure::core;
@@ -59,13 +83,12 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "suremap eval pgo: %s\n", st.message().c_str());
     return 2;
   }
+  const int projected = objective == Se3Objective::kG2o ? warn_and_project(path, &file) : 0;
   int bad_edge = -1;
   if (Status st = ValidateSe3Graph(file.graph, objective, &bad_edge); !st.ok()) {
     if (bad_edge >= 0 && bad_edge < static_cast<int>(file.edge_line.size()))
-      std::fprintf(
-          stderr, "suremap eval pgo: %s:%d: %s%s\n", path.c_str(), file.edge_line[bad_edge],
-          st.message().c_str(),
-          objective == Se3Objective::kG2o ? " (--objective chordal needs only its diagonal blocks)" : "");
+      std::fprintf(stderr, "suremap eval pgo: %s:%d: %s\n", path.c_str(), file.edge_line[bad_edge],
+                   st.message().c_str());
     else
       std::fprintf(stderr, "suremap eval pgo: %s: %s\n", path.c_str(), st.message().c_str());
     return 2;
@@ -83,6 +106,7 @@ int run(int argc, char** argv) {
   cfg.max_iterations = static_cast<int>(max_iters);
   cfg.function_tolerance = 1e-10;
   cfg.step_tolerance = 1e-10;
+  cfg.reuse_factorization_below = 1e-4;  // chord steps near the optimum (block_lm.h)
   const PgoSummary sum = OptimizeSe3(&file.graph, objective, cfg);
   const auto t2 = Clock::now();
   if (!sum.ok()) {
@@ -100,10 +124,11 @@ int run(int argc, char** argv) {
     std::printf(
         "{\"objective\": \"%s\", \"init\": \"%s\", \"file_objective\": %.17g, \"initial_objective\": %.17g, "
         "\"final_objective\": %.17g, \"iterations\": %d, \"seconds\": %.6f, \"init_seconds\": %.6f, "
-        "\"solve_seconds\": %.6f, \"poses\": %zu, \"edges\": %zu, \"status\": \"%s\"}\n",
+        "\"solve_seconds\": %.6f, \"poses\": %zu, \"edges\": %zu, \"projected_information\": %d, "
+        "\"factorizations\": %d, \"status\": \"%s\"}\n",
         objective_s.c_str(), init_s.c_str(), file_objective, sum.initial_cost, sum.final_cost, sum.iterations,
         init_s_time + solve_s, init_s_time, solve_s, file.graph.nodes.size(), file.graph.edges.size(),
-        ToString(sum.status));
+        projected, sum.factorizations, ToString(sum.status));
   else
     std::printf(
         "%s: %zu poses, %zu edges, objective %s\n  at the file's vertices  %.10g\n  after --init %-10s "

@@ -50,16 +50,36 @@ TEST_CASE("eval pgo: tinyGrid3D to its optimum, --json, --out, bad input") {
   CHECK(r.exit_code == 2);
   CHECK(r.err.find(bad.string() + ":2:") != std::string::npos);
   CHECK(count_lines(r.err) == 1);
-  // An information matrix that is not positive definite: refused for --objective g2o, naming the line.
+  // Information matrices that are not positive definite (--objective g2o): one warning per edge naming the
+  // file, line and vertex ids, at most 10 lines then a count; each projected to the nearest PSD matrix, so
+  // the run goes on. 12 such edges along a chain (vertex ids 100..112); I11 = 1, I16 = 2: eigenvalues 1 ± 2.
   {
     std::ofstream f(bad);
-    f << "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 1 0 0 0 0 0 1\n"
-         "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 1 0 0 0 0 2 1 0 0 0 0 1 0 0 0 1 0 0 1 0 1\n";
+    for (int k = 0; k <= 12; ++k) f << "VERTEX_SE3:QUAT " << 100 + k << " " << k << " 0 0 0 0 0 1\n";
+    for (int k = 0; k < 12; ++k)
+      f << "EDGE_SE3:QUAT " << 100 + k << " " << 101 + k
+        << " 1 0.1 0 0 0 0 1 1 0 0 0 0 2 1 0 0 0 0 1 0 0 0 1 0 0 1 0 1\n";
   }
-  r = run_suremap("eval pgo --g2o " + bad.string() + " --objective g2o", dir / "npd");
-  CHECK(r.exit_code == 2);
-  CHECK(r.err.find(bad.string() + ":3:") != std::string::npos);
-  CHECK(r.err.find("not positive definite") != std::string::npos);
+  r = run_suremap("eval pgo --g2o " + bad.string() + " --objective g2o --init file --json", dir / "npd");
+  CHECK(r.exit_code == 0);
+  CHECK(count_lines(r.err) == 11);
+  CHECK(r.err.find(bad.string() + ":14: edge 100 -> 101: the information matrix is not positive definite "
+                                  "(smallest eigenvalue -1)") != std::string::npos);
+  CHECK(r.err.find(bad.string() + ":23: edge 109 -> 110") != std::string::npos);
+  CHECK(r.err.find("edge 110 -> 111") == std::string::npos);
+  CHECK(r.err.find(bad.string() + ": 2 more edges") != std::string::npos);
+  {
+    JsonValue v;
+    REQUIRE(json_parse(r.out, &v).ok());
+    CHECK(json_number(v, "projected_information") == 12);
+    CHECK(std::isfinite(json_number(v, "final_objective")));
+    CHECK(json_number(v, "final_objective") >= 0);  // PSD: χ² bounded below
+    CHECK(json_number(v, "final_objective") < json_number(v, "initial_objective"));
+  }
+  // The chordal objective reads only the diagonal blocks (positive definite here): no warning.
+  r = run_suremap("eval pgo --g2o " + bad.string() + " --json", dir / "npd_chordal");
+  CHECK(r.exit_code == 0);
+  CHECK(r.err.empty());
   r = run_suremap("eval pgo --g2o " + (dir / "missing.g2o").string(), dir / "missing");
   CHECK(r.exit_code == 2);
   r = run_suremap("eval pgo --g2o x --objective nope", dir / "usage");

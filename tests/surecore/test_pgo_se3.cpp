@@ -243,6 +243,7 @@ TEST_CASE("pgo se3: the standard benchmark graphs reach the published optimum fr
     cfg.max_iterations = 100;
     cfg.function_tolerance = 1e-10;
     cfg.step_tolerance = 1e-10;
+    cfg.reuse_factorization_below = 1e-4;  // chord steps near the optimum (block_lm.h)
     const PgoSummary sum = OptimizeSe3(&f.graph, Se3Objective::kChordal, cfg);
     const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     REQUIRE(sum.ok());
@@ -363,4 +364,57 @@ TEST_CASE("pgo se3: exact Hessian of a chordal term (JᵀJ + curvature) matches 
       }
     CHECK((H - Hn).norm() < 1e-5 * (1 + H.norm()));
   }
+}
+
+TEST_CASE("pgo se3: information that is not positive definite is projected to the nearest PSD matrix") {
+  std::mt19937 rng(21);
+  std::normal_distribution<double> n(0.0, 1.0);
+  Se3Graph g;
+  g.nodes.assign(4, Eigen::Isometry3d::Identity());
+  for (int e = 0; e < 3; ++e) {
+    Se3Edge ed;
+    ed.i = e, ed.j = e + 1;
+    ed.i_T_j.translation() = Eigen::Vector3d(1, 0.2, 0);
+    Matrix6d A;
+    for (int r = 0; r < 6; ++r)
+      for (int c = 0; c < 6; ++c) A(r, c) = n(rng);
+    ed.information =
+        e == 1 ? Matrix6d(A * A.transpose() + Matrix6d::Identity()) : Matrix6d(A + A.transpose());
+    g.edges.push_back(ed);
+  }
+  const Se3Graph before = g;
+  CHECK(!ValidateSe3Graph(g, Se3Objective::kG2o).ok());
+  const std::vector<NonPositiveInformation> bad = ProjectInformationToPsd(&g);
+  REQUIRE(bad.size() == 2);  // edges 0 and 2 (random symmetric: indefinite); edge 1 is positive definite
+  CHECK(bad[0].edge == 0);
+  CHECK(bad[1].edge == 2);
+  CHECK(g.edges[1].information == before.edges[1].information);
+  CHECK(ValidateSe3Graph(g, Se3Objective::kG2o).ok());
+  for (const NonPositiveInformation& b : bad) {
+    const Matrix6d& A = before.edges[b.edge].information;
+    const Matrix6d& P = g.edges[b.edge].information;
+    const Eigen::SelfAdjointEigenSolver<Matrix6d> ea(A), ep(P);
+    CHECK(b.min_eigenvalue == doctest::Approx(ea.eigenvalues()(0)));
+    CHECK(ep.eigenvalues()(0) > -1e-12 * P.norm());
+    // A − P is the negative part of A: negative semidefinite, and P keeps A's positive eigenvalues.
+    const double max_eig_of_difference = Eigen::SelfAdjointEigenSolver<Matrix6d>(A - P).eigenvalues()(5);
+    CHECK(max_eig_of_difference < 1e-12 * A.norm());
+    for (int k = 0; k < 6; ++k)
+      CHECK(ep.eigenvalues()(k) ==
+            doctest::Approx(std::max(ea.eigenvalues()(k), 0.0)).epsilon(1e-9).scale(1));
+    // Nearest in the Frobenius norm: no closer PSD matrix among random PSD perturbations of P.
+    for (int t = 0; t < 50; ++t) {
+      Matrix6d B;
+      for (int r = 0; r < 6; ++r)
+        for (int c = 0; c < 6; ++c) B(r, c) = 0.1 * n(rng);
+      const Matrix6d Q = P + B * B.transpose();
+      CHECK((A - Q).norm() >= (A - P).norm() - 1e-12);
+    }
+  }
+  // The g2o objective on the projected graph is bounded below and the optimiser runs.
+  PgoConfig cfg;
+  cfg.max_iterations = 50;
+  const PgoSummary s = OptimizeSe3(&g, Se3Objective::kG2o, cfg);
+  CHECK(s.ok());
+  CHECK(s.final_cost >= 0);
 }
