@@ -2,6 +2,7 @@
 // malformed input, and the standard benchmark graphs of ../shared/data/pgo reaching the published optima.
 #include <doctest/doctest.h>
 
+#include <Eigen/Eigenvalues>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
