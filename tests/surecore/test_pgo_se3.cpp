@@ -417,5 +417,5 @@ TEST_CASE("pgo se3: information that is not positive definite is projected to th
   cfg.max_iterations = 50;
   const PgoSummary s = OptimizeSe3(&g, Se3Objective::kG2o, cfg);
   CHECK(s.ok());
-  CHECK(s.final_cost >= 0);
+  CHECK(s.final_cost > -1e-12);  // bounded below (round-off of the projected matrices aside)
 }
