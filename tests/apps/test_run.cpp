@@ -16,6 +16,7 @@
 
 #include "tests/apps/app_runner.h"
 #include "tests/apps/predictions_writer.h"
+#include "tests/apps/tiny_model.h"
 #include "weights_tools/convert.h"
 
 namespace fs = std::filesystem;
@@ -27,23 +28,6 @@ const char* kStreamOpts = " --width 224 --scale-frames 2 --window 3 --keyframe-i
 // A short keyframe schedule so that 24 frames hold two windows (keyframes every 2 frames, windows of 6).
 const char* kKeyframeOpts = " --kf-interval 2 --kf-window-size 6 --kf-window-every 3";
 constexpr int kFrames = 24;
-
-// The tiny model (+ σ head) as .surew, converted once into the build tree.
-fs::path tiny_model() {
-  const fs::path dir = shared_dir() / "golden/lingbot-tiny-a";
-  const fs::path out = tmp_dir("apps_run") / "tiny-a-sigma.surew";
-  if (fs::exists(out)) return out;
-  const fs::path arch = tmp_dir("apps_run") / "tiny-a.arch.json";
-  std::ofstream(arch)
-      << "{\"selected_layers\":[1,3,4,5],\"num_heads\":2,\"dino\":{\"num_heads\":2},"
-         "\"camera_head\":{\"num_heads\":2,\"iterations\":4},\"sigma_head\":{\"num_heads\":8}}";
-  sure::wt::ConvertOptions o;
-  o.arch_json_path = arch.string();
-  o.merge_path = (dir / "sigma_head/weights.pt").string();
-  const sure::Status st = sure::wt::convert_checkpoint((dir / "weights.pt").string(), out.string(), o);
-  if (!st.ok()) FAIL("convert_checkpoint: " << st.message());
-  return out;
-}
 
 // kFrames frames: the 12 golden frames played forward and back (a camera sweeping to and fro).
 fs::path frames_dir() {

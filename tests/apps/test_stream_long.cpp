@@ -14,7 +14,7 @@
 
 #include "apps/suremap/kv_keyframes.h"
 #include "tests/apps/app_runner.h"
-#include "weights_tools/convert.h"
+#include "tests/apps/tiny_model.h"
 
 namespace fs = std::filesystem;
 using namespace sure::test;
@@ -61,22 +61,6 @@ namespace {
 
 const char* kOpts = " --quiet --width 224 --scale-frames 2 --kv-window 3 --threads 2";
 constexpr int kFrames = 24;
-
-fs::path tiny_model() {
-  const fs::path dir = shared_dir() / "golden/lingbot-tiny-a";
-  const fs::path out = tmp_dir("apps_stream") / "tiny-a-sigma.surew";
-  if (fs::exists(out)) return out;
-  const fs::path arch = tmp_dir("apps_stream") / "tiny-a.arch.json";
-  std::ofstream(arch)
-      << "{\"selected_layers\":[1,3,4,5],\"num_heads\":2,\"dino\":{\"num_heads\":2},"
-         "\"camera_head\":{\"num_heads\":2,\"iterations\":4},\"sigma_head\":{\"num_heads\":8}}";
-  sure::wt::ConvertOptions o;
-  o.arch_json_path = arch.string();
-  o.merge_path = (dir / "sigma_head/weights.pt").string();
-  const sure::Status st = sure::wt::convert_checkpoint((dir / "weights.pt").string(), out.string(), o);
-  if (!st.ok()) FAIL("convert_checkpoint: " << st.message());
-  return out;
-}
 
 // One y4m 4:4:4 full-range frame of an RGB image (JPEG's YCbCr; the exact inverse does not matter here).
 std::string YuvFrame(const unsigned char* rgb, int w, int h) {
