@@ -27,6 +27,8 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <vector>
@@ -431,6 +433,28 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
     const float inv = li > 0.0f ? 1.0f / li : 0.0f;
     const float* src = o + i * D;
     for (int d = 0; d < D; d += W) S::store(dst + d, S::mul(S::load(src + d), S::set1(inv)));
+  }
+}
+
+// The flash task at the head sizes the variants are built for (the dispatcher checks head_dim first, so
+// another size here is a caller's bug).
+template <class S>
+void flash_task_any_dim(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0, int64_t q1,
+                        const char* variant) {
+  switch (a.head_dim) {
+    case 32:
+      return flash_task<S, 32>(a, key_start, head, q0, q1);
+    case 64:
+      return flash_task<S, 64>(a, key_start, head, q0, q1);
+    case 96:
+      return flash_task<S, 96>(a, key_start, head, q0, q1);
+    case 128:
+      return flash_task<S, 128>(a, key_start, head, q0, q1);
+    case 256:
+      return flash_task<S, 256>(a, key_start, head, q0, q1);
+    default:
+      std::fprintf(stderr, "sure::kernels: %s called with head_dim %d\n", variant, a.head_dim);
+      std::abort();
   }
 }
 
