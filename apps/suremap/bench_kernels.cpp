@@ -46,12 +46,16 @@ struct Row {
 struct Bench {
   bool quick = false, json = false;
   std::vector<int> threads;
+  std::string only;  // comma-separated families to run (gemm, attention, conv, memory); empty: all
   int reps = 5;
   double min_s = 0.6, peak = 0, peak2 = 0;
   const OpenBlas* blas = nullptr;
   std::vector<Row> rows;
 
   double peak_at(int t) const { return t >= 2 ? peak2 : peak; }
+  bool runs(const std::string& family) const {
+    return only.empty() || ("," + only + ",").find("," + family + ",") != std::string::npos;
+  }
   void report(Row r) {
     if (!json && r.gbps >= 0) {
       std::printf("%-15s %-30s %-22s t=%d %7.1f GB/s  (ms min/med/max %.3f/%.3f/%.3f)\n", r.op.c_str(),
@@ -217,9 +221,23 @@ void print_json(const Bench& b, const char* cpu_model) {
   std::printf("]}\n");
 }
 
+// --only: a comma-separated list of known family names (empty: all).
+bool valid_families(const std::string& list) {
+  if (list.empty()) return true;
+  size_t start = 0;
+  while (start <= list.size()) {
+    const size_t end = std::min(list.find(',', start), list.size());
+    const std::string f = list.substr(start, end - start);
+    if (f != "gemm" && f != "attention" && f != "conv" && f != "memory") return false;
+    start = end + 1;
+  }
+  return true;
+}
+
 void print_help() {
   std::printf(
-      "usage: suremap bench kernels [--quick] [--json] [--threads 1,2] [--sweep [--sweep-out FILE]]\n"
+      "usage: suremap bench kernels [--quick] [--json] [--threads 1,2] [--only LIST] [--sweep [--sweep-out "
+      "FILE]]\n"
       "  Every SIMD variant of the kernel registry that runs here (GEMM fp32, bf16 and q8, fused "
       "attention),\n"
       "  the 3x3 conv, in GFLOP/s on LingBot-Map's shapes at each thread count (layer norm, GELU, RoPE and\n"
@@ -227,6 +245,7 @@ void print_help() {
       "  in the same run, and OpenBLAS sgemm side by side when installed (its native kernels; with\n"
       "  SURE_ISA=avx2 on an AVX-512 CPU, its Haswell AVX2 kernels, so both AVX2 paths are compared).\n"
       "  --quick       fewer shapes and repetitions (about a minute)\n"
+      "  --only LIST   run only these families: gemm,attention,conv,memory\n"
       "  --json        one JSON object {cpu, isa, vnni, peak_gflops_per_core, openblas_core, results: "
       "[...]}\n"
       "  --sweep       time candidate blockings (kc, mc, nc) of each GEMM variant on the model's shapes\n"
@@ -241,6 +260,9 @@ int run(int argc, char** argv) {
   Bench b;
   b.quick = args.flag("quick");
   b.json = args.flag("json");
+  b.only = args.get("only", "");
+  if (!valid_families(b.only))
+    return sure::app::UsageError("bench kernels", "--only expects families from gemm,attention,conv,memory");
   const bool sweep = args.flag("sweep");
   const std::string sweep_out = args.get("sweep-out", "");
   if (!sure::app::ParseIntList(args.get("threads", "1,2"), 1, 256, &b.threads) || b.threads.empty())
@@ -264,10 +286,10 @@ int run(int argc, char** argv) {
         "OpenBLAS %s\n",
         cpu.c_str(), isa_name(active_isa()), bf16_native() ? "+bf16" : "", cpu_features().vnni ? "yes" : "no",
         b.peak, b.peak2, blas.ok() ? (blas.core.empty() ? "yes" : blas.core.c_str()) : "not found");
-  bench_gemm(b);
-  bench_attention(b);
-  bench_conv(b);
-  bench_memory_bound(b);
+  if (b.runs("gemm")) bench_gemm(b);
+  if (b.runs("attention")) bench_attention(b);
+  if (b.runs("conv")) bench_conv(b);
+  if (b.runs("memory")) bench_memory_bound(b);
   if (b.json) print_json(b, cpu.c_str());
   return 0;
 }
