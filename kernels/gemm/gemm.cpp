@@ -46,7 +46,7 @@ constexpr GemmVariant kVariants[] = {
     SURE_IF_AVX512({{"f32_gemm_14x32__avx512", Isa::avx512}, WType::f32, 14, 32, 32, gd::f32_gemm_14x32__avx512,
                     nullptr, gd::f32_pack_a_14__avx512, nullptr, gd::f32_gemm_1x32__avx512, {512, 112, 256}})
     SURE_IF_AVX2({{"f32_gemm_6x16__avx2", Isa::avx2}, WType::f32, 6, 16, 16, gd::f32_gemm_6x16__avx2, nullptr,
-                  nullptr, nullptr, nullptr, {512, 396, 256}})
+                  gd::f32_pack_a_6__avx2, nullptr, nullptr, {512, 396, 256}})
     SURE_IF_NEON({{"f32_gemm_8x12__neon", Isa::neon}, WType::f32, 8, 12, 48, gd::f32_gemm_8x12__neon, nullptr,
                   nullptr, nullptr, nullptr, {256, 96, 192}})
     {{"f32_gemm_4x16__scalar", Isa::scalar}, WType::f32, 4, 16, 16, gd::f32_gemm_4x16__scalar, nullptr,

@@ -43,6 +43,42 @@ void f32_gemm_6x16__avx2(int64_t k, const float* a, const float* b, int64_t ldb,
   SURE_ROWS_6(SURE_STORE)
 }
 
+// 8 columns at a time: the rows' 8-float runs (zeros past `rows`) transposed in registers as 8 rows (the last
+// two zero), then column p's 6 values stored at out + 6p (8-float stores, each overwriting the previous one's
+// 2 spare lanes; the last one split 4 + 2); the k % 8 tail element by element.
+void f32_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int64_t k, float* out) {
+  int64_t p = 0;
+  for (; p + 8 <= k; p += 8, out += 48) {
+    __m256 r[6];
+    for (int i = 0; i < 6; ++i) r[i] = i < rows ? _mm256_loadu_ps(x + i * ldx + p) : _mm256_setzero_ps();
+    const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]);
+    const __m256 t2 = _mm256_unpacklo_ps(r[2], r[3]), t3 = _mm256_unpackhi_ps(r[2], r[3]);
+    const __m256 t4 = _mm256_unpacklo_ps(r[4], r[5]), t5 = _mm256_unpackhi_ps(r[4], r[5]);
+    // Rows 6 and 7 are zero: their unpacks are zero too.
+    const __m256 z = _mm256_setzero_ps();
+    const __m256 u0 = _mm256_shuffle_ps(t0, t2, 0x44), u1 = _mm256_shuffle_ps(t0, t2, 0xEE);
+    const __m256 u2 = _mm256_shuffle_ps(t1, t3, 0x44), u3 = _mm256_shuffle_ps(t1, t3, 0xEE);
+    const __m256 u4 = _mm256_shuffle_ps(t4, z, 0x44), u5 = _mm256_shuffle_ps(t4, z, 0xEE);
+    const __m256 u6 = _mm256_shuffle_ps(t5, z, 0x44), u7 = _mm256_shuffle_ps(t5, z, 0xEE);
+    // Column c (c < 4) is the low half of (u_c, u_{c+4}), column c + 4 the high half.
+    const __m256 c0 = _mm256_permute2f128_ps(u0, u4, 0x20), c1 = _mm256_permute2f128_ps(u1, u5, 0x20);
+    const __m256 c2 = _mm256_permute2f128_ps(u2, u6, 0x20), c3 = _mm256_permute2f128_ps(u3, u7, 0x20);
+    const __m256 c4 = _mm256_permute2f128_ps(u0, u4, 0x31), c5 = _mm256_permute2f128_ps(u1, u5, 0x31);
+    const __m256 c6 = _mm256_permute2f128_ps(u2, u6, 0x31), c7 = _mm256_permute2f128_ps(u3, u7, 0x31);
+    _mm256_storeu_ps(out, c0);
+    _mm256_storeu_ps(out + 6, c1);
+    _mm256_storeu_ps(out + 12, c2);
+    _mm256_storeu_ps(out + 18, c3);
+    _mm256_storeu_ps(out + 24, c4);
+    _mm256_storeu_ps(out + 30, c5);
+    _mm256_storeu_ps(out + 36, c6);
+    _mm_storeu_ps(out + 42, _mm256_castps256_ps128(c7));
+    _mm_storel_pi(reinterpret_cast<__m64*>(out + 46), _mm256_extractf128_ps(c7, 1));
+  }
+  for (; p < k; ++p, out += 6)
+    for (int i = 0; i < 6; ++i) out[i] = i < rows ? x[i * ldx + p] : 0.0f;
+}
+
 // Per k pair: the even products first (panel values shifted up), then the odd ones (panel masked to its
 // high halves), so only two widened panel vectors are live at a time; A comes pre-widened by its packer
 // (bf16_pack_a_6__avx2), so its values are plain float broadcasts.

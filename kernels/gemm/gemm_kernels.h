@@ -63,6 +63,7 @@ void q8_gemm_4x16__scalar(int64_t kblocks, const int8_t* a, const int8_t* b, int
 #if defined(SURE_KERNELS_AVX2)
 void f32_gemm_6x16__avx2(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                          bool accumulate);
+void f32_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int64_t k, float* a);
 void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
                           int64_t ldt, bool accumulate);  // a pre-widened: bf16_pack_a_6__avx2
 void bf16_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs, uint32_t* a);
