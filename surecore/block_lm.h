@@ -65,6 +65,12 @@ struct BlockPattern {
 // Pattern of the graph: `fixed[k]` nodes are left out of the unknowns; pairs are (i, j) node ids.
 BlockPattern BuildBlockPattern(const std::vector<std::pair<int, int>>& pairs, const std::vector<bool>& fixed);
 
+// C −= A Bᵀ for column-major D×D blocks, the Schur update that is most of a factorisation's time: with
+// AVX2 + FMA where the CPU has them (checked once; D ≥ 3), else Eigen's product. Rounding may differ
+// between the two paths by the last bits (FMA), never between runs on one machine.
+template <int D>
+void SubtractABt(double* C, const double* A, const double* B);
+
 template <int D>
 class BlockSparseSystem {
  public:
@@ -133,12 +139,11 @@ class BlockSparseSystem {
       // Schur update of the trailing columns: block (r_p, r_q) −= L_pj L_qjᵀ for q ≤ p.
       for (int q = p0 + 1; q < p1; ++q) {
         const int c = rows[q];
-        const Block Lq_T = L_[q].transpose();
         int t = col_start[c];  // walks column c's sorted rows alongside
         for (int p = q; p < p1; ++p) {
           const int r = rows[p];
           while (rows[t] < r) ++t;
-          L_[t].noalias() -= L_[p] * Lq_T;
+          SubtractABt<D>(L_[t].data(), L_[p].data(), L_[q].data());
         }
       }
     }

@@ -123,14 +123,16 @@ struct ChordalProblem {
       const ChordalResidual r =
           ChordalEdgeResidual(nodes[ed.i], nodes[ed.j], ed.i_T_j, w[e].tau, w[e].kappa, &Ji, &Jj);
       cost += r.squaredNorm();
-      Matrix6d Hii = Ji.transpose() * Ji, Hjj = Jj.transpose() * Jj;
-      Eigen::Matrix3d Si, Sj;
-      ChordalEdgeCurvature(nodes[ed.i], nodes[ed.j], ed.i_T_j, w[e].tau, w[e].kappa, r, &Si, &Sj);
+      // lazyProduct: these 12-deep products are too small for Eigen's blocked GEMM, which it would pick.
+      Matrix6d Hii = Ji.transpose().lazyProduct(Ji), Hjj = Jj.transpose().lazyProduct(Jj);
       if (newton) {
+        Eigen::Matrix3d Si, Sj;
+        ChordalEdgeCurvature(nodes[ed.i], nodes[ed.j], ed.i_T_j, w[e].tau, w[e].kappa, r, &Si, &Sj);
         Hii.bottomRightCorner<3, 3>() += Si;
         Hjj.bottomRightCorner<3, 3>() += Sj;
       }
-      sys.AddPair(e, Hii, Ji.transpose() * Jj, Hjj, Ji.transpose() * r, Jj.transpose() * r);
+      sys.AddPair(e, Hii, Ji.transpose().lazyProduct(Jj), Hjj, Ji.transpose().lazyProduct(r),
+                  Jj.transpose().lazyProduct(r));
     }
     return cost;
   }
