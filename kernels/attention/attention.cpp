@@ -53,6 +53,8 @@ constexpr AttentionVariant kVariants[] = {
                     detail::attention_task__avx512bf16, bf16_dot_call, true})
     SURE_IF_AVX512({{"attention_flash__avx512", Isa::avx512}, detail::attention_task__avx512, fast_head_dim, false})
     SURE_IF_AVX2({{"attention_flash__avx2", Isa::avx2}, detail::attention_task__avx2, fast_head_dim, false})
+    SURE_IF_NEON({{"attention_bf16mmla__neonbf16", Isa::neon, Feature::arm_bf16},
+                  detail::attention_task__neonbf16, bf16_dot_call, true})
     SURE_IF_NEON({{"attention_flash__neon", Isa::neon}, detail::attention_task__neon, fast_head_dim, false})
     {{"attention__scalar", Isa::scalar}, nullptr, any_call, false},
 };

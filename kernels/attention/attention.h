@@ -50,10 +50,10 @@ struct AttentionArgs {
   const AttentionMask* mask = nullptr;
   float* out = nullptr;
   int64_t out_ld = 0;
-  // Opt-in speed/accuracy trade: with bf16 K/V, head_dim 64/128 and an AVX512-BF16 CPU (bf16_native()), round
-  // Q and the softmax probabilities to bf16 and compute QKᵀ and PV with vdpbf16ps (both ~2x faster; scores
-  // carry Q's bf16 rounding and the weights of V their own, ~3 significant digits; the softmax sums stay
-  // fp32). Ignored elsewhere, so results then depend on the CPU.
+  // Opt-in speed/accuracy trade: with bf16 K/V, head_dim 64/128 and an AVX512-BF16 or FEAT_BF16 CPU
+  // (bf16_native()), round Q and the softmax probabilities to bf16 and compute QKᵀ and PV with vdpbf16ps /
+  // BFMMLA (both ~2x faster; scores carry Q's bf16 rounding and the weights of V their own, ~3 significant
+  // digits; the softmax sums stay fp32). Ignored elsewhere, so results then depend on the CPU.
   bool bf16_dot = false;
 };
 

@@ -62,15 +62,6 @@ struct FlashShape {
   static_assert(detail::kMaxQueriesPerTask % G == 0 && BK % NK == 0 && R <= G && D % (CP * W) == 0);
 };
 
-// AVX512-BF16 variant (AttentionArgs::bf16_dot with bf16 K/V): Q is rounded to bf16 once per task and QKᵀ
-// runs on vdpbf16ps, two dims per instruction, straight from the bf16 key rows. PV runs on vdpbf16ps too, two
-// keys per instruction: the probabilities are rounded to bf16 pairs (as FlashAttention does before its PV
-// product; the running sums stay fp32) and the value rows are gathered pair-interleaved.
-template <class S, int D>
-struct FlashShapeBf16Dot : FlashShape<S, D> {
-  static constexpr bool kBf16Dot = true;
-};
-
 // st[k·G + i] = qscale·Σ_p dot2(kb16[k·D + 2p .. 2p+1], qt16[p·G + i]) for k < NK; qt16 holds bf16 pairs
 // (element 2p in the low half). Defined only where AVX512-BF16 is enabled (attention_avx512bf16.cpp).
 template <class S, int D, int NK, int GV>
@@ -250,6 +241,43 @@ inline void gather_kv_bf16dot(const AttentionArgs& a, const int64_t* key_start, 
   std::memset(kb16 + nb * D, 0, sizeof(uint16_t) * D * (npad - nb));
 }
 
+// AVX512-BF16 variant (AttentionArgs::bf16_dot with bf16 K/V): Q is rounded to bf16 once per task and QKᵀ
+// runs on vdpbf16ps, two dims per instruction, straight from the bf16 key rows. PV runs on vdpbf16ps too, two
+// keys per instruction: the probabilities are rounded to bf16 pairs (as FlashAttention does before its PV
+// product; the running sums stay fp32) and the value rows are gathered pair-interleaved.
+//
+// A bf16-dot shape (kBf16Dot) gives flash_task its layouts and products (the NEON one:
+// attention_neonbf16.cpp):
+//   q16_index(p, r)  where query r's dims 2p, 2p+1 (one bf16 pair) go in its group's packed Q (D/2·G pairs)
+//   gather           the block's K and V rows from the segments into kb, vb (bf16, the shape's layouts)
+//   qk               st[j·G + i] = qscale·(Q·Kᵀ) for the npad keys of the block, one group
+//   pv               og[r][:] = alpha[r]·og[r][:] + Σ_j st[j·G + r]·V[j][:] (st rounded to bf16 in pp)
+template <class S, int D>
+struct FlashShapeBf16Dot : FlashShape<S, D> {
+  using B = FlashShape<S, D>;
+  static constexpr bool kBf16Dot = true;
+  static int q16_index(int p, int r) { return p * B::G + r; }
+  static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
+                     float* kb, float* vb) {
+    gather_kv_bf16dot<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<uint16_t*>(kb),
+                         reinterpret_cast<uint16_t*>(vb));
+  }
+  static void qk(const uint32_t* qt16, const float* kb, int npad, float* st, float qscale) {
+    const uint16_t* kb16 = reinterpret_cast<const uint16_t*>(kb);
+    for (int j = 0; j < npad; j += B::NK)
+      qk_tile_bf16<S, D, B::NK, B::GV>(qt16, kb16 + j * D, st + j * B::G, qscale);
+  }
+  static void pv(const float* st, int npad, const float* vb, const float* alpha, float* og, uint32_t* pp) {
+    static_assert(B::NK % 2 == 0, "key pairs: npad must be even");
+    constexpr int G = B::G, R = B::R, CP = B::CP;
+    pair_probs_bf16<G>(st, npad / 2, pp);
+    const uint32_t* vp = reinterpret_cast<const uint32_t*>(vb);
+    for (int r = 0; r < G; r += R)
+      for (int c0 = 0; c0 < D; c0 += CP * B::W)
+        pv_tile_bf16<D, G, R, CP>(pp + r, npad / 2, vp, c0, alpha + r, og + r * D);
+  }
+};
+
 // Copies keys/values [j0, j0 + nb) of head h into kb/vb (fp32, row stride D); rows nb .. npad are zeroed.
 template <int D>
 inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
@@ -277,12 +305,110 @@ inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, i
   std::memset(vb + nb * D, 0, sizeof(float) * D * (npad - nb));
 }
 
+// Packs (scale·log2(e)·Q)ᵀ per group into qt[ng][D][G], so scores come out in base 2 and the softmax uses
+// exp2; lanes past q1 are zero. (bf16-dot: Q itself rounded to bf16 pairs at Sh::q16_index, D/2·G pairs per
+// group; the scale is applied to the scores.)
+template <int D, class Sh>
+void pack_q(const AttentionArgs& a, int h, int64_t q0, int64_t q1, int ng, float qscale, float* qt) {
+  constexpr int G = Sh::G;
+  uint32_t* qt16 = reinterpret_cast<uint32_t*>(qt);
+  for (int g = 0; g < ng; ++g)
+    for (int r = 0; r < G; ++r) {
+      const int64_t q = q0 + g * G + r;
+      const float* qrow = a.q + q * a.q_ld + static_cast<int64_t>(h) * D;
+      if constexpr (Sh::kBf16Dot) {
+        for (int p = 0; p < D / 2; ++p) {
+          const uint32_t pair =
+              q < q1 ? f32_to_bf16(qrow[2 * p]) | uint32_t{f32_to_bf16(qrow[2 * p + 1])} << 16 : 0u;
+          std::memcpy(qt16 + g * (D / 2) * G + Sh::q16_index(p, r), &pair, 4);  // no aliasing stores
+        }
+      } else {
+        for (int d = 0; d < D; ++d) qt[(g * D + d) * G + r] = q < q1 ? qrow[d] * qscale : 0.0f;
+      }
+    }
+}
+
+// Scores of keys [j0 + nb, j0 + npad) (padding) and of masked keys of queries [qg, min(qg + G, q1)) := −inf;
+// `partial`: the block crosses some query's block-causal limit or the mask is dense.
+template <int G>
+void mask_block(const AttentionMask* mask, int64_t nk, int64_t qg, int64_t q1, int64_t j0, int nb, int npad,
+                bool partial, float* st) {
+  constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+  for (int j = nb; j < npad; ++j)
+    for (int r = 0; r < G; ++r) st[j * G + r] = kNegInf;
+  if (!partial) return;
+  const bool dense = mask && mask->dense;
+  for (int r = 0; r < G; ++r) {
+    const int64_t q = qg + r;
+    if (q >= q1) continue;
+    const int64_t lim = detail::key_limit(mask, q, nk);
+    for (int j = 0; j < nb; ++j) {
+      const int64_t key = j0 + j;
+      if (key >= lim || (dense && !mask->dense[q * mask->ld + key])) st[j * G + r] = kNegInf;
+    }
+  }
+}
+
+// Online softmax update of one group over a block's npad scores st[j·G + i], lane-wise, one vector of W
+// queries at a time: m' = max(m, max_j st), alpha = 2^(m − m'), st = 2^(st − m'), l = l·alpha + Σ_j st.
+// Inlined into flash_task, as it was written there (GCC 12 outlined it and then warned, falsely, about the
+// _mm512_undefined_ps of its AVX-512 intrinsics).
+template <class S, int G>
+[[gnu::always_inline]] inline void softmax_update(float* st, int npad, float* m, float* l, float* alpha) {
+  using V = typename S::V;
+  constexpr int W = S::W;
+  for (int v = 0; v < G / W; ++v) {
+    float* sv = st + v * W;
+    const V mo = S::load(m + v * W);
+    V mx0 = mo, mx1 = mo;
+    int j = 0;
+    for (; j + 2 <= npad; j += 2) {
+      mx0 = S::max(mx0, S::load(sv + j * G));
+      mx1 = S::max(mx1, S::load(sv + (j + 1) * G));
+    }
+    for (; j < npad; ++j) mx0 = S::max(mx0, S::load(sv + j * G));
+    const V mx = S::max(mx0, mx1);
+    // A lane that has seen no key yet keeps mx = −inf; subtracting −FLT_MAX instead gives exp(−inf) = 0.
+    const V mu = S::max(mx, S::set1(-std::numeric_limits<float>::max()));
+    const V al = S::exp2(S::sub(mo, mu));
+    V sum0 = S::zero(), sum1 = S::zero();
+    for (j = 0; j + 2 <= npad; j += 2) {
+      const V p0 = S::exp2(S::sub(S::load(sv + j * G), mu));
+      const V p1 = S::exp2(S::sub(S::load(sv + (j + 1) * G), mu));
+      S::store(sv + j * G, p0);
+      S::store(sv + (j + 1) * G, p1);
+      sum0 = S::add(sum0, p0);
+      sum1 = S::add(sum1, p1);
+    }
+    for (; j < npad; ++j) {
+      const V p0 = S::exp2(S::sub(S::load(sv + j * G), mu));
+      S::store(sv + j * G, p0);
+      sum0 = S::add(sum0, p0);
+    }
+    S::store(l + v * W, S::fma(S::load(l + v * W), al, S::add(sum0, sum1)));
+    S::store(m + v * W, mx);
+    S::store(alpha + v * W, al);
+  }
+}
+
+// og[r][:] = alpha[r]·og[r][:] + Σ_j st[j·G + r]·vb[j][:] for the G rows of one group (fp32).
+template <class S, int D, class Sh>
+void pv_group(const float* st, int npad, const float* vb, const float* alpha, float* og) {
+  constexpr int W = Sh::W, G = Sh::G, R = Sh::R, CP = Sh::CP;
+  for (int r = 0; r + R <= G; r += R)
+    for (int c0 = 0; c0 < D; c0 += CP * W)
+      pv_tile<S, D, G, R, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
+  if constexpr (G % R != 0) {  // the last rows of the group
+    constexpr int RT = G % R, r = G - RT;
+    for (int c0 = 0; c0 < D; c0 += CP * W)
+      pv_tile<S, D, G, RT, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
+  }
+}
+
 template <class S, int D, class Sh = FlashShape<S, D>>
 void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t q0, int64_t q1) {
-  using V = typename S::V;
-  constexpr int W = Sh::W, GV = Sh::GV, G = Sh::G, BK = Sh::BK, NK = Sh::NK, R = Sh::R, CP = Sh::CP;
+  constexpr int W = Sh::W, G = Sh::G, BK = Sh::BK, NK = Sh::NK;
   constexpr int QT = detail::kMaxQueriesPerTask;
-  constexpr float kNegInf = -std::numeric_limits<float>::infinity();
   const int64_t nk = key_start[a.nseg];
   const int nqt = static_cast<int>(q1 - q0);
   const int ng = (nqt + G - 1) / G;
@@ -298,33 +424,14 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
   float* m = st + BK * G;      // [QT] running max
   float* l = m + QT;           // [QT] running sum
   float* alpha = l + QT;       // [G]
-  // bf16-dot: the probability pairs of one group, [BK/2][G].
+  // bf16-dot: the probabilities of one group in bf16, BK·G/2 uint32.
   uint32_t* pp = reinterpret_cast<uint32_t*>(alpha + G);
 
-  // Pack (scale·log2(e)·Q)ᵀ per group, so scores come out in base 2 and the softmax uses exp2; lanes past q1
-  // are zero.
-  // (bf16-dot: Q itself rounded to bf16 pairs [ng][D/2][G], the scale applied to the scores.)
   const float qscale = a.scale * coef::kLog2e;
-  uint32_t* qt16 = reinterpret_cast<uint32_t*>(qt);
-  for (int g = 0; g < ng; ++g)
-    for (int r = 0; r < G; ++r) {
-      const int64_t q = q0 + g * G + r;
-      const float* qrow = a.q + q * a.q_ld + static_cast<int64_t>(h) * D;
-      if constexpr (Sh::kBf16Dot) {
-        for (int p = 0; p < D / 2; ++p) {
-          const uint32_t pair =
-              q < q1 ? f32_to_bf16(qrow[2 * p]) | uint32_t{f32_to_bf16(qrow[2 * p + 1])} << 16 : 0u;
-          std::memcpy(qt16 + (g * D / 2 + p) * G + r, &pair, 4);  // float storage: no aliasing stores
-        }
-      } else {
-        for (int d = 0; d < D; ++d) qt[(g * D + d) * G + r] = q < q1 ? qrow[d] * qscale : 0.0f;
-      }
-    }
+  pack_q<D, Sh>(a, h, q0, q1, ng, qscale, qt);
   std::memset(o, 0, sizeof(float) * ng * G * D);
-  for (int i = 0; i < ng * G; ++i) {
-    m[i] = kNegInf;
-    l[i] = 0.0f;
-  }
+  std::fill(m, m + ng * G, -std::numeric_limits<float>::infinity());
+  std::fill(l, l + ng * G, 0.0f);
 
   const AttentionMask* mask = a.mask;
   const bool dense = mask && mask->dense;
@@ -342,8 +449,7 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
     const int nb = static_cast<int>(std::min<int64_t>(BK, task_lim - j0));
     const int npad = (nb + NK - 1) / NK * NK;
     if constexpr (Sh::kBf16Dot)
-      gather_kv_bf16dot<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<uint16_t*>(kb),
-                           reinterpret_cast<uint16_t*>(vb));
+      Sh::gather(a, key_start, h, j0, nb, npad, kb, vb);
     else
       gather_kv<D>(a, key_start, h, j0, nb, npad, kb, vb);
     if (Sh::kPrefetch && j0 + BK < task_lim)
@@ -351,79 +457,16 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
     for (int g = 0; g < ng; ++g) {
       if (j0 >= glim[g]) continue;  // no query of the group sees this block
       if constexpr (Sh::kBf16Dot) {
-        const uint16_t* kb16 = reinterpret_cast<const uint16_t*>(kb);
-        for (int j = 0; j < npad; j += NK)
-          qk_tile_bf16<S, D, NK, GV>(qt16 + g * (D / 2) * G, kb16 + j * D, st + j * G, qscale);
+        Sh::qk(reinterpret_cast<const uint32_t*>(qt) + g * (D / 2) * G, kb, npad, st, qscale);
       } else {
-        for (int j = 0; j < npad; j += NK) qk_tile<S, D, NK, GV>(qt + g * D * G, kb + j * D, st + j * G);
+        for (int j = 0; j < npad; j += NK) qk_tile<S, D, NK, Sh::GV>(qt + g * D * G, kb + j * D, st + j * G);
       }
-      // Masking: padded keys, block-causal limits inside the block, dense mask.
-      for (int j = nb; j < npad; ++j)
-        for (int r = 0; r < G; ++r) st[j * G + r] = kNegInf;
-      if (j0 + nb > gmin[g] || dense) {
-        for (int r = 0; r < G; ++r) {
-          const int64_t q = q0 + g * G + r;
-          if (q >= q1) continue;
-          const int64_t lim = detail::key_limit(mask, q, nk);
-          for (int j = 0; j < nb; ++j) {
-            const int64_t key = j0 + j;
-            if (key >= lim || (dense && !mask->dense[q * mask->ld + key])) st[j * G + r] = kNegInf;
-          }
-        }
-      }
-      // Online softmax update, lane-wise, one vector of W queries at a time.
-      for (int v = 0; v < GV; ++v) {
-        float* sv = st + v * W;
-        float* mv = m + g * G + v * W;
-        float* lv = l + g * G + v * W;
-        const V mo = S::load(mv);
-        V mx0 = mo, mx1 = mo;
-        int j = 0;
-        for (; j + 2 <= npad; j += 2) {
-          mx0 = S::max(mx0, S::load(sv + j * G));
-          mx1 = S::max(mx1, S::load(sv + (j + 1) * G));
-        }
-        for (; j < npad; ++j) mx0 = S::max(mx0, S::load(sv + j * G));
-        const V mx = S::max(mx0, mx1);
-        // A lane that has seen no key yet keeps mx = −inf; subtracting −FLT_MAX instead gives exp(−inf) = 0.
-        const V mu = S::max(mx, S::set1(-std::numeric_limits<float>::max()));
-        const V al = S::exp2(S::sub(mo, mu));
-        V sum0 = S::zero(), sum1 = S::zero();
-        for (j = 0; j + 2 <= npad; j += 2) {
-          const V p0 = S::exp2(S::sub(S::load(sv + j * G), mu));
-          const V p1 = S::exp2(S::sub(S::load(sv + (j + 1) * G), mu));
-          S::store(sv + j * G, p0);
-          S::store(sv + (j + 1) * G, p1);
-          sum0 = S::add(sum0, p0);
-          sum1 = S::add(sum1, p1);
-        }
-        for (; j < npad; ++j) {
-          const V p0 = S::exp2(S::sub(S::load(sv + j * G), mu));
-          S::store(sv + j * G, p0);
-          sum0 = S::add(sum0, p0);
-        }
-        S::store(lv, S::fma(S::load(lv), al, S::add(sum0, sum1)));
-        S::store(mv, mx);
-        S::store(alpha + v * W, al);
-      }
-      float* og = o + g * G * D;
-      if constexpr (Sh::kBf16Dot) {
-        static_assert(NK % 2 == 0, "key pairs: npad must be even");
-        pair_probs_bf16<G>(st, npad / 2, pp);
-        const uint32_t* vp = reinterpret_cast<const uint32_t*>(vb);
-        for (int r = 0; r < G; r += R)
-          for (int c0 = 0; c0 < D; c0 += CP * W)
-            pv_tile_bf16<D, G, R, CP>(pp + r, npad / 2, vp, c0, alpha + r, og + r * D);
-      } else {
-        for (int r = 0; r + R <= G; r += R)
-          for (int c0 = 0; c0 < D; c0 += CP * W)
-            pv_tile<S, D, G, R, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
-        if constexpr (G % R != 0) {  // the last rows of the group
-          constexpr int RT = G % R, r = G - RT;
-          for (int c0 = 0; c0 < D; c0 += CP * W)
-            pv_tile<S, D, G, RT, CP>(st + r, npad, vb, c0, alpha + r, og + r * D);
-        }
-      }
+      mask_block<G>(mask, nk, q0 + g * G, q1, j0, nb, npad, j0 + nb > gmin[g] || dense, st);
+      softmax_update<S, G>(st, npad, m + g * G, l + g * G, alpha);
+      if constexpr (Sh::kBf16Dot)
+        Sh::pv(st, npad, vb, alpha, o + g * G * D, pp);
+      else
+        pv_group<S, D, Sh>(st, npad, vb, alpha, o + g * G * D);
     }
   }
 

@@ -28,6 +28,9 @@ void attention_task__neon(const AttentionArgs& a, const int64_t* key_start, int 
 // bf16 K/V with AttentionArgs::bf16_dot, head_dim 64 / 128, on AVX512-BF16 CPUs.
 void attention_task__avx512bf16(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                                 int64_t q1);
+// The same calls on FEAT_BF16 CPUs (BFMMLA).
+void attention_task__neonbf16(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
+                              int64_t q1);
 
 // head_dim values with AVX2 / AVX-512 / NEON fast paths; others run attention_reference.
 inline bool attention_fast_head_dim(int d) {

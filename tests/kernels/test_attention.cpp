@@ -14,13 +14,10 @@
 #include "kernels/attention/attention.h"
 #include "kernels/attention/attention_kernels.h"
 #include "kernels/cpu.h"
-#include "tests/kernels/isa_scope.h"
 
 namespace sk = sure::kernels;
 
 namespace {
-
-using sure::test::IsaScope;
 
 // Outputs are convex combinations of V values in [-1, 1]: fp32 scores/exp/sums vs double.
 constexpr double kAttnTolAbs = 2e-5, kAttnTolRel = 1e-4;
@@ -260,53 +257,88 @@ TEST_CASE("attention: results do not depend on the thread count") {
   std::mt19937 rng(33);
   for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
     const Problem p = make_problem(300, {100, 0, 333}, 4, 64, type, MaskKind::block_causal, rng);
-    for (const sk::AttentionVariant* v : fp32_score_variants()) {
-      CAPTURE(v->info.name);
-      sk::ScopedVariant force(v->info.name);
+    for (const sk::AttentionVariant& v : sk::attention_variants()) {
+      if (!sk::runnable(v.info) || (v.bf16_dot && type != sk::KvType::bf16)) continue;
+      CAPTURE(v.info.name);
+      sk::ScopedVariant force(v.info.name);
       std::vector<float> a(p.nq * p.out_ld, 0.0f), b(p.nq * p.out_ld, 0.0f);
-      sk::attention(p.args(a.data()), 1);
-      sk::attention(p.args(b.data()), 2);
+      sk::AttentionArgs a1 = p.args(a.data()), a2 = p.args(b.data());
+      a1.bf16_dot = a2.bf16_dot = v.bf16_dot;
+      sk::attention(a1, 1);
+      sk::attention(a2, 2);
       CHECK(std::memcmp(a.data(), b.data(), a.size() * 4) == 0);
     }
   }
 }
 
-TEST_CASE("attention: bf16_dot path (AVX512-BF16) against attention_reference") {
-  if (!sk::isa_available(sk::Isa::avx512) || !sk::cpu_features().avx512_bf16) {
-    std::printf("SKIP: AVX512-BF16 not available, bf16_dot path not tested\n");
+namespace {
+
+// The runnable bf16_dot variants (AVX512-BF16, FEAT_BF16).
+std::vector<const sk::AttentionVariant*> bf16_dot_variants() {
+  std::vector<const sk::AttentionVariant*> out;
+  for (const sk::AttentionVariant& v : sk::attention_variants())
+    if (sk::runnable(v.info) && v.bf16_dot) out.push_back(&v);
+  return out;
+}
+
+// A bf16_dot call on a CPU without a bf16-dot variant (e.g. the emulated Cortex-A53 / A76) is an fp32 call.
+void check_bf16_dot_not_taken() {
+  CHECK_FALSE(sk::bf16_native());
+  std::mt19937 rng(35);
+  const Problem p = make_problem(70, {5, 0, 131}, 2, 64, sk::KvType::bf16, MaskKind::both, rng);
+  std::vector<float> ref(p.nq * p.out_ld, kSentinel), got(p.nq * p.out_ld, kSentinel);
+  sk::attention_reference(p.args(ref.data()));
+  sk::AttentionArgs a = p.args(got.data());
+  a.bf16_dot = true;
+  sk::attention(a, 1);
+  CHECK(worst(got, ref, kAttnTolAbs, kAttnTolRel) <= 1.0);
+}
+
+}  // namespace
+
+TEST_CASE("attention: every bf16_dot variant against attention_reference") {
+  if (bf16_dot_variants().empty()) {
+    std::printf(
+        "SKIP: no bf16_dot variant runnable (no AVX512-BF16 / FEAT_BF16); checked that it is not taken\n");
+    check_bf16_dot_not_taken();
     return;
   }
   // With bf16-representable Q the only rounding left is the probabilities' (2^-9 relative each, weights that
   // sum to 1, normalised by the fp32 sum): |Δout| <= 2^-9·max|V| + fp32 error; bound 2^-8·max|V|. With
   // arbitrary Q the scores also carry Q's rounding: a loose sanity bound.
   constexpr double kBf16DotTolAbs = 1e-2;
-  IsaScope restore;
-  sk::set_isa(sk::Isa::avx512);
-  REQUIRE(sk::bf16_native());
+  CHECK(sk::bf16_native());
   std::mt19937 rng(34);
-  for (int d : {64, 128}) {
-    for (MaskKind mk : {MaskKind::none, MaskKind::both}) {
-      for (bool exact_q : {true, false}) {
-        CAPTURE(d);
-        CAPTURE(mask_name(mk));
-        CAPTURE(exact_q);
-        Problem p = make_problem(300, {5, 0, 131}, 2, d, sk::KvType::bf16, mk, rng);
-        if (exact_q)
-          for (auto& v : p.q) v = from_bf16(to_bf16(v));
-        std::vector<float> ref(p.nq * p.out_ld, kSentinel), got(p.nq * p.out_ld, kSentinel);
-        sk::attention_reference(p.args(ref.data()));
-        sk::AttentionArgs a = p.args(got.data());
-        a.bf16_dot = true;
-        sk::attention(a, 2);
-        if (exact_q) {
-          double vmax = 0;
-          for (const auto& seg : p.vf)
-            for (float v : seg) vmax = std::max(vmax, double(std::fabs(v)));
-          CHECK(worst(got, ref, std::ldexp(vmax, -8), 0) <= 1.0);
-          CHECK(worst(got, ref, kAttnTolAbs, kAttnTolRel) > 1.0);  // P was rounded: the bf16 PV ran
-        } else {
-          CHECK(worst(got, ref, kBf16DotTolAbs, 0) <= 1.0);
-          CHECK(worst(got, ref, 1e-7, 0) > 1.0);  // Q was rounded: proves the bf16_dot path ran
+  for (const sk::AttentionVariant* v : bf16_dot_variants()) {
+    sk::ScopedVariant force(v->info.name);
+    for (int d : {64, 128}) {
+      for (MaskKind mk : {MaskKind::none, MaskKind::both}) {
+        for (bool exact_q : {true, false}) {
+          CAPTURE(v->info.name);
+          CAPTURE(d);
+          CAPTURE(mask_name(mk));
+          CAPTURE(exact_q);
+          Problem p = make_problem(300, {5, 0, 131}, 2, d, sk::KvType::bf16, mk, rng);
+          if (exact_q)
+            for (auto& x : p.q) x = from_bf16(to_bf16(x));
+          std::vector<float> ref(p.nq * p.out_ld, kSentinel), got(p.nq * p.out_ld, kSentinel);
+          sk::attention_reference(p.args(ref.data()));
+          sk::AttentionArgs a = p.args(got.data());
+          a.bf16_dot = true;
+          sk::attention(a, 2);
+          MESSAGE(std::string(v->info.name)
+                  << " d=" << d << " mask=" << std::string(mask_name(mk)) << (exact_q ? " bf16 Q" : " fp32 Q")
+                  << ": max|d| " << worst(got, ref, 1.0, 0));
+          if (exact_q) {
+            double vmax = 0;
+            for (const auto& seg : p.vf)
+              for (float x : seg) vmax = std::max(vmax, double(std::fabs(x)));
+            CHECK(worst(got, ref, std::ldexp(vmax, -8), 0) <= 1.0);
+            CHECK(worst(got, ref, kAttnTolAbs, kAttnTolRel) > 1.0);  // P was rounded: the bf16 PV ran
+          } else {
+            CHECK(worst(got, ref, kBf16DotTolAbs, 0) <= 1.0);
+            CHECK(worst(got, ref, 1e-7, 0) > 1.0);  // Q was rounded: proves the bf16_dot path ran
+          }
         }
       }
     }
