@@ -40,8 +40,12 @@ inline float32x4_t hi2(float32x4_t a, float32x4_t b) {
 }
 
 // st[k·8 + i] = qscale·Σ_d K[k][d]·Q[i][d] for the 12 keys at kp (K layout) and the group's 8 queries at q.
+// 24 accumulators + 4 query registers leave 4 for the keys: GCC 12's pre-allocation scheduling hoists the six
+// key loads and then spills two accumulators in the loop, so this function is compiled without that pass
+// (and not inlined, which the different options would forbid anyway): one key register, no spill.
 template <int D>
-void qk_tile_mmla(const uint16_t* q, const uint16_t* kp, float* st, float qscale) {
+[[gnu::noinline, gnu::optimize("no-schedule-insns")]] void qk_tile_mmla(const uint16_t* q, const uint16_t* kp,
+                                                                        float* st, float qscale) {
   float32x4_t acc[6][4];
 #pragma GCC unroll 6
   for (int k = 0; k < 6; ++k)
