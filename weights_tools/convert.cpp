@@ -13,7 +13,16 @@
 namespace sure::wt {
 
 DType stored_dtype(const TensorSpec& spec, DType requested) {
-  return spec.role == TensorRole::param ? DType::f32 : requested;
+  if (spec.role == TensorRole::param) return DType::f32;
+  if (requested != DType::q8) return requested;
+  // q8: each weight as Model::load runs it under --precision q8 (runtime/network/model.cpp), so that the q8
+  // file loads bit for bit as the fp32 file does under --precision q8: DINO's and the aggregator's Linear
+  // layers q8; the camera head and the sigma head (fp32 in every mode) f32; the patch embedding and the DPT
+  // heads' convolutions bf16.
+  const std::string_view n = spec.name;
+  if (spec.role == TensorRole::linear && n.substr(0, 11) == "aggregator.") return DType::q8;
+  if (n.substr(0, 12) == "camera_head." || n.substr(0, 11) == "sigma_head.") return DType::f32;
+  return DType::bf16;
 }
 
 namespace {
@@ -90,8 +99,8 @@ Status convert_checkpoint(const std::string& in, const std::string& out, const C
   ConvertReport local;
   ConvertReport& rep = report ? *report : local;
   rep.input_fault = true;
-  if (opts.dtype != DType::f32 && opts.dtype != DType::bf16)
-    return Status::Error("convert: --dtype must be f32 or bf16");
+  if (opts.dtype != DType::f32 && opts.dtype != DType::bf16 && opts.dtype != DType::q8)
+    return Status::Error("convert: --dtype must be f32, bf16 or q8");
   SURE_RETURN_IF_ERROR(check_output(out));
   Prepared p;
   SURE_RETURN_IF_ERROR(prepare(in, opts, &p));
@@ -120,6 +129,10 @@ Status convert_checkpoint(const std::string& in, const std::string& out, const C
     }
     if (t.dtype == e.dtype) {
       SURE_RETURN_IF_ERROR(w.write(src.data(), src.size()));
+    } else if (e.dtype == DType::q8) {  // one tensor's fp32 values at a time, never the model's
+      std::vector<float> f(static_cast<size_t>(n));
+      convert_to_f32(t.dtype, src.data(), n, f.data());
+      SURE_RETURN_IF_ERROR(w.write_q8(f.data(), e.shape));
     } else {
       dst.resize(static_cast<size_t>(n) * dtype_size(e.dtype));
       convert_dtype(t.dtype, src.data(), e.dtype, dst.data(), n);

@@ -13,7 +13,7 @@ namespace sure::wt {
 
 struct ConvertOptions {
   // f32: every tensor f32. bf16: matrix/conv weights ("*weight" with rank >= 2) in bf16 (round to nearest
-  // even), everything else (biases, norms, LayerScale, tokens, pos_embed) stays f32.
+  // even), everything else (biases, norms, LayerScale, tokens, pos_embed) stays f32. q8: see stored_dtype.
   DType dtype = DType::f32;
   std::string arch_json_path;  // optional ARCH.json overriding what shapes cannot tell (selected_layers ...)
   std::string merge_path;      // optional sigma-head checkpoint, tensors go in under "sigma_head."
@@ -30,8 +30,9 @@ struct ConvertReport {
 Status convert_checkpoint(const std::string& in, const std::string& out, const ConvertOptions& opts,
                           ConvertReport* report = nullptr);
 
-// The dtype a tensor gets in a file of the requested dtype (see ConvertOptions::dtype): linear and
-// convolution weights take it, every other tensor stays f32.
+// The dtype a tensor gets in a file of the requested dtype (see ConvertOptions::dtype): f32 and bf16: linear
+// and convolution weights take it, every other tensor stays f32. q8: DINO's and the aggregator's Linear
+// weights q8, the camera and sigma heads f32, the other convolution weights bf16, the rest f32.
 DType stored_dtype(const TensorSpec& spec, DType requested);
 
 }  // namespace sure::wt

@@ -55,11 +55,29 @@ Init init_for(const TensorSpec& t) {
   return {Init::normal, 0.0f, 1.0f};                              // tokens
 }
 
+// The next m values of the tensor (state advances), as init says.
+void fill(const Init& init, uint64_t* state, int64_t m, float* out) {
+  // Irwin-Hall(4) of 16-bit uniforms: mean 4*32767.5, variance 4*(65536^2-1)/12.
+  const float ih_mean = 4 * 32767.5f,
+              ih_inv_std = 1.0f / std::sqrt(4.0f * (65536.0f * 65536.0f - 1.0f) / 12.0f);
+  for (int64_t j = 0; j < m; ++j) {
+    const uint64_t r = splitmix64(state);
+    if (init.kind == Init::uniform) {
+      out[j] = init.mean + init.scale * static_cast<float>(r >> 40) * (1.0f / 16777216.0f);
+    } else {
+      const float s =
+          static_cast<float>((r & 0xFFFF) + ((r >> 16) & 0xFFFF) + ((r >> 32) & 0xFFFF) + (r >> 48));
+      out[j] = init.mean + init.scale * (s - ih_mean) * ih_inv_std;
+    }
+  }
+}
+
 }  // namespace
 
 Status write_random(const Arch& arch, const std::string& out, DType dtype, uint64_t seed) {
   SURE_RETURN_IF_ERROR(validate_arch(arch));
-  if (dtype != DType::f32 && dtype != DType::bf16) return Status::Error("random: dtype must be f32 or bf16");
+  if (dtype != DType::f32 && dtype != DType::bf16 && dtype != DType::q8)
+    return Status::Error("random: dtype must be f32, bf16 or q8");
   const auto specs = expected_tensors(arch);
   std::vector<SurewEntry> entries;
   for (const auto& s : specs) entries.push_back({s.name, stored_dtype(s, dtype), s.shape});
@@ -69,29 +87,22 @@ Status write_random(const Arch& arch, const std::string& out, DType dtype, uint6
   constexpr int64_t kChunk = 1 << 20;
   std::vector<float> buf(kChunk);
   std::vector<uint16_t> half(kChunk);
-  // Irwin-Hall(4) of 16-bit uniforms: mean 4*32767.5, variance 4*(65536^2-1)/12.
-  const float ih_mean = 4 * 32767.5f,
-              ih_inv_std = 1.0f / std::sqrt(4.0f * (65536.0f * 65536.0f - 1.0f) / 12.0f);
   for (size_t i = 0; i < specs.size(); ++i) {
     const Init init = init_for(specs[i]);
     uint64_t state = seed ^ fnv1a(specs[i].name);
     const int64_t n = numel(specs[i].shape);
     const bool fix_pose_bias = ends_with(specs[i].name, "pose_branch.fc2.bias");
-    for (int64_t start = 0; start < n; start += kChunk) {
-      const int64_t m = std::min(kChunk, n - start);
-      for (int64_t j = 0; j < m; ++j) {
-        const uint64_t r = splitmix64(&state);
-        if (init.kind == Init::uniform) {
-          buf[j] = init.mean + init.scale * static_cast<float>(r >> 40) * (1.0f / 16777216.0f);
-        } else {
-          const float s =
-              static_cast<float>((r & 0xFFFF) + ((r >> 16) & 0xFFFF) + ((r >> 32) & 0xFFFF) + (r >> 48));
-          buf[j] = init.mean + init.scale * (s - ih_mean) * ih_inv_std;
-        }
-      }
+    // q8 quantises whole rows: the tensor in one chunk (the same values as in chunks: one RNG stream).
+    const int64_t chunk = entries[i].dtype == DType::q8 ? std::max<int64_t>(n, 1) : kChunk;
+    if (int64_t(buf.size()) < chunk) buf.resize(size_t(chunk));
+    for (int64_t start = 0; start < n; start += chunk) {
+      const int64_t m = std::min(chunk, n - start);
+      fill(init, &state, m, buf.data());
       if (fix_pose_bias)
         for (int64_t j = 6; j < 9 && j < m; ++j) buf[j] = 0.25f;
-      if (entries[i].dtype == DType::f32) {
+      if (entries[i].dtype == DType::q8) {
+        SURE_RETURN_IF_ERROR(w.write_q8(buf.data(), entries[i].shape));
+      } else if (entries[i].dtype == DType::f32) {
         SURE_RETURN_IF_ERROR(w.write(buf.data(), static_cast<uint64_t>(m) * 4));
       } else {
         convert_dtype(DType::f32, buf.data(), entries[i].dtype, half.data(), m);

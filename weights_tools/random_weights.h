@@ -16,7 +16,7 @@
 
 namespace sure::wt {
 
-// dtype as in ConvertOptions: f32, or bf16 for rank>=2 weights with the rest f32.
+// dtype as in ConvertOptions: f32, bf16 for rank>=2 weights with the rest f32, or q8 (stored_dtype).
 Status write_random(const Arch& arch, const std::string& out, DType dtype, uint64_t seed);
 
 }  // namespace sure::wt

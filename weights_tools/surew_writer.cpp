@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "kernels/gemm/q8_block.h"
 #include "runtime/format/crc32.h"
 #include "runtime/format/surew_format.h"
 
@@ -64,6 +65,8 @@ Status SurewWriter::begin(const std::string& path, const Arch& arch, std::vector
   for (const auto& e : entries_) {
     if (e.name.empty() || e.name.size() > surew::kMaxNameBytes || e.shape.size() > surew::kMaxRank)
       return Status::Error(strformat("tensor %s: name or rank not representable in .surew", e.name.c_str()));
+    if (e.dtype == DType::q8 && e.shape.size() < 2)
+      return Status::Error(strformat("tensor %s: q8 needs rank >= 2", e.name.c_str()));
     append<uint16_t>(&table, static_cast<uint16_t>(e.name.size()));
     table += e.name;
     append<uint8_t>(&table, static_cast<uint8_t>(e.dtype));
@@ -71,14 +74,14 @@ Status SurewWriter::begin(const std::string& path, const Arch& arch, std::vector
     for (int64_t d : e.shape) append<int64_t>(&table, d);
     offset_slots.push_back(table.size());
     append<uint64_t>(&table, 0);  // offset, filled below
-    append<uint64_t>(&table, static_cast<uint64_t>(numel(e.shape)) * dtype_size(e.dtype));
+    append<uint64_t>(&table, static_cast<uint64_t>(tensor_nbytes(e.dtype, e.shape)));
     crc_slots.push_back(table.size());
     append<uint32_t>(&table, 0);  // crc32, filled by finish()
   }
   const uint64_t table_off = surew::kHeaderBytes + arch_json.size();
   uint64_t off = surew::align_up(table_off + table.size());
   for (size_t i = 0; i < entries_.size(); ++i) {
-    const uint64_t n = static_cast<uint64_t>(numel(entries_[i].shape)) * dtype_size(entries_[i].dtype);
+    const uint64_t n = static_cast<uint64_t>(tensor_nbytes(entries_[i].dtype, entries_[i].shape));
     offsets_.push_back(off);
     sizes_.push_back(n);
     std::memcpy(table.data() + offset_slots[i], &off, 8);
@@ -148,6 +151,20 @@ Status SurewWriter::write(const void* data, uint64_t n) {
     }
   }
   return Status::Ok();
+}
+
+Status SurewWriter::write_q8(const float* values, const std::vector<int64_t>& shape) {
+  const Q8Layout l = q8_layout(shape);
+  std::vector<int8_t> plane(static_cast<size_t>(l.plane_bytes()));
+  std::vector<float> scales(static_cast<size_t>(l.rows * l.blocks));
+  constexpr int64_t B = kernels::kQ8Block;
+  for (int64_t r = 0; r < l.rows; ++r)
+    for (int64_t b = 0; b < l.blocks; ++b)
+      scales[r * l.blocks + b] =
+          kernels::quantize_q8_block(values + r * l.cols + b * B, int(std::min(B, l.cols - b * B)),
+                                     plane.data() + r * l.row_stride() + b * B);
+  SURE_RETURN_IF_ERROR(write(plane.data(), plane.size()));
+  return write(scales.data(), scales.size() * 4);
 }
 
 Status SurewWriter::finish() {

@@ -31,6 +31,9 @@ class SurewWriter {
 
   Status begin(const std::string& path, const Arch& arch, std::vector<SurewEntry> entries);
   Status write(const void* data, uint64_t n);  // bytes of the current tensor, in order
+  // The current tensor, a q8 entry of `shape`, whole: its fp32 values quantised (kernels/gemm/q8_block.h)
+  // and written as the q8 blob (int8 plane, then scales: runtime/format/dtype.h).
+  Status write_q8(const float* values, const std::vector<int64_t>& shape);
   Status finish();
   uint64_t file_bytes() const { return file_bytes_; }
 

@@ -1,4 +1,4 @@
-// surew convert IN OUT [--dtype f32|bf16] [--arch ARCH.json] [--merge IN2]
+// surew convert IN OUT [--dtype f32|bf16|q8] [--arch ARCH.json] [--merge IN2]
 #include "weights_tools/convert.h"
 
 #include <chrono>
@@ -13,10 +13,12 @@ int run(int argc, char** argv) {
   sure::cli::Args args(argc, argv);
   if (args.flag("help")) {
     std::printf(
-        "usage: surew convert IN OUT [--dtype f32|bf16] [--arch ARCH.json] [--merge IN2]\n"
+        "usage: surew convert IN OUT [--dtype f32|bf16|q8] [--arch ARCH.json] [--merge IN2]\n"
         "  IN     PyTorch checkpoint (.pt zip, optional top-level 'model' key) or .safetensors\n"
         "  OUT    .surew file to write (atomically: temp file + rename)\n"
-        "  --dtype  f32 (default) or bf16 (matrix/conv weights only; RNE; the rest stays f32)\n"
+        "  --dtype  f32 (default), bf16 (matrix/conv weights only; RNE; the rest stays f32) or q8 (DINO's\n"
+        "           and the aggregator's linear layers 8-bit, blocks of 32 with an fp32 scale; the camera\n"
+        "           head f32, the other convolutions bf16: what --precision q8 runs)\n"
         "  --arch   JSON with values the shapes cannot determine (e.g. selected_layers, iterations)\n"
         "  --merge  SURE-Map sigma-head checkpoint (state dict, or the dict under 'sigma_head'), stored "
         "under\n"
@@ -35,8 +37,10 @@ int run(int argc, char** argv) {
     opts.dtype = sure::DType::f32;
   else if (dtype == "bf16")
     opts.dtype = sure::DType::bf16;
+  else if (dtype == "q8")
+    opts.dtype = sure::DType::q8;
   else {
-    std::fprintf(stderr, "surew convert: --dtype must be f32 or bf16, not '%s'\n", dtype.c_str());
+    std::fprintf(stderr, "surew convert: --dtype must be f32, bf16 or q8, not '%s'\n", dtype.c_str());
     return 2;
   }
   const auto pos = args.positional();

@@ -1,4 +1,4 @@
-// surew random [--arch ARCH.json] OUT [--dtype f32|bf16] [--seed N]
+// surew random [--arch ARCH.json] OUT [--dtype f32|bf16|q8] [--seed N]
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -14,11 +14,11 @@ int run(int argc, char** argv) {
   sure::cli::Args args(argc, argv);
   if (args.flag("help")) {
     std::printf(
-        "usage: surew random [--arch ARCH.json] OUT [--dtype f32|bf16] [--seed N]\n"
+        "usage: surew random [--arch ARCH.json] OUT [--dtype f32|bf16|q8] [--seed N]\n"
         "  Writes a .surew file with random weights for the architecture (default: the official full size,\n"
         "  1,157,943,540 parameters, 4.6 GB in f32). Streamed: memory use stays small.\n"
         "  --arch   architecture JSON (all keys optional, official defaults otherwise)\n"
-        "  --dtype  f32 (default) or bf16 (matrix/conv weights only)\n"
+        "  --dtype  f32 (default), bf16 (matrix/conv weights only) or q8 (as surew convert --dtype q8)\n"
         "  --seed   random seed (default 1)\n");
     return 0;
   }
@@ -35,7 +35,7 @@ int run(int argc, char** argv) {
   }
   sure::DType dt;
   if (!sure::dtype_from_name(dtype, &dt) || dt == sure::DType::f16) {
-    std::fprintf(stderr, "surew random: --dtype must be f32 or bf16, not '%s'\n", dtype.c_str());
+    std::fprintf(stderr, "surew random: --dtype must be f32, bf16 or q8, not '%s'\n", dtype.c_str());
     return 2;
   }
   char* end = nullptr;

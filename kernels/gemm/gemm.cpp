@@ -397,15 +397,6 @@ void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const floa
   }
 }
 
-float quantize_q8_block(const float* x, int n, int8_t* q) {
-  float amax = 0.f;
-  for (int i = 0; i < n; ++i) amax = std::max(amax, std::fabs(x[i]));
-  const float s = amax / 127.f, inv = amax > 0.f ? 127.f / amax : 0.f;
-  for (int i = 0; i < n; ++i) q[i] = int8_t(std::clamp(std::nearbyint(x[i] * inv), -127.f, 127.f));
-  for (int i = n; i < kQ8Block; ++i) q[i] = 0;
-  return s;
-}
-
 void f32_to_bf16_n(const float* x, uint16_t* y, int64_t n) {
   for (int64_t i = 0; i < n; ++i) y[i] = f32_to_bf16(x[i]);
 }

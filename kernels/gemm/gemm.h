@@ -36,6 +36,8 @@
 #include <cstring>
 #include <memory>
 
+#include "kernels/gemm/q8_block.h"
+
 namespace sure::kernels {
 
 enum class Act : uint8_t { none, gelu, relu, silu };
@@ -49,8 +51,6 @@ struct Epilogue {
 };
 
 enum class WType : uint8_t { f32, bf16, q8 };
-
-inline constexpr int kQ8Block = 32;  // q8: values per scale along K
 
 class PackedMatrix {
  public:
@@ -114,9 +114,6 @@ static inline float bf16_to_f32(uint16_t v) {
 }
 void f32_to_bf16_n(const float* x, uint16_t* y, int64_t n);  // y[i] = f32_to_bf16(x[i]), vectorised
 
-// The one q8 quantiser (weights and activations): n <= 32 values of x (the rest of the block is zero) to
-// q[0..32) = round-to-nearest-even(x / s) with s = max|x| / 127 (s = 0 and q = 0 for an all-zero block);
-// returns s. Every q is in [-127, 127].
-float quantize_q8_block(const float* x, int n, int8_t* q);
+// The one q8 quantiser, quantize_q8_block: kernels/gemm/q8_block.h.
 
 }  // namespace sure::kernels

@@ -1,6 +1,10 @@
 #include "runtime/format/dtype.h"
 
+#include "kernels/gemm/q8_block.h"
+
 namespace sure {
+
+static_assert(kernels::kQ8Block == 32, "the .surew q8 dtype's block is the GEMM's");
 
 bool dtype_from_name(std::string_view name, DType* out) {
   if (name == "f32")
@@ -9,9 +13,38 @@ bool dtype_from_name(std::string_view name, DType* out) {
     *out = DType::bf16;
   else if (name == "f16")
     *out = DType::f16;
+  else if (name == "q8")
+    *out = DType::q8;
   else
     return false;
   return true;
+}
+
+Q8Layout q8_layout(const std::vector<int64_t>& shape) {
+  Q8Layout l;
+  l.rows = shape.empty() ? 1 : shape[0];
+  l.cols = 1;
+  for (size_t d = 1; d < shape.size(); ++d) l.cols *= shape[d];
+  l.blocks = (l.cols + kernels::kQ8Block - 1) / kernels::kQ8Block;
+  return l;
+}
+
+int64_t tensor_nbytes(DType t, const std::vector<int64_t>& shape) {
+  if (t == DType::q8) return q8_layout(shape).bytes();
+  int64_t n = 1;
+  for (int64_t d : shape) n *= d;
+  return n * dtype_size(t);
+}
+
+void q8_to_f32(const void* blob, const Q8Layout& l, float* dst) {
+  const auto* q = static_cast<const int8_t*>(blob);
+  const auto* sb = static_cast<const unsigned char*>(blob) + l.plane_bytes();
+  for (int64_t r = 0; r < l.rows; ++r)
+    for (int64_t c = 0; c < l.cols; ++c) {
+      float s;
+      std::memcpy(&s, sb + 4 * (r * l.blocks + c / kernels::kQ8Block), 4);
+      dst[r * l.cols + c] = float(q[r * l.row_stride() + c]) * s;
+    }
 }
 
 float f16_to_f32(uint16_t h) {

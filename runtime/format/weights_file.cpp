@@ -138,9 +138,12 @@ Status WeightsFile::parse_table(uint64_t table_off, uint64_t table_len, uint32_t
     uint64_t off, nbytes;
     if (!c.get(&off) || !c.get(&nbytes) || (version_ >= 2 && !c.get(&t.crc)))
       return Status::Error(strformat("tensor %s: table entry is truncated", tn));
-    if (nbytes != static_cast<uint64_t>(n) * dtype_size(t.dtype))
-      return Status::Error(strformat("tensor %s: %llu data bytes for %lld %s elements", tn,
-                                     (unsigned long long)nbytes, (long long)n, dtype_name(t.dtype)));
+    if (t.dtype == DType::q8 && ndim < 2)
+      return Status::Error(strformat("tensor %s: q8 needs rank >= 2, not %u", tn, ndim));
+    if (nbytes != static_cast<uint64_t>(tensor_nbytes(t.dtype, t.shape)))
+      return Status::Error(strformat("tensor %s: %llu data bytes for %lld %s elements (%lld expected)", tn,
+                                     (unsigned long long)nbytes, (long long)n, dtype_name(t.dtype),
+                                     (long long)tensor_nbytes(t.dtype, t.shape)));
     if (off % surew::kAlign != 0)
       return Status::Error(
           strformat("tensor %s: data offset %llu is not 64-byte aligned", tn, (unsigned long long)off));
@@ -178,7 +181,10 @@ Status WeightsFile::verify_data() const {
 
 std::vector<float> to_f32(const TensorView& t) {
   std::vector<float> v(static_cast<size_t>(t.numel()));
-  convert_to_f32(t.dtype, t.data, t.numel(), v.data());
+  if (t.dtype == DType::q8)
+    q8_to_f32(t.data, q8_layout(t.shape), v.data());
+  else
+    convert_to_f32(t.dtype, t.data, t.numel(), v.data());
   return v;
 }
 

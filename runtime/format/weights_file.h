@@ -27,7 +27,7 @@ struct TensorView {
   const void* data = nullptr;  // 64-byte aligned, inside the mapping
   uint32_t crc = 0;            // CRC-32 of the blob (version 2 files)
   int64_t numel() const { return sure::numel(shape); }
-  int64_t nbytes() const { return numel() * dtype_size(dtype); }
+  int64_t nbytes() const { return tensor_nbytes(dtype, shape); }
 };
 
 class WeightsFile {
@@ -64,7 +64,7 @@ class WeightsFile {
   std::unordered_map<std::string_view, size_t> index_;  // views into tensors_[i].name
 };
 
-// fp32 copy of any dtype (for small tensors and packing sources).
+// fp32 copy of any dtype (for small tensors and packing sources; q8 dequantised).
 std::vector<float> to_f32(const TensorView&);
 
 }  // namespace sure

@@ -40,6 +40,11 @@ Status TensorLoader::linear(const std::string& prefix, WType type, LinearW* l) {
   const int in = static_cast<int>(numel(w->shape) / out);
   if (type == WType::bf16 && w->dtype == DType::bf16) {
     l->w = kernels::PackedMatrix::pack_bf16(static_cast<const uint16_t*>(w->data), in, out, in);
+  } else if (type == WType::q8 && w->dtype == DType::q8) {  // the file's blocks as they are
+    const Q8Layout q = q8_layout(w->shape);
+    const auto* plane = static_cast<const int8_t*>(w->data);
+    l->w = kernels::PackedMatrix::pack_q8(plane, q.row_stride(),
+                                          reinterpret_cast<const float*>(plane + q.plane_bytes()), out, in);
   } else {
     const std::vector<float> f = to_f32(*w);
     l->w = kernels::PackedMatrix::pack(f.data(), in, out, in, type);

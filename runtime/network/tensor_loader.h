@@ -1,6 +1,7 @@
 // The network's one way of reading weights: tensors by official name from a TensorSource, each checked
 // against the architecture's TensorTable (a tensor of the table, stored with the table's shape), then copied
-// to fp32 or packed for the kernels. Every error names the tensor.
+// to fp32 or packed for the kernels (a q8 tensor packed for the q8 GEMM as stored, otherwise dequantised).
+// Every error names the tensor.
 #pragma once
 
 #include <cstdint>

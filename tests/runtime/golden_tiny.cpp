@@ -7,7 +7,7 @@
 namespace sure::test {
 
 Status convert_golden(const std::string& in, const JsonValue& model, const std::string& out,
-                      const std::string& merge, int sigma_heads) {
+                      const std::string& merge, int sigma_heads, DType dtype) {
   auto num = [&](const JsonValue* obj, const char* key) -> int64_t {
     const JsonValue* v = obj ? obj->find(key) : nullptr;
     return v && v->is_int() ? v->as_int() : -1;
@@ -35,6 +35,7 @@ Status convert_golden(const std::string& in, const JsonValue& model, const std::
   wt::ConvertOptions o;
   o.arch_json_path = arch_path;
   o.merge_path = merge;
+  o.dtype = dtype;
   return wt::convert_checkpoint(in, out, o);
 }
 

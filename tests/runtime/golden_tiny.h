@@ -92,9 +92,9 @@ struct TinyCase {
 // Converts `in` (.pt / .safetensors) to the .surew `out`, with the architecture facts the shapes cannot tell
 // (selected layers, head counts, iterations) taken from the case's config.json "model" (golden_tiny.cpp).
 // With merge (a sigma-head checkpoint) its tensors go in under "sigma_head." with sigma_heads attention
-// heads.
+// heads. dtype: as surew convert --dtype.
 Status convert_golden(const std::string& in, const JsonValue& model_config, const std::string& out,
-                      const std::string& merge = "", int sigma_heads = 0);
+                      const std::string& merge = "", int sigma_heads = 0, DType dtype = DType::f32);
 
 inline const TinyCase& tiny_case() {
   static const TinyCase c = [] {

@@ -149,6 +149,31 @@ TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16 and q8 (int8 DINO and aggregat
   CHECK(q.depth > by[int(Precision::fp32)].depth);  // q8 is really quantised (not silently fp32)
 }
 
+// The q8 dtype of the file (surew convert --dtype q8): the loader packs its blocks as stored, so a q8 file
+// runs bit for bit as the fp32 file does under --precision q8 (one quantiser, kernels/gemm/q8_block.h).
+TEST_CASE("lingbot-tiny-a: a q8 .surew runs bit for bit as the fp32 file under --precision q8") {
+  if (!have_shared(kTinyCase)) return;
+  const TinyCase& c = tiny_case();
+  REQUIRE_MESSAGE(c.error.empty(), c.error);
+  const std::string q8_path = (tmp_dir("runtime-net") / "lingbot-tiny-a-q8.surew").string();
+  Status st = convert_golden((c.dir / "weights.pt").string(), c.model_config, q8_path, "", 0, DType::q8);
+  REQUIRE_MESSAGE(st.ok(), st.message());
+  std::unique_ptr<Model> q8_file;
+  st = Model::open(q8_path, Precision::q8, &q8_file);
+  REQUIRE_MESSAGE(st.ok(), st.message());
+  const Model* fp32_file = tiny_model(Precision::q8);
+  REQUIRE(fp32_file);
+  MESSAGE("file bytes: q8 " << q8_file->file_bytes() << ", fp32 " << fp32_file->file_bytes());
+  CHECK(q8_file->file_bytes() < fp32_file->file_bytes());  // the camera head (fp32) is most of this model
+  CHECK(q8_file->packed_bytes() == fp32_file->packed_bytes());
+  std::vector<FrameOutput> a, b;
+  st = run_tiny_stream(*q8_file, 2, false, &a);
+  REQUIRE_MESSAGE(st.ok(), st.message());
+  st = run_tiny_stream(*fp32_file, 1, false, &b);
+  REQUIRE_MESSAGE(st.ok(), st.message());
+  CHECK_MESSAGE(same_bits(a, b), "the q8 file and the fp32 file under --precision q8 differ");
+}
+
 TEST_CASE("lingbot-tiny-a + sigma head: frame t gets head(t-1, t), frame 0 the median of frame 1's map") {
   if (!have_shared(std::string(kTinyCase) + "/sigma_head")) return;
   const SigmaCase& sc = sigma_case();

@@ -177,9 +177,10 @@ TEST_CASE("fuzz: safetensors (header-biased)") {
   CHECK(t.refused > 0);
 }
 
-TEST_CASE("fuzz: .surew loader (header and table biased)") {
+// A bf16 file, and a q8 file (int8 planes and scales: dtype code 3).
+static void fuzz_surew(DType dtype, uint64_t seed) {
   const std::string path = (test::tmp_dir("weights_fuzz") / "small.surew").string();
-  REQUIRE(wt::write_random(test::small_arch(), path, DType::bf16, 3).ok());
+  REQUIRE(wt::write_random(test::small_arch(), path, dtype, 3).ok());
   const std::string good = test::read_bytes(path);
   uint64_t table_end;
   std::memcpy(&table_end, good.data() + 40, 8);
@@ -187,7 +188,7 @@ TEST_CASE("fuzz: .surew loader (header and table biased)") {
   std::memcpy(&table_bytes, good.data() + 48, 8);
   table_end += table_bytes;
   const std::string mpath = (test::tmp_dir("weights_fuzz") / "mutated.surew").string();
-  Rng r{15};
+  Rng r{seed};
   Tally t;
   const int n = std::max(50, sure::test::fuzz_iterations() / 3);
   for (int i = 0; i < n; ++i) {
@@ -202,6 +203,11 @@ TEST_CASE("fuzz: .surew loader (header and table biased)") {
     ++t.ok;
     for (const auto& x : w.tensors()) (void)to_f32(x);  // touches every byte of every blob
   }
-  MESSAGE(".surew: " << t.ok << " opened, " << t.refused << " refused");
+  MESSAGE(".surew " << std::string(dtype_name(dtype)) << ": " << t.ok << " opened, " << t.refused << " refused");
   CHECK(t.refused > 0);
+}
+
+TEST_CASE("fuzz: .surew loader (header and table biased), bf16 and q8 files") {
+  fuzz_surew(DType::bf16, 15);
+  fuzz_surew(DType::q8, 16);
 }

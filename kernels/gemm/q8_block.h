@@ -1,0 +1,27 @@
+// The q8 block: kQ8Block = 32 values along K with one fp32 scale, and its one quantiser. Header-only and
+// dependency-free, so that the GEMM's packing (weights at load, activations per token), the .surew q8 dtype
+// (runtime/format/dtype.h) and the tools that write it (weights_tools/) all quantise with this one
+// definition; `static` so that the copies inlined into kernel files built with different ISA flags never
+// merge.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+namespace sure::kernels {
+
+inline constexpr int kQ8Block = 32;  // q8: values per scale along K
+
+// n <= 32 values of x (the rest of the block is zero) to q[0..32) = round-to-nearest-even(x / s) with
+// s = max|x| / 127 (s = 0 and q = 0 for an all-zero block); returns s. Every q is in [-127, 127].
+static inline float quantize_q8_block(const float* x, int n, int8_t* q) {
+  float amax = 0.f;
+  for (int i = 0; i < n; ++i) amax = std::max(amax, std::fabs(x[i]));
+  const float s = amax / 127.f, inv = amax > 0.f ? 127.f / amax : 0.f;
+  for (int i = 0; i < n; ++i) q[i] = int8_t(std::clamp(std::nearbyint(x[i] * inv), -127.f, 127.f));
+  for (int i = n; i < kQ8Block; ++i) q[i] = 0;
+  return s;
+}
+
+}  // namespace sure::kernels
