@@ -30,8 +30,9 @@ void check_args(const AttentionArgs& a) {
   for (int s = 0; s < a.nseg; ++s) {
     const KvSegment& g = a.segments[s];
     require(g.tokens >= 0, "segment token count must be >= 0");
-    require(g.tokens == 0 || (g.k && g.v && g.ld_token >= width),
-            "a non-empty segment needs k, v and ld_token >= heads*head_dim");
+    const int64_t row = a.kv_type == KvType::q8 ? kv_row_bytes(KvType::q8, a.heads, a.head_dim) : width;
+    require(g.tokens == 0 || (g.k && g.v && g.ld_token >= row),
+            "a non-empty segment needs k, v and ld_token >= heads*head_dim (q8: heads*(head_dim+4) bytes)");
     nk += g.tokens;
   }
   if (a.mask && a.mask->dense) require(a.mask->ld >= nk, "dense mask ld must be >= the total key count");

@@ -3,8 +3,12 @@
 //
 // Layout: token-major, heads contiguous inside a token: element (token t, head h, dim d) of Q, K, V and out
 // sits at base[t*ld + h*head_dim + d]. Keys/values are the concatenation, in order, of `nseg` segments (e.g.
-// the frame's own tokens plus cached tokens), each with its own base pointers and token stride; K/V are fp32
-// or bf16 (raw uint16 bit patterns), one type per call. Q and out are fp32; out must not overlap Q, K or V.
+// the frame's own tokens plus cached tokens), each with its own base pointers and token stride; K/V are fp32,
+// bf16 (raw uint16 bit patterns) or q8, one type per call. Q and out are fp32; out must not overlap Q, K or
+// V. q8 K/V: a token row holds the int8 values [heads·head_dim] (the head-major order above), then one fp32
+// scale per head [heads] at byte heads·head_dim (value = q · scale, kernels::quantize_q8 per token and head);
+// ld_token counts bytes, at least heads·(head_dim + 4). Every variant dequantises a block of keys into its
+// fp32 key/value tile (registers and L1) as it reads them; the cache stays 8-bit.
 //
 // Mask (optional, null = every query sees every key): a dense boolean matrix dense[q*ld + j] != 0 -> query q
 // sees key j (j indexes the concatenated keys), and/or block-causal: q sees j iff j/k_block <= q/q_block +
@@ -21,13 +25,26 @@
 
 namespace sure::kernels {
 
-enum class KvType { f32, bf16 };
+enum class KvType { f32, bf16, q8 };
+
+// One token's K (or V) row of `heads` × head_dim values in `type`: bytes (q8: values and scales).
+inline int64_t kv_row_bytes(KvType type, int heads, int head_dim) {
+  const int64_t w = int64_t(heads) * head_dim;
+  return type == KvType::f32 ? 4 * w : type == KvType::bf16 ? 2 * w : w + 4 * int64_t(heads);
+}
+// The q8 row's scale of head h (unaligned allowed).
+inline float kv_q8_scale(const void* row, int heads, int head_dim, int h) {
+  float s;
+  __builtin_memcpy(&s, static_cast<const unsigned char*>(row) + int64_t(heads) * head_dim + 4 * h, 4);
+  return s;
+}
 
 struct KvSegment {
-  const void* k = nullptr;  // float* or uint16_t* (bf16), per AttentionArgs::kv_type
+  const void* k =
+      nullptr;  // float*, uint16_t* (bf16) or int8 rows with scales (q8), per AttentionArgs::kv_type
   const void* v = nullptr;
   int64_t tokens = 0;
-  int64_t ld_token = 0;  // elements between consecutive tokens (same for k and v)
+  int64_t ld_token = 0;  // elements (q8: bytes) between consecutive tokens (same for k and v)
 };
 
 struct AttentionMask {

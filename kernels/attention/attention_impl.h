@@ -8,7 +8,8 @@
 // m, running sum l, rescale alpha) is plain lane-wise vector code. Keys are processed in blocks of BK (96 at
 // D = 64, 48 at 128):
 //
-//   gather  Kb[BK][D], Vb[BK][D]  fp32, from the segments (bf16 widened here), rows past the end zero-filled;
+//   gather  Kb[BK][D], Vb[BK][D]  fp32, from the segments (bf16 widened, q8 dequantised here: int8 times the
+//           token's per-head scale), rows past the end zero-filled;
 //           the next block's rows are prefetched (one head's rows are short pieces of long token strides, and
 //           packing them also avoids the L1 set conflicts of 4 KB-strided rows). One gather serves all
 //           groups.
@@ -215,13 +216,14 @@ inline void pv_tile(const float* st, int nkeys, const float* vb, int c0, const f
 // of long token strides, which the hardware prefetchers do not follow well.
 template <int D>
 inline void prefetch_kv(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb) {
-  const int64_t elem = a.kv_type == KvType::f32 ? 4 : 2;
+  const int64_t elem = a.kv_type == KvType::f32 ? 4 : a.kv_type == KvType::bf16 ? 2 : 1;
   int s = 0;
   for (int i = 0; i < nb; ++i) {
     const int64_t j = j0 + i;
     while (key_start[s + 1] <= j) ++s;
     const KvSegment& seg = a.segments[s];
-    const int64_t off = ((j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D) * elem;
+    const int64_t off =
+        ((j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D) * elem;  // q8: values
     for (int64_t b = 0; b < D * elem; b += 64) {
       __builtin_prefetch(static_cast<const char*>(seg.k) + off + b, 0, 2);  // prefetcht1 / prfm pldl2keep
       __builtin_prefetch(static_cast<const char*>(seg.v) + off + b, 0, 2);
@@ -264,12 +266,20 @@ inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, i
     if (a.kv_type == KvType::f32) {
       std::memcpy(kb + i * D, static_cast<const float*>(seg.k) + off, D * sizeof(float));
       std::memcpy(vb + i * D, static_cast<const float*>(seg.v) + off, D * sizeof(float));
-    } else {
+    } else if (a.kv_type == KvType::bf16) {
       const uint16_t* k16 = static_cast<const uint16_t*>(seg.k) + off;
       const uint16_t* v16 = static_cast<const uint16_t*>(seg.v) + off;
       for (int d = 0; d < D; ++d) {
         kb[i * D + d] = bf16_to_f32(k16[d]);
         vb[i * D + d] = bf16_to_f32(v16[d]);
+      }
+    } else {  // q8: the head's int8 values times its scale (the row's scales follow its values)
+      const int8_t* krow = static_cast<const int8_t*>(seg.k) + (j - key_start[s]) * seg.ld_token;
+      const int8_t* vrow = static_cast<const int8_t*>(seg.v) + (j - key_start[s]) * seg.ld_token;
+      const float ks = kv_q8_scale(krow, a.heads, D, h), vs = kv_q8_scale(vrow, a.heads, D, h);
+      for (int d = 0; d < D; ++d) {
+        kb[i * D + d] = float(krow[h * D + d]) * ks;
+        vb[i * D + d] = float(vrow[h * D + d]) * vs;
       }
     }
   }

@@ -15,9 +15,13 @@ struct KeyRef {
   int64_t t;
 };
 
-double load(const void* base, KvType type, int64_t index) {
-  if (type == KvType::f32) return static_cast<const float*>(base)[index];
-  return bf16_to_f32(static_cast<const uint16_t*>(base)[index]);
+// Element i of head h of token t of K or V (base = the segment's k or v).
+double load(const AttentionArgs& a, const void* base, const KvSegment& seg, int64_t t, int h, int64_t i) {
+  const int64_t index = t * seg.ld_token + int64_t(h) * a.head_dim + i;
+  if (a.kv_type == KvType::f32) return static_cast<const float*>(base)[index];
+  if (a.kv_type == KvType::bf16) return bf16_to_f32(static_cast<const uint16_t*>(base)[index]);
+  const int8_t* row = static_cast<const int8_t*>(base) + t * seg.ld_token;
+  return double(float(row[int64_t(h) * a.head_dim + i]) * kv_q8_scale(row, a.heads, a.head_dim, h));
 }
 
 }  // namespace
@@ -38,10 +42,9 @@ void attention_reference(const AttentionArgs& a) {
           score[j] = -std::numeric_limits<double>::infinity();
           continue;
         }
-        const int64_t base = keys[j].t * keys[j].seg->ld_token + h * d;
+        const KvSegment& g = *keys[j].seg;
         double s = 0;
-        for (int64_t i = 0; i < d; ++i)
-          s += static_cast<double>(qv[i]) * load(keys[j].seg->k, a.kv_type, base + i);
+        for (int64_t i = 0; i < d; ++i) s += static_cast<double>(qv[i]) * load(a, g.k, g, keys[j].t, h, i);
         score[j] = s * a.scale;
         mx = std::max(mx, score[j]);
       }
@@ -56,8 +59,8 @@ void attention_reference(const AttentionArgs& a) {
         if (score[j] == -std::numeric_limits<double>::infinity()) continue;
         const double p = std::exp(score[j] - mx);
         sum += p;
-        const int64_t base = keys[j].t * keys[j].seg->ld_token + h * d;
-        for (int64_t i = 0; i < d; ++i) acc[i] += p * load(keys[j].seg->v, a.kv_type, base + i);
+        const KvSegment& g = *keys[j].seg;
+        for (int64_t i = 0; i < d; ++i) acc[i] += p * load(a, g.v, g, keys[j].t, h, i);
       }
       for (int64_t i = 0; i < d; ++i) o[i] = static_cast<float>(acc[i] / sum);
     }

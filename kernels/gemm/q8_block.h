@@ -13,13 +13,19 @@ namespace sure::kernels {
 
 inline constexpr int kQ8Block = 32;  // q8: values per scale along K
 
-// n <= 32 values of x (the rest of the block is zero) to q[0..32) = round-to-nearest-even(x / s) with
-// s = max|x| / 127 (s = 0 and q = 0 for an all-zero block); returns s. Every q is in [-127, 127].
-static inline float quantize_q8_block(const float* x, int n, int8_t* q) {
+// n values of x to q[0..n) = round-to-nearest-even(x / s) with s = max|x| / 127 (s = 0 and q = 0 when all
+// are zero); returns s. Every q is in [-127, 127]. (The KV cache's q8 rows: one scale per token and head.)
+static inline float quantize_q8(const float* x, int n, int8_t* q) {
   float amax = 0.f;
   for (int i = 0; i < n; ++i) amax = std::max(amax, std::fabs(x[i]));
   const float s = amax / 127.f, inv = amax > 0.f ? 127.f / amax : 0.f;
   for (int i = 0; i < n; ++i) q[i] = int8_t(std::clamp(std::nearbyint(x[i] * inv), -127.f, 127.f));
+  return s;
+}
+
+// One block: n <= 32 values of x quantised as above, the rest of q[0..32) zero; returns s.
+static inline float quantize_q8_block(const float* x, int n, int8_t* q) {
+  const float s = quantize_q8(x, n, q);
   for (int i = n; i < kQ8Block; ++i) q[i] = 0;
   return s;
 }

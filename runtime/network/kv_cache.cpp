@@ -9,13 +9,13 @@ namespace sure {
 
 Status KvCache::init(const KvCacheLimits& l) {
   if (l.tokens_per_frame <= l.special || l.scale_frames < 1 || l.window < 1 || l.max_frames < 1 ||
-      l.layers < 1)
+      l.layers < 1 || l.heads < 1 || l.dim % l.heads != 0)
     return Status::Error(strformat("kv cache: bad limits (P %d, n %d, k %d, max frames %d)",
                                    l.tokens_per_frame, l.scale_frames, l.window, l.max_frames));
   limits_ = l;
   memory_capacity_ = std::max(0, l.max_frames - l.scale_frames - l.window) + 1;
-  const int64_t frame_bytes = static_cast<int64_t>(l.tokens_per_frame) * l.dim * elem();
-  const int64_t mem_bytes = static_cast<int64_t>(memory_capacity_) * l.special * l.dim * elem();
+  const int64_t frame_bytes = static_cast<int64_t>(l.tokens_per_frame) * row_bytes();
+  const int64_t mem_bytes = static_cast<int64_t>(memory_capacity_) * l.special * row_bytes();
   k_.clear();
   v_.clear();
   mem_k_.clear();
@@ -45,14 +45,14 @@ void KvCache::reset() {
 }
 
 int64_t KvCache::bytes() const {
-  const int64_t frame = static_cast<int64_t>(limits_.tokens_per_frame) * limits_.dim * elem();
-  const int64_t mem = static_cast<int64_t>(memory_capacity_) * limits_.special * limits_.dim * elem();
+  const int64_t frame = static_cast<int64_t>(limits_.tokens_per_frame) * row_bytes();
+  const int64_t mem = static_cast<int64_t>(memory_capacity_) * limits_.special * row_bytes();
   return 2 * static_cast<int64_t>(stored_layers()) * (slots() * frame + mem);
 }
 
 int64_t KvCache::bytes_in_use() const {
-  const int64_t frame = static_cast<int64_t>(limits_.tokens_per_frame) * limits_.dim * elem();
-  const int64_t mem = static_cast<int64_t>(memory_frames_) * limits_.special * limits_.dim * elem();
+  const int64_t frame = static_cast<int64_t>(limits_.tokens_per_frame) * row_bytes();
+  const int64_t mem = static_cast<int64_t>(memory_frames_) * limits_.special * row_bytes();
   return 2 * static_cast<int64_t>(stored_layers()) *
          ((scale_frames_ + static_cast<int64_t>(window_.size())) * frame + mem);
 }
@@ -90,40 +90,53 @@ Status KvCache::begin_step(int frames, bool keep, Step* st) {
 }
 
 const uint8_t* KvCache::slot_ptr(const kernels::HugeBuffer<uint8_t>& base, int slot) const {
-  return base.get() + static_cast<int64_t>(slot) * limits_.tokens_per_frame * limits_.dim * elem();
+  return base.get() + static_cast<int64_t>(slot) * limits_.tokens_per_frame * row_bytes();
 }
 
 namespace {
-void put(const float* src, int64_t ld, int rows, int dim, kernels::KvType type, uint8_t* dst) {
-  if (type == kernels::KvType::f32) {
-    for (int r = 0; r < rows; ++r)
-      std::memcpy(dst + static_cast<int64_t>(r) * dim * 4, src + r * ld, 4 * dim);
-    return;
+// rows tokens of K or V (fp32, row stride ld) into dst (rows of row_bytes), as `type`; q8: each head's values
+// quantised with its own scale (kernels::quantize_q8), the row's scales after its values.
+void put(const float* src, int64_t ld, int rows, int dim, int heads, kernels::KvType type, uint8_t* dst) {
+  const int64_t row = kernels::kv_row_bytes(type, heads, dim / heads);
+  for (int r = 0; r < rows; ++r) {
+    const float* x = src + r * ld;
+    uint8_t* d = dst + r * row;
+    if (type == kernels::KvType::f32) {
+      std::memcpy(d, x, 4 * dim);
+    } else if (type == kernels::KvType::bf16) {
+      kernels::f32_to_bf16_n(x, reinterpret_cast<uint16_t*>(d), dim);
+    } else {
+      const int hd = dim / heads;
+      for (int h = 0; h < heads; ++h) {
+        const float s = kernels::quantize_q8(x + h * hd, hd, reinterpret_cast<int8_t*>(d) + h * hd);
+        std::memcpy(d + dim + 4 * h, &s, 4);
+      }
+    }
   }
-  auto* d = reinterpret_cast<uint16_t*>(dst);
-  for (int r = 0; r < rows; ++r) kernels::f32_to_bf16_n(src + r * ld, d + static_cast<int64_t>(r) * dim, dim);
 }
 }  // namespace
 
 void KvCache::store(int layer, const Step& st, int i, const float* k, const float* v, int64_t ld) {
   layer = store_index(layer);
   const int slot = st.slots[i];
-  put(k, ld, limits_.tokens_per_frame, limits_.dim, limits_.type,
+  put(k, ld, limits_.tokens_per_frame, limits_.dim, limits_.heads, limits_.type,
       const_cast<uint8_t*>(slot_ptr(k_[layer], slot)));
-  put(v, ld, limits_.tokens_per_frame, limits_.dim, limits_.type,
+  put(v, ld, limits_.tokens_per_frame, limits_.dim, limits_.heads, limits_.type,
       const_cast<uint8_t*>(slot_ptr(v_[layer], slot)));
 }
 
 void KvCache::evict(int layer, const Step& st) {
   if (st.evict_slot < 0) return;
   layer = store_index(layer);
-  const int64_t n = static_cast<int64_t>(limits_.special) * limits_.dim * elem();
+  const int64_t n = static_cast<int64_t>(limits_.special) * row_bytes();
   std::memcpy(mem_k_[layer].get() + st.memory_index * n, slot_ptr(k_[layer], st.evict_slot), n);
   std::memcpy(mem_v_[layer].get() + st.memory_index * n, slot_ptr(v_[layer], st.evict_slot), n);
 }
 
 int KvCache::segments(int layer, const Step& st, kernels::KvSegment* out) const {
-  const int P = limits_.tokens_per_frame, C = limits_.dim;
+  // Token stride in elements (q8: bytes, the values and the scales of a row).
+  const int P = limits_.tokens_per_frame;
+  const int64_t C = limits_.type == kernels::KvType::q8 ? row_bytes() : limits_.dim;
   layer = store_index(layer);
   int n = 0;
   auto frame_seg = [&](int slot, int64_t frames) {

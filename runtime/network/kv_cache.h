@@ -4,8 +4,8 @@
 //   trajectory    the `special` (= 6) tokens of every frame evicted from the window, kept to the end
 // A kept frame (phase-1 frame or keyframe) is stored, then the window is trimmed to k (the evicted frame
 // keeps its specials), then the step attends. A frame not kept (non-keyframe) is stored in a free window
-// slot, attends to the cache plus itself, and is forgotten. K/V are stored post-norm and post-RoPE, fp32 or
-// bf16.
+// slot, attends to the cache plus itself, and is forgotten. K/V are stored post-norm and post-RoPE, fp32,
+// bf16 or q8 (int8 with one fp32 scale per token and head, kernels/attention/attention.h).
 //
 // Everything is allocated once by init() from (n, k, max_frames): per layer (n + k + 1) frame slots of P
 // tokens and (max_frames − n − k + 1) × 6 trajectory tokens, for K and V. Pages are only touched when
@@ -28,6 +28,7 @@ struct KvCacheLimits {
   int tokens_per_frame = 0;  // P
   int special = 6;           // tokens kept per evicted frame
   int dim = 1024;            // heads × head_dim, one token's K (or V)
+  int heads = 16;            // q8: one scale per token and head
   int scale_frames = 8;      // n
   int window = 64;           // k ≥ 1
   int max_frames = 1024;     // cached frames over the whole stream
@@ -69,7 +70,9 @@ class KvCache {
 
  private:
   const uint8_t* slot_ptr(const kernels::HugeBuffer<uint8_t>& base, int slot) const;
-  int64_t elem() const { return limits_.type == kernels::KvType::bf16 ? 2 : 4; }
+  int64_t row_bytes() const {
+    return kernels::kv_row_bytes(limits_.type, limits_.heads, limits_.dim / limits_.heads);
+  }
   int slots() const { return limits_.scale_frames + limits_.window + 1; }
   int store_index(int layer) const { return limits_.share_layers ? 0 : layer; }
   int stored_layers() const { return limits_.share_layers ? 1 : limits_.layers; }

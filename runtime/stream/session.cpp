@@ -34,6 +34,13 @@ StreamingSession::StreamingSession(const Model& model, int height, int width, co
   dpt_ws_.reserve(m_.depth_head(), ph_, pw_);
 }
 
+kernels::KvType kv_type_for(const SessionOptions& o) {
+  if (o.kv_type) return *o.kv_type;
+  return o.precision == Precision::fp32   ? kernels::KvType::f32
+         : o.precision == Precision::bf16 ? kernels::KvType::bf16
+                                          : kernels::KvType::q8;
+}
+
 Status StreamingSession::create(const Model& model, int height, int width, const SessionOptions& o,
                                 std::unique_ptr<StreamingSession>* out) {
   const int p = model.arch().patch_size;
@@ -60,7 +67,8 @@ Status StreamingSession::create(const Model& model, int height, int width, const
   l.scale_frames = o.scale_frames;
   l.window = o.window;
   l.max_frames = o.max_frames;
-  l.type = o.precision == Precision::fp32 ? kernels::KvType::f32 : kernels::KvType::bf16;
+  l.heads = model.arch().num_heads;
+  l.type = kv_type_for(o);
   l.share_layers = o.single_step;
   SURE_RETURN_IF_ERROR(s->cache_.init(l));
   *out = std::move(s);

@@ -14,6 +14,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "runtime/image/image.h"
@@ -32,12 +33,18 @@ struct SessionOptions {
   int window = 64;            // k: the KV window, cached frames kept whole besides the scale frames
   int keyframe_interval = 1;  // N
   int threads = 1;
-  Precision precision = Precision::fp32;  // KV-cache storage (bf16 for bf16 and q8); must equal the model's
+  Precision precision = Precision::fp32;  // must equal the model's; sets the KV cache's type (kv_type_for)
+  // The KV cache's storage if not the precision's (the accuracy report's q8 weights alone / q8 KV alone).
+  std::optional<kernels::KvType> kv_type;
   int max_frames = 1024;            // kept frames over the whole stream (the official 3D-RoPE table size)
   bool keep_intermediates = false;  // fill the FrameOutput fields marked "intermediates" (tests, debugging)
   bool single_step =
       false;  // the session runs phase 1 only (run_window): one layer's KV storage for all layers
 };
+
+// The KV cache's storage: fp32 → f32, bf16 → bf16, q8 → q8 (int8, a scale per token and head), unless
+// o.kv_type says otherwise.
+kernels::KvType kv_type_for(const SessionOptions& o);
 
 // Whether a phase-2 frame enters the caches: by the interval rule of SessionOptions (frame i ≥ n is kept iff
 // (i − n) mod N == 0), or the caller's choice (an adaptive rule outside the session). Phase-1 frames are

@@ -61,11 +61,12 @@ const char* mask_name(MaskKind m) {
 struct Problem {
   int64_t nq = 0, nk = 0;
   int heads = 0, d = 0;
-  int64_t q_ld = 0, kv_ld = 0, out_ld = 0;
+  int64_t q_ld = 0, kv_ld = 0, out_ld = 0, kv_ld_q8 = 0;
   sk::KvType type = sk::KvType::f32;
   std::vector<float> q;
   std::vector<std::vector<float>> kf, vf;     // per segment, fp32 (bf16-representable when type == bf16)
   std::vector<std::vector<uint16_t>> kh, vh;  // per segment, bf16 bits
+  std::vector<std::vector<uint8_t>> kq, vq;   // per segment, q8 rows (values, then a scale per head)
   std::vector<sk::KvSegment> segs;
   std::vector<uint8_t> dense;
   sk::AttentionMask mask;
@@ -100,6 +101,7 @@ Problem make_problem(int64_t nq, const std::vector<int64_t>& seg_tokens, int hea
   p.q_ld = heads * d + 5;
   p.kv_ld = heads * d + 3;
   p.out_ld = heads * d + 7;
+  p.kv_ld_q8 = heads * (d + 4) + 3;  // bytes
   p.q.resize(nq * p.q_ld);
   for (auto& v : p.q) v = 2.0f * u(rng);  // spread the scores so the softmax is not flat
   for (int64_t t : seg_tokens) {
@@ -115,6 +117,25 @@ Problem make_problem(int64_t nq, const std::vector<int64_t>& seg_tokens, int hea
         v[i] = from_bf16(v16[i]);
       }
     }
+    // q8 rows of kv_ld_q8 bytes: per head, max|x| / 127 and round(x / s); kf/vf then hold q·s.
+    const int64_t lq = p.kv_ld_q8;
+    std::vector<uint8_t> kq(t * lq, 0xEE), vq(t * lq, 0xEE);
+    for (int64_t r = 0; r < t && type == sk::KvType::q8; ++r)
+      for (int h = 0; h < heads; ++h)
+        for (auto [x, qrow] : {std::pair{k.data(), kq.data()}, std::pair{v.data(), vq.data()}}) {
+          float* xs = x + r * p.kv_ld + h * d;
+          int8_t* q8 = reinterpret_cast<int8_t*>(qrow + r * lq) + h * d;
+          float amax = 0;
+          for (int c = 0; c < d; ++c) amax = std::max(amax, std::fabs(xs[c]));
+          const float sc = amax / 127.f;
+          for (int c = 0; c < d; ++c) {
+            q8[c] = static_cast<int8_t>(std::lrint(amax > 0 ? xs[c] * (127.f / amax) : 0.f));
+            xs[c] = float(q8[c]) * sc;
+          }
+          std::memcpy(qrow + r * lq + heads * d + 4 * h, &sc, 4);
+        }
+    p.kq.push_back(std::move(kq));
+    p.vq.push_back(std::move(vq));
     p.kf.push_back(std::move(k));
     p.vf.push_back(std::move(v));
     p.kh.push_back(std::move(k16));
@@ -124,9 +145,13 @@ Problem make_problem(int64_t nq, const std::vector<int64_t>& seg_tokens, int hea
   for (size_t s = 0; s < seg_tokens.size(); ++s) {
     sk::KvSegment seg;
     seg.tokens = seg_tokens[s];
-    seg.ld_token = p.kv_ld;
-    seg.k = type == sk::KvType::f32 ? static_cast<const void*>(p.kf[s].data()) : p.kh[s].data();
-    seg.v = type == sk::KvType::f32 ? static_cast<const void*>(p.vf[s].data()) : p.vh[s].data();
+    seg.ld_token = type == sk::KvType::q8 ? p.kv_ld_q8 : p.kv_ld;
+    seg.k = type == sk::KvType::f32    ? static_cast<const void*>(p.kf[s].data())
+            : type == sk::KvType::bf16 ? static_cast<const void*>(p.kh[s].data())
+                                       : p.kq[s].data();
+    seg.v = type == sk::KvType::f32    ? static_cast<const void*>(p.vf[s].data())
+            : type == sk::KvType::bf16 ? static_cast<const void*>(p.vh[s].data())
+                                       : p.vq[s].data();
     p.segs.push_back(seg);
   }
   p.use_mask = mk != MaskKind::none;
@@ -211,9 +236,9 @@ std::vector<const sk::AttentionVariant*> fp32_score_variants() {
 TEST_CASE("attention_reference matches a naive double softmax(QK^T)V") {
   std::mt19937 rng(31);
   for (MaskKind mk : {MaskKind::none, MaskKind::dense, MaskKind::block_causal, MaskKind::both}) {
-    for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
+    for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16, sk::KvType::q8}) {
       CAPTURE(mask_name(mk));
-      CAPTURE(type == sk::KvType::bf16);
+      CAPTURE(int(type));
       const Problem p = make_problem(23, {7, 0, 29}, 2, 16, type, mk, rng);
       std::vector<float> out(p.nq * p.out_ld, 0.0f);
       sk::attention_reference(p.args(out.data()));
@@ -228,7 +253,7 @@ TEST_CASE("attention: every variant against attention_reference") {
   for (int d : {64, 128, 32, 96, 256, 40}) {  // 40: reference fallback
     for (MaskKind mk : {MaskKind::none, MaskKind::dense, MaskKind::block_causal, MaskKind::both}) {
       SUBCASE((std::string("d=") + std::to_string(d) + " mask=" + mask_name(mk)).c_str()) {
-        for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
+        for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16, sk::KvType::q8}) {
           for (const auto& segs : seg_sets) {
             for (int64_t nq : {1, 17, 70, 300}) {
               if (nq == 300 && segs.size() != 3) continue;  // crosses the 256-query task boundary
@@ -238,7 +263,7 @@ TEST_CASE("attention: every variant against attention_reference") {
               sk::attention_reference(p.args(ref.data()));
               for (const sk::AttentionVariant* v : fp32_score_variants()) {
                 CAPTURE(v->info.name);
-                CAPTURE(type == sk::KvType::bf16);
+                CAPTURE(int(type));
                 CAPTURE(nq);
                 CAPTURE(p.nk);
                 CAPTURE(segs.size());
@@ -258,7 +283,7 @@ TEST_CASE("attention: every variant against attention_reference") {
 
 TEST_CASE("attention: results do not depend on the thread count") {
   std::mt19937 rng(33);
-  for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16}) {
+  for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16, sk::KvType::q8}) {
     const Problem p = make_problem(300, {100, 0, 333}, 4, 64, type, MaskKind::block_causal, rng);
     for (const sk::AttentionVariant* v : fp32_score_variants()) {
       CAPTURE(v->info.name);

@@ -206,7 +206,7 @@ inline const SigmaCase& sigma_case() {
 
 // Streams every frame of the case with its (n, k, N); outputs sorted by frame index.
 inline Status run_tiny_stream(const Model& m, int threads, bool intermediates, std::vector<FrameOutput>* out,
-                              int64_t* memory = nullptr) {
+                              int64_t* memory = nullptr, std::optional<kernels::KvType> kv_type = {}) {
   const TinyCase& c = tiny_case();
   SessionOptions o;
   o.scale_frames = c.n;
@@ -214,6 +214,7 @@ inline Status run_tiny_stream(const Model& m, int threads, bool intermediates, s
   o.keyframe_interval = c.N;
   o.threads = threads;
   o.precision = m.precision();
+  o.kv_type = kv_type;
   o.keep_intermediates = intermediates;
   std::unique_ptr<StreamingSession> s;
   SURE_RETURN_IF_ERROR(StreamingSession::create(m, c.frames[0].height, c.frames[0].width, o, &s));

@@ -118,35 +118,58 @@ TEST_CASE("lingbot-tiny-a: bf16 mode (aggregator weights and KV cache in bf16, c
   CHECK(e.depth > 1e-6);
 }
 
-// The accuracy ladder: max|Δ|/max|ref| against the official fp32 outputs for fp32, bf16 and q8 (int8 linear
-// layers in DINO and the aggregator, the rest as bf16), printed for the record. q8: pose_enc and depth_conf
-// within the issue's 1e-2 target; depth and c2w pinned to their measured figures (2026-12-17, x86
-// AVX2: 1.07e-2 and 2.34e-2) with about 40 % headroom: q8_0 rounding is about 1/254 of each block's largest
-// value, twice (weights and activations), on top of bf16's own noise; a broken scale or a lost block gives
-// O(1), which this catches. The issue's 1e-2 target on depth is missed by 7 % (not yet traced to a layer).
-TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16 and q8 (int8 DINO and aggregator linear layers)") {
+// The accuracy ladder: max|Δ|/max|ref| against the official fp32 outputs for fp32, bf16, q8 weights alone
+// (int8 DINO and aggregator linear layers, the rest as bf16, bf16 KV cache), the q8 KV cache alone (fp32
+// weights, int8 K/V with a scale per token and head) and both (--precision q8), printed for the record. The
+// bounds are regression guards: the figures measured on x86 AVX2 (2026-12-17) plus about 40 % (q8_0
+// rounding is about 1/254 of each block's largest value, on top of bf16's own noise; a broken scale or a lost
+// block gives O(1), which this catches), not the issue's 1e-2 target (met on pose_enc and depth_conf, missed
+// on depth and c2w: README "Precision").
+TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16, q8 weights, q8 KV and q8 (regression guard)") {
   if (!have_shared(kTinyCase)) return;
   const TinyCase& c = tiny_case();
   REQUIRE_MESSAGE(c.error.empty(), c.error);
-  Errors by[3];
-  for (Precision p : {Precision::fp32, Precision::bf16, Precision::q8}) {
-    const Model* m = tiny_model(p);
-    REQUIRE(m);
+  struct Mode {
+    const char* name;
+    Precision p;
+    std::optional<kernels::KvType> kv;
+    Errors e{};
+  };
+  Mode modes[] = {{"fp32", Precision::fp32, {}},
+                  {"bf16", Precision::bf16, {}},
+                  {"q8 weights (bf16 KV)", Precision::q8, kernels::KvType::bf16},
+                  {"q8 KV (fp32 weights)", Precision::fp32, kernels::KvType::q8},
+                  {"q8 (weights and KV)", Precision::q8, {}}};
+  for (Mode& m : modes) {
+    const Model* model = tiny_model(m.p);
+    REQUIRE(model);
     std::vector<FrameOutput> out;
-    const Status st = run_tiny_stream(*m, 2, false, &out);
+    const Status st = run_tiny_stream(*model, 2, false, &out, nullptr, m.kv);
     REQUIRE_MESSAGE(st.ok(), st.message());
-    const Errors e = by[int(p)] = stream_errors(out);
+    const Errors e = m.e = stream_errors(out);
     std::printf(
         "accuracy %s vs official fp32 (max|d|/max|ref|): pose_enc %.3g, c2w %.3g, depth %.3g, "
         "depth_conf %.3g\n",
-        precision_name(p), e.pose, e.c2w, e.depth, e.conf);
+        m.name, e.pose, e.c2w, e.depth, e.conf);
   }
-  const Errors& q = by[int(Precision::q8)];
-  CHECK(q.pose <= 1e-2);  // the issue's target, met
-  CHECK(q.c2w <= 3.3e-2);
-  CHECK(q.depth <= 1.5e-2);
-  CHECK(q.conf <= 1e-2);
-  CHECK(q.depth > by[int(Precision::fp32)].depth);  // q8 is really quantised (not silently fp32)
+  // Measured (pose_enc / c2w / depth / depth_conf): q8 weights 9.54e-3 / 2.34e-2 / 1.07e-2 / 6.82e-3, q8 KV
+  // 3.10e-4 / 8.56e-4 / 2.67e-4 / 1.30e-4, both 9.74e-3 / 2.29e-2 / 1.01e-2 / 6.34e-3.
+  const Errors &w = modes[2].e, &kv = modes[3].e, &q = modes[4].e;
+  CHECK(w.pose <= 1e-2);  // the issue's target, met
+  CHECK(w.c2w <= 3.3e-2);
+  CHECK(w.depth <= 1.5e-2);
+  CHECK(w.conf <= 1e-2);
+  CHECK(kv.pose <= 4.4e-4);
+  CHECK(kv.c2w <= 1.2e-3);
+  CHECK(kv.depth <= 3.8e-4);
+  CHECK(kv.conf <= 1.9e-4);
+  CHECK(q.pose <= 1.4e-2);
+  CHECK(q.c2w <= 3.2e-2);
+  CHECK(q.depth <= 1.45e-2);
+  CHECK(q.conf <= 9e-3);
+  // Really quantised (not silently fp32 or bf16).
+  CHECK(w.depth > modes[0].e.depth);
+  CHECK(kv.depth > modes[0].e.depth);
 }
 
 // The q8 dtype of the file (surew convert --dtype q8): the loader packs its blocks as stored, so a q8 file
