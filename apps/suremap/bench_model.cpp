@@ -105,6 +105,11 @@ int ParseBenchArgs(cli::Args& args, BenchArgs* a) {
     std::fprintf(stderr, "suremap bench model: --precision must be fp32, bf16 or q8\n");
     return 2;
   }
+  if (const std::string kv = args.get("kv-dtype");
+      !kv.empty() && !parse_kv_type(kv, &opt.kv_type.emplace())) {
+    std::fprintf(stderr, "suremap bench model: --kv-dtype must be f32, bf16 or q8\n");
+    return 2;
+  }
   a->json = args.flag("json");
   a->profile = args.flag("profile");
   if (std::string err = args.leftover(); !err.empty() || a->model_path.empty()) {
@@ -156,13 +161,15 @@ void PrintSummary(const BenchArgs& a, double peak, const StreamingSession& sessi
   const double frac = med.seconds > 0 ? med.gflop / med.seconds / peak : 0;
   if (a.json) {
     std::printf(
-        "{\"precision\":\"%s\",\"width\":%d,\"height\":%d,\"scale_frames\":%d,\"window\":%d,\"threads\":%d,"
+        "{\"precision\":\"%s\",\"kv_dtype\":\"%s\",\"width\":%d,\"height\":%d,\"scale_frames\":%d,\"window\":"
+        "%d,\"threads\":%d,"
         "\"frames\":%d,\"steady_frames\":%zu,\"seconds_per_frame\":%.4f,\"gflop_per_frame\":%.2f,"
         "\"peak_gflops\":%.2f,\"fraction_of_peak\":%.4f,\"kv_cache_bytes\":%lld,"
         "\"kv_cache_bytes_in_use\":%lld,\"session_bytes\":%lld,\"peak_rss_mib\":%.1f}\n",
-        precision_name(opt.precision), a.width, a.height, opt.scale_frames, opt.window, opt.threads, a.frames,
-        steady.size(), med.seconds, med.gflop, peak, frac, (long long)session.kv_cache_bytes(),
-        (long long)session.kv_cache_bytes_in_use(), (long long)session.memory_bytes(), peak_rss_mib());
+        precision_name(opt.precision), kv_type_name(kv_type_for(opt)), a.width, a.height, opt.scale_frames,
+        opt.window, opt.threads, a.frames, steady.size(), med.seconds, med.gflop, peak, frac,
+        (long long)session.kv_cache_bytes(), (long long)session.kv_cache_bytes_in_use(),
+        (long long)session.memory_bytes(), peak_rss_mib());
     return;
   }
   std::printf(
@@ -180,7 +187,8 @@ int run(int argc, char** argv) {
     std::printf(
         "usage: suremap bench model --model M.surew [--frames F] [--width 518] [--height 294]\n"
         "                           [--scale-frames 8] [--kv-window 8] [--kv-keyframe-interval 1]\n"
-        "                           [--precision fp32|bf16|q8] [--threads 2] [--profile] [--json]\n"
+        "                           [--precision fp32|bf16|q8] [--kv-dtype f32|bf16|q8] [--threads 2]\n"
+        "                           [--profile] [--json]\n"
         "  Streams F synthetic frames (default n + (k + 1)·N + 2: two frames after every cache slot has\n"
         "  been written once) and prints per frame: seconds, GFLOP counted by the kernels (every GEMM,\n"
         "  convolution and attention), GFLOP/s and the fraction of the fp32 FMA peak measured in this run "

@@ -39,9 +39,9 @@ constexpr const char* kHelp =
     "  --kv-keyframe-interval N  every N-th streamed frame is cached (default 1; old spelling\n"
     "                          --keyframe-interval still accepted)\n"
     "  --full-window i,j,...   also run a full-attention window over these 0-based frame positions\n"
-    "  --precision fp32|bf16|q8  aggregator weights and KV cache (default fp32; q8: int8 linear layers, "
-    "bf16\n"
-    "                          KV cache; camera head always fp32)\n"
+    "  --precision fp32|bf16|q8  aggregator weights and KV cache (default fp32; q8: int8 linear layers\n"
+    "                          and KV cache; camera head always fp32)\n"
+    "  --kv-dtype f32|bf16|q8  the KV cache's storage instead of the precision's (accuracy studies)\n"
     "  --threads T             worker threads (default: all)\n"
     "  --max-pixels N          refuse images above N pixels, from their header (default 50000000)\n";
 
@@ -149,6 +149,7 @@ int run_infer(int argc, char** argv) {
                     k_s = app::GetRenamed(args, "kv-window", "window", "64"),
                     kf_s = app::GetRenamed(args, "kv-keyframe-interval", "keyframe-interval", "1"),
                     win_s = args.get("full-window"), prec_s = args.get("precision", "fp32"),
+                    kv_s = args.get("kv-dtype"),
                     thr_s = args.get("threads", std::to_string(kernels::max_threads()));
   if (!app::ReadMaxPixels(args)) return usage_error("--max-pixels must be a positive integer");
   if (const std::string left = args.leftover(); !left.empty()) return usage_error(left);
@@ -164,6 +165,8 @@ int run_infer(int argc, char** argv) {
     return usage_error("--kv-keyframe-interval must be an integer >= 1");
   if (!app::ParseInt(thr_s, 1, 1 << 24, &so.threads)) return usage_error("--threads must be an integer >= 1");
   if (!parse_precision(prec_s, &so.precision)) return usage_error("--precision must be fp32, bf16 or q8");
+  if (!kv_s.empty() && !parse_kv_type(kv_s, &so.kv_type.emplace()))
+    return usage_error("--kv-dtype must be f32, bf16 or q8");
   std::vector<int> window;
   if (!win_s.empty() && !app::ParseIntList(win_s, 0, 1 << 24, &window))
     return usage_error("--full-window takes 0-based frame positions i,j,...");

@@ -44,6 +44,7 @@ constexpr const char* kHelp =
     "                          aligned by Sim(3) over them (LingBot-Map's windowed mode; report.json\n"
     "                          source.restarts)\n"
     "  --precision fp32|bf16|q8  aggregator precision (default fp32)\n"
+    "  --kv-dtype f32|bf16|q8  the KV cache's storage instead of the precision's (accuracy studies)\n"
     "  --threads T             worker threads (default: all)\n"
     "  --uncertainty auto|head|consistency|none   sigma source (auto: the head if the model has one, else\n"
     "                          consistency = depth-reprojection residuals between consecutive frames)\n"
@@ -120,6 +121,8 @@ int ParseRunArgs(cli::Args& args, RunArgs* a) {
     return UsageError("run", "--threads must be >= 1");
   if (!parse_precision(prec_s, &so.precision))
     return UsageError("run", "--precision must be fp32, bf16 or q8");
+  if (const std::string kv = args.get("kv-dtype"); !kv.empty() && !parse_kv_type(kv, &so.kv_type.emplace()))
+    return UsageError("run", "--kv-dtype must be f32, bf16 or q8");
   if (!ParseInt(args.get("kf-interval", "5"), 1, 100000, &cfg.keyframes.regular_interval))
     return UsageError("run", "--kf-interval must be an integer >= 1");
   if (!ParseInt(args.get("kf-window-size", "20"), 2, 1000, &cfg.keyframes.window_size))

@@ -1,5 +1,7 @@
 #include "runtime/format/dtype.h"
 
+#include <algorithm>
+
 #include "kernels/gemm/q8_block.h"
 
 namespace sure {
@@ -43,7 +45,7 @@ void q8_to_f32(const void* blob, const Q8Layout& l, float* dst) {
     for (int64_t c = 0; c < l.cols; ++c) {
       float s;
       std::memcpy(&s, sb + 4 * (r * l.blocks + c / kernels::kQ8Block), 4);
-      dst[r * l.cols + c] = float(q[r * l.row_stride() + c]) * s;
+      dst[r * l.cols + c] = float(std::max<int8_t>(q[r * l.row_stride() + c], -127)) * s;  // as pack_q8
     }
 }
 

@@ -34,6 +34,16 @@ StreamingSession::StreamingSession(const Model& model, int height, int width, co
   dpt_ws_.reserve(m_.depth_head(), ph_, pw_);
 }
 
+bool parse_kv_type(std::string_view text, kernels::KvType* out) {
+  for (kernels::KvType t : {kernels::KvType::f32, kernels::KvType::bf16, kernels::KvType::q8})
+    if (text == kv_type_name(t)) return *out = t, true;
+  return false;
+}
+
+const char* kv_type_name(kernels::KvType t) {
+  return t == kernels::KvType::f32 ? "f32" : t == kernels::KvType::bf16 ? "bf16" : "q8";
+}
+
 kernels::KvType kv_type_for(const SessionOptions& o) {
   if (o.kv_type) return *o.kv_type;
   return o.precision == Precision::fp32   ? kernels::KvType::f32

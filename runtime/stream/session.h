@@ -45,6 +45,9 @@ struct SessionOptions {
 // The KV cache's storage: fp32 → f32, bf16 → bf16, q8 → q8 (int8, a scale per token and head), unless
 // o.kv_type says otherwise.
 kernels::KvType kv_type_for(const SessionOptions& o);
+// "f32" | "bf16" | "q8" (the --kv-dtype flag); kv_type_name is its inverse.
+bool parse_kv_type(std::string_view text, kernels::KvType* out);
+const char* kv_type_name(kernels::KvType t);
 
 // Whether a phase-2 frame enters the caches: by the interval rule of SessionOptions (frame i ≥ n is kept iff
 // (i − n) mod N == 0), or the caller's choice (an adaptive rule outside the session). Phase-1 frames are

@@ -206,6 +206,14 @@ TEST_CASE("run: bad input gives one line and exit code 2") {
   const AppRun h = run_suremap("run --help", s);
   CHECK(h.exit_code == 0);
   CHECK(h.out.find("--uncertainty") != std::string::npos);
+  CHECK(h.out.find("--kv-dtype") != std::string::npos);
+  for (const char* cmd : {"run --images /nonexistent --out /nonexistent", "infer --frames /x --dump /x.st"}) {
+    CAPTURE(cmd);
+    const AppRun k = run_suremap(std::string(cmd) + " --model /nonexistent.surew --kv-dtype q4", s);
+    CHECK(k.exit_code == 2);
+    CHECK(count_lines(k.err) == 1);
+    CHECK(k.err.find("--kv-dtype must be f32, bf16 or q8") != std::string::npos);
+  }
 }
 
 TEST_CASE("bench model: a malformed number is one line and exit code 2, not an abort") {
