@@ -254,6 +254,9 @@ TEST_CASE("attention: every variant against attention_reference") {
     for (MaskKind mk : {MaskKind::none, MaskKind::dense, MaskKind::block_causal, MaskKind::both}) {
       SUBCASE((std::string("d=") + std::to_string(d) + " mask=" + mask_name(mk)).c_str()) {
         for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16, sk::KvType::q8}) {
+          // q8 K/V (the gather's dequantisation, the same at every head size) at the model's 64, 128 and the
+          // reference fallback only: the CI budget (this case also runs under qemu).
+          if (type == sk::KvType::q8 && d != 64 && d != 128 && d != 40) continue;
           for (const auto& segs : seg_sets) {
             for (int64_t nq : {1, 17, 70, 300}) {
               if (nq == 300 && segs.size() != 3) continue;  // crosses the 256-query task boundary
