@@ -23,7 +23,8 @@ namespace sure {
 
 // fp32; bf16: DINO's and the aggregator's weights, the depth head's convolutions and the KV cache in bf16;
 // q8: as bf16, but DINO's and the aggregator's linear layers (not the patch embedding) in q8 (int8 GEMM,
-// kernels/gemm/gemm.h). The camera head is fp32 in every mode.
+// kernels/gemm/gemm.h) and the KV cache in q8 (SessionOptions::kv_type). The camera head is fp32 in every
+// mode.
 enum class Precision : uint8_t { fp32, bf16, q8 };
 bool parse_precision(std::string_view text, Precision* out);  // "fp32" | "bf16" | "q8"
 const char* precision_name(Precision p);
