@@ -34,6 +34,23 @@ StreamingSession::StreamingSession(const Model& model, int height, int width, co
   dpt_ws_.reserve(m_.depth_head(), ph_, pw_);
 }
 
+bool parse_kv_type(std::string_view text, kernels::KvType* out) {
+  for (kernels::KvType t : {kernels::KvType::f32, kernels::KvType::bf16, kernels::KvType::q8})
+    if (text == kv_type_name(t)) return *out = t, true;
+  return false;
+}
+
+const char* kv_type_name(kernels::KvType t) {
+  return t == kernels::KvType::f32 ? "f32" : t == kernels::KvType::bf16 ? "bf16" : "q8";
+}
+
+kernels::KvType kv_type_for(const SessionOptions& o) {
+  if (o.kv_type) return *o.kv_type;
+  return o.precision == Precision::fp32   ? kernels::KvType::f32
+         : o.precision == Precision::bf16 ? kernels::KvType::bf16
+                                          : kernels::KvType::q8;
+}
+
 Status StreamingSession::create(const Model& model, int height, int width, const SessionOptions& o,
                                 std::unique_ptr<StreamingSession>* out) {
   const int p = model.arch().patch_size;
@@ -60,7 +77,8 @@ Status StreamingSession::create(const Model& model, int height, int width, const
   l.scale_frames = o.scale_frames;
   l.window = o.window;
   l.max_frames = o.max_frames;
-  l.type = o.precision == Precision::fp32 ? kernels::KvType::f32 : kernels::KvType::bf16;
+  l.heads = model.arch().num_heads;
+  l.type = kv_type_for(o);
   l.share_layers = o.single_step;
   SURE_RETURN_IF_ERROR(s->cache_.init(l));
   *out = std::move(s);
