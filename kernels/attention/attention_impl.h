@@ -203,6 +203,15 @@ inline void pv_tile(const float* st, int nkeys, const float* vb, int c0, const f
     for (int c = 0; c < CP; ++c) S::store(o + r * D + c0 + c * W, acc[r][c]);
 }
 
+// The segment holding key j and the offset of key j's row in it, in elements (s walks the segments forward:
+// call with increasing j).
+inline const KvSegment& kv_segment(const AttentionArgs& a, const int64_t* key_start, int64_t j, int& s,
+                                   int64_t* row) {
+  while (key_start[s + 1] <= j) ++s;
+  *row = (j - key_start[s]) * a.segments[s].ld_token;
+  return a.segments[s];
+}
+
 // Prefetches (towards L2) the K/V rows of keys [j0, j0 + nb) of head h: the rows of one head are short pieces
 // of long token strides, which the hardware prefetchers do not follow well.
 template <int D>
@@ -211,10 +220,9 @@ inline void prefetch_kv(const AttentionArgs& a, const int64_t* key_start, int h,
   int s = 0;
   for (int i = 0; i < nb; ++i) {
     const int64_t j = j0 + i;
-    while (key_start[s + 1] <= j) ++s;
-    const KvSegment& seg = a.segments[s];
-    const int64_t off =
-        ((j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D) * elem;  // q8: values
+    int64_t row;
+    const KvSegment& seg = kv_segment(a, key_start, j, s, &row);
+    const int64_t off = (row + static_cast<int64_t>(h) * D) * elem;  // q8: values
     for (int64_t b = 0; b < D * elem; b += 64) {
       __builtin_prefetch(static_cast<const char*>(seg.k) + off + b, 0, 2);  // prefetcht1 / prfm pldl2keep
       __builtin_prefetch(static_cast<const char*>(seg.v) + off + b, 0, 2);
@@ -232,9 +240,9 @@ inline void gather_kv_bf16dot(const AttentionArgs& a, const int64_t* key_start, 
   int s = 0;
   for (int i = 0; i < nb; ++i) {
     const int64_t j = j0 + i;
-    while (key_start[s + 1] <= j) ++s;
-    const KvSegment& seg = a.segments[s];
-    const int64_t off = (j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D;
+    int64_t row;
+    const KvSegment& seg = kv_segment(a, key_start, j, s, &row);
+    const int64_t off = row + static_cast<int64_t>(h) * D;
     std::memcpy(kb16 + i * D, static_cast<const uint16_t*>(seg.k) + off, D * sizeof(uint16_t));
     const uint16_t* v16 = static_cast<const uint16_t*>(seg.v) + off;
     uint16_t* dst = vp16 + (i / 2) * 2 * D + (i & 1);
@@ -285,12 +293,11 @@ template <int D>
 inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
                       float* kb, float* vb) {
   int s = 0;
-  while (key_start[s + 1] <= j0) ++s;
   for (int i = 0; i < nb; ++i) {
     const int64_t j = j0 + i;
-    while (key_start[s + 1] <= j) ++s;
-    const KvSegment& seg = a.segments[s];
-    const int64_t off = (j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D;
+    int64_t row;
+    const KvSegment& seg = kv_segment(a, key_start, j, s, &row);
+    const int64_t off = row + static_cast<int64_t>(h) * D;
     if (a.kv_type == KvType::f32) {
       std::memcpy(kb + i * D, static_cast<const float*>(seg.k) + off, D * sizeof(float));
       std::memcpy(vb + i * D, static_cast<const float*>(seg.v) + off, D * sizeof(float));
@@ -302,8 +309,8 @@ inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, i
         vb[i * D + d] = bf16_to_f32(v16[d]);
       }
     } else {  // q8: the head's int8 values times its scale (the row's scales follow its values)
-      const int8_t* krow = static_cast<const int8_t*>(seg.k) + (j - key_start[s]) * seg.ld_token;
-      const int8_t* vrow = static_cast<const int8_t*>(seg.v) + (j - key_start[s]) * seg.ld_token;
+      const int8_t* krow = static_cast<const int8_t*>(seg.k) + row;
+      const int8_t* vrow = static_cast<const int8_t*>(seg.v) + row;
       const float ks = kv_q8_scale(krow, a.heads, D, h), vs = kv_q8_scale(vrow, a.heads, D, h);
       for (int d = 0; d < D; ++d) {
         kb[i * D + d] = float(krow[h * D + d]) * ks;

@@ -27,6 +27,7 @@ namespace sure::kernels::detail {
 namespace {
 
 using vmath::F32x4;
+using vmath::kv_segment;
 
 inline bfloat16x8_t load_bf16x8(const void* p) {
   return vreinterpretq_bf16_u16(vld1q_u16(static_cast<const uint16_t*>(p)));
@@ -133,9 +134,9 @@ void gather_kv_mmla(const AttentionArgs& a, const int64_t* key_start, int h, int
   int s = 0;
   for (int i = 0; i < nb; ++i) {
     const int64_t j = j0 + i;
-    while (key_start[s + 1] <= j) ++s;
-    const KvSegment& seg = a.segments[s];
-    const int64_t off = (j - key_start[s]) * seg.ld_token + static_cast<int64_t>(h) * D;
+    int64_t row;
+    const KvSegment& seg = kv_segment(a, key_start, j, s, &row);
+    const int64_t off = row + static_cast<int64_t>(h) * D;
     const uint16_t* k16 = static_cast<const uint16_t*>(seg.k) + off;
     const uint16_t* v16 = static_cast<const uint16_t*>(seg.v) + off;
     uint16_t* kd = kp + (i / 2) * 2 * D + (i % 2) * 4;
