@@ -13,16 +13,10 @@
 namespace sure::wt {
 
 DType stored_dtype(const TensorSpec& spec, DType requested) {
-  if (spec.role == TensorRole::param) return DType::f32;
-  if (requested != DType::q8) return requested;
-  // q8: each weight as Model::load runs it under --precision q8 (runtime/network/model.cpp), so that the q8
-  // file loads bit for bit as the fp32 file does under --precision q8: DINO's and the aggregator's Linear
-  // layers q8; the camera head and the sigma head (fp32 in every mode) f32; the patch embedding and the DPT
-  // heads' convolutions bf16.
-  const std::string_view n = spec.name;
-  if (spec.role == TensorRole::linear && n.substr(0, 11) == "aggregator.") return DType::q8;
-  if (n.substr(0, 12) == "camera_head." || n.substr(0, 11) == "sigma_head.") return DType::f32;
-  return DType::bf16;
+  // q8: each weight as Model::load packs it under --precision q8 (the table's one rule), so that the q8 file
+  // loads bit for bit as the fp32 file does under --precision q8.
+  if (requested == DType::q8) return weight_dtype(spec, Precision::q8);
+  return spec.role == TensorRole::param ? DType::f32 : requested;
 }
 
 namespace {

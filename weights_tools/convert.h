@@ -31,8 +31,8 @@ Status convert_checkpoint(const std::string& in, const std::string& out, const C
                           ConvertReport* report = nullptr);
 
 // The dtype a tensor gets in a file of the requested dtype (see ConvertOptions::dtype): f32 and bf16: linear
-// and convolution weights take it, every other tensor stays f32. q8: DINO's and the aggregator's Linear
-// weights q8, the camera and sigma heads f32, the other convolution weights bf16, the rest f32.
+// and convolution weights take it, every other tensor stays f32. q8: the type --precision q8 packs it in,
+// weight_dtype(spec, Precision::q8) (runtime/format/tensor_table.h).
 DType stored_dtype(const TensorSpec& spec, DType requested);
 
 }  // namespace sure::wt

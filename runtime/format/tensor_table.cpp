@@ -156,6 +156,48 @@ Status TensorTable::check(const std::vector<TensorSpec>& have) const {
   return Status::Ok();
 }
 
+namespace {
+
+// The rows of weight_dtype: a weight (TensorRole linear or conv) whose name starts with `prefix` (and, when
+// given, ends with `suffix`) is packed as `bf16` in bf16 mode and as `q8` in q8 mode; the first row that
+// matches decides.
+struct PrecisionRule {
+  const char* prefix;
+  const char* suffix;
+  DType bf16, q8;
+};
+constexpr PrecisionRule kPrecisionRules[] = {
+    // DINO's patch embedding (a convolution run as a GEMM): bf16.
+    {"aggregator.patch_embed.patch_embed.", "", DType::bf16, DType::bf16},
+    // DINO's and the aggregator's (frame and global blocks) Linear layers.
+    {"aggregator.", "", DType::bf16, DType::q8},
+    // The camera head: fp32 (its AdaLN loop amplifies rounding, spec §3.1).
+    {"camera_head.", "", DType::f32, DType::f32},
+    // The DPT heads' convolutions (the official bf16 deployment runs them under bf16 autocast). The network
+    // packs a head's convolutions as one type (DptHead::load): keep each head's rows uniform.
+    {"depth_head.", "", DType::bf16, DType::bf16},
+    {"point_head.", "", DType::bf16, DType::bf16},
+    // The sigma head: fp32 in every mode (FlowSigmaHead::load).
+    {"sigma_head.", "", DType::f32, DType::f32},
+};
+
+bool starts_with(std::string_view s, std::string_view p) {
+  return s.substr(0, p.size()) == p;
+}
+bool ends_with(std::string_view s, std::string_view p) {
+  return s.size() >= p.size() && s.substr(s.size() - p.size()) == p;
+}
+
+}  // namespace
+
+DType weight_dtype(const TensorSpec& t, Precision p) {
+  if (t.role == TensorRole::param || p == Precision::fp32) return DType::f32;
+  for (const PrecisionRule& r : kPrecisionRules)
+    if (starts_with(t.name, r.prefix) && ends_with(t.name, r.suffix))
+      return p == Precision::bf16 ? r.bf16 : r.q8;
+  return DType::f32;
+}
+
 std::vector<TensorSpec> expected_tensors(const Arch& arch) {
   return TensorTable(arch).specs();
 }

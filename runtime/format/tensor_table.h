@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "runtime/format/arch.h"
+#include "runtime/format/dtype.h"
 #include "runtime/format/status.h"
 
 namespace sure {
@@ -45,6 +46,16 @@ class TensorTable {
   std::vector<TensorSpec> specs_;
   std::unordered_map<std::string, size_t> index_;
 };
+
+// The compute modes (Model::open, --precision): fp32; bf16 and q8 narrow the weights weight_dtype() names,
+// and the KV cache (bf16 / q8: SessionOptions::kv_type).
+enum class Precision : uint8_t { fp32, bf16, q8 };
+
+// The one precision rule, tensor by tensor: the type a weight is packed in under precision p (Model::load),
+// which is also the type a q8 file stores it in (surew convert / random --dtype q8: wt::stored_dtype), so
+// that a q8 file runs bit for bit as the fp32 file under --precision q8. f32, bf16 or q8; every param f32,
+// and every tensor f32 under fp32. The rule's rows, first match by name: tensor_table.cpp kPrecisionRules.
+DType weight_dtype(const TensorSpec& t, Precision p);
 
 // Shorthands: TensorTable(arch).specs() and TensorTable(arch).check(have).
 std::vector<TensorSpec> expected_tensors(const Arch&);

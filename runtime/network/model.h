@@ -1,6 +1,6 @@
 // The LingBot-Map network's weights, loaded once from a .surew file: every linear layer packed for the GEMM
-// (fp32, or bf16 / q8 for the aggregator — DINO, frame and global blocks — in bf16 / q8 mode; the camera head
-// is always fp32), norms, gammas and tokens as fp32 copies, and the DPT / sigma heads. A Model is immutable
+// (fp32, or in bf16 / q8 mode the type the precision rule weight_dtype gives each tensor), norms, gammas and
+// tokens as fp32 copies, and the DPT / sigma heads. A Model is immutable
 // after open() and may be shared by any number of sessions on any threads (streaming and window runs at
 // once).
 #pragma once
@@ -21,11 +21,9 @@
 
 namespace sure {
 
-// fp32; bf16: DINO's and the aggregator's weights, the depth head's convolutions and the KV cache in bf16;
-// q8: as bf16, but DINO's and the aggregator's linear layers (not the patch embedding) in q8 (int8 GEMM,
-// kernels/gemm/gemm.h) and the KV cache in q8 (SessionOptions::kv_type). The camera head is fp32 in every
-// mode.
-enum class Precision : uint8_t { fp32, bf16, q8 };
+// Precision (runtime/format/tensor_table.h): fp32; bf16: DINO's and the aggregator's weights, the depth
+// head's convolutions and the KV cache in bf16; q8: the KV cache in q8 (SessionOptions::kv_type) and the
+// weights as weight_dtype() says (DINO's and the aggregator's linear layers in q8, int8 GEMM).
 bool parse_precision(std::string_view text, Precision* out);  // "fp32" | "bf16" | "q8"
 const char* precision_name(Precision p);
 
@@ -58,7 +56,7 @@ struct CameraHeadW {
 
 class Model {
  public:
-  // Opens and validates the weights file and packs every weight; `precision` picks the aggregator's weights.
+  // Opens and validates the weights file and packs every weight as weight_dtype(tensor, precision) says.
   static Status open(const std::string& path, Precision precision, std::unique_ptr<Model>* out);
 
   // The blueprint the forward passes read: the file's architecture (checked at open to be one the network
