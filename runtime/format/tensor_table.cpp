@@ -169,6 +169,13 @@ struct PrecisionRule {
 constexpr PrecisionRule kPrecisionRules[] = {
     // DINO's patch embedding (a convolution run as a GEMM): bf16.
     {"aggregator.patch_embed.patch_embed.", "", DType::bf16, DType::bf16},
+    // q8 mode keeps the first block of DINO, of the frame and of the global blocks in bf16: measured on the
+    // tiny golden (README "Precision"), the q8 error is spread over every block and layer (half of it the
+    // activations' int8 rounding, mostly at fc2), and the first blocks cost the most depth (their error runs
+    // through every later layer); 3 of 72 blocks at full size, +33 MB.
+    {"aggregator.patch_embed.blocks.0.", "", DType::bf16, DType::bf16},
+    {"aggregator.frame_blocks.0.", "", DType::bf16, DType::bf16},
+    {"aggregator.global_blocks.0.", "", DType::bf16, DType::bf16},
     // DINO's and the aggregator's (frame and global blocks) Linear layers.
     {"aggregator.", "", DType::bf16, DType::q8},
     // The camera head: fp32 (its AdaLN loop amplifies rounding, spec §3.1).

@@ -60,7 +60,9 @@ void check_q8_tensor(const TensorView& t, const std::vector<float>& x) {
 
 }  // namespace
 
-TEST_CASE("q8 dtype: surew random --dtype q8 is the f32 file with DINO's and the aggregator's linears q8") {
+TEST_CASE(
+    "q8 dtype: surew random --dtype q8 is the f32 file with DINO's and the aggregator's linears q8 (first "
+    "blocks bf16)") {
   const std::string fp = tmp("r-f32.surew"), qp = tmp("r-q8.surew");
   REQUIRE(wt::write_random(test::small_arch(), fp, DType::f32, 9).ok());
   REQUIRE(wt::write_random(test::small_arch(), qp, DType::q8, 9).ok());
@@ -75,11 +77,14 @@ TEST_CASE("q8 dtype: surew random --dtype q8 is the f32 file with DINO's and the
     const TensorView* a = f.find(spec.name);
     const TensorView* b = q.find(spec.name);
     REQUIRE((a && b));
-    const bool agg_linear = spec.role == TensorRole::linear && spec.name.rfind("aggregator.", 0) == 0;
+    const bool first_block = spec.name.find("blocks.0.") != std::string::npos;  // kept bf16 (README)
+    const bool agg_linear =
+        spec.role == TensorRole::linear && spec.name.rfind("aggregator.", 0) == 0 && !first_block;
     const bool f32_head = spec.name.rfind("camera_head.", 0) == 0 || spec.role == TensorRole::param;
     const DType want = agg_linear ? DType::q8 : f32_head ? DType::f32 : DType::bf16;
     CHECK(b->dtype == want);
     CHECK(wt::stored_dtype(spec, DType::q8) == want);
+    CHECK(weight_dtype(spec, Precision::q8) == want);  // the rule --precision q8 packs by
     ++counts[int(b->dtype)];
     const std::vector<float> x = to_f32(*a);
     if (b->dtype == DType::q8) {
@@ -93,10 +98,34 @@ TEST_CASE("q8 dtype: surew random --dtype q8 is the f32 file with DINO's and the
       CHECK(std::memcmp(a->data, b->data, size_t(a->nbytes())) == 0);
     }
   }
-  // small_arch: 1 DINO block and 2 × 4 aggregator blocks, 4 linears each.
-  CHECK(counts[int(DType::q8)] == 4 * (1 + 2 * 4));
+  // small_arch: 1 DINO block and 2 × 4 aggregator blocks, 4 linears each; the first of each kind bf16.
+  CHECK(counts[int(DType::q8)] == 4 * (2 * 3));
   CHECK(counts[int(DType::bf16)] > 0);
   CHECK(q.file_bytes() < f.file_bytes());
+}
+
+// The one precision rule (weight_dtype) in the other modes: fp32 keeps everything f32; bf16 narrows DINO's
+// and the aggregator's weights (the patch embedding too) and the depth head's convolutions, never the camera
+// head, the sigma head or a param. q8 mode's camera head and sigma head stay f32 as well.
+TEST_CASE("precision rule: fp32 all f32; bf16 for DINO, the aggregator and the depth head; heads f32") {
+  int bf16 = 0;
+  for (const TensorSpec& spec : expected_tensors(test::small_arch())) {
+    CAPTURE(spec.name);
+    CHECK(weight_dtype(spec, Precision::fp32) == DType::f32);
+    const bool weight = spec.role != TensorRole::param;
+    const bool narrow =
+        weight && (spec.name.rfind("aggregator.", 0) == 0 || spec.name.rfind("depth_head.", 0) == 0);
+    CHECK(weight_dtype(spec, Precision::bf16) == (narrow ? DType::bf16 : DType::f32));
+    if (spec.name.rfind("camera_head.", 0) == 0 || !weight)
+      CHECK(weight_dtype(spec, Precision::q8) == DType::f32);
+    bf16 += weight_dtype(spec, Precision::bf16) == DType::bf16;
+  }
+  CHECK(bf16 > 0);
+  for (Precision p : {Precision::bf16, Precision::q8}) {
+    CHECK(weight_dtype({"sigma_head.decoder.0.weight", {8, 8, 3, 3}, TensorRole::conv}, p) == DType::f32);
+    CHECK(weight_dtype({"sigma_head.cross_attn.cross_attn.in_proj_weight", {6, 2}, TensorRole::linear}, p) ==
+          DType::f32);
+  }
 }
 
 TEST_CASE("q8 dtype: any tensor of rank >= 2, rows padded to blocks of 32 (the patch embedding's 588)") {
@@ -180,7 +209,7 @@ TEST_CASE("q8 dtype: the parser refuses wrong sizes and ranks, the writer refuse
     CHECK(s.message().find('\n') == std::string::npos);
   };
   {
-    const Entry e = find("aggregator.frame_blocks.0.attn.qkv.weight");  // [192, 64] q8: 192 · 2 · 36 bytes
+    const Entry e = find("aggregator.frame_blocks.1.attn.qkv.weight");  // [192, 64] q8: 192 · 2 · 36 bytes
     CHECK(good[e.dtype] == 3);
     std::string b = good;
     uint64_t nb;
@@ -188,7 +217,7 @@ TEST_CASE("q8 dtype: the parser refuses wrong sizes and ranks, the writer refuse
     CHECK(nb == 192 * 2 * 36);
     nb -= 4;  // the last scale missing
     std::memcpy(b.data() + e.nbytes, &nb, 8);
-    expect(b, "aggregator.frame_blocks.0.attn.qkv.weight: 13820 data bytes for 12288 q8 elements (13824");
+    expect(b, "aggregator.frame_blocks.1.attn.qkv.weight: 13820 data bytes for 12288 q8 elements (13824");
   }
   {
     std::string b = good;
