@@ -159,7 +159,8 @@ inline const Model* tiny_model(Precision p) {
 // The case's model with the sigma head of golden/lingbot-tiny-a/sigma_head merged in (fp32), and that
 // folder's expected tensors; null (with a message) when unavailable.
 struct SigmaCase {
-  std::unique_ptr<Model> model;
+  std::unique_ptr<Model> model;  // fp32
+  std::string surew;             // the merged file
   std::map<std::string, GoldenTensor> expected;
   std::vector<std::pair<int, int>> pairs;  // (t−1, t)
   std::string error;
@@ -198,10 +199,37 @@ inline const SigmaCase& sigma_case() {
       s.error = st.message();
       return s;
     }
+    s.surew = out;
     if (Status st = Model::open(out, Precision::fp32, &s.model); !st.ok()) s.error = st.message();
     return s;
   }();
   return c;
+}
+
+// The sigma case's merged model opened once per precision; null when unavailable.
+inline const Model* sigma_model(Precision p) {
+  static std::unique_ptr<Model> models[3];
+  auto& m = models[static_cast<int>(p)];
+  if (!m && sigma_case().error.empty()) {
+    if (Status st = Model::open(sigma_case().surew, p, &m); !st.ok()) {
+      std::fprintf(stderr, "%s\n", st.message().c_str());
+      return nullptr;
+    }
+  }
+  return m.get();
+}
+
+// max over the case's pairs of max|Δ|/max|ref| of the streamed log σ² (frame t of pair (t−1, t)).
+inline double sigma_stream_error(const std::vector<FrameOutput>& out) {
+  const SigmaCase& sc = sigma_case();
+  double e = 0;
+  for (size_t p = 0; p < sc.pairs.size(); ++p) {
+    const size_t t = static_cast<size_t>(sc.pairs[p].second);
+    if (t >= out.size()) return 1e30;
+    e = std::max(
+        e, rel_max_err(out[t].sigma_logvar, sc.expected.at("pair" + std::to_string(p) + ".log_var").data));
+  }
+  return e;
 }
 
 // Streams every frame of the case with its (n, k, N); outputs sorted by frame index.

@@ -119,21 +119,27 @@ TEST_CASE("lingbot-tiny-a: bf16 mode (aggregator weights and KV cache in bf16, c
 }
 
 // The accuracy ladder: max|Δ|/max|ref| against the official fp32 outputs for fp32, bf16, q8 weights alone
-// (int8 DINO and aggregator linear layers, the rest as bf16, bf16 KV cache), the q8 KV cache alone (fp32
-// weights, int8 K/V with a scale per token and head) and both (--precision q8), printed for the record. The
-// bounds are regression guards: the figures measured on x86 AVX2 (2026-12-17) plus about 40 % (q8_0
-// rounding is about 1/254 of each block's largest value, on top of bf16's own noise; a broken scale or a lost
-// block gives O(1), which this catches), not the issue's 1e-2 target (met on pose_enc and depth_conf, missed
-// on depth and c2w: README "Precision").
+// (the precision rule's q8 mode: int8 DINO and aggregator linear layers but their first blocks bf16, the rest
+// as bf16, bf16 KV cache), the q8 KV cache alone (fp32 weights, int8 K/V with a scale per token and head) and
+// both (--precision q8), and the sigma head's streamed log σ², printed for the record. The bounds are
+// regression guards: the figures measured on x86 AVX2 (2026-12-18) plus about 40 % (q8_0 rounding is about
+// 1/254 of each block's largest value, on top of bf16's own noise; a broken scale or a lost block gives O(1),
+// which this catches), and the issue's 1e-2 target where it binds (pose_enc and depth; c2w misses it: README
+// "Precision").
 TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16, q8 weights, q8 KV and q8 (regression guard)") {
   if (!have_shared(kTinyCase)) return;
   const TinyCase& c = tiny_case();
   REQUIRE_MESSAGE(c.error.empty(), c.error);
+  // With the sigma-head golden, the merged model (the head does not change the other outputs), so that its
+  // log σ² error is measured in the same runs.
+  const bool sigma = have_shared(std::string(kTinyCase) + "/sigma_head");
+  if (sigma) REQUIRE_MESSAGE(sigma_case().error.empty(), sigma_case().error);
   struct Mode {
     const char* name;
     Precision p;
     std::optional<kernels::KvType> kv;
     Errors e{};
+    double sigma = 0;
   };
   Mode modes[] = {{"fp32", Precision::fp32, {}},
                   {"bf16", Precision::bf16, {}},
@@ -141,35 +147,43 @@ TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16, q8 weights, q8 KV and q8 (reg
                   {"q8 KV (fp32 weights)", Precision::fp32, kernels::KvType::q8},
                   {"q8 (weights and KV)", Precision::q8, {}}};
   for (Mode& m : modes) {
-    const Model* model = tiny_model(m.p);
+    const Model* model = sigma ? sigma_model(m.p) : tiny_model(m.p);
     REQUIRE(model);
     std::vector<FrameOutput> out;
     const Status st = run_tiny_stream(*model, 2, false, &out, nullptr, m.kv);
     REQUIRE_MESSAGE(st.ok(), st.message());
     const Errors e = m.e = stream_errors(out);
+    if (sigma) m.sigma = sigma_stream_error(out);
     std::printf(
         "accuracy %s vs official fp32 (max|d|/max|ref|): pose_enc %.3g, c2w %.3g, depth %.3g, "
-        "depth_conf %.3g\n",
-        m.name, e.pose, e.c2w, e.depth, e.conf);
+        "depth_conf %.3g, sigma log_var %.3g\n",
+        m.name, e.pose, e.c2w, e.depth, e.conf, m.sigma);
   }
-  // Measured (pose_enc / c2w / depth / depth_conf): q8 weights 9.54e-3 / 2.34e-2 / 1.07e-2 / 6.82e-3, q8 KV
-  // 3.10e-4 / 8.56e-4 / 2.67e-4 / 1.30e-4, both 9.74e-3 / 2.29e-2 / 1.01e-2 / 6.34e-3.
-  const Errors &w = modes[2].e, &kv = modes[3].e, &q = modes[4].e;
-  CHECK(w.pose <= 1e-2);  // the issue's target, met
-  CHECK(w.c2w <= 3.3e-2);
-  CHECK(w.depth <= 1.5e-2);
-  CHECK(w.conf <= 1e-2);
-  CHECK(kv.pose <= 4.4e-4);
-  CHECK(kv.c2w <= 1.2e-3);
-  CHECK(kv.depth <= 3.8e-4);
-  CHECK(kv.conf <= 1.9e-4);
-  CHECK(q.pose <= 1.4e-2);
-  CHECK(q.c2w <= 3.2e-2);
-  CHECK(q.depth <= 1.45e-2);
-  CHECK(q.conf <= 9e-3);
+  // Measured (pose_enc / c2w / depth / depth_conf / sigma log_var): q8 weights 6.54e-3 / 1.40e-2 / 7.55e-3 /
+  // 4.08e-3 / 9.31e-3, q8 KV 3.10e-4 / 8.56e-4 / 2.67e-4 / 1.30e-4 / 4.49e-4, both 8.52e-3 / 2.22e-2
+  // / 8.25e-3 / 4.51e-3 / 9.00e-3.
+  const Mode &w = modes[2], &kv = modes[3], &q = modes[4];
+  CHECK(w.e.pose <= 9.2e-3);
+  CHECK(w.e.c2w <= 2e-2);
+  CHECK(w.e.depth <= 1e-2);  // the issue's target (+40 % would be 1.06e-2)
+  CHECK(w.e.conf <= 5.7e-3);
+  CHECK(kv.e.pose <= 4.4e-4);
+  CHECK(kv.e.c2w <= 1.2e-3);
+  CHECK(kv.e.depth <= 3.8e-4);
+  CHECK(kv.e.conf <= 1.9e-4);
+  CHECK(q.e.pose <= 1e-2);  // the issue's target (+40 %: 1.2e-2)
+  CHECK(q.e.c2w <= 3.1e-2);
+  CHECK(q.e.depth <= 1e-2);  // the issue's target (+40 %: 1.16e-2)
+  CHECK(q.e.conf <= 6.3e-3);
+  if (sigma) {
+    CHECK(w.sigma <= 1.3e-2);
+    CHECK(kv.sigma <= 6.3e-4);
+    CHECK(q.sigma <= 1.26e-2);
+    CHECK(q.sigma > modes[0].sigma);
+  }
   // Really quantised (not silently fp32 or bf16).
-  CHECK(w.depth > modes[0].e.depth);
-  CHECK(kv.depth > modes[0].e.depth);
+  CHECK(w.e.depth > modes[0].e.depth);
+  CHECK(kv.e.depth > modes[0].e.depth);
 }
 
 // The q8 dtype of the file (surew convert --dtype q8): the loader packs its blocks as stored, so a q8 file
