@@ -1,6 +1,8 @@
 // The tensor table: the official LingBot-Map state-dict (names, shapes, order), plus the optional heads.
 #include "runtime/format/tensor_table.h"
 
+#include <cstring>
+
 namespace sure {
 namespace {
 
@@ -158,49 +160,42 @@ Status TensorTable::check(const std::vector<TensorSpec>& have) const {
 
 namespace {
 
-// The rows of weight_dtype: a weight (TensorRole linear or conv) whose name starts with `prefix` (and, when
-// given, ends with `suffix`) is packed as `bf16` in bf16 mode and as `q8` in q8 mode; the first row that
-// matches decides.
+// The rows of weight_dtype: a weight (TensorRole linear or conv) whose name starts with `prefix` is packed as
+// `bf16` in bf16 mode and as `q8` in q8 mode; the first row that matches decides.
 struct PrecisionRule {
   const char* prefix;
-  const char* suffix;
   DType bf16, q8;
 };
 constexpr PrecisionRule kPrecisionRules[] = {
     // DINO's patch embedding (a convolution run as a GEMM): bf16.
-    {"aggregator.patch_embed.patch_embed.", "", DType::bf16, DType::bf16},
+    {"aggregator.patch_embed.patch_embed.", DType::bf16, DType::bf16},
     // q8 mode keeps the first block of DINO, of the frame and of the global blocks in bf16: measured on the
     // tiny golden (README "Precision"), the q8 error is spread over every block and layer (half of it the
     // activations' int8 rounding, mostly at fc2), and the first blocks cost the most depth (their error runs
     // through every later layer); 3 of 72 blocks at full size, +33 MB.
-    {"aggregator.patch_embed.blocks.0.", "", DType::bf16, DType::bf16},
-    {"aggregator.frame_blocks.0.", "", DType::bf16, DType::bf16},
-    {"aggregator.global_blocks.0.", "", DType::bf16, DType::bf16},
+    {"aggregator.patch_embed.blocks.0.", DType::bf16, DType::bf16},
+    {"aggregator.frame_blocks.0.", DType::bf16, DType::bf16},
+    {"aggregator.global_blocks.0.", DType::bf16, DType::bf16},
     // DINO's and the aggregator's (frame and global blocks) Linear layers.
-    {"aggregator.", "", DType::bf16, DType::q8},
-    // The camera head: fp32 (its AdaLN loop amplifies rounding, spec §3.1).
-    {"camera_head.", "", DType::f32, DType::f32},
+    {"aggregator.", DType::bf16, DType::q8},
+    // The camera head: fp32 (its AdaLN loop amplifies rounding, spec §3.1). q8 mode's camera head in bf16 is
+    // this row's q8 column (0.43 GB less at full size; measured on the tiny golden: q8 pose_enc 8.52e-3 ->
+    // 9.22e-3, c2w 2.22e-2 -> 2.38e-2, README "Precision").
+    {"camera_head.", DType::f32, DType::f32},
     // The DPT heads' convolutions (the official bf16 deployment runs them under bf16 autocast). The network
     // packs a head's convolutions as one type (DptHead::load): keep each head's rows uniform.
-    {"depth_head.", "", DType::bf16, DType::bf16},
-    {"point_head.", "", DType::bf16, DType::bf16},
+    {"depth_head.", DType::bf16, DType::bf16},
+    {"point_head.", DType::bf16, DType::bf16},
     // The sigma head: fp32 in every mode (FlowSigmaHead::load).
-    {"sigma_head.", "", DType::f32, DType::f32},
+    {"sigma_head.", DType::f32, DType::f32},
 };
-
-bool starts_with(std::string_view s, std::string_view p) {
-  return s.substr(0, p.size()) == p;
-}
-bool ends_with(std::string_view s, std::string_view p) {
-  return s.size() >= p.size() && s.substr(s.size() - p.size()) == p;
-}
 
 }  // namespace
 
 DType weight_dtype(const TensorSpec& t, Precision p) {
   if (t.role == TensorRole::param || p == Precision::fp32) return DType::f32;
   for (const PrecisionRule& r : kPrecisionRules)
-    if (starts_with(t.name, r.prefix) && ends_with(t.name, r.suffix))
+    if (std::string_view(t.name).substr(0, std::strlen(r.prefix)) == r.prefix)
       return p == Precision::bf16 ? r.bf16 : r.q8;
   return DType::f32;
 }
