@@ -13,7 +13,10 @@ void* huge_alloc(size_t bytes) {
   const size_t rounded = (bytes + kHuge - 1) / kHuge * kHuge;
   void* p = std::aligned_alloc(kHuge, rounded);
 #if defined(MADV_HUGEPAGE)
-  if (p) madvise(p, rounded, MADV_HUGEPAGE);  // advisory: without THP the pages stay 4 KiB
+  // Advisory: without THP the pages stay 4 KiB. Only the 2 MiB pages the buffer fills: a partial last one
+  // would be made resident whole once touched (up to 2 MiB of RSS per buffer for nothing), so the tail
+  // stays on 4 KiB pages.
+  if (p) madvise(p, bytes / kHuge * kHuge, MADV_HUGEPAGE);
 #endif
   return p;
 }

@@ -17,29 +17,36 @@ void special_tokens(const Model& model, int g, int scale_frames, float* out) {
   std::memcpy(out + static_cast<int64_t>(1 + R) * C, w.scale_token.data() + scale * C, sizeof(float) * C);
 }
 
-Aggregator::Aggregator(const Model& model, int ph, int pw, int max_step_frames)
-    : m_(model), ph_(ph), pw_(pw), max_frames_(max_step_frames) {
+Aggregator::Aggregator(const Model& model, int ph, int pw, int max_step_frames, BlockScratch* scratch)
+    : m_(model), ph_(ph), pw_(pw), s_(scratch) {
   const Arch& c = m_.arch();
   P_ = c.special_tokens() + ph * pw;
   const int half = c.head_dim() / 2;
   cos2_.resize(static_cast<size_t>(P_) * half);
   sin2_.resize(cos2_.size());
   rope2d_table(ph, pw, c.special_tokens(), c.head_dim(), cos2_.data(), sin2_.data());
-  cos3_.resize(static_cast<size_t>(max_frames_) * P_ * half);
-  sin3_.resize(cos3_.size());
-  s_.reserve(static_cast<int64_t>(max_frames_) * P_, c.embed_dim, c.mlp_hidden);
+  set_max_step(max_step_frames);
+}
+
+void Aggregator::set_max_step(int max_step_frames) {
+  const Arch& c = m_.arch();
+  max_frames_ = max_step_frames;
+  const size_t rope = static_cast<size_t>(max_frames_) * P_ * (c.head_dim() / 2);
+  cos3_ = std::vector<float>(rope);  // fresh vectors: the old buffers are freed, not kept as capacity
+  sin3_ = std::vector<float>(rope);
+  s_->reserve(static_cast<int64_t>(max_frames_) * P_, c.embed_dim, c.mlp_hidden);
 }
 
 int64_t Aggregator::bytes() const {
-  return static_cast<int64_t>(cos2_.size() * 2 + cos3_.size() * 2) * 4 + s_.bytes();
+  return static_cast<int64_t>(cos2_.size() * 2 + cos3_.size() * 2) * 4;
 }
 
 void Aggregator::frame_block(const BlockW& b, int frames, float* x, int threads) {
   const int C = b.dim;
   const int64_t T = static_cast<int64_t>(frames) * P_;
-  block_qkv(b, T, x, s_, threads);
+  block_qkv(b, T, x, *s_, threads);
   for (int i = 0; i < frames; ++i) {
-    float* q = s_.qkv.data() + static_cast<int64_t>(i) * P_ * 3 * C;
+    float* q = s_->qkv.data() + static_cast<int64_t>(i) * P_ * 3 * C;
     kernels::rope_rotate_half_2d(q, P_, b.heads, b.head_dim, 3 * C, cos2_.data(), sin2_.data());
     kernels::rope_rotate_half_2d(q + C, P_, b.heads, b.head_dim, 3 * C, cos2_.data(), sin2_.data());
     kernels::KvSegment seg{q + C, q + 2 * C, P_, 3 * C};
@@ -53,26 +60,26 @@ void Aggregator::frame_block(const BlockW& b, int frames, float* x, int threads)
     a.nseg = 1;
     a.kv_type = kernels::KvType::f32;
     a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
-    a.out = s_.attn.data() + static_cast<int64_t>(i) * P_ * C;
+    a.out = s_->attn.data() + static_cast<int64_t>(i) * P_ * C;
     a.out_ld = C;
     kernels::attention(a, threads);
   }
-  block_finish(b, T, x, s_, threads);
+  block_finish(b, T, x, *s_, threads);
 }
 
 void Aggregator::global_block(int layer, const BlockW& b, int frames, float* x, KvCache& cache,
                               const KvCache::Step& st, int threads) {
   const int C = b.dim;
   const int64_t T = static_cast<int64_t>(frames) * P_;
-  block_qkv(b, T, x, s_, threads);
-  float* qkv = s_.qkv.data();
+  block_qkv(b, T, x, *s_, threads);
+  float* qkv = s_->qkv.data();
   kernels::rope_interleaved(qkv, T, b.heads, b.head_dim, 3 * C, cos3_.data(), sin3_.data());
   kernels::rope_interleaved(qkv + C, T, b.heads, b.head_dim, 3 * C, cos3_.data(), sin3_.data());
+  cache.evict(layer, st);  // first: the step's frame may take the evicted frame's slot
   for (int i = 0; i < frames; ++i) {
     const float* f = qkv + static_cast<int64_t>(i) * P_ * 3 * C;
     cache.store(layer, st, i, f + C, f + 2 * C, 3 * C);
   }
-  cache.evict(layer, st);
   const int nseg = cache.segments(layer, st, segs_.data());
   kernels::AttentionArgs a{};
   a.q = qkv;
@@ -87,10 +94,10 @@ void Aggregator::global_block(int layer, const BlockW& b, int frames, float* x, 
   // already).
   a.bf16_dot = cache.type() == kernels::KvType::bf16;
   a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
-  a.out = s_.attn.data();
+  a.out = s_->attn.data();
   a.out_ld = C;
   kernels::attention(a, threads);
-  block_finish(b, T, x, s_, threads);
+  block_finish(b, T, x, *s_, threads);
 }
 
 Status Aggregator::forward(int frames, float* x, bool keep, KvCache& cache, float* const collected[4],

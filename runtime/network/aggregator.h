@@ -6,7 +6,8 @@
 //     global_block[l]  qk-norm, 3D RoPE at temporal index f, K/V into the KV cache, attention over the
 //                      geometric context (scale frames, window, trajectory specials; kv_cache.h)
 //     if l is selected: collected[j] = frame output ‖ global output                       [S·P, 2·dim]
-// An Aggregator is one run state (buffers, RoPE tables) for one resolution and a maximum step size.
+// An Aggregator is one run state (buffers, RoPE tables) for one resolution and a maximum step size; its block
+// scratch is the session's (shared with DINO, which never runs at the same time).
 #pragma once
 
 #include <cstdint>
@@ -26,7 +27,7 @@ void special_tokens(const Model& model, int g, int scale_frames, float* out);
 
 class Aggregator {
  public:
-  Aggregator(const Model& model, int ph, int pw, int max_step_frames);
+  Aggregator(const Model& model, int ph, int pw, int max_step_frames, BlockScratch* scratch);
 
   // tokens [S·P, dim]: embedded tokens in, last block's output out. Plans the step in `cache` (kept frames
   // are appended; keep = false only for a single non-keyframe), runs every block, closes the step.
@@ -34,8 +35,12 @@ class Aggregator {
   Status forward(int frames, float* tokens, bool keep, KvCache& cache, float* const collected[4],
                  int threads);
 
+  // Re-sizes the RoPE tables for steps of at most `max_step_frames` (after phase 1: 1), freeing the rest,
+  // and grows the scratch to such a step (the caller re-makes it first to shrink it).
+  void set_max_step(int max_step_frames);
+
   int tokens_per_frame() const { return P_; }
-  int64_t bytes() const;
+  int64_t bytes() const;  // its own buffers (not the shared scratch)
 
  private:
   void frame_block(const BlockW& b, int frames, float* x, int threads);
@@ -46,7 +51,7 @@ class Aggregator {
   int ph_, pw_, P_, max_frames_;
   std::vector<float> cos2_, sin2_;  // [P, head_dim/2] frame-block RoPE (fixed per grid)
   std::vector<float> cos3_, sin3_;  // [max_frames·P, head_dim/2] global-block RoPE of the current step
-  BlockScratch s_;
+  BlockScratch* s_;
   std::vector<kernels::KvSegment> segs_;
 };
 

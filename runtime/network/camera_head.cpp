@@ -30,10 +30,12 @@ CameraHead::CameraHead(const Model& model, int max_step_frames, int max_cached)
   s_.reserve(S, dim_, c.camera_head.mlp_hidden);
 }
 
-int64_t CameraHead::bytes() const {
-  const int64_t cache = 2 * static_cast<int64_t>(iters_) * depth_ * max_cached_ * dim_ * 4;
-  return cache + s_.bytes() +
-         static_cast<int64_t>(pt_.size() * 5 + mod_.size() + h_.size() + pred_.size() * 2) * 4;
+int64_t CameraHead::cache_bytes() const {
+  return 2 * static_cast<int64_t>(iters_) * depth_ * max_cached_ * dim_ * 4;
+}
+
+int64_t CameraHead::workspace_bytes() const {
+  return s_.bytes() + static_cast<int64_t>(pt_.size() * 5 + mod_.size() + h_.size() + pred_.size() * 2) * 4;
 }
 
 int64_t CameraHead::bytes_in_use() const {

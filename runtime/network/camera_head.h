@@ -31,8 +31,9 @@ class CameraHead {
 
   void reset() { cached_ = 0; }
   int cached() const { return cached_; }
-  int64_t bytes() const;         // reserved
-  int64_t bytes_in_use() const;  // held by the cached frames
+  int64_t cache_bytes() const;      // the K/V caches, reserved (pages touched only when written)
+  int64_t bytes_in_use() const;     // of the caches, held by the cached frames
+  int64_t workspace_bytes() const;  // the activation buffers
 
  private:
   float* cache_k(int it, int j) {

@@ -9,7 +9,8 @@
 
 namespace sure {
 
-Dino::Dino(const Model& model, int height, int width) : m_(model), h_(height), w_(width) {
+Dino::Dino(const Model& model, int height, int width, BlockScratch* scratch)
+    : m_(model), h_(height), w_(width), s_(scratch) {
   const Arch& c = m_.arch();
   ph_ = h_ / c.patch_size;
   pw_ = w_ / c.patch_size;
@@ -24,11 +25,15 @@ Dino::Dino(const Model& model, int height, int width) : m_(model), h_(height), w
     kernels::resize_bicubic_aa(src.data() + C, g, g, C, pos_.data() + C, ph_, pw_);
   patches_.resize(static_cast<size_t>(np) * 3 * c.patch_size * c.patch_size);
   x_.resize(static_cast<size_t>(tokens_) * C);
-  s_.reserve(tokens_, C, c.dino.mlp_hidden);
+  reserve_scratch();
+}
+
+void Dino::reserve_scratch() const {
+  s_->reserve(tokens_, m_.arch().dino.embed_dim, m_.arch().dino.mlp_hidden);
 }
 
 int64_t Dino::bytes() const {
-  return static_cast<int64_t>(pos_.size() + patches_.size() + x_.size()) * 4 + s_.bytes();
+  return static_cast<int64_t>(pos_.size() + patches_.size() + x_.size()) * 4;
 }
 
 void Dino::forward(const float* chw, float* patch_tokens, int64_t ld, float* descriptor, int threads) {
@@ -55,12 +60,13 @@ void Dino::forward(const float* chw, float* patch_tokens, int64_t ld, float* des
   linear(w.patch_embed, np, patches_.data(), k, xp, C, threads, kernels::Act::none, nullptr, pos_.data() + C,
          C);
 
+  BlockScratch& s = *s_;
   for (int b = 0; b < c.dino.depth; ++b) {
     const BlockW& blk = w.blocks[b];
-    block_qkv(blk, tokens_, x, s_, threads);
-    kernels::KvSegment seg{s_.qkv.data() + C, s_.qkv.data() + 2 * C, tokens_, 3 * C};
+    block_qkv(blk, tokens_, x, s, threads);
+    kernels::KvSegment seg{s.qkv.data() + C, s.qkv.data() + 2 * C, tokens_, 3 * C};
     kernels::AttentionArgs a{};
-    a.q = s_.qkv.data();
+    a.q = s.qkv.data();
     a.q_ld = 3 * C;
     a.nq = tokens_;
     a.heads = blk.heads;
@@ -70,10 +76,10 @@ void Dino::forward(const float* chw, float* patch_tokens, int64_t ld, float* des
     a.kv_type = kernels::KvType::f32;
     a.scale = 1.0f / std::sqrt(static_cast<float>(blk.head_dim));
     a.mask = nullptr;
-    a.out = s_.attn.data();
+    a.out = s.attn.data();
     a.out_ld = C;
     kernels::attention(a, threads);
-    block_finish(blk, tokens_, x, s_, threads);
+    block_finish(blk, tokens_, x, s, threads);
 
     if (descriptor && b == c.descriptor_block()) {
       std::vector<double> acc(C, 0.0);

@@ -4,7 +4,8 @@
 //   tok = [cls + pos[0], registers (no pos), conv14×14(x) + pos[1:]]    (conv as a GEMM over 14×14 patches)
 //   tok = blocks(tok) (LN eps 1e-6, LayerScale, no qk-norm);   out = norm(tok)[1 + R:]   (x_norm_patchtokens)
 // pos[1:] is the pos_grid² patch embedding resampled to ph×pw with torch's antialiased bicubic, once per
-// Dino. A Dino is one run state (buffers for one frame); the Model it reads is shared.
+// Dino. A Dino is one run state (buffers for one frame); the Model it reads is shared, and so is the block
+// scratch (the session's, also the aggregator's: they never run at once).
 #pragma once
 
 #include <cstdint>
@@ -17,7 +18,9 @@ namespace sure {
 
 class Dino {
  public:
-  Dino(const Model& model, int height, int width);  // height, width multiples of the patch size
+  // height, width multiples of the patch size; `scratch` grown to one frame's tokens, used by forward().
+  Dino(const Model& model, int height, int width, BlockScratch* scratch);
+  void reserve_scratch() const;  // grows the scratch to one frame's tokens again (after it was re-made)
 
   // chw [3, H, W] ImageNet-normalised (to_model_input). patch_tokens [ph*pw, dim] with row stride ld.
   // descriptor [dim]: the mean of block arch().descriptor_block()'s patch tokens, L2-normalised (null to
@@ -25,7 +28,7 @@ class Dino {
   void forward(const float* chw, float* patch_tokens, int64_t ld, float* descriptor, int threads);
 
   const std::vector<float>& pos_embed() const { return pos_; }  // [1 + ph*pw, dim], row 0 = cls
-  int64_t bytes() const;
+  int64_t bytes() const;                                        // its own buffers (not the shared scratch)
 
  private:
   const Model& m_;
@@ -33,7 +36,7 @@ class Dino {
   std::vector<float> pos_;      // [1 + ph*pw, dim]
   std::vector<float> patches_;  // [ph*pw, 3*patch*patch] normalised pixels, (c, ky, kx) per row
   std::vector<float> x_;        // [tokens, dim]
-  BlockScratch s_;
+  BlockScratch* s_;
 };
 
 }  // namespace sure

@@ -155,28 +155,60 @@ struct DptSizes {
   }
 };
 
+// The activations of one frame. The large maps live in one arena, laid out by liveness (DptArena): the
+// per-layer norm / projection / resize outputs are dead before the fusion starts, the fusion outputs big0 /
+// big1 and the full-resolution map share it after, so the workspace holds about the largest stage, not the
+// sum of all. Everything else (the l_k maps, the fusion scratch, the position tables) has its own buffer.
 struct DptWorkspace::Buffers {
   int ph = -1, pw = -1;
   const DptHead::Weights* w = nullptr;
-  std::vector<float> norm;                    // [ph·pw, dim_in]
-  std::array<std::vector<float>, 4> proj;     // [ph, pw, C_k] (+pos)
-  std::array<std::vector<float>, 4> resized;  // after resize_layers (index 2 unused: identity)
-  std::array<std::vector<float>, 4> rn;       // l_k [h_k, w_k, F]
-  std::array<std::vector<float>, 4> pos;      // 0.1·UVpos(C_k) at [ph, pw]
-  std::vector<float> pos_out_x, pos_out_y;    // 0.1·UVpos(C1) at [H, W], separable: [W, C1/2], [H, C1/2]
-  std::vector<float> t0, t1;                  // fusion scratch at the largest fusion input (l1)
-  std::vector<float> big0, big1;              // fusion outputs up to [fh, fw, F]
-  std::vector<float> full;                    // [H, W, C1]
-  std::vector<float> hidden;                  // [H, W, head_hidden]
-  std::vector<float> out2;                    // [H, W, output_dim]
+  std::vector<float> arena;                  // see DptArena
+  float *norm = nullptr, *proj = nullptr;    // [ph·pw, dim_in]; [ph, pw, C_k] (+pos), one k at a time
+  float* resized = nullptr;                  // after resize_layers[k] (k = 0, 1, 3), one k at a time
+  float *big0 = nullptr, *big1 = nullptr;    // fusion outputs up to [fh, fw, F]
+  float *full = nullptr, *hidden = nullptr;  // [H, W, C1]; [H, W, head_hidden]
+  std::array<std::vector<float>, 4> rn;      // l_k [h_k, w_k, F]
+  std::array<std::vector<float>, 4> pos;     // 0.1·UVpos(C_k) at [ph, pw]
+  std::vector<float> pos_out_x, pos_out_y;   // 0.1·UVpos(C1) at [H, W], separable: [W, C1/2], [H, C1/2]
+  std::vector<float> t0, t1;                 // fusion scratch at the largest fusion input (l1)
+  std::vector<float> out2;                   // [H, W, output_dim]
   int64_t bytes() const {
-    int64_t n = int64_t(norm.size() + pos_out_x.size() + pos_out_y.size() + t0.size() + t1.size() +
-                        big0.size() + big1.size() + full.size() + hidden.size() + out2.size());
-    for (int k = 0; k < 4; ++k)
-      n += int64_t(proj[k].size() + resized[k].size() + rn[k].size() + pos[k].size());
+    int64_t n =
+        int64_t(arena.size() + pos_out_x.size() + pos_out_y.size() + t0.size() + t1.size() + out2.size());
+    for (int k = 0; k < 4; ++k) n += int64_t(rn[k].size() + pos[k].size());
     return n * int64_t(sizeof(float));
   }
 };
+
+namespace {
+// Offsets (floats, 64-byte aligned) of the maps in the arena; each stage's maps are disjoint:
+//   layers (k = 0..3)   norm | proj | resized
+//   fusion              big0 (resize output; output_conv1's output) | big1 (out_conv output)
+//   output              big0's first fh·fw·C1 (output_conv1) | full — over big1, dead by then — and hidden
+//                       where output_conv1's output was (read before hidden is written) or else after full.
+struct DptArena {
+  int64_t norm = 0, proj = 0, resized = 0, big0 = 0, big1 = 0, full = 0, hidden = 0, size = 0;
+  DptArena(const DptConfig& c, const DptSizes& s) {
+    auto up = [](int64_t n) { return (n + 15) / 16 * 16; };
+    const int64_t np = int64_t(s.ph) * s.pw, F = c.features, C1 = c.out_conv1_channels();
+    int64_t proj_n = 0, resized_n = 0;
+    for (int k = 0; k < 4; ++k) {
+      proj_n = std::max(proj_n, np * c.out_channels[k]);
+      if (k != 2) resized_n = std::max(resized_n, int64_t(s.h[k]) * s.w[k] * c.out_channels[k]);
+    }
+    proj = up(np * c.dim_in);
+    resized = proj + up(proj_n);
+    const int64_t layers_end = resized + resized_n;
+    const int64_t big = int64_t(s.fh) * s.fw * F, out1 = int64_t(s.fh) * s.fw * C1;
+    big1 = up(std::max(big, out1));
+    full = up(out1);
+    const int64_t full_end = full + int64_t(s.H) * s.W * C1;
+    const int64_t hidden_n = c.mode == DptMode::depth ? int64_t(s.H) * s.W * c.head_hidden : 0;
+    hidden = hidden_n <= full ? 0 : up(full_end);
+    size = std::max({layers_end, big1 + big, full_end, hidden + hidden_n});
+  }
+};
+}  // namespace
 
 DptWorkspace::DptWorkspace() : b_(std::make_unique<Buffers>()) {}
 DptWorkspace::~DptWorkspace() = default;
@@ -196,30 +228,28 @@ void DptWorkspace::reserve(const DptHead& head, int ph, int pw) {
   const DptSizes s(c, ph, pw);
   const double aspect = double(s.W) / double(s.H);
   const int F = c.features, C1 = c.out_conv1_channels();
-  const size_t np = size_t(ph) * pw;
-  b.norm.assign(np * c.dim_in, 0.0f);
+  const DptArena ar(c, s);
+  b.arena.assign(size_t(ar.size), 0.0f);
+  float* base = b.arena.data();
+  b.norm = base + ar.norm;
+  b.proj = base + ar.proj;
+  b.resized = base + ar.resized;
+  b.big0 = base + ar.big0;
+  b.big1 = base + ar.big1;
+  b.full = base + ar.full;
+  b.hidden = base + ar.hidden;
   for (int k = 0; k < 4; ++k) {
-    const int ck = c.out_channels[k];
-    b.proj[k].assign(np * ck, 0.0f);
-    b.resized[k].assign(k == 2 ? 0 : size_t(s.h[k]) * s.w[k] * ck, 0.0f);
     b.rn[k].assign(size_t(s.h[k]) * s.w[k] * F, 0.0f);
-    uv_pos_embed(ph, pw, ck, aspect, &b.pos[k]);
+    uv_pos_embed(ph, pw, c.out_channels[k], aspect, &b.pos[k]);
   }
   uv_pos_tables(s.H, s.W, C1, aspect, &b.pos_out_x, &b.pos_out_y);
   const size_t lvl = size_t(s.h[0]) * s.w[0] * F;  // largest fusion input (l1)
-  const size_t big = size_t(s.fh) * s.fw * F;
   b.t0.assign(lvl, 0.0f);
   b.t1.assign(lvl, 0.0f);
-  b.big0.assign(std::max(big, size_t(s.fh) * s.fw * C1), 0.0f);
-  b.big1.assign(big, 0.0f);
-  b.full.assign(size_t(s.H) * s.W * C1, 0.0f);
-  if (c.mode == DptMode::depth) {
-    b.hidden.assign(size_t(s.H) * s.W * c.head_hidden, 0.0f);
+  if (c.mode == DptMode::depth)
     b.out2.assign(size_t(s.H) * s.W * c.output_dim, 0.0f);
-  } else {
-    b.hidden.clear();
+  else
     b.out2.clear();
-  }
   b.w = &W;
   b.ph = ph;
   b.pw = pw;
@@ -363,22 +393,22 @@ const float* DptHead::trunk(const float* const layers[4], int ph, int pw, DptWor
   for (int k = 0; k < 4; ++k) {
     const int ck = c.out_channels[k];
     kernels::layernorm(np, c.dim_in, layers[k] + int64_t(c.patch_start) * ld, ld, W.norm_w.data(),
-                       W.norm_b.data(), kNormEps, b.norm.data(), c.dim_in, threads);
+                       W.norm_b.data(), kNormEps, b.norm, c.dim_in, threads);
     kernels::Epilogue ep;
     ep.bias = W.proj_b[k].data();
     ep.residual = b.pos[k].data();  // (acc + bias) + pos, the order of `projects[k](x)` then `x + pos_embed`
     ep.ldr = ck;
-    kernels::gemm(np, b.norm.data(), c.dim_in, W.proj_w[k], b.proj[k].data(), ck, ep, threads);
-    const float* x = b.proj[k].data();
+    kernels::gemm(np, b.norm, c.dim_in, W.proj_w[k], b.proj, ck, ep, threads);
+    const float* x = b.proj;
     if (k == 0) {
-      kernels::conv_transpose2d(W.resize0, x, ph, pw, b.resized[0].data(), Act::none, threads);
-      x = b.resized[0].data();
+      kernels::conv_transpose2d(W.resize0, x, ph, pw, b.resized, Act::none, threads);
+      x = b.resized;
     } else if (k == 1) {
-      kernels::conv_transpose2d(W.resize1, x, ph, pw, b.resized[1].data(), Act::none, threads);
-      x = b.resized[1].data();
+      kernels::conv_transpose2d(W.resize1, x, ph, pw, b.resized, Act::none, threads);
+      x = b.resized;
     } else if (k == 3) {
-      kernels::conv2d(W.resize3, x, ph, pw, b.resized[3].data(), Act::none, threads);
-      x = b.resized[3].data();
+      kernels::conv2d(W.resize3, x, ph, pw, b.resized, Act::none, threads);
+      x = b.resized;
     }
     kernels::conv2d(W.layer_rn[k], x, s.h[k], s.w[k], b.rn[k].data(), Act::none, threads);
   }
@@ -401,20 +431,20 @@ const float* DptHead::trunk(const float* const layers[4], int ph, int pw, DptWor
       add_inplace_threaded(x0, b.t1.data(), n, threads);  // x0 + res
     }
     rcu(f.rcu2, x0, h, w, b.t1.data());
-    kernels::resize_bilinear_align_corners(b.t1.data(), h, w, F, b.big0.data(), oh, ow, threads);
-    kernels::conv2d(f.out_conv, b.big0.data(), oh, ow, b.big1.data(), Act::none, threads);
+    kernels::resize_bilinear_align_corners(b.t1.data(), h, w, F, b.big0, oh, ow, threads);
+    kernels::conv2d(f.out_conv, b.big0, oh, ow, b.big1, Act::none, threads);
   };
   fusion(W.refine[3], b.rn[3].data(), nullptr, s.h[3], s.w[3], s.h[2], s.w[2]);
-  fusion(W.refine[2], b.big1.data(), b.rn[2].data(), s.h[2], s.w[2], s.h[1], s.w[1]);
-  fusion(W.refine[1], b.big1.data(), b.rn[1].data(), s.h[1], s.w[1], s.h[0], s.w[0]);
-  fusion(W.refine[0], b.big1.data(), b.rn[0].data(), s.h[0], s.w[0], s.fh, s.fw);
+  fusion(W.refine[2], b.big1, b.rn[2].data(), s.h[2], s.w[2], s.h[1], s.w[1]);
+  fusion(W.refine[1], b.big1, b.rn[1].data(), s.h[1], s.w[1], s.h[0], s.w[0]);
+  fusion(W.refine[0], b.big1, b.rn[0].data(), s.h[0], s.w[0], s.fh, s.fw);
 
   // output_conv1, bilinear to (H, W), + 0.1·UVpos.
   const int C1 = c.out_conv1_channels();
-  kernels::conv2d(W.out_conv1, b.big1.data(), s.fh, s.fw, b.big0.data(), Act::none, threads);
-  kernels::resize_bilinear_align_corners(b.big0.data(), s.fh, s.fw, C1, b.full.data(), s.H, s.W, threads);
-  add_uv_pos(b.full.data(), s.H, s.W, C1, b.pos_out_x, b.pos_out_y, threads);
-  return b.full.data();
+  kernels::conv2d(W.out_conv1, b.big1, s.fh, s.fw, b.big0, Act::none, threads);
+  kernels::resize_bilinear_align_corners(b.big0, s.fh, s.fw, C1, b.full, s.H, s.W, threads);
+  add_uv_pos(b.full, s.H, s.W, C1, b.pos_out_x, b.pos_out_y, threads);
+  return b.full;
 }
 
 void DptHead::forward(const float* const layers[4], int ph, int pw, DptWorkspace& ws, float* depth,
@@ -424,8 +454,8 @@ void DptHead::forward(const float* const layers[4], int ph, int pw, DptWorkspace
   DptWorkspace::Buffers& b = *ws.b_;
   const Weights& W = *w_;
   const int H = W.cfg.patch_size * ph, Wd = W.cfg.patch_size * pw;
-  kernels::conv2d(W.out_conv2a, x, H, Wd, b.hidden.data(), Act::relu, threads);
-  kernels::conv2d(W.out_conv2b, b.hidden.data(), H, Wd, b.out2.data(), Act::none, threads);
+  kernels::conv2d(W.out_conv2a, x, H, Wd, b.hidden, Act::relu, threads);
+  kernels::conv2d(W.out_conv2b, b.hidden, H, Wd, b.out2.data(), Act::none, threads);
   // activate_head: depth = exp(c0) ("exp"), conf = 1 + exp(c1) ("expp1").
   const int64_t n = int64_t(H) * Wd;
   const float* o = b.out2.data();

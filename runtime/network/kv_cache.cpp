@@ -14,22 +14,14 @@ Status KvCache::init(const KvCacheLimits& l) {
                                    l.tokens_per_frame, l.scale_frames, l.window, l.max_frames));
   limits_ = l;
   memory_capacity_ = std::max(0, l.max_frames - l.scale_frames - l.window) + 1;
-  const int64_t frame_bytes = static_cast<int64_t>(l.tokens_per_frame) * row_bytes();
-  const int64_t mem_bytes = static_cast<int64_t>(memory_capacity_) * l.special * row_bytes();
-  k_.clear();
-  v_.clear();
-  mem_k_.clear();
-  mem_v_.clear();
-  for (int i = 0; i < stored_layers(); ++i) {
-    // Uninitialised (the pages are only touched when a frame is written), on 2 MiB pages where possible.
-    k_.push_back(kernels::make_huge_buffer<uint8_t>(slots() * frame_bytes));
-    v_.push_back(kernels::make_huge_buffer<uint8_t>(slots() * frame_bytes));
-    mem_k_.push_back(kernels::make_huge_buffer<uint8_t>(mem_bytes));
-    mem_v_.push_back(kernels::make_huge_buffer<uint8_t>(mem_bytes));
-    if (!k_.back() || !v_.back() || !mem_k_.back() || !mem_v_.back())
-      return Status::Error(strformat("kv cache: out of memory (%lld bytes per layer)",
-                                     static_cast<long long>(2 * (slots() * frame_bytes + mem_bytes))));
-  }
+  const int64_t frames = (2 * static_cast<int64_t>(stored_layers()) * slots() + 2) * frame_bytes();
+  const int64_t memory = 2 * static_cast<int64_t>(stored_layers()) * memory_bytes_per_layer();
+  // Uninitialised: the pages are only touched when a frame is written.
+  frames_ = kernels::make_huge_buffer<uint8_t>(frames);
+  memory_.reset(new (std::nothrow) uint8_t[memory]);
+  if (!frames_ || !memory_)
+    return Status::Error(
+        strformat("kv cache: out of memory (%lld bytes)", static_cast<long long>(frames + memory)));
   reset();
   return Status::Ok();
 }
@@ -44,17 +36,27 @@ void KvCache::reset() {
     free_.push_back(s);  // pop_back gives the lowest first
 }
 
+uint8_t* KvCache::slot_ptr(int layer, int slot, int v) const {
+  const int64_t layer_index = limits_.share_layers ? 0 : layer;
+  const int64_t index =
+      slot == slots() ? 2 * stored_layers() * slots() + v : (2 * layer_index + v) * slots() + slot;
+  return frames_.get() + index * frame_bytes();
+}
+
+uint8_t* KvCache::memory_ptr(int layer, int v) const {
+  const int64_t layer_index = limits_.share_layers ? 0 : layer;
+  return memory_.get() + (2 * layer_index + v) * memory_bytes_per_layer();
+}
+
 int64_t KvCache::bytes() const {
-  const int64_t frame = static_cast<int64_t>(limits_.tokens_per_frame) * row_bytes();
-  const int64_t mem = static_cast<int64_t>(memory_capacity_) * limits_.special * row_bytes();
-  return 2 * static_cast<int64_t>(stored_layers()) * (slots() * frame + mem);
+  return 2 * static_cast<int64_t>(stored_layers()) * (slots() * frame_bytes() + memory_bytes_per_layer()) +
+         2 * frame_bytes();
 }
 
 int64_t KvCache::bytes_in_use() const {
-  const int64_t frame = static_cast<int64_t>(limits_.tokens_per_frame) * row_bytes();
   const int64_t mem = static_cast<int64_t>(memory_frames_) * limits_.special * row_bytes();
   return 2 * static_cast<int64_t>(stored_layers()) *
-         ((scale_frames_ + static_cast<int64_t>(window_.size())) * frame + mem);
+         ((scale_frames_ + static_cast<int64_t>(window_.size())) * frame_bytes() + mem);
 }
 
 Status KvCache::begin_step(int frames, bool keep, Step* st) {
@@ -76,9 +78,9 @@ Status KvCache::begin_step(int frames, bool keep, Step* st) {
     for (int i = 0; i < frames; ++i) st->slots.push_back(scale_frames_ + i);
   } else {
     if (frames != 1) return Status::Error("kv cache: window frames come one per step");
-    if (free_.empty()) return Status::Error("kv cache: no free window slot");
-    st->slots.push_back(free_.back());
     if (keep) ++window_after;
+    // A full window: the new frame takes the evicted frame's slot (free_ is empty then).
+    st->slots.push_back(!keep ? slots() : window_after > limits_.window ? window_.front() : free_.back());
   }
   if (window_after > limits_.window) {
     st->evict_slot = window_.front();
@@ -87,10 +89,6 @@ Status KvCache::begin_step(int frames, bool keep, Step* st) {
       return Status::Error("kv cache: trajectory memory full (raise max_frames)");
   }
   return Status::Ok();
-}
-
-const uint8_t* KvCache::slot_ptr(const kernels::HugeBuffer<uint8_t>& base, int slot) const {
-  return base.get() + static_cast<int64_t>(slot) * limits_.tokens_per_frame * row_bytes();
 }
 
 namespace {
@@ -117,30 +115,25 @@ void put(const float* src, int64_t ld, int rows, int dim, int heads, kernels::Kv
 }  // namespace
 
 void KvCache::store(int layer, const Step& st, int i, const float* k, const float* v, int64_t ld) {
-  layer = store_index(layer);
   const int slot = st.slots[i];
-  put(k, ld, limits_.tokens_per_frame, limits_.dim, limits_.heads, limits_.type,
-      const_cast<uint8_t*>(slot_ptr(k_[layer], slot)));
-  put(v, ld, limits_.tokens_per_frame, limits_.dim, limits_.heads, limits_.type,
-      const_cast<uint8_t*>(slot_ptr(v_[layer], slot)));
+  put(k, ld, limits_.tokens_per_frame, limits_.dim, limits_.heads, limits_.type, slot_ptr(layer, slot, 0));
+  put(v, ld, limits_.tokens_per_frame, limits_.dim, limits_.heads, limits_.type, slot_ptr(layer, slot, 1));
 }
 
 void KvCache::evict(int layer, const Step& st) {
   if (st.evict_slot < 0) return;
-  layer = store_index(layer);
   const int64_t n = static_cast<int64_t>(limits_.special) * row_bytes();
-  std::memcpy(mem_k_[layer].get() + st.memory_index * n, slot_ptr(k_[layer], st.evict_slot), n);
-  std::memcpy(mem_v_[layer].get() + st.memory_index * n, slot_ptr(v_[layer], st.evict_slot), n);
+  for (int v = 0; v < 2; ++v)
+    std::memcpy(memory_ptr(layer, v) + st.memory_index * n, slot_ptr(layer, st.evict_slot, v), n);
 }
 
 int KvCache::segments(int layer, const Step& st, kernels::KvSegment* out) const {
   // Token stride in elements (q8: bytes, the values and the scales of a row).
   const int P = limits_.tokens_per_frame;
   const int64_t C = limits_.type == kernels::KvType::q8 ? row_bytes() : limits_.dim;
-  layer = store_index(layer);
   int n = 0;
   auto frame_seg = [&](int slot, int64_t frames) {
-    out[n++] = kernels::KvSegment{slot_ptr(k_[layer], slot), slot_ptr(v_[layer], slot), frames * P, C};
+    out[n++] = kernels::KvSegment{slot_ptr(layer, slot, 0), slot_ptr(layer, slot, 1), frames * P, C};
   };
   // Scale frames (contiguous slots), including this step's.
   int scale_frames = scale_frames_;
@@ -155,25 +148,25 @@ int KvCache::segments(int layer, const Step& st, kernels::KvSegment* out) const 
   // Trajectory memory (this step's evicted frame included).
   const int mem = memory_frames_ + (st.evict_slot >= 0 ? 1 : 0);
   if (mem > 0)
-    out[n++] = kernels::KvSegment{mem_k_[layer].get(), mem_v_[layer].get(),
+    out[n++] = kernels::KvSegment{memory_ptr(layer, 0), memory_ptr(layer, 1),
                                   static_cast<int64_t>(mem) * limits_.special, C};
   return n;
 }
 
 void KvCache::end_step(const Step& st) {
   if (!st.keep) return;
-  for (int s : st.slots) {
-    if (s < limits_.scale_frames) {
-      scale_frames_ = std::max(scale_frames_, s + 1);
-    } else {
-      free_.pop_back();
-      window_.push_back(s);
-    }
-  }
   if (st.evict_slot >= 0) {
     window_.erase(window_.begin());
     free_.push_back(st.evict_slot);
     ++memory_frames_;
+  }
+  for (int s : st.slots) {
+    if (s < limits_.scale_frames) {
+      scale_frames_ = std::max(scale_frames_, s + 1);
+    } else {
+      free_.erase(std::find(free_.begin(), free_.end(), s));
+      window_.push_back(s);
+    }
   }
   cached_ += st.frames;
 }

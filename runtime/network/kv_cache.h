@@ -2,15 +2,19 @@
 //   scale frames  the first n cached frames, all P tokens, never evicted
 //   window        the last k cached frames, all P tokens, the current keyframe included
 //   trajectory    the `special` (= 6) tokens of every frame evicted from the window, kept to the end
-// A kept frame (phase-1 frame or keyframe) is stored, then the window is trimmed to k (the evicted frame
-// keeps its specials), then the step attends. A frame not kept (non-keyframe) is stored in a free window
-// slot, attends to the cache plus itself, and is forgotten. K/V are stored post-norm and post-RoPE, fp32,
-// bf16 or q8 (int8 with one fp32 scale per token and head, kernels/attention/attention.h).
+// A kept frame (phase-1 frame or keyframe) trims the window to k first (the evicted frame's specials move
+// to the trajectory, its slot takes the new frame), then is stored, then the step attends (the evicted
+// frame's patch tokens are not attended). A frame not kept (non-keyframe) is stored in the transient slot,
+// attends to the cache plus itself, and is forgotten: its K/V at a layer are dead once that layer attended,
+// so one transient slot serves every layer. K/V are stored post-norm and post-RoPE, fp32, bf16 or q8 (int8
+// with one fp32 scale per token and head, kernels/attention/attention.h).
 //
-// Everything is allocated once by init() from (n, k, max_frames): per layer (n + k + 1) frame slots of P
-// tokens and (max_frames − n − k + 1) × 6 trajectory tokens, for K and V. Pages are only touched when
-// written. Slot bookkeeping is shared by all layers: begin_step() once per step, then store / evict /
-// segments per layer.
+// Everything is allocated once by init() from (n, k, max_frames): per layer n + k frame slots of P tokens
+// and (max_frames − n − k + 1) × 6 trajectory tokens, plus the one transient slot, for K and V. Pages are
+// only touched when written: the frame slots of all layers are one buffer on 2 MiB pages, the trajectory
+// (6 tokens a frame and layer, growing slowly) is on 4 KiB pages so that its first frame does not make a
+// 2 MiB page resident per layer. Slot bookkeeping is shared by all layers: begin_step() once per step,
+// then evict / store / segments per layer.
 #pragma once
 
 #include <cstdint>
@@ -53,10 +57,11 @@ class KvCache {
 
   // Plans one step: `frames` new frames, kept (phase 1, keyframe) or not (non-keyframe; then frames == 1).
   Status begin_step(int frames, bool keep, Step* step);
+  // Moves the specials of the evicted frame (if any) into the trajectory memory of `layer`; before store(),
+  // which may reuse the evicted frame's slot.
+  void evict(int layer, const Step& step);
   // Frame i of the step, layer `layer`: P tokens of K and V (fp32, row stride ld) into its slot.
   void store(int layer, const Step& step, int i, const float* k, const float* v, int64_t ld);
-  // Moves the specials of the evicted frame (if any) into the trajectory memory of `layer`.
-  void evict(int layer, const Step& step);
   // The keys the step's queries attend to at `layer`; returns the segment count (≤ max_segments()).
   int segments(int layer, const Step& step, kernels::KvSegment* out) const;
   void end_step(const Step& step);
@@ -69,21 +74,26 @@ class KvCache {
   int64_t bytes_in_use() const;  // held by the frames currently cached
 
  private:
-  const uint8_t* slot_ptr(const kernels::HugeBuffer<uint8_t>& base, int slot) const;
+  // K (v = 0) or V (v = 1) of `slot` at `layer`; slot == slots() is the transient slot (every layer).
+  uint8_t* slot_ptr(int layer, int slot, int v) const;
+  uint8_t* memory_ptr(int layer, int v) const;  // the trajectory memory's K or V at `layer`
   int64_t row_bytes() const {
     return kernels::kv_row_bytes(limits_.type, limits_.heads, limits_.dim / limits_.heads);
   }
-  int slots() const { return limits_.scale_frames + limits_.window + 1; }
-  int store_index(int layer) const { return limits_.share_layers ? 0 : layer; }
+  int64_t frame_bytes() const { return static_cast<int64_t>(limits_.tokens_per_frame) * row_bytes(); }
+  int64_t memory_bytes_per_layer() const {  // one of K or V
+    return static_cast<int64_t>(memory_capacity_) * limits_.special * row_bytes();
+  }
+  int slots() const { return limits_.scale_frames + limits_.window; }
   int stored_layers() const { return limits_.share_layers ? 1 : limits_.layers; }
 
   KvCacheLimits limits_;
-  int memory_capacity_ = 0;                                  // trajectory frames per layer
-  std::vector<kernels::HugeBuffer<uint8_t>> k_, v_;          // [layer] slots × P × dim
-  std::vector<kernels::HugeBuffer<uint8_t>> mem_k_, mem_v_;  // [layer] capacity × special × dim
-  int scale_frames_ = 0;     // scale frames cached (slots 0 .. scale_frames_−1)
-  std::vector<int> window_;  // window slots, oldest first
-  std::vector<int> free_;    // free window slots
+  int memory_capacity_ = 0;              // trajectory frames per layer
+  kernels::HugeBuffer<uint8_t> frames_;  // [layer][K | V][slot] P × row, then the transient K | V
+  std::unique_ptr<uint8_t[]> memory_;    // [layer][K | V] capacity × special × row
+  int scale_frames_ = 0;                 // scale frames cached (slots 0 .. scale_frames_−1)
+  std::vector<int> window_;              // window slots, oldest first
+  std::vector<int> free_;                // free window slots
   int memory_frames_ = 0;
   int cached_ = 0;
 };

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include "runtime/image/preprocess.h"
 #include "runtime/network/pose.h"
@@ -18,20 +21,37 @@ StreamingSession::StreamingSession(const Model& model, int height, int width, co
       pw_(width / model.arch().patch_size),
       P_(model.arch().special_tokens() + ph_ * pw_),
       step_max_(o.scale_frames),
-      dino_(model, height, width),
-      agg_(model, ph_, pw_, o.scale_frames),
+      dino_(model, height, width, &scratch_),
+      agg_(model, ph_, pw_, o.scale_frames, &scratch_),
       cam_(model, o.scale_frames, o.max_frames) {
   const Arch& c = m_.arch();
-  const int64_t T = static_cast<int64_t>(step_max_) * P_;
   input_.resize(static_cast<size_t>(3) * h_ * w_);
-  tokens_.resize(T * c.embed_dim);
-  for (auto& v : collected_) v.resize(T * 2 * c.embed_dim);
+  size_step_buffers(step_max_);
   if (m_.sigma_head()) prev_last_.resize(static_cast<size_t>(P_) * 2 * c.embed_dim);
-  pose_.resize(static_cast<size_t>(step_max_) * 9);
-  iters_.resize(static_cast<size_t>(step_max_) * c.camera_head.iterations * 9);
   pending_desc_.assign(step_max_, std::vector<float>(c.dino.embed_dim));
   pending_dino_.assign(step_max_, std::vector<float>());
   dpt_ws_.reserve(m_.depth_head(), ph_, pw_);
+}
+
+void StreamingSession::size_step_buffers(int frames) {
+  const Arch& c = m_.arch();
+  step_max_ = frames;
+  const int64_t T = static_cast<int64_t>(step_max_) * P_;
+  // Fresh vectors: a smaller size frees the old buffers instead of keeping them as capacity.
+  tokens_ = std::vector<float>(T * c.embed_dim);
+  for (auto& v : collected_) v = std::vector<float>(T * 2 * c.embed_dim);
+  pose_ = std::vector<float>(static_cast<size_t>(step_max_) * 9);
+  iters_ = std::vector<float>(static_cast<size_t>(step_max_) * c.camera_head.iterations * 9);
+}
+
+void StreamingSession::shrink_to_streaming() {
+  size_step_buffers(1);
+  scratch_ = BlockScratch{};  // re-made at the larger of one frame's DINO and aggregator steps
+  dino_.reserve_scratch();
+  agg_.set_max_step(1);
+#if defined(__GLIBC__)
+  malloc_trim(0);  // the freed buffers' pages back to the system even where malloc kept them in its heap
+#endif
 }
 
 bool parse_kv_type(std::string_view text, kernels::KvType* out) {
@@ -85,14 +105,23 @@ Status StreamingSession::create(const Model& model, int height, int width, const
   return Status::Ok();
 }
 
-int64_t StreamingSession::memory_bytes() const {
-  int64_t b =
-      cache_.bytes() + cam_.bytes() + agg_.bytes() + dino_.bytes() + dpt_ws_.bytes() + sigma_ws_.bytes();
-  b += static_cast<int64_t>(input_.size() + tokens_.size() + prev_last_.size() + pose_.size() +
-                            iters_.size()) *
-       4;
-  for (const auto& v : collected_) b += static_cast<int64_t>(v.size()) * 4;
-  return b;
+SessionMemory StreamingSession::memory() const {
+  SessionMemory m;
+  m.kv_cache = cache_.bytes();
+  m.kv_cache_in_use = cache_.bytes_in_use();
+  m.camera_cache = cam_.cache_bytes();
+  m.camera_cache_in_use = cam_.bytes_in_use();
+  m.block_scratch = scratch_.bytes();
+  m.dino = dino_.bytes();
+  m.aggregator = agg_.bytes();
+  m.camera_head = cam_.workspace_bytes();
+  m.dpt = dpt_ws_.bytes();
+  m.sigma = sigma_ws_.bytes();
+  m.step = static_cast<int64_t>(input_.size() + tokens_.size() + prev_last_.size() + pose_.size() +
+                                iters_.size()) *
+           4;
+  for (const auto& v : collected_) m.step += static_cast<int64_t>(v.size()) * 4;
+  return m;
 }
 
 Status StreamingSession::push(const ImageU8& frame, std::vector<FrameOutput>* out, KeyframeChoice kf) {
@@ -131,7 +160,9 @@ Status StreamingSession::push_normalized(const float* chw, std::vector<FrameOutp
     ++buffered_;
     if (buffered_ < n) return Status::Ok();
     buffered_ = 0;
-    return run_step(n, true, out);
+    SURE_RETURN_IF_ERROR(run_step(n, true, out));
+    if (!opt_.single_step && n > 1) shrink_to_streaming();  // streaming from here: one frame per step
+    return Status::Ok();
   }
   return run_step(1, keep, out);
 }

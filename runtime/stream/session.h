@@ -8,7 +8,9 @@
 // Streaming follows GCTStream.inference_streaming (spec §4): the first n frames are buffered and run jointly
 // and bidirectionally (phase 1; their outputs come when the n-th arrives), then one frame per push; frame i ≥
 // n is a keyframe iff (i − n) mod N == 0. Memory is planned at create() and bounded: the KV cache
-// (kv_cache.h), the camera-head caches and the activation buffers; memory_bytes() reports it.
+// (kv_cache.h), the camera-head caches and the activation buffers; memory_bytes() reports it. The step
+// buffers are sized for the n frames of phase 1 and cut to one frame once phase 1 ran, so memory_bytes()
+// drops then and never grows.
 #pragma once
 
 #include <array>
@@ -54,6 +56,22 @@ const char* kv_type_name(kernels::KvType t);
 // always kept.
 enum class KeyframeChoice { by_interval, keep, skip };
 
+// What a session holds, by part, in bytes reserved (the caches' pages are touched only as frames are
+// written; *_in_use is what the cached frames hold).
+struct SessionMemory {
+  int64_t kv_cache = 0, kv_cache_in_use = 0;          // the aggregator's KV cache (kv_cache.h)
+  int64_t camera_cache = 0, camera_cache_in_use = 0;  // the camera head's K/V of every kept frame
+  int64_t block_scratch = 0;  // transformer-block activations, the largest step (DINO's and the aggregator's)
+  int64_t dino = 0;           // DINO: resampled position embedding, patches, tokens (one frame)
+  int64_t aggregator = 0;     // 2D- and 3D-RoPE tables (the largest step)
+  int64_t camera_head = 0;    // camera-head activations
+  int64_t dpt = 0, sigma = 0;  // the dense heads' workspaces (one frame)
+  int64_t step = 0;            // the step's tokens, its 4 collected layers, pose outputs, the input frame
+  int64_t total() const {
+    return kv_cache + camera_cache + block_scratch + dino + aggregator + camera_head + dpt + sigma + step;
+  }
+};
+
 struct FrameOutput {
   int index = 0;                         // position in the stream (or in the window)
   bool keyframe = true;                  // kept in the caches
@@ -93,7 +111,8 @@ class StreamingSession {
   int height() const { return h_; }
   int width() const { return w_; }
   int frames_pushed() const { return pushed_; }
-  int64_t memory_bytes() const;  // everything the session reserved (KV and camera caches, buffers)
+  int64_t memory_bytes() const { return memory().total(); }  // everything the session reserved
+  SessionMemory memory() const;
   int64_t kv_cache_bytes() const { return cache_.bytes(); }
   int64_t kv_cache_bytes_in_use() const { return cache_.bytes_in_use() + cam_.bytes_in_use(); }
   const std::vector<float>& dino_pos_embed() const { return dino_.pos_embed(); }  // [1 + Np, dim]
@@ -101,6 +120,8 @@ class StreamingSession {
  private:
   StreamingSession(const Model& model, int height, int width, const SessionOptions& options);
   Status run_step(int frames, bool keep, std::vector<FrameOutput>* out);
+  void size_step_buffers(int frames);  // the step buffers for steps of at most `frames`
+  void shrink_to_streaming();          // after phase 1: every step buffer cut to one frame
   Status check_finite(const FrameOutput& f);
   void emit(FrameOutput&& f, std::vector<FrameOutput>* out);
 
@@ -110,6 +131,7 @@ class StreamingSession {
   int pushed_ = 0;    // frames pushed
   int buffered_ = 0;  // phase-1 frames embedded but not yet run
   bool finished_ = false;
+  BlockScratch scratch_;  // DINO's and the aggregator's block activations (they never run at once)
   Dino dino_;
   Aggregator agg_;
   CameraHead cam_;
