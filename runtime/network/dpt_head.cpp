@@ -69,21 +69,6 @@ void uv_pos_tables(int h, int w, int channels, double aspect, std::vector<float>
   fill(ys, py);
 }
 
-// Dense HWC table [h, w, C] (for the small per-layer maps, used as a GEMM epilogue residual).
-void uv_pos_embed(int h, int w, int channels, double aspect, std::vector<float>* out) {
-  std::vector<float> px, py;
-  uv_pos_tables(h, w, channels, aspect, &px, &py);
-  const int half = channels / 2;
-  out->resize(size_t(h) * w * channels);
-  for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) {
-      float* p = out->data() + (size_t(y) * w + x) * channels;
-      std::copy(px.begin() + size_t(x) * half, px.begin() + size_t(x + 1) * half, p);
-      std::copy(py.begin() + size_t(y) * half, py.begin() + size_t(y + 1) * half, p + half);
-    }
-  }
-}
-
 // x [h, w, C] += 0.1·UVpos from the separable tables, rows in parallel.
 void add_uv_pos(float* x, int h, int w, int channels, const std::vector<float>& px,
                 const std::vector<float>& py, int threads) {
@@ -155,10 +140,11 @@ struct DptSizes {
   }
 };
 
-// The activations of one frame. The large maps live in one arena, laid out by liveness (DptArena): the
-// per-layer norm / projection / resize outputs are dead before the fusion starts, the fusion outputs big0 /
-// big1 and the full-resolution map share it after, so the workspace holds about the largest stage, not the
-// sum of all. Everything else (the l_k maps, the fusion scratch, the position tables) has its own buffer.
+// The activations of one frame. The maps live in one arena, laid out by liveness (DptArena): the per-layer
+// norm / projection / resize outputs are dead before the fusion starts, the fusion's scratch and outputs and
+// then the full-resolution maps reuse it, so the workspace holds about the largest stage, not the sum of all
+// (the full model at 518×294: 104 MB instead of 270 MB). Only the l_k maps (alive from their layer to their
+// fusion) and the position tables have buffers of their own.
 struct DptWorkspace::Buffers {
   int ph = -1, pw = -1;
   const DptHead::Weights* w = nullptr;
@@ -166,28 +152,31 @@ struct DptWorkspace::Buffers {
   float *norm = nullptr, *proj = nullptr;    // [ph·pw, dim_in]; [ph, pw, C_k] (+pos), one k at a time
   float* resized = nullptr;                  // after resize_layers[k] (k = 0, 1, 3), one k at a time
   float *big0 = nullptr, *big1 = nullptr;    // fusion outputs up to [fh, fw, F]
+  float *t0 = nullptr, *t1 = nullptr;        // fusion scratch up to the largest fusion input (l1)
   float *full = nullptr, *hidden = nullptr;  // [H, W, C1]; [H, W, head_hidden]
+  float* out2 = nullptr;                     // [H, W, output_dim]
   std::array<std::vector<float>, 4> rn;      // l_k [h_k, w_k, F]
-  std::array<std::vector<float>, 4> pos;     // 0.1·UVpos(C_k) at [ph, pw]
-  std::vector<float> pos_out_x, pos_out_y;   // 0.1·UVpos(C1) at [H, W], separable: [W, C1/2], [H, C1/2]
-  std::vector<float> t0, t1;                 // fusion scratch at the largest fusion input (l1)
-  std::vector<float> out2;                   // [H, W, output_dim]
+  // 0.1·UVpos(C_k) at [ph, pw] and 0.1·UVpos(C1) at [H, W], separable: [w, C/2] and [h, C/2].
+  std::array<std::vector<float>, 4> pos_x, pos_y;
+  std::vector<float> pos_out_x, pos_out_y;
   int64_t bytes() const {
-    int64_t n =
-        int64_t(arena.size() + pos_out_x.size() + pos_out_y.size() + t0.size() + t1.size() + out2.size());
-    for (int k = 0; k < 4; ++k) n += int64_t(rn[k].size() + pos[k].size());
+    int64_t n = int64_t(arena.size() + pos_out_x.size() + pos_out_y.size());
+    for (int k = 0; k < 4; ++k) n += int64_t(rn[k].size() + pos_x[k].size() + pos_y[k].size());
     return n * int64_t(sizeof(float));
   }
 };
 
 namespace {
-// Offsets (floats, 64-byte aligned) of the maps in the arena; each stage's maps are disjoint:
+// Offsets (floats, 64-byte aligned) of the maps in the arena; the maps a step reads and writes are disjoint:
 //   layers (k = 0..3)   norm | proj | resized
-//   fusion              big0 (resize output; output_conv1's output) | big1 (out_conv output)
+//   fusion              big0 (resize output) | big1 (out_conv output; the next fusion's x0, h·w·F ≤ l1)
+//                       t0 over big0 (dead during the RCUs), t1 in big1 after x0 (dead before out_conv)
 //   output              big0's first fh·fw·C1 (output_conv1) | full — over big1, dead by then — and hidden
-//                       where output_conv1's output was (read before hidden is written) or else after full.
+//                       where output_conv1's output was (read before hidden is written) or else after full;
+//                       out2 after hidden (full is dead when out2 is written).
 struct DptArena {
-  int64_t norm = 0, proj = 0, resized = 0, big0 = 0, big1 = 0, full = 0, hidden = 0, size = 0;
+  int64_t norm = 0, proj = 0, resized = 0, big0 = 0, big1 = 0, t0 = 0, t1 = 0, full = 0, hidden = 0, out2 = 0,
+          size = 0;
   DptArena(const DptConfig& c, const DptSizes& s) {
     auto up = [](int64_t n) { return (n + 15) / 16 * 16; };
     const int64_t np = int64_t(s.ph) * s.pw, F = c.features, C1 = c.out_conv1_channels();
@@ -200,12 +189,18 @@ struct DptArena {
     resized = proj + up(proj_n);
     const int64_t layers_end = resized + resized_n;
     const int64_t big = int64_t(s.fh) * s.fw * F, out1 = int64_t(s.fh) * s.fw * C1;
-    big1 = up(std::max(big, out1));
+    const int64_t lvl = int64_t(s.h[0]) * s.w[0] * F;  // the largest fusion input (l1)
+    big1 = up(std::max({big, out1, lvl}));
+    t0 = big0;
+    t1 = big1 + up(lvl);
     full = up(out1);
     const int64_t full_end = full + int64_t(s.H) * s.W * C1;
-    const int64_t hidden_n = c.mode == DptMode::depth ? int64_t(s.H) * s.W * c.head_hidden : 0;
+    const bool depth = c.mode == DptMode::depth;
+    const int64_t hidden_n = depth ? int64_t(s.H) * s.W * c.head_hidden : 0;
     hidden = hidden_n <= full ? 0 : up(full_end);
-    size = std::max({layers_end, big1 + big, full_end, hidden + hidden_n});
+    out2 = hidden + up(hidden_n);
+    const int64_t out2_n = depth ? int64_t(s.H) * s.W * c.output_dim : 0;
+    size = std::max({layers_end, big1 + big, t1 + lvl, full_end, hidden + hidden_n, out2 + out2_n});
   }
 };
 }  // namespace
@@ -236,20 +231,16 @@ void DptWorkspace::reserve(const DptHead& head, int ph, int pw) {
   b.resized = base + ar.resized;
   b.big0 = base + ar.big0;
   b.big1 = base + ar.big1;
+  b.t0 = base + ar.t0;
+  b.t1 = base + ar.t1;
   b.full = base + ar.full;
   b.hidden = base + ar.hidden;
+  b.out2 = base + ar.out2;
   for (int k = 0; k < 4; ++k) {
     b.rn[k].assign(size_t(s.h[k]) * s.w[k] * F, 0.0f);
-    uv_pos_embed(ph, pw, c.out_channels[k], aspect, &b.pos[k]);
+    uv_pos_tables(ph, pw, c.out_channels[k], aspect, &b.pos_x[k], &b.pos_y[k]);
   }
   uv_pos_tables(s.H, s.W, C1, aspect, &b.pos_out_x, &b.pos_out_y);
-  const size_t lvl = size_t(s.h[0]) * s.w[0] * F;  // largest fusion input (l1)
-  b.t0.assign(lvl, 0.0f);
-  b.t1.assign(lvl, 0.0f);
-  if (c.mode == DptMode::depth)
-    b.out2.assign(size_t(s.H) * s.W * c.output_dim, 0.0f);
-  else
-    b.out2.clear();
   b.w = &W;
   b.ph = ph;
   b.pw = pw;
@@ -396,9 +387,9 @@ const float* DptHead::trunk(const float* const layers[4], int ph, int pw, DptWor
                        W.norm_b.data(), kNormEps, b.norm, c.dim_in, threads);
     kernels::Epilogue ep;
     ep.bias = W.proj_b[k].data();
-    ep.residual = b.pos[k].data();  // (acc + bias) + pos, the order of `projects[k](x)` then `x + pos_embed`
-    ep.ldr = ck;
     kernels::gemm(np, b.norm, c.dim_in, W.proj_w[k], b.proj, ck, ep, threads);
+    // (acc + bias) + pos, the order of `projects[k](x)` then `x + pos_embed`.
+    add_uv_pos(b.proj, ph, pw, ck, b.pos_x[k], b.pos_y[k], threads);
     const float* x = b.proj;
     if (k == 0) {
       kernels::conv_transpose2d(W.resize0, x, ph, pw, b.resized, Act::none, threads);
@@ -417,21 +408,21 @@ const float* DptHead::trunk(const float* const layers[4], int ph, int pw, DptWor
   auto rcu = [&](const Weights::Rcu& r, float* x, int h, int w, float* out) {
     const int64_t n = int64_t(h) * w * F;
     relu_inplace(x, n);
-    kernels::conv2d(r.conv1, x, h, w, b.t0.data(), Act::relu, threads);
+    kernels::conv2d(r.conv1, x, h, w, b.t0, Act::relu, threads);
     kernels::ConvParams cp;
     cp.residual = x;
-    kernels::conv2d(r.conv2, b.t0.data(), h, w, out, cp, threads);
+    kernels::conv2d(r.conv2, b.t0, h, w, out, cp, threads);
   };
   // FeatureFusionBlock: out = x0 [+ RCU1(x1)]; RCU2; bilinear (align_corners) to oh×ow; 1×1 out_conv -> big1.
   // x0 is big1 (or, for refinenet4, l4 itself); x1 = l_k is consumed.
   auto fusion = [&](const Weights::Fusion& f, float* x0, float* x1, int h, int w, int oh, int ow) {
     const int64_t n = int64_t(h) * w * F;
     if (f.has_rcu1) {
-      rcu(f.rcu1, x1, h, w, b.t1.data());
-      add_inplace_threaded(x0, b.t1.data(), n, threads);  // x0 + res
+      rcu(f.rcu1, x1, h, w, b.t1);
+      add_inplace_threaded(x0, b.t1, n, threads);  // x0 + res
     }
-    rcu(f.rcu2, x0, h, w, b.t1.data());
-    kernels::resize_bilinear_align_corners(b.t1.data(), h, w, F, b.big0, oh, ow, threads);
+    rcu(f.rcu2, x0, h, w, b.t1);
+    kernels::resize_bilinear_align_corners(b.t1, h, w, F, b.big0, oh, ow, threads);
     kernels::conv2d(f.out_conv, b.big0, oh, ow, b.big1, Act::none, threads);
   };
   fusion(W.refine[3], b.rn[3].data(), nullptr, s.h[3], s.w[3], s.h[2], s.w[2]);
@@ -455,10 +446,10 @@ void DptHead::forward(const float* const layers[4], int ph, int pw, DptWorkspace
   const Weights& W = *w_;
   const int H = W.cfg.patch_size * ph, Wd = W.cfg.patch_size * pw;
   kernels::conv2d(W.out_conv2a, x, H, Wd, b.hidden, Act::relu, threads);
-  kernels::conv2d(W.out_conv2b, b.hidden, H, Wd, b.out2.data(), Act::none, threads);
+  kernels::conv2d(W.out_conv2b, b.hidden, H, Wd, b.out2, Act::none, threads);
   // activate_head: depth = exp(c0) ("exp"), conf = 1 + exp(c1) ("expp1").
   const int64_t n = int64_t(H) * Wd;
-  const float* o = b.out2.data();
+  const float* o = b.out2;
   for (int64_t i = 0; i < n; ++i) {
     depth[i] = std::exp(o[2 * i]);
     conf[i] = 1.0f + std::exp(o[2 * i + 1]);

@@ -281,13 +281,24 @@ TEST_CASE("session: memory is bounded by (n + k) frames, the trajectory specials
   const int64_t P = mc.special_tokens() + (kH / mc.patch_size) * (kW / mc.patch_size);
   const int64_t frame_kv = 2 * static_cast<int64_t>(mc.depth) * P * mc.embed_dim * 4;
   const int64_t special_kv = 2 * static_cast<int64_t>(mc.depth) * mc.special_tokens() * mc.embed_dim * 4;
+  // The KV reserve: n + k frame slots per layer, one transient slot (a non-keyframe) for all layers, and the
+  // trajectory specials of max_frames − n − k + 1 frames.
+  const int64_t transient = 2 * P * mc.embed_dim * 4;
+  CHECK(s->kv_cache_bytes() == (o.scale_frames + o.window) * frame_kv + transient +
+                                   (o.max_frames - o.scale_frames - o.window + 1) * special_kv);
+  int64_t streaming = 0;  // memory_bytes() once phase 1 ran: the step buffers cut to one frame
   const int64_t camera = 2 * static_cast<int64_t>(mc.camera_head.iterations) * mc.camera_head.trunk_depth *
                          mc.camera_head.dim * 4;
   std::vector<FrameOutput> out;
   constexpr int kFrames = 300;  // the issue asks for at least 300 frames at a small resolution
   for (int i = 0; i < kFrames; ++i) {
     REQUIRE(s->push(crops[i % crops.size()], &out).ok());
-    CHECK(s->memory_bytes() == reserved);                   // nothing is allocated after create()
+    if (i + 1 == o.scale_frames) {
+      streaming = s->memory_bytes();
+      CHECK(streaming < reserved);
+    }
+    // Nothing is allocated after create(); the phase-1 step buffers are freed after phase 1.
+    CHECK(s->memory_bytes() == (i + 1 < o.scale_frames ? reserved : streaming));
     const int cached = i + 1 < o.scale_frames ? 0 : i + 1;  // phase-1 frames are buffered until the n-th
     const int64_t evicted = std::max(0, cached - o.scale_frames - o.window);
     const int64_t expected_in_use = std::min<int64_t>(cached, o.scale_frames + o.window) * frame_kv +
