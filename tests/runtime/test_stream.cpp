@@ -159,9 +159,9 @@ TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16, q8 weights, q8 KV and q8 (reg
         "depth_conf %.3g, sigma log_var %.3g\n",
         m.name, e.pose, e.c2w, e.depth, e.conf, m.sigma);
   }
-  // Measured (pose_enc / c2w / depth / depth_conf / sigma log_var): q8 weights 6.54e-3 / 1.40e-2 / 7.55e-3 /
-  // 4.08e-3 / 9.31e-3, q8 KV 3.10e-4 / 8.56e-4 / 2.67e-4 / 1.30e-4 / 4.49e-4, both 8.52e-3 / 2.22e-2
-  // / 8.25e-3 / 4.51e-3 / 9.00e-3.
+  // Measured (pose_enc / c2w / depth / depth_conf / sigma log_var): q8 weights 6.58e-3 / 1.40e-2 / 7.55e-3 /
+  // 4.08e-3 / 9.31e-3, q8 KV 3.10e-4 / 8.56e-4 / 2.67e-4 / 1.30e-4 / 4.49e-4, both 9.22e-3 / 2.38e-2
+  // / 8.25e-3 / 4.51e-3 / 9.00e-3 (q8 mode's camera head bf16).
   const Mode &w = modes[2], &kv = modes[3], &q = modes[4];
   CHECK(w.e.pose <= 9.2e-3);
   CHECK(w.e.c2w <= 2e-2);
@@ -172,7 +172,7 @@ TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16, q8 weights, q8 KV and q8 (reg
   CHECK(kv.e.depth <= 3.8e-4);
   CHECK(kv.e.conf <= 1.9e-4);
   CHECK(q.e.pose <= 1e-2);  // the issue's target (+40 %: 1.2e-2)
-  CHECK(q.e.c2w <= 3.1e-2);
+  CHECK(q.e.c2w <= 3.3e-2);
   CHECK(q.e.depth <= 1e-2);  // the issue's target (+40 %: 1.16e-2)
   CHECK(q.e.conf <= 6.3e-3);
   if (sigma) {
@@ -201,7 +201,7 @@ TEST_CASE("lingbot-tiny-a: a q8 .surew runs bit for bit as the fp32 file under -
   const Model* fp32_file = tiny_model(Precision::q8);
   REQUIRE(fp32_file);
   MESSAGE("file bytes: q8 " << q8_file->file_bytes() << ", fp32 " << fp32_file->file_bytes());
-  CHECK(q8_file->file_bytes() < fp32_file->file_bytes());  // the camera head (fp32) is most of this model
+  CHECK(q8_file->file_bytes() < fp32_file->file_bytes());
   CHECK(q8_file->packed_bytes() == fp32_file->packed_bytes());
   std::vector<FrameOutput> a, b;
   st = run_tiny_stream(*q8_file, 2, false, &a);
