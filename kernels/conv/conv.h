@@ -10,12 +10,12 @@
 //
 // Lowering:
 // - 1×1, stride 1, pad 0: Y[HW, cout] = X[HW, cin] · W'ᵀ directly on the input (no copy).
-// - Anything else (3×3 s1 p1, 3×3 s2 p1, 14×14 s14 patch embedding, ...): im2col of a band of output rows
-// into a
-//   bounded thread-local scratch (about kConvBandBytes per band, but at least kConvMinBandPixels GEMM rows so
-//   the packed weights are reused), then one GEMM
-//   per band with bias / activation / residual fused in the GEMM epilogue. For non-overlapping patches the
-//   im2col is a gather of contiguous kw·cin runs.
+// - Anything else (3×3 s1 p1, 3×3 s2 p1, 14×14 s14 patch embedding, ...): one GEMM per band of output rows
+//   (about kConvBandBytes of im2col per band, but at least kConvMinBandPixels GEMM rows so the packed weights
+//   are reused) with bias / activation / residual fused in the GEMM epilogue. The band's im2col is never
+//   stored: the GEMM takes A by rows (ARows, gemm.h) and asks for one micro-panel's rows of one K block at a
+//   time, which are gathered from x (contiguous runs of the in-bounds kw·cin inputs of each ky, zeros
+//   elsewhere) into a few KB of L1 and packed at once into the GEMM's A layout.
 // Threads: bands are fixed by the shape alone; they run in parallel (one single-threaded GEMM each) when
 // there are at least `threads` of them, else one after another with a threaded GEMM. Every output element is
 // reduced in the GEMM's fixed order either way, so results are identical for any thread count.
@@ -35,8 +35,9 @@
 
 namespace sure::kernels {
 
-inline constexpr int64_t kConvBandBytes = int64_t{1} << 20;  // im2col / scatter scratch budget per band
-inline constexpr int kConvMinBandPixels = 128;  // but at least this many GEMM rows per band (weight reuse)
+inline constexpr int64_t kConvBandBytes = int64_t{1}
+                                          << 20;  // im2col (the GEMM's packed A) / scatter per band
+inline constexpr int kConvMinBandPixels = 128;    // but at least this many GEMM rows per band (weight reuse)
 
 struct Conv2d {
   PackedMatrix w;           // [cout, kh·kw·cin]

@@ -1,5 +1,6 @@
-// Conv2d lowered onto the packed GEMM: weight packing (OIHW -> [cout, (ky, kx, ci)]), banded HWC im2col into
-// a bounded thread-local scratch, one GEMM per band with the epilogue fused (see conv.h).
+// Conv2d lowered onto the packed GEMM: weight packing (OIHW -> [cout, (ky, kx, ci)]), one GEMM per band of
+// output rows on the band's HWC im2col, given to the GEMM by rows (packed straight into its A layout), with
+// the epilogue fused (see conv.h).
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
@@ -21,11 +22,6 @@ void require(bool ok, const char* what) {
   std::abort();
 }
 
-std::vector<float>& band_scratch() {
-  thread_local std::vector<float> s;
-  return s;
-}
-
 void copy_run(const float* src, float* dst, int64_t n, bool relu) {
   if (!relu) {
     std::memcpy(dst, src, sizeof(float) * n);
@@ -34,31 +30,42 @@ void copy_run(const float* src, float* dst, int64_t n, bool relu) {
   for (int64_t i = 0; i < n; ++i) dst[i] = src[i] > 0.0f ? src[i] : 0.0f;
 }
 
-// im2col of output rows [oy0, oy1): row (oy − oy0)·ow + ox holds the K = kh·kw·cin inputs of output pixel
-// (oy, ox) in (ky, kx, ci) order, zeros where the window leaves the image. Each (ky) contributes one
-// contiguous run of the in-bounds kx range (kx_hi − kx_lo)·cin floats.
-void im2col_rows(const Conv2d& c, const float* x, int h, int w, int ow, int oy0, int oy1, bool relu,
-                 float* col) {
+// The im2col of output rows [oy0, ...) as the GEMM's A (an ARows source): A row i is output pixel
+// (oy0 + i / ow, i % ow).
+struct Im2col {
+  const Conv2d& c;
+  const float* x;
+  int h, w, ow, oy0;
+  bool relu;
+};
+
+// Columns [k0, k0 + n) of the im2col row of output pixel (oy, ox): the K = kh·kw·cin inputs of its window in
+// (ky, kx, ci) order, zeros where the window leaves the image. Each ky is a run of kw·cin columns whose
+// in-bounds kx range, [kx_lo, kx_hi)·cin, is contiguous in x.
+void im2col_columns(const Im2col& g, int oy, int ox, int64_t k0, int n, float* out) {
+  const Conv2d& c = g.c;
   const int64_t run = static_cast<int64_t>(c.kw) * c.cin;
-  const int64_t k = c.kh * run;
-  for (int oy = oy0; oy < oy1; ++oy) {
-    const int iy0 = oy * c.stride - c.pad;
-    for (int ox = 0; ox < ow; ++ox) {
-      const int ix0 = ox * c.stride - c.pad;
-      const int kx_lo = std::max(0, -ix0), kx_hi = std::min(c.kw, w - ix0);
-      float* dst = col + (static_cast<int64_t>(oy - oy0) * ow + ox) * k;
-      for (int ky = 0; ky < c.kh; ++ky, dst += run) {
-        const int iy = iy0 + ky;
-        if (iy < 0 || iy >= h || kx_lo >= kx_hi) {
-          std::fill(dst, dst + run, 0.0f);
-          continue;
-        }
-        const int64_t lo = static_cast<int64_t>(kx_lo) * c.cin, hi = static_cast<int64_t>(kx_hi) * c.cin;
-        std::fill(dst, dst + lo, 0.0f);
-        copy_run(x + (static_cast<int64_t>(iy) * w + ix0 + kx_lo) * c.cin, dst + lo, hi - lo, relu);
-        std::fill(dst + hi, dst + run, 0.0f);
-      }
-    }
+  const int iy0 = oy * c.stride - c.pad, ix0 = ox * c.stride - c.pad;
+  const int64_t lo = static_cast<int64_t>(std::max(0, -ix0)) * c.cin,
+                hi = static_cast<int64_t>(std::min(c.kw, g.w - ix0)) * c.cin;
+  for (int64_t k = k0, end = k0 + n; k < end;) {
+    const int ky = static_cast<int>(k / run);
+    const int64_t seg = ky * run, a = k - seg, b = std::min(end - seg, run);  // this run's columns [a, b)
+    const int iy = iy0 + ky;
+    float* o = out + (k - k0) - a;  // column j of the run at o[j]
+    const int64_t va = iy < 0 || iy >= g.h ? b : std::clamp(lo, a, b), vb = std::clamp(hi, va, b);
+    std::fill(o + a, o + va, 0.0f);
+    if (vb > va) copy_run(g.x + (static_cast<int64_t>(iy) * g.w + ix0) * c.cin + va, o + va, vb - va, g.relu);
+    std::fill(o + vb, o + b, 0.0f);
+    k = seg + b;
+  }
+}
+
+void im2col_fill(const void* ctx, int i0, int rows, int64_t k0, int n, float* out) {
+  const Im2col& g = *static_cast<const Im2col*>(ctx);
+  for (int r = 0; r < rows; ++r, out += n) {
+    const int i = i0 + r;
+    im2col_columns(g, g.oy0 + i / g.ow, i % g.ow, k0, n, out);
   }
 }
 
@@ -126,13 +133,11 @@ void conv2d(const Conv2d& c, const float* x, int h, int w, float* y, const ConvP
   const auto run_band = [&](int64_t b, int gemm_threads) {
     const int oy0 = static_cast<int>(b) * rows_per_band, oy1 = std::min(oh, oy0 + rows_per_band);
     const int m = (oy1 - oy0) * ow;
-    std::vector<float>& col = band_scratch();
-    if (col.size() < static_cast<size_t>(m) * k) col.resize(static_cast<size_t>(m) * k);
-    im2col_rows(c, x, h, w, ow, oy0, oy1, p.relu_input, col.data());
+    const Im2col g{c, x, h, w, ow, oy0, p.relu_input};
     const int64_t out_off = static_cast<int64_t>(oy0) * ow * c.cout;
     Epilogue e = ep;
     e.residual = p.residual ? p.residual + out_off : nullptr;
-    gemm(m, col.data(), k, c.w, y + out_off, c.cout, e, gemm_threads);
+    gemm(m, ARows{im2col_fill, &g}, c.w, y + out_off, c.cout, e, gemm_threads);
   };
   if (parallel_bands) {
     parallel_for(bands, threads, [&](int64_t b) { run_band(b, 1); });

@@ -78,7 +78,8 @@ constexpr GemmVariant kVariants[] = {
 // while (call, m0) stays the same instead of being repacked for every N block.
 struct Scratch {
   std::vector<float, AlignedAlloc<float>> a, c;
-  uint64_t a_call = 0;  // gemm call whose A block is packed in `a` (0: none)
+  std::vector<float> rows;  // an ARows A: one micro-panel's rows of one K block, before packing
+  uint64_t a_call = 0;      // gemm call whose A block is packed in `a` (0: none)
   int a_m0 = -1;
 };
 std::atomic<uint64_t> g_gemm_calls{0};
@@ -184,6 +185,7 @@ struct Call {
   const PackedMatrix& w;
   bool row_kernel;  // m == 1 with a one-row kernel: A needs no packing, its panel is the row itself
   uint64_t id;
+  const ARows* src;  // A given by rows (x unused), or null
   bool bf16() const { return w.type() == WType::bf16; }
   bool q8() const { return w.type() == WType::q8; }
   // floats (bf16 pairs, or 4-byte words of q8 values and scales: 36 bytes per 32) per packed K block
@@ -191,20 +193,47 @@ struct Call {
 };
 
 // Packs the task's A block (rows [m0, m0 + rows), all of K) into s.a unless it is there already.
+// Packs rows of X (kvalid real columns, row stride ldx) as one K block of kc columns at dst, in the weight
+// type's A layout.
+void pack_k_block(const Call& c, const float* x, int64_t ldx, int rows, int kvalid, int kc, float* dst) {
+  if (c.q8())
+    pack_a_q8(c.v, x, ldx, rows, kvalid, kc, reinterpret_cast<int8_t*>(dst));
+  else if (!c.bf16())
+    pack_a_f32(c.v, x, ldx, rows, kc, dst);  // fp32: kvalid == kc
+  else
+    pack_a_bf16(c.v, x, ldx, rows, kvalid, kc, reinterpret_cast<uint32_t*>(dst));
+}
+
+// 4-byte words of one packed micro-panel in a K block of kc (the stride run_k_block reads them at).
+int64_t a_panel_words(const Call& c, int kc) {
+  const int64_t mr = c.v.mr;
+  return c.q8() ? mr * kc / kQ8Block * 9 : c.bf16() ? mr * (kc / 2) * c.v.a_words : mr * kc;
+}
+
+// The K block [pc, pc + kc) of rows [m0, m0 + rows) of an A given by rows: each micro-panel's rows (kvalid
+// columns) filled into s.rows, then packed as stored rows are.
+void pack_k_block_rows(const Call& c, int m0, int rows, int pc, int kvalid, int kc, float* dst, Scratch& s) {
+  const int mr = c.v.mr;
+  s.rows.resize(size_t(mr) * kvalid);
+  for (int r0 = 0; r0 < rows; r0 += mr, dst += a_panel_words(c, kc)) {
+    const int nr = std::min(mr, rows - r0);
+    c.src->fill(c.src->ctx, m0 + r0, nr, pc, kvalid, s.rows.data());
+    pack_k_block(c, s.rows.data(), kvalid, nr, kvalid, kc, dst);
+  }
+}
+
+// Packs the task's A block (rows [m0, m0 + rows), all of K) into s.a unless it is there already.
 void pack_a_block(const Call& c, int m0, int rows, Scratch& s) {
   if (c.row_kernel || (s.a_call == c.id && s.a_m0 == m0)) return;
   const int k = c.w.k(), kp = c.w.k_padded();
   s.a.resize(c.a_block() * ((kp + c.b.kc - 1) / c.b.kc));
   for (int pc = 0; pc < kp; pc += c.b.kc) {
-    const int kc = std::min(c.b.kc, kp - pc);
+    const int kc = std::min(c.b.kc, kp - pc), kvalid = std::min(kc, k - pc);
     float* dst = s.a.data() + c.a_block() * (pc / c.b.kc);
-    if (c.q8())
-      pack_a_q8(c.v, c.x + m0 * c.ldx + pc, c.ldx, rows, k - pc, kc, reinterpret_cast<int8_t*>(dst));
-    else if (!c.bf16())
-      pack_a_f32(c.v, c.x + m0 * c.ldx + pc, c.ldx, rows, kc, dst);
+    if (c.src)
+      pack_k_block_rows(c, m0, rows, pc, kvalid, kc, dst, s);
     else
-      pack_a_bf16(c.v, c.x + m0 * c.ldx + pc, c.ldx, rows, std::min(kc, k - pc), kc,
-                  reinterpret_cast<uint32_t*>(dst));
+      pack_k_block(c, c.x + m0 * c.ldx + pc, c.ldx, rows, kvalid, kc, dst);
   }
   s.a_call = c.id;
   s.a_m0 = m0;
@@ -236,6 +265,42 @@ void run_k_block(const Call& c, int pc, int kc, int rows, int p0, int p1, const 
         }
       }
     }
+}
+
+// The call's task grid: (M block × N block) tasks, split statically over the threads.
+void run_tasks(const Call& c, float* y, int64_t ldy, const Epilogue& ep, int threads) {
+  const GemmBlocking& b = c.b;
+  const PackedMatrix& w = c.w;
+  const int m_blocks = (c.m + b.mc - 1) / b.mc;
+  const int panels_per_task = b.nc / w.panel();
+  const int n_blocks = (w.panels() + panels_per_task - 1) / panels_per_task;
+  const int kp = w.k_padded();
+  parallel_for(int64_t(m_blocks) * n_blocks, threads, [&](int64_t task) {
+    const int m0 = int(task / n_blocks) * b.mc, rows = std::min(b.mc, c.m - m0);
+    const int p0 = int(task % n_blocks) * panels_per_task, p1 = std::min(w.panels(), p0 + panels_per_task);
+    Scratch& s = scratch();
+    s.c.resize(size_t(b.mc) * b.nc);
+    pack_a_block(c, m0, rows, s);
+    // K blocks outermost: the A block (mc × kc) stays in L2; partial sums live in the task's C buffer, so Y
+    // is written once, by the epilogue.
+    for (int pc = 0; pc < kp; pc += b.kc) {
+      const float* a_pc = c.row_kernel ? c.x + pc : s.a.data() + c.a_block() * (pc / b.kc);
+      run_k_block(c, pc, std::min(b.kc, kp - pc), rows, p0, p1, a_pc, s.c.data(), b.nc);
+    }
+    const int n0 = p0 * w.panel(), cols = std::min(w.n(), p1 * w.panel()) - n0;
+    store_block(s.c.data(), b.nc, rows, cols, n0, y + m0 * ldy + n0, ldy, ep,
+                ep.residual ? ep.residual + m0 * ep.ldr + n0 : nullptr);
+  });
+}
+
+// Checks that `v` reads `w`, counts the call's flops and fits b.mc to m: M blocks of equal size (at most
+// b.mc rows, a multiple of mr): 783 rows at mc = 396 are 396 + 387 rows.
+GemmBlocking begin_call(const GemmVariant& v, GemmBlocking b, int m, const PackedMatrix& w) {
+  if (!gemm_accepts(v, w)) throw std::invalid_argument(std::string(v.info.name) + " cannot read this matrix");
+  count_flops(2.0 * m * w.n() * w.k());
+  const int m_blocks = (m + b.mc - 1) / b.mc;
+  b.mc = std::min(b.mc, ((m + m_blocks - 1) / m_blocks + v.mr - 1) / v.mr * v.mr);
+  return b;
 }
 
 }  // namespace
@@ -343,31 +408,16 @@ PackedMatrix PackedMatrix::pack_q8(const int8_t* q, int64_t ldq, const float* sc
 void gemm_with(const GemmVariant& v, GemmBlocking b, int m, const float* x, int64_t ldx,
                const PackedMatrix& w, float* y, int64_t ldy, const Epilogue& ep, int threads) {
   if (m <= 0 || w.n() <= 0) return;
-  if (!gemm_accepts(v, w)) throw std::invalid_argument(std::string(v.info.name) + " cannot read this matrix");
-  count_flops(2.0 * m * w.n() * w.k());
-  // M blocks of equal size (at most b.mc rows, a multiple of mr): 783 rows at mc = 396 are 396 + 387 rows.
-  const int m_blocks = (m + b.mc - 1) / b.mc;
-  b.mc = std::min(b.mc, ((m + m_blocks - 1) / m_blocks + v.mr - 1) / v.mr * v.mr);
-  const Call c{v, b, m, x, ldx, w, m == 1 && v.f32_row != nullptr, ++g_gemm_calls};
-  const int panels_per_task = b.nc / w.panel();
-  const int n_blocks = (w.panels() + panels_per_task - 1) / panels_per_task;
-  const int kp = w.k_padded();
-  parallel_for(int64_t(m_blocks) * n_blocks, threads, [&](int64_t task) {
-    const int m0 = int(task / n_blocks) * b.mc, rows = std::min(b.mc, m - m0);
-    const int p0 = int(task % n_blocks) * panels_per_task, p1 = std::min(w.panels(), p0 + panels_per_task);
-    Scratch& s = scratch();
-    s.c.resize(size_t(b.mc) * b.nc);
-    pack_a_block(c, m0, rows, s);
-    // K blocks outermost: the A block (mc × kc) stays in L2; partial sums live in the task's C buffer, so Y
-    // is written once, by the epilogue.
-    for (int pc = 0; pc < kp; pc += b.kc) {
-      const float* a_pc = c.row_kernel ? x + pc : s.a.data() + c.a_block() * (pc / b.kc);
-      run_k_block(c, pc, std::min(b.kc, kp - pc), rows, p0, p1, a_pc, s.c.data(), b.nc);
-    }
-    const int n0 = p0 * w.panel(), cols = std::min(w.n(), p1 * w.panel()) - n0;
-    store_block(s.c.data(), b.nc, rows, cols, n0, y + m0 * ldy + n0, ldy, ep,
-                ep.residual ? ep.residual + m0 * ep.ldr + n0 : nullptr);
-  });
+  b = begin_call(v, b, m, w);
+  run_tasks({v, b, m, x, ldx, w, m == 1 && v.f32_row != nullptr, ++g_gemm_calls, nullptr}, y, ldy, ep,
+            threads);
+}
+
+void gemm_with(const GemmVariant& v, GemmBlocking b, int m, const ARows& x, const PackedMatrix& w, float* y,
+               int64_t ldy, const Epilogue& ep, int threads) {
+  if (m <= 0 || w.n() <= 0) return;
+  b = begin_call(v, b, m, w);
+  run_tasks({v, b, m, nullptr, 0, w, false, ++g_gemm_calls, &x}, y, ldy, ep, threads);
 }
 
 void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, int64_t ldy,
@@ -376,6 +426,14 @@ void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, i
   const GemmVariant* v =
       select_variant(gemm_variants(), [&](const GemmVariant& c) { return gemm_accepts(c, w); });
   gemm_with(*v, gemm_blocking(*v), m, x, ldx, w, y, ldy, ep, threads);
+}
+
+void gemm(int m, const ARows& x, const PackedMatrix& w, float* y, int64_t ldy, const Epilogue& ep,
+          int threads) {
+  ScopedOp timed(Op::gemm);
+  const GemmVariant* v =
+      select_variant(gemm_variants(), [&](const GemmVariant& c) { return gemm_accepts(c, w); });
+  gemm_with(*v, gemm_blocking(*v), m, x, w, y, ldy, ep, threads);
 }
 
 void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const float* w, int64_t ldw, float* y,

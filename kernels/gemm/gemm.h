@@ -93,6 +93,19 @@ class PackedMatrix {
 void gemm(int m, const float* x, int64_t ldx, const PackedMatrix& w, float* y, int64_t ldy,
           const Epilogue& ep = {}, int threads = 1);
 
+// An A operand given by rows on demand instead of stored (the convolution's im2col): fill(ctx, i0, rows, k0,
+// n, out) writes A[i0 + r][k0 + j] to out[r·n + j] for r < rows, j < n. The GEMM calls it while packing A,
+// one micro-panel's rows of one K block at a time, into a per-thread scratch of a few KB, so A is never
+// stored whole; it is called from the GEMM's threads concurrently and must be pure.
+struct ARows {
+  void (*fill)(const void* ctx, int i0, int rows, int64_t k0, int n, float* out);
+  const void* ctx;
+};
+
+// gemm() on an A given by rows; bit-identical to gemm() on the same values stored as a matrix.
+void gemm(int m, const ARows& x, const PackedMatrix& w, float* y, int64_t ldy, const Epilogue& ep = {},
+          int threads = 1);
+
 // Reference: unpacked fp32 W [N, K], the same epilogue, straightforward loops (double-free of any tiling).
 void gemm_reference(int m, int n, int k, const float* x, int64_t ldx, const float* w, int64_t ldw, float* y,
                     int64_t ldy, const Epilogue& ep);

@@ -129,5 +129,8 @@ bool gemm_accepts(const GemmVariant& v, const PackedMatrix& w);
 // std::invalid_argument if !gemm_accepts(v, w). gemm() is gemm_with(selected variant, gemm_blocking(it)).
 void gemm_with(const GemmVariant& v, GemmBlocking b, int m, const float* x, int64_t ldx,
                const PackedMatrix& w, float* y, int64_t ldy, const Epilogue& ep, int threads);
+// The same on an A given by rows (gemm.h).
+void gemm_with(const GemmVariant& v, GemmBlocking b, int m, const ARows& x, const PackedMatrix& w, float* y,
+               int64_t ldy, const Epilogue& ep, int threads);
 
 }  // namespace sure::kernels

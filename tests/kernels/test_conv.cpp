@@ -1,6 +1,7 @@
 // Convolutions (GEMM-lowered, HWC): every shape family on every ISA against the plain-loop reference, fp32
 // and bf16 weights, fused bias / ReLU / residual / ReLU-on-input, 1 vs 2 threads bit-identical, and
-// hand-built delta kernels that pin down the PyTorch weight layouts independently of the reference.
+// hand-built delta kernels that pin down the PyTorch weight layouts independently of the reference; the
+// GEMM-lowered path bit for bit against the GEMM on a stored im2col.
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -13,6 +14,8 @@
 
 #include "kernels/conv/conv.h"
 #include "kernels/cpu.h"
+#include "kernels/gemm/gemm_kernels.h"
+#include "kernels/tuning.h"
 #include "tests/kernels/isa_scope.h"
 #include "tests/random_data.h"
 
@@ -175,6 +178,78 @@ TEST_CASE("conv2d: residual may be the output buffer itself (y += conv(x))") {
       sk::conv2d(conv, x.data(), h, w, y.data(), alias, 2);
       CHECK(std::memcmp(y.data(), want.data(), y.size() * sizeof(float)) == 0);
     }
+  }
+}
+
+namespace {
+
+// The HWC im2col written out with plain loops (independent of the conv code): row (oy·ow + ox), column
+// (ky·kw + kx)·cin + ci, zeros outside the image, relu'd when asked.
+std::vector<float> explicit_im2col(const float* x, int h, int w, int cin, int k, int stride, int pad,
+                                   bool relu) {
+  const int oh = sk::conv2d_out_size(h, k, stride, pad), ow = sk::conv2d_out_size(w, k, stride, pad);
+  const int64_t cols = static_cast<int64_t>(k) * k * cin;
+  std::vector<float> a(static_cast<size_t>(oh) * ow * cols, 0.0f);
+  for (int oy = 0; oy < oh; ++oy)
+    for (int ox = 0; ox < ow; ++ox)
+      for (int ky = 0; ky < k; ++ky)
+        for (int kx = 0; kx < k; ++kx)
+          for (int ci = 0; ci < cin; ++ci) {
+            const int iy = oy * stride - pad + ky, ix = ox * stride - pad + kx;
+            if (iy < 0 || iy >= h || ix < 0 || ix >= w) continue;
+            const float v = x[(static_cast<int64_t>(iy) * w + ix) * cin + ci];
+            a[(static_cast<int64_t>(oy) * ow + ox) * cols + (ky * k + kx) * cin + ci] = relu && v < 0 ? 0 : v;
+          }
+  return a;
+}
+
+}  // namespace
+
+TEST_CASE("conv2d: bit-identical to the GEMM on the stored im2col (A by rows), any blocking, fp32 and bf16") {
+  // K = 9·cin spans several K blocks whose edges cut the kw·cin runs at odd places with the small blocking;
+  // 3×3 s1 (several parallel bands at 2 threads), 3×3 s2 with relu(in) and a residual, the 14×14 patch embed.
+  IsaScope scope;
+  const ConvCase cases[] = {{3, 1, 1, 40, 60, 67, 33, true, false, false, false},
+                            {3, 2, 1, 13, 12, 33, 20, true, true, true, true},
+                            {14, 14, 0, 28, 42, 3, 32, true, false, false, false}};
+  for (sk::Isa isa : available_isas()) {
+    REQUIRE(sk::set_isa(isa));
+    for (sk::WType type : {sk::WType::f32, sk::WType::bf16})
+      for (const ConvCase& t : cases) {
+        const auto wts = sure::test::uniform_floats(static_cast<size_t>(t.cout) * t.cin * t.kh * t.kh, 51u);
+        const auto bias = sure::test::uniform_floats(t.cout, 52u);
+        const auto x = sure::test::uniform_floats(static_cast<size_t>(t.h) * t.w * t.cin, 53u);
+        const sk::Conv2d conv =
+            sk::pack_conv2d(wts.data(), bias.data(), t.cout, t.cin, t.kh, t.kh, t.stride, t.pad, type);
+        const sk::GemmVariant* v = sk::select_variant(
+            sk::gemm_variants(), [&](const sk::GemmVariant& g) { return sk::gemm_accepts(g, conv.w); });
+        REQUIRE(v);
+        const auto a = explicit_im2col(x.data(), t.h, t.w, t.cin, t.kh, t.stride, t.pad, t.relu_in);
+        const int m = static_cast<int>(a.size() / conv.w.k());
+        const auto res = sure::test::uniform_floats(static_cast<size_t>(m) * t.cout, 54u);
+        sk::ConvParams p;
+        p.act = t.relu_out ? sk::Act::relu : sk::Act::none;
+        p.relu_input = t.relu_in;
+        p.residual = t.residual ? res.data() : nullptr;
+        const sk::Epilogue ep{bias.data(), p.act, nullptr, p.residual, t.cout};
+        for (const sk::GemmBlocking& b :
+             {v->blocking, sk::GemmBlocking{type == sk::WType::f32 ? 33 : 34, 2 * v->mr, v->panel}}) {
+          const std::string name = v->info.name;
+          CAPTURE(name);
+          CAPTURE(b.kc);
+          CAPTURE(t.kh);
+          CAPTURE(t.stride);
+          std::string err;
+          REQUIRE(sk::set_gemm_blocking(name, b, &err));
+          std::vector<float> want(static_cast<size_t>(m) * t.cout), y1(want.size()), y2(want.size());
+          sk::gemm(m, a.data(), conv.w.k(), conv.w, want.data(), t.cout, ep, 1);
+          sk::conv2d(conv, x.data(), t.h, t.w, y1.data(), p, 1);
+          sk::conv2d(conv, x.data(), t.h, t.w, y2.data(), p, 2);
+          CHECK(std::memcmp(y1.data(), want.data(), want.size() * sizeof(float)) == 0);
+          CHECK(std::memcmp(y2.data(), want.data(), want.size() * sizeof(float)) == 0);
+        }
+        sk::reset_gemm_blocking();
+      }
   }
 }
 

@@ -2,11 +2,15 @@
 // can read, against the double-accumulating reference, on shapes that hit every edge path (M around the
 // micro-tile heights 4/6/8/14 and task blocks, N around the 12/16/32/48-wide tiles and panels, odd K for
 // bf16 pair padding), with every epilogue and small blockings (many K blocks and tasks), bit-identical
-// across thread counts; the dispatch, forcing and the tuning file.
+// across thread counts; an A given by rows (ARows) against the same A stored; the dispatch, forcing and the
+// tuning file.
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <vector>
@@ -234,6 +238,54 @@ TEST_CASE("gemm: in-place residual (y aliases the residual) equals the out-of-pl
     gemm(m, x.data(), k, pw, out.data(), n, {nullptr, Act::gelu, g.data(), res.data(), n}, 2);
     gemm(m, x.data(), k, pw, inplace.data(), n, {nullptr, Act::gelu, g.data(), inplace.data(), n}, 2);
     CHECK(out == inplace);
+  }
+}
+
+namespace {
+
+// An ARows source over a stored matrix that also records any request outside [0, m) × [0, k).
+struct StoredRows {
+  const float* x;
+  int64_t ldx;
+  int m, k;
+  mutable std::atomic<bool> out_of_range{false};
+};
+
+void fill_stored(const void* ctx, int i0, int rows, int64_t k0, int n, float* out) {
+  const StoredRows& s = *static_cast<const StoredRows*>(ctx);
+  if (i0 < 0 || rows < 1 || i0 + rows > s.m || k0 < 0 || n < 1 || k0 + n > s.k) s.out_of_range = true;
+  for (int r = 0; r < rows; ++r)
+    for (int j = 0; j < n; ++j) out[int64_t(r) * n + j] = s.x[(i0 + r) * s.ldx + k0 + j];
+}
+
+}  // namespace
+
+TEST_CASE("gemm: an A given by rows (ARows) equals the same A stored, bit for bit, every variant and type") {
+  std::mt19937 rng(21);
+  for (const GemmVariant& v : gemm_variants()) {
+    if (!runnable(v.info)) continue;
+    const int kc_small = v.type == WType::q8 ? 32 : v.type == WType::bf16 ? 34 : 33;
+    for (const GemmBlocking& b : {v.blocking, GemmBlocking{kc_small, 2 * v.mr, v.panel}})
+      for (auto [m, n, k] : {std::array<int, 3>{1, 17, 5}, {13, 33, 97}, {61, 40, 131}}) {
+        CAPTURE(v.info.name);
+        CAPTURE(b.kc);
+        CAPTURE(m);
+        CAPTURE(k);
+        const int64_t ldx = k + 3;
+        auto x = sure::test::normal_floats(size_t(m) * ldx, rng);
+        auto w = sure::test::normal_floats(size_t(n) * k, rng);
+        auto bias = sure::test::normal_floats(n, rng);
+        const PackedMatrix pw = PackedMatrix::pack(w.data(), k, n, k, v.type, v.panel);
+        const Epilogue ep{bias.data(), Act::gelu, nullptr, nullptr, 0};
+        const StoredRows src{x.data(), ldx, m, k};
+        std::vector<float> want(size_t(m) * n), got1(want.size(), -7.f), got2(want.size(), -7.f);
+        gemm_with(v, b, m, x.data(), ldx, pw, want.data(), n, ep, 1);
+        gemm_with(v, b, m, ARows{fill_stored, &src}, pw, got1.data(), n, ep, 1);
+        gemm_with(v, b, m, ARows{fill_stored, &src}, pw, got2.data(), n, ep, 2);
+        CHECK_FALSE(src.out_of_range.load());
+        CHECK(std::memcmp(got1.data(), want.data(), want.size() * sizeof(float)) == 0);
+        CHECK(std::memcmp(got2.data(), want.data(), want.size() * sizeof(float)) == 0);
+      }
   }
 }
 
