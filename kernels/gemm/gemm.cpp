@@ -192,7 +192,6 @@ struct Call {
   size_t a_block() const { return q8() ? size_t(b.mc) * b.kc / kQ8Block * 9 : size_t(b.mc) * b.kc; }
 };
 
-// Packs the task's A block (rows [m0, m0 + rows), all of K) into s.a unless it is there already.
 // Packs rows of X (kvalid real columns, row stride ldx) as one K block of kc columns at dst, in the weight
 // type's A layout.
 void pack_k_block(const Call& c, const float* x, int64_t ldx, int rows, int kvalid, int kc, float* dst) {
