@@ -126,31 +126,47 @@ void bf16_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int kvalid, int6
     }
 }
 
+// acc + the 4-k dots of 8 columns: vpmaddubsw(|a|, sign(b, a)) (16 int16 sums of 2 products), vpmaddwd with
+// ones (8 int32 sums of 4). The empty asm pins acc to a register after the add, so that GCC keeps one add
+// chain per accumulator instead of reassociating a block's 8 adds into a tree (which computes every product
+// first and spills them).
+static inline __m256i q8_dot4_add(__m256i acc, __m256i ua, __m256i a, __m256i b, __m256i ones) {
+  acc = _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_maddubs_epi16(ua, _mm256_sign_epi8(b, a)), ones));
+  __asm__("" : "+x"(acc));
+  return acc;
+}
+
 // q8, 4 rows × 16 columns. Per group of 4 k and row: a's 4 bytes broadcast, vpmaddubsw(|a|, sign(b, a))
 // gives 16 int16 sums of 2 products (|a| ≤ 128, |b| ≤ 127: at most 32512, never saturating), vpmaddwd with
-// ones adds them in pairs to 8 int32 (one 4-k dot per column): 8 int32 accumulators for the block, its scales
-// applied once per block (multiply and add, no FMA, as the scalar reference).
+// ones adds them in pairs to 8 int32 (one 4-k dot per column). The block's 8 int32 accumulators are the only
+// ones in registers; the fp32 ones (float(dot) · (sa · sb) added per block, no FMA, as the scalar reference)
+// live in an L1-resident array, which leaves registers for the panel, the broadcasts and the constant, so
+// nothing spills. |a| is computed once per block (4 vpabsb on the micro-panel, into a stack copy) instead
+// of once per row and group.
 void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
                         int64_t ldt, bool accumulate) {
-  __m256 acc[4][2];
-  for (auto& row : acc) row[0] = row[1] = _mm256_setzero_ps();
+  alignas(32) float acc[4][16] = {};
+  alignas(32) int8_t au[kQ8Block * 4];
   const __m256i ones = _mm256_set1_epi16(1);
   for (int64_t kb = 0; kb < kblocks; ++kb, a += 36 * 4, b += 36 * ldb) {
+    for (int i = 0; i < 4; ++i)
+      _mm256_store_si256(reinterpret_cast<__m256i*>(au) + i,
+                         _mm256_abs_epi8(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(a) + i)));
+    __asm__("" ::: "memory");  // the broadcasts below read |a| back from memory (no register shuffles)
     __m256i d00 = _mm256_setzero_si256(), d01 = d00, d10 = d00, d11 = d00, d20 = d00, d21 = d00, d30 = d00,
             d31 = d00;
 #pragma GCC unroll 8
     for (int g = 0; g < kQ8Block / 4; ++g) {
       const __m256i b0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 4 * g * ldb));
       const __m256i b1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 4 * g * ldb + 32));
-#define SURE_DOT(r)                                                                                          \
-  {                                                                                                          \
-    int32_t bits;                                                                                            \
-    std::memcpy(&bits, a + 4 * (g * 4 + r), 4);                                                              \
-    const __m256i ar = _mm256_set1_epi32(bits), au = _mm256_abs_epi8(ar);                                    \
-    d##r##0 = _mm256_add_epi32(d##r##0,                                                                      \
-                               _mm256_madd_epi16(_mm256_maddubs_epi16(au, _mm256_sign_epi8(b0, ar)), ones)); \
-    d##r##1 = _mm256_add_epi32(d##r##1,                                                                      \
-                               _mm256_madd_epi16(_mm256_maddubs_epi16(au, _mm256_sign_epi8(b1, ar)), ones)); \
+#define SURE_DOT(r)                                                            \
+  {                                                                            \
+    int32_t bits, ubits;                                                       \
+    std::memcpy(&bits, a + 4 * (g * 4 + r), 4);                                \
+    std::memcpy(&ubits, au + 4 * (g * 4 + r), 4);                              \
+    const __m256i ar = _mm256_set1_epi32(bits), ua = _mm256_set1_epi32(ubits); \
+    d##r##0 = q8_dot4_add(d##r##0, ua, ar, b0, ones);                          \
+    d##r##1 = q8_dot4_add(d##r##1, ua, ar, b1, ones);                          \
   }
       SURE_DOT(0) SURE_DOT(1) SURE_DOT(2) SURE_DOT(3)
 #undef SURE_DOT
@@ -161,8 +177,11 @@ void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64
 #define SURE_SCALE(r)                                                                                        \
   {                                                                                                          \
     const __m256 s = _mm256_broadcast_ss(sa + r);                                                            \
-    acc[r][0] = _mm256_add_ps(acc[r][0], _mm256_mul_ps(_mm256_cvtepi32_ps(d##r##0), _mm256_mul_ps(s, sb0))); \
-    acc[r][1] = _mm256_add_ps(acc[r][1], _mm256_mul_ps(_mm256_cvtepi32_ps(d##r##1), _mm256_mul_ps(s, sb1))); \
+    _mm256_store_ps(acc[r], _mm256_add_ps(_mm256_load_ps(acc[r]), _mm256_mul_ps(_mm256_cvtepi32_ps(d##r##0), \
+                                                                                _mm256_mul_ps(s, sb0))));    \
+    _mm256_store_ps(acc[r] + 8,                                                                              \
+                    _mm256_add_ps(_mm256_load_ps(acc[r] + 8),                                                \
+                                  _mm256_mul_ps(_mm256_cvtepi32_ps(d##r##1), _mm256_mul_ps(s, sb1))));       \
   }
     SURE_SCALE(0) SURE_SCALE(1) SURE_SCALE(2) SURE_SCALE(3)
 #undef SURE_SCALE
@@ -170,7 +189,8 @@ void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64
   for (int r = 0; r < 4; ++r)
     for (int h = 0; h < 2; ++h) {
       float* t = tile + r * ldt + 8 * h;
-      _mm256_storeu_ps(t, accumulate ? _mm256_add_ps(_mm256_loadu_ps(t), acc[r][h]) : acc[r][h]);
+      const __m256 v = _mm256_load_ps(acc[r] + 8 * h);
+      _mm256_storeu_ps(t, accumulate ? _mm256_add_ps(_mm256_loadu_ps(t), v) : v);
     }
 }
 
