@@ -66,7 +66,8 @@ constexpr GemmVariant kVariants[] = {
     SURE_IF_NEON({.info = {"q8_gemm_4x16__neondot", Isa::neon, Feature::arm_dotprod}, .type = WType::q8, .mr = 4,
                   .nr = 16, .panel = 16, .blocking = {256, 96, 192}, .q8 = gd::q8_gemm_4x16__neondot})
     SURE_IF_AVX2({.info = {"q8_gemm_4x16__avx2", Isa::avx2}, .type = WType::q8, .mr = 4, .nr = 16, .panel = 16,
-                  .blocking = {512, 396, 256}, .q8 = gd::q8_gemm_4x16__avx2})
+                  .blocking = {512, 396, 256}, .q8 = gd::q8_gemm_4x16__avx2,
+                  .pack_q8 = gd::q8_pack_a_4__avx2})
     {.info = {"q8_gemm_4x16__scalar", Isa::scalar}, .type = WType::q8, .mr = 4, .nr = 16, .panel = 16,
      .blocking = {512, 32, 256}, .q8 = gd::q8_gemm_4x16__scalar},
 };
@@ -136,12 +137,17 @@ void pack_a_bf16(const GemmVariant& v, const float* x, int64_t ldx, int rows, in
 
 // The q8 A micro-panels of rows [0, rows) of X (kvalid real columns of a K block of kc, a multiple of 32):
 // per micro-panel and block, the mr rows' int8 values in groups of 4 k, then their mr scales
-// (gemm_kernels.h); rows past `rows` and columns past kvalid are zero. Quantising here is the only pass over
-// the activations.
+// (gemm_kernels.h); rows past `rows` and columns past kvalid are zero. The variant's packer when it has one,
+// else row by row. Quantising here is the only pass over the activations.
 void pack_a_q8(const GemmVariant& v, const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* out) {
   const int mr = v.mr;
   int8_t q[kQ8Block];
-  for (int r0 = 0; r0 < rows; r0 += mr)
+  for (int r0 = 0; r0 < rows; r0 += mr) {
+    if (v.pack_q8) {
+      v.pack_q8(x + r0 * ldx, ldx, std::min(mr, rows - r0), kvalid, kc, out);
+      out += int64_t(kc / kQ8Block) * (kQ8Block + 4) * mr;
+      continue;
+    }
     for (int kb = 0; kb < kc; kb += kQ8Block, out += (kQ8Block + 4) * mr) {
       float* scales = reinterpret_cast<float*>(out + kQ8Block * mr);
       for (int r = 0; r < mr; ++r) {
@@ -150,6 +156,7 @@ void pack_a_q8(const GemmVariant& v, const float* x, int64_t ldx, int rows, int 
         for (int g = 0; g < kQ8Block / 4; ++g) std::memcpy(out + 4 * (g * mr + r), q + 4 * g, 4);
       }
     }
+  }
 }
 
 // Applies the epilogue to the task's accumulators (rows × cols, row stride ldc) and stores them at y. The

@@ -52,6 +52,9 @@ using Q8Kernel = void (*)(int64_t kblocks, const int8_t* a, const int8_t* b, int
 // bf16 form packs kpairs pairs of which the first kvalid columns are real (the rest zero).
 using F32PackA = void (*)(const float* x, int64_t ldx, int rows, int64_t k, float* a);
 using Bf16PackA = void (*)(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs, uint32_t* a);
+// The q8 form packs the kc / 32 blocks (36·MR bytes each, the layout above) of which the first kvalid
+// columns are real, quantised with quantize_q8_block (kernels/gemm/q8_block.h), bit for bit.
+using Q8PackA = void (*)(const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* a);
 
 void f32_gemm_4x16__scalar(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
                            bool accumulate);
@@ -69,6 +72,7 @@ void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, 
 void bf16_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs, uint32_t* a);
 void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
                         int64_t ldt, bool accumulate);  // vpmaddubsw on |a| and sign(b, a), vpmaddwd
+void q8_pack_a_4__avx2(const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* a);
 #endif
 #if defined(SURE_KERNELS_NEON)
 void f32_gemm_8x12__neon(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
@@ -116,7 +120,8 @@ struct GemmVariant {
   gemm_detail::F32Kernel f32_row = nullptr;  // one-row f32 kernel for m == 1 (a = the row itself), or null
   GemmBlocking blocking{};
   int a_words = 1;  // bf16: 32-bit words per (pair, row) of the packed A (2: pre-widened by its packer)
-  gemm_detail::Q8Kernel q8 = nullptr;  // type == q8 (A by the generic q8 packer: 36·mr bytes per block)
+  gemm_detail::Q8Kernel q8 = nullptr;      // type == q8 (A: 36·mr bytes per block)
+  gemm_detail::Q8PackA pack_q8 = nullptr;  // null: the generic q8 packer
 };
 
 // Every GEMM variant, best first per weight type; the scalar ones (any panel width) last.
