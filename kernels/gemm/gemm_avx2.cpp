@@ -198,7 +198,8 @@ void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64
 // The A micro-panel of q8_gemm_4x16__avx2 (gemm_kernels.h layout, 4 rows). A full block of a row is
 // quantised in registers with quantize_q8_block's operations (max |x|, s = max / 127, x · (127 / max)
 // rounded to nearest even by vcvtps2dq, clamped to ±127), so bit for bit the same; partial blocks and
-// missing rows go through quantize_q8_block itself.
+// missing rows go through quantize_q8_block itself. (Finite inputs: the scalar conversion of a NaN is
+// undefined.)
 void q8_pack_a_4__avx2(const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* out) {
   const __m256 absmask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
   alignas(32) int8_t q[kQ8Block];
@@ -213,7 +214,7 @@ void q8_pack_a_4__avx2(const float* x, int64_t ldx, int rows, int kvalid, int kc
         __m256 v[4], m = _mm256_setzero_ps();
         for (int i = 0; i < 4; ++i) {
           v[i] = _mm256_loadu_ps(xr + 8 * i);
-          m = _mm256_max_ps(_mm256_and_ps(v[i], absmask), m);  // a NaN lane keeps m, as std::max
+          m = _mm256_max_ps(_mm256_and_ps(v[i], absmask), m);
         }
         m = _mm256_max_ps(m, _mm256_permute2f128_ps(m, m, 1));
         m = _mm256_max_ps(m, _mm256_shuffle_ps(m, m, 0x4e));

@@ -155,6 +155,39 @@ TEST_CASE("gemm q8: every variant equals the scalar one bit for bit on edge shap
 
 // |x·w − x̂·ŵ| per element ≤ Σ_k (|x| e_w + |ŵ| e_x) with e = s / 2 the rounding of each quantised value (its
 // block's scale), plus fp32 rounding of the block sums.
+// A variant's own A packer against the layout built with quantize_q8_block: ties (x · 127 / max exactly
+// halfway), a zero row, partial blocks and missing rows.
+TEST_CASE("gemm q8: every variant's A packer writes the bytes of quantize_q8_block") {
+  std::mt19937 rng(29);
+  for (const GemmVariant* v : q8_variants()) {
+    if (!v->pack_q8) continue;
+    CAPTURE(v->info.name);
+    const int mr = v->mr, kc = 96, ldx = 101;
+    for (int rows = 1; rows <= mr; ++rows)
+      for (int kvalid : {96, 70, 32, 5}) {
+        CAPTURE(rows);
+        CAPTURE(kvalid);
+        auto x = random_vec(size_t(mr) * ldx, rng);
+        x[0] = 254.f;  // max: 127 / 254 = 0.5, so the odd values below land halfway (ties to even)
+        for (int k = 1; k < 32; ++k) x[k] = float(2 * (k % 7) + 1) * (k % 2 ? 1.f : -1.f);
+        if (mr > 1)
+          for (int k = 0; k < ldx; ++k) x[ldx + k] = 0.f;
+        std::vector<int8_t> got(size_t(kc / 32) * 36 * mr, 99), want(got.size(), 0);
+        v->pack_q8(x.data(), ldx, rows, kvalid, kc, got.data());
+        int8_t q[32];
+        for (int kb = 0; kb < kc / 32; ++kb)
+          for (int r = 0; r < mr; ++r) {
+            const int n = r < rows ? std::clamp(kvalid - 32 * kb, 0, 32) : 0;
+            const float s = quantize_q8_block(x.data() + r * ldx + 32 * kb, n, q);
+            int8_t* blk = want.data() + kb * 36 * mr;
+            std::memcpy(blk + 32 * mr + 4 * r, &s, 4);
+            for (int k = 0; k < 32; ++k) blk[4 * ((k / 4) * mr + r) + k % 4] = q[k];
+          }
+        for (size_t i = 0; i < got.size(); ++i) REQUIRE(int(got[i]) == int(want[i]));
+      }
+  }
+}
+
 TEST_CASE("gemm q8: within the quantisation bound of the exact product (outliers kept to their block)") {
   std::mt19937 rng(29);
   const int m = 37, n = 45, k = 300;
