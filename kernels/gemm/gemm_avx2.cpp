@@ -6,6 +6,7 @@
 // is its low half shifted up, the odd one its high half masked; the activations come pre-widened.
 #include <immintrin.h>
 
+#include <algorithm>
 #include <cstring>
 
 #include "kernels/gemm/gemm_kernels.h"
@@ -126,31 +127,47 @@ void bf16_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int kvalid, int6
     }
 }
 
+// acc + the 4-k dots of 8 columns: vpmaddubsw(|a|, sign(b, a)) (16 int16 sums of 2 products), vpmaddwd with
+// ones (8 int32 sums of 4). The empty asm pins acc to a register after the add, so that GCC keeps one add
+// chain per accumulator instead of reassociating a block's 8 adds into a tree (which computes every product
+// first and spills them).
+static inline __m256i q8_dot4_add(__m256i acc, __m256i ua, __m256i a, __m256i b, __m256i ones) {
+  acc = _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_maddubs_epi16(ua, _mm256_sign_epi8(b, a)), ones));
+  __asm__("" : "+x"(acc));
+  return acc;
+}
+
 // q8, 4 rows × 16 columns. Per group of 4 k and row: a's 4 bytes broadcast, vpmaddubsw(|a|, sign(b, a))
 // gives 16 int16 sums of 2 products (|a| ≤ 128, |b| ≤ 127: at most 32512, never saturating), vpmaddwd with
-// ones adds them in pairs to 8 int32 (one 4-k dot per column): 8 int32 accumulators for the block, its scales
-// applied once per block (multiply and add, no FMA, as the scalar reference).
+// ones adds them in pairs to 8 int32 (one 4-k dot per column). The block's 8 int32 accumulators are the only
+// ones in registers; the fp32 ones (float(dot) · (sa · sb) added per block, no FMA, as the scalar reference)
+// live in an L1-resident array, which leaves registers for the panel, the broadcasts and the constant, so
+// nothing spills. |a| is computed once per block (4 vpabsb on the micro-panel, into a stack copy) instead
+// of once per row and group.
 void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
                         int64_t ldt, bool accumulate) {
-  __m256 acc[4][2];
-  for (auto& row : acc) row[0] = row[1] = _mm256_setzero_ps();
+  alignas(32) float acc[4][16] = {};
+  alignas(32) int8_t au[kQ8Block * 4];
   const __m256i ones = _mm256_set1_epi16(1);
   for (int64_t kb = 0; kb < kblocks; ++kb, a += 36 * 4, b += 36 * ldb) {
+    for (int i = 0; i < 4; ++i)
+      _mm256_store_si256(reinterpret_cast<__m256i*>(au) + i,
+                         _mm256_abs_epi8(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(a) + i)));
+    __asm__("" ::: "memory");  // the broadcasts below read |a| back from memory (no register shuffles)
     __m256i d00 = _mm256_setzero_si256(), d01 = d00, d10 = d00, d11 = d00, d20 = d00, d21 = d00, d30 = d00,
             d31 = d00;
 #pragma GCC unroll 8
     for (int g = 0; g < kQ8Block / 4; ++g) {
       const __m256i b0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 4 * g * ldb));
       const __m256i b1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 4 * g * ldb + 32));
-#define SURE_DOT(r)                                                                                          \
-  {                                                                                                          \
-    int32_t bits;                                                                                            \
-    std::memcpy(&bits, a + 4 * (g * 4 + r), 4);                                                              \
-    const __m256i ar = _mm256_set1_epi32(bits), au = _mm256_abs_epi8(ar);                                    \
-    d##r##0 = _mm256_add_epi32(d##r##0,                                                                      \
-                               _mm256_madd_epi16(_mm256_maddubs_epi16(au, _mm256_sign_epi8(b0, ar)), ones)); \
-    d##r##1 = _mm256_add_epi32(d##r##1,                                                                      \
-                               _mm256_madd_epi16(_mm256_maddubs_epi16(au, _mm256_sign_epi8(b1, ar)), ones)); \
+#define SURE_DOT(r)                                                            \
+  {                                                                            \
+    int32_t bits, ubits;                                                       \
+    std::memcpy(&bits, a + 4 * (g * 4 + r), 4);                                \
+    std::memcpy(&ubits, au + 4 * (g * 4 + r), 4);                              \
+    const __m256i ar = _mm256_set1_epi32(bits), ua = _mm256_set1_epi32(ubits); \
+    d##r##0 = q8_dot4_add(d##r##0, ua, ar, b0, ones);                          \
+    d##r##1 = q8_dot4_add(d##r##1, ua, ar, b1, ones);                          \
   }
       SURE_DOT(0) SURE_DOT(1) SURE_DOT(2) SURE_DOT(3)
 #undef SURE_DOT
@@ -161,8 +178,11 @@ void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64
 #define SURE_SCALE(r)                                                                                        \
   {                                                                                                          \
     const __m256 s = _mm256_broadcast_ss(sa + r);                                                            \
-    acc[r][0] = _mm256_add_ps(acc[r][0], _mm256_mul_ps(_mm256_cvtepi32_ps(d##r##0), _mm256_mul_ps(s, sb0))); \
-    acc[r][1] = _mm256_add_ps(acc[r][1], _mm256_mul_ps(_mm256_cvtepi32_ps(d##r##1), _mm256_mul_ps(s, sb1))); \
+    _mm256_store_ps(acc[r], _mm256_add_ps(_mm256_load_ps(acc[r]), _mm256_mul_ps(_mm256_cvtepi32_ps(d##r##0), \
+                                                                                _mm256_mul_ps(s, sb0))));    \
+    _mm256_store_ps(acc[r] + 8,                                                                              \
+                    _mm256_add_ps(_mm256_load_ps(acc[r] + 8),                                                \
+                                  _mm256_mul_ps(_mm256_cvtepi32_ps(d##r##1), _mm256_mul_ps(s, sb1))));       \
   }
     SURE_SCALE(0) SURE_SCALE(1) SURE_SCALE(2) SURE_SCALE(3)
 #undef SURE_SCALE
@@ -170,8 +190,48 @@ void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64
   for (int r = 0; r < 4; ++r)
     for (int h = 0; h < 2; ++h) {
       float* t = tile + r * ldt + 8 * h;
-      _mm256_storeu_ps(t, accumulate ? _mm256_add_ps(_mm256_loadu_ps(t), acc[r][h]) : acc[r][h]);
+      const __m256 v = _mm256_load_ps(acc[r] + 8 * h);
+      _mm256_storeu_ps(t, accumulate ? _mm256_add_ps(_mm256_loadu_ps(t), v) : v);
     }
+}
+
+// The A micro-panel of q8_gemm_4x16__avx2 (gemm_kernels.h layout, 4 rows). A full block of a row is
+// quantised in registers with quantize_q8_block's operations (max |x|, s = max / 127, x · (127 / max)
+// rounded to nearest even by vcvtps2dq, clamped to ±127), so bit for bit the same; partial blocks and
+// missing rows go through quantize_q8_block itself. (Finite inputs: the scalar conversion of a NaN is
+// undefined.)
+void q8_pack_a_4__avx2(const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* out) {
+  const __m256 absmask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  alignas(32) int8_t q[kQ8Block];
+  for (int kb = 0; kb < kc; kb += kQ8Block, out += 36 * 4) {
+    float* scales = reinterpret_cast<float*>(out + kQ8Block * 4);
+    for (int r = 0; r < 4; ++r) {
+      const int n = r < rows ? std::clamp(kvalid - kb, 0, kQ8Block) : 0;
+      const float* xr = x + r * ldx + kb;
+      if (n < kQ8Block) {
+        scales[r] = quantize_q8_block(xr, n, q);
+      } else {
+        __m256 v[4], m = _mm256_setzero_ps();
+        for (int i = 0; i < 4; ++i) {
+          v[i] = _mm256_loadu_ps(xr + 8 * i);
+          m = _mm256_max_ps(_mm256_and_ps(v[i], absmask), m);
+        }
+        m = _mm256_max_ps(m, _mm256_permute2f128_ps(m, m, 1));
+        m = _mm256_max_ps(m, _mm256_shuffle_ps(m, m, 0x4e));
+        m = _mm256_max_ps(m, _mm256_shuffle_ps(m, m, 0xb1));
+        const float amax = _mm256_cvtss_f32(m);
+        scales[r] = amax / 127.f;
+        const __m256 inv = _mm256_set1_ps(amax > 0.f ? 127.f / amax : 0.f);
+        __m256i w[4];
+        for (int i = 0; i < 4; ++i) w[i] = _mm256_cvtps_epi32(_mm256_mul_ps(v[i], inv));
+        // int32 -> int8 with saturation (the packs interleave the 128-bit lanes: vpermd restores the order)
+        const __m256i b8 = _mm256_packs_epi16(_mm256_packs_epi32(w[0], w[1]), _mm256_packs_epi32(w[2], w[3]));
+        const __m256i ordered = _mm256_permutevar8x32_epi32(b8, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7));
+        _mm256_store_si256(reinterpret_cast<__m256i*>(q), _mm256_max_epi8(ordered, _mm256_set1_epi8(-127)));
+      }
+      for (int g = 0; g < kQ8Block / 4; ++g) std::memcpy(out + 4 * (g * 4 + r), q + 4 * g, 4);
+    }
+  }
 }
 
 #undef SURE_ROWS_6
