@@ -80,8 +80,9 @@ TEST_CASE(
     const bool first_block = spec.name.find("blocks.0.") != std::string::npos;  // kept bf16 (README)
     const bool agg_linear =
         spec.role == TensorRole::linear && spec.name.rfind("aggregator.", 0) == 0 && !first_block;
-    const bool f32_head = spec.name.rfind("camera_head.", 0) == 0 || spec.role == TensorRole::param;
-    const DType want = agg_linear ? DType::q8 : f32_head ? DType::f32 : DType::bf16;
+    // The sigma head fp32; every other weight (the camera head's too) bf16 when not q8.
+    const bool f32_kept = spec.name.rfind("sigma_head.", 0) == 0 || spec.role == TensorRole::param;
+    const DType want = agg_linear ? DType::q8 : f32_kept ? DType::f32 : DType::bf16;
     CHECK(b->dtype == want);
     CHECK(wt::stored_dtype(spec, DType::q8) == want);
     CHECK(weight_dtype(spec, Precision::q8) == want);  // the rule --precision q8 packs by
@@ -106,8 +107,10 @@ TEST_CASE(
 
 // The one precision rule (weight_dtype) in the other modes: fp32 keeps everything f32; bf16 narrows DINO's
 // and the aggregator's weights (the patch embedding too) and the depth head's convolutions, never the camera
-// head, the sigma head or a param. q8 mode's camera head and sigma head stay f32 as well.
-TEST_CASE("precision rule: fp32 all f32; bf16 for DINO, the aggregator and the depth head; heads f32") {
+// head, the sigma head or a param. q8 mode narrows the camera head to bf16 (README "Precision"); its params
+// stay f32.
+TEST_CASE(
+    "precision rule: fp32 all f32; bf16 for DINO, the aggregator and the depth head; q8 camera head bf16") {
   int bf16 = 0;
   for (const TensorSpec& spec : expected_tensors(test::small_arch())) {
     CAPTURE(spec.name);
@@ -116,8 +119,9 @@ TEST_CASE("precision rule: fp32 all f32; bf16 for DINO, the aggregator and the d
     const bool narrow =
         weight && (spec.name.rfind("aggregator.", 0) == 0 || spec.name.rfind("depth_head.", 0) == 0);
     CHECK(weight_dtype(spec, Precision::bf16) == (narrow ? DType::bf16 : DType::f32));
-    if (spec.name.rfind("camera_head.", 0) == 0 || !weight)
-      CHECK(weight_dtype(spec, Precision::q8) == DType::f32);
+    if (!weight) CHECK(weight_dtype(spec, Precision::q8) == DType::f32);
+    if (weight && spec.name.rfind("camera_head.", 0) == 0)
+      CHECK(weight_dtype(spec, Precision::q8) == DType::bf16);
     bf16 += weight_dtype(spec, Precision::bf16) == DType::bf16;
   }
   CHECK(bf16 > 0);
