@@ -5,18 +5,22 @@
 #include <cstring>
 
 #include "kernels/activation/activation.h"
+#include "runtime/network/kv_cache.h"
 
 namespace sure {
 
-CameraHead::CameraHead(const Model& model, int max_step_frames, int max_cached)
-    : m_(model), max_frames_(max_step_frames), max_cached_(max_cached) {
+CameraHead::CameraHead(const Model& model, int max_step_frames, int max_cached, kernels::KvType cache_type)
+    : m_(model), max_frames_(max_step_frames), max_cached_(max_cached), type_(cache_type) {
   const Arch& c = m_.arch();
   dim_ = c.camera_head.dim;
+  heads_ = c.camera_head.num_heads;
   depth_ = c.camera_head.trunk_depth;
   iters_ = c.camera_head.iterations;
-  const int64_t cache = static_cast<int64_t>(iters_) * depth_ * max_cached_ * dim_;
-  k_.reset(new float[cache]);
-  v_.reset(new float[cache]);
+  row_ = kernels::kv_row_bytes(type_, heads_, dim_ / heads_);
+  rows_ = static_cast<int64_t>(max_cached_) + max_frames_;
+  const int64_t cache = static_cast<int64_t>(iters_) * depth_ * rows_ * row_;
+  k_.reset(new uint8_t[cache]);
+  v_.reset(new uint8_t[cache]);
   const int64_t S = max_frames_, D = dim_;
   pt_.resize(S * D);
   an_.resize(S * D);
@@ -31,7 +35,7 @@ CameraHead::CameraHead(const Model& model, int max_step_frames, int max_cached)
 }
 
 int64_t CameraHead::cache_bytes() const {
-  return 2 * static_cast<int64_t>(iters_) * depth_ * max_cached_ * dim_ * 4;
+  return 2 * static_cast<int64_t>(iters_) * depth_ * rows_ * row_;
 }
 
 int64_t CameraHead::workspace_bytes() const {
@@ -39,7 +43,7 @@ int64_t CameraHead::workspace_bytes() const {
 }
 
 int64_t CameraHead::bytes_in_use() const {
-  return 2 * static_cast<int64_t>(iters_) * depth_ * cached_ * dim_ * 4;
+  return 2 * static_cast<int64_t>(iters_) * depth_ * cached_ * row_;
 }
 
 Status CameraHead::forward(int frames, const float* tokens, int64_t ld, bool keep, float* pose_enc,
@@ -82,29 +86,20 @@ Status CameraHead::forward(int frames, const float* tokens, int64_t ld, bool kee
       const BlockW& b = w.trunk[j];
       block_qkv(b, S, x_.data(), s_, threads);
       const float* qkv = s_.qkv.data();
-      kernels::KvSegment segs[2];
-      int nseg = 0;
-      if (keep) {
-        for (int s = 0; s < S; ++s) {
-          std::memcpy(cache_k(it, j) + static_cast<int64_t>(cached_ + s) * D, qkv + s * 3 * D + D,
-                      sizeof(float) * D);
-          std::memcpy(cache_v(it, j) + static_cast<int64_t>(cached_ + s) * D, qkv + s * 3 * D + 2 * D,
-                      sizeof(float) * D);
-        }
-        segs[nseg++] = kernels::KvSegment{cache_k(it, j), cache_v(it, j), cached_ + S, D};
-      } else {
-        if (cached_ > 0) segs[nseg++] = kernels::KvSegment{cache_k(it, j), cache_v(it, j), cached_, D};
-        segs[nseg++] = kernels::KvSegment{qkv + D, qkv + 2 * D, S, 3 * D};
-      }
+      // The step's K/V after the kept frames (counted only when kept); attention over all of them.
+      put_kv_rows(qkv + D, 3 * D, S, D, heads_, type_, cache(it, j, 0) + cached_ * row_);
+      put_kv_rows(qkv + 2 * D, 3 * D, S, D, heads_, type_, cache(it, j, 1) + cached_ * row_);
+      const int64_t ld_token = type_ == kernels::KvType::q8 ? row_ : D;  // elements, q8 bytes
+      const kernels::KvSegment seg{cache(it, j, 0), cache(it, j, 1), cached_ + S, ld_token};
       kernels::AttentionArgs a{};
       a.q = qkv;
       a.q_ld = 3 * D;
       a.nq = S;
       a.heads = b.heads;
       a.head_dim = b.head_dim;
-      a.segments = segs;
-      a.nseg = nseg;
-      a.kv_type = kernels::KvType::f32;
+      a.segments = &seg;
+      a.nseg = 1;
+      a.kv_type = type_;
       a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
       a.out = s_.attn.data();
       a.out_ld = D;

@@ -92,10 +92,8 @@ Status KvCache::begin_step(int frames, bool keep, Step* st) {
   return Status::Ok();
 }
 
-namespace {
-// rows tokens of K or V (fp32, row stride ld) into dst (rows of row_bytes), as `type`; q8: each head's values
-// quantised with its own scale (kernels::quantize_q8), the row's scales after its values.
-void put(const float* src, int64_t ld, int rows, int dim, int heads, kernels::KvType type, uint8_t* dst) {
+void put_kv_rows(const float* src, int64_t ld, int rows, int dim, int heads, kernels::KvType type,
+                 uint8_t* dst) {
   const int64_t row = kernels::kv_row_bytes(type, heads, dim / heads);
   for (int r = 0; r < rows; ++r) {
     const float* x = src + r * ld;
@@ -113,12 +111,13 @@ void put(const float* src, int64_t ld, int rows, int dim, int heads, kernels::Kv
     }
   }
 }
-}  // namespace
 
 void KvCache::store(int layer, const Step& st, int i, const float* k, const float* v, int64_t ld) {
   const int slot = st.slots[i];
-  put(k, ld, limits_.tokens_per_frame, limits_.dim, limits_.heads, limits_.type, slot_ptr(layer, slot, 0));
-  put(v, ld, limits_.tokens_per_frame, limits_.dim, limits_.heads, limits_.type, slot_ptr(layer, slot, 1));
+  put_kv_rows(k, ld, limits_.tokens_per_frame, limits_.dim, limits_.heads, limits_.type,
+              slot_ptr(layer, slot, 0));
+  put_kv_rows(v, ld, limits_.tokens_per_frame, limits_.dim, limits_.heads, limits_.type,
+              slot_ptr(layer, slot, 1));
 }
 
 void KvCache::evict(int layer, const Step& st) {

@@ -98,4 +98,10 @@ class KvCache {
   int cached_ = 0;
 };
 
+// rows tokens of K or V (fp32, row stride ld) into dst (rows of kernels::kv_row_bytes(type, heads, dim /
+// heads) bytes) as `type`; q8: each head's values quantised with its own scale (kernels::quantize_q8), the
+// row's scales after its values. The one writer of a KV row (this cache and the camera head's).
+void put_kv_rows(const float* src, int64_t ld, int rows, int dim, int heads, kernels::KvType type,
+                 uint8_t* dst);
+
 }  // namespace sure
