@@ -179,10 +179,8 @@ constexpr PrecisionRule kPrecisionRules[] = {
     // DINO's and the aggregator's (frame and global blocks) Linear layers.
     {"aggregator.", DType::bf16, DType::q8},
     // The camera head: fp32 in bf16 mode (its AdaLN loop amplifies rounding, spec §3.1, as the official bf16
-    // deployment keeps it); bf16 in q8 mode, the mode for small memories: 0.43 GB less at full size (the
-    // 3.0 GiB target at k = 16 needs it), for q8 pose_enc 8.52e-3 -> 9.22e-3 and c2w 2.22e-2 -> 2.38e-2 on
-    // the
-    // tiny golden (README "Precision").
+    // deployment keeps it); bf16 in q8 mode, the mode for small memories: 0.43 GB less at full size, for q8
+    // pose_enc 8.52e-3 -> 9.22e-3 and c2w 2.22e-2 -> 2.38e-2 on the tiny golden (README "Precision").
     {"camera_head.", DType::f32, DType::bf16},
     // The DPT heads' convolutions (the official bf16 deployment runs them under bf16 autocast). The network
     // packs a head's convolutions as one type (DptHead::load): keep each head's rows uniform.
