@@ -39,8 +39,8 @@ constexpr const char* kHelp =
     "  --kv-keyframe-interval N  every N-th streamed frame is cached (default 1; old spelling\n"
     "                          --keyframe-interval still accepted)\n"
     "  --full-window i,j,...   also run a full-attention window over these 0-based frame positions\n"
-    "  --precision fp32|bf16|q8  aggregator weights and KV cache (default fp32; q8: int8 linear layers\n"
-    "                          and KV cache; camera head always fp32)\n"
+    "  --precision fp32|bf16|q8  weights and KV cache (default fp32; bf16: matrices bf16, camera head\n"
+    "                          fp32; q8: int8 linear layers and KV caches, camera head bf16)\n"
     "  --kv-dtype f32|bf16|q8  the KV cache's storage instead of the precision's (accuracy studies)\n"
     "  --threads T             worker threads (default: all)\n"
     "  --max-pixels N          refuse images above N pixels, from their header (default 50000000)\n";

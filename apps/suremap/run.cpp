@@ -43,7 +43,7 @@ constexpr const char* kHelp =
     "                          stream continues in a new session re-anchored on the last n kept frames and\n"
     "                          aligned by Sim(3) over them (LingBot-Map's windowed mode; report.json\n"
     "                          source.restarts)\n"
-    "  --precision fp32|bf16|q8  aggregator precision (default fp32)\n"
+    "  --precision fp32|bf16|q8  weights and KV cache, as for infer (default fp32)\n"
     "  --kv-dtype f32|bf16|q8  the KV cache's storage instead of the precision's (accuracy studies)\n"
     "  --threads T             worker threads (default: all)\n"
     "  --uncertainty auto|head|consistency|none   sigma source (auto: the head if the model has one, else\n"

@@ -32,6 +32,10 @@ inline int64_t kv_row_bytes(KvType type, int heads, int head_dim) {
   const int64_t w = int64_t(heads) * head_dim;
   return type == KvType::f32 ? 4 * w : type == KvType::bf16 ? 2 * w : w + 4 * int64_t(heads);
 }
+// A KvSegment's ld_token for rows of that layout: elements (f32, bf16) or, for q8, bytes (values and scales).
+inline int64_t kv_ld_token(KvType type, int heads, int head_dim) {
+  return type == KvType::q8 ? kv_row_bytes(type, heads, head_dim) : int64_t(heads) * head_dim;
+}
 // The q8 row's scale of head h (unaligned allowed).
 inline float kv_q8_scale(const void* row, int heads, int head_dim, int h) {
   float s;

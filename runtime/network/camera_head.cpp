@@ -89,8 +89,8 @@ Status CameraHead::forward(int frames, const float* tokens, int64_t ld, bool kee
       // The step's K/V after the kept frames (counted only when kept); attention over all of them.
       put_kv_rows(qkv + D, 3 * D, S, D, heads_, type_, cache(it, j, 0) + cached_ * row_);
       put_kv_rows(qkv + 2 * D, 3 * D, S, D, heads_, type_, cache(it, j, 1) + cached_ * row_);
-      const int64_t ld_token = type_ == kernels::KvType::q8 ? row_ : D;  // elements, q8 bytes
-      const kernels::KvSegment seg{cache(it, j, 0), cache(it, j, 1), cached_ + S, ld_token};
+      const kernels::KvSegment seg{cache(it, j, 0), cache(it, j, 1), cached_ + S,
+                                   kernels::kv_ld_token(type_, heads_, D / heads_)};
       kernels::AttentionArgs a{};
       a.q = qkv;
       a.q_ld = 3 * D;

@@ -128,9 +128,8 @@ void KvCache::evict(int layer, const Step& st) {
 }
 
 int KvCache::segments(int layer, const Step& st, kernels::KvSegment* out) const {
-  // Token stride in elements (q8: bytes, the values and the scales of a row).
   const int P = limits_.tokens_per_frame;
-  const int64_t C = limits_.type == kernels::KvType::q8 ? row_bytes() : limits_.dim;
+  const int64_t C = kernels::kv_ld_token(limits_.type, limits_.heads, limits_.dim / limits_.heads);
   int n = 0;
   auto frame_seg = [&](int slot, int64_t frames) {
     out[n++] = kernels::KvSegment{slot_ptr(layer, slot, 0), slot_ptr(layer, slot, 1), frames * P, C};

@@ -88,6 +88,7 @@ TEST_CASE("exit codes: bare command 2, --version and group --help 0, malformed i
   write_text(junk, "not a weights file at all, but long enough for a header ........................");
   for (const char* cmd : {"info", "verify"})
     expect_bad_input(run_tool("surew", std::string(cmd) + " " + junk.string(), s), junk.string());
+  expect_bad_input(run_tool("surew", "diff " + junk.string() + " " + junk.string(), s), junk.string());
   expect_bad_input(
       run_tool("surew", "convert " + junk.string() + " " + (tmp_dir("apps_hostile") / "o.surew").string(), s),
       junk.string());

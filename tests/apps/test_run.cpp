@@ -128,6 +128,28 @@ TEST_CASE("run: golden tiny model, every output valid, raw trajectory = suremap 
   MESSAGE("raw vs infer: max |dt| " << max_t << ", max |dR| " << max_r);
   CHECK(max_t < 1e-6);  // 9-decimal TUM text of float32 values
   CHECK(max_r < 1e-5);  // float32 rotation -> quaternion -> rotation
+
+  // surew diff reads infer's dumps: a dump against itself is identical (exit 0); the bf16 mode's dump
+  // against the fp32 one differs (exit 1) by a largest relative figure of bf16's size: measured 7.1e-3
+  // (depth; README "Precision" has 5.9e-3 on the golden's own frames), pinned at 1e-2 (measured + 40 %).
+  const AppRun same =
+      run_tool("surew", "diff " + dump.string() + " " + dump.string(), tmp_dir("apps_run") / "d0");
+  CHECK(same.exit_code == 0);
+  CHECK(same.out.find("0 of ") == 0);
+  const fs::path dump16 = tmp_dir("apps_run") / "infer_bf16.safetensors";
+  REQUIRE(run_suremap("infer --precision bf16 --model " + model.string() + " --frames " + frames.string() +
+                          " --dump " + dump16.string() + kStreamOpts,
+                      tmp_dir("apps_run") / "infer16")
+              .exit_code == 0);
+  const AppRun d =
+      run_tool("surew", "diff " + dump16.string() + " " + dump.string(), tmp_dir("apps_run") / "d1");
+  INFO("diff: " << d.out << d.err);
+  CHECK(d.exit_code == 1);
+  const size_t at = d.out.find("largest max|d|/max|b| ");
+  REQUIRE(at != std::string::npos);
+  const double rel = std::atof(d.out.c_str() + at + std::strlen("largest max|d|/max|b| "));
+  CHECK(rel > 0);
+  CHECK(rel < 1e-2);
 }
 
 TEST_CASE("run --loop-closure: golden tiny model, loops retrieved, verified (window or ICP), outputs valid") {
