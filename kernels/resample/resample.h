@@ -33,6 +33,9 @@ namespace sure::kernels {
 // of the thread count). Dispatched on active_isa(): scalar, AVX2 and AVX-512 variants, all bit-identical.
 void resize_bilinear_align_corners(const float* x, int h, int w, int c, float* y, int oh, int ow,
                                    int threads = 1);
+// Output rows [row0, row1) only, into y = [row1 - row0, ow, c] (each row as the whole resize computes it).
+void resize_bilinear_align_corners_rows(const float* x, int h, int w, int c, float* y, int oh, int ow,
+                                        int row0, int row1, int threads = 1);
 // Straightforward loops computing the same formula; the test oracle for every variant.
 void resize_bilinear_align_corners_reference(const float* x, int h, int w, int c, float* y, int oh, int ow);
 

@@ -37,9 +37,15 @@ std::span<const FnVariant<BilinearRowFn>> bilinear_row_variants() {
 
 void resize_bilinear_align_corners(const float* x, int h, int w, int c, float* y, int oh, int ow,
                                    int threads) {
+  resize_bilinear_align_corners_rows(x, h, w, c, y, oh, ow, 0, oh, threads);
+}
+
+void resize_bilinear_align_corners_rows(const float* x, int h, int w, int c, float* y, int oh, int ow,
+                                        int row0, int row1, int threads) {
   ScopedOp timed(Op::resize);
   require(h >= 0 && w >= 0 && c >= 0 && oh >= 0 && ow >= 0, "negative size");
-  if (oh == 0 || ow == 0 || c == 0) return;
+  require(0 <= row0 && row0 <= row1 && row1 <= oh, "row range outside the output");
+  if (row0 == row1 || ow == 0 || c == 0) return;
   require(h > 0 && w > 0, "empty input with a non-empty output");
   require(x && y && x != y, "null or overlapping input/output");
   std::vector<int64_t> c0(ow), c1(ow);
@@ -52,10 +58,10 @@ void resize_bilinear_align_corners(const float* x, int h, int w, int c, float* y
   }
   const BilinearRowFn row = select_fn(bilinear_row_variants());
   const int64_t src_row = static_cast<int64_t>(w) * c, dst_row = static_cast<int64_t>(ow) * c;
-  parallel_for(oh, threads, [&](int64_t i) {
+  parallel_for(row1 - row0, threads, [&](int64_t i) {
     int y0, y1;
     detail::BilinearRow r;
-    detail::bilinear_source_index(static_cast<int>(i), h, oh, &y0, &y1, &r.l0, &r.l1);
+    detail::bilinear_source_index(static_cast<int>(row0 + i), h, oh, &y0, &y1, &r.l0, &r.l1);
     r.r0 = x + y0 * src_row;
     r.r1 = x + y1 * src_row;
     r.c0 = c0.data();

@@ -27,6 +27,7 @@ namespace {
 constexpr float kNormEps = 1e-5f;   // DPTHead.norm: nn.LayerNorm default
 constexpr float kPosRatio = 0.1f;   // _apply_pos_embed(ratio=0.1)
 constexpr double kPosOmega0 = 100;  // position_grid_to_embed(omega_0=100)
+constexpr int kBandRows = 32;       // the fusions' resizes and depth mode's full-resolution stages, per band
 
 // torch.linspace(start, end, n) in fp32 on the CPU: step in fp32, the first half counted from start, the
 // second half from end (so both endpoints are exact).
@@ -69,12 +70,12 @@ void uv_pos_tables(int h, int w, int channels, double aspect, std::vector<float>
   fill(ys, py);
 }
 
-// x [h, w, C] += 0.1·UVpos from the separable tables, rows in parallel.
-void add_uv_pos(float* x, int h, int w, int channels, const std::vector<float>& px,
+// x [rows, w, C] (the map's rows y0..y0 + rows - 1) += 0.1·UVpos from the separable tables, rows in parallel.
+void add_uv_pos(float* x, int y0, int rows, int w, int channels, const std::vector<float>& px,
                 const std::vector<float>& py, int threads) {
   const int half = channels / 2;
-  kernels::parallel_for(h, threads, [&](int64_t y) {
-    const float* ry = py.data() + y * half;
+  kernels::parallel_for(rows, threads, [&](int64_t y) {
+    const float* ry = py.data() + (y0 + y) * half;
     for (int xx = 0; xx < w; ++xx) {
       float* p = x + (y * w + xx) * channels;
       const float* rx = px.data() + int64_t(xx) * half;
@@ -142,19 +143,22 @@ struct DptSizes {
 
 // The activations of one frame. The maps live in one arena, laid out by liveness (DptArena): the per-layer
 // norm / projection / resize outputs are dead before the fusion starts, the fusion's scratch and outputs and
-// then the full-resolution maps reuse it, so the workspace holds about the largest stage, not the sum of all
-// (the full model at 518×294: 104 MB instead of 270 MB). Only the l_k maps (alive from their layer to their
-// fusion) and the position tables have buffers of their own.
+// then the output maps reuse it, so the workspace holds about the largest stage, not the sum of all; the
+// fusions' resizes and depth mode's full-resolution stages run in bands of kBandRows output rows (the full
+// model at 518×294: 76 MB instead of 270 MB). Only the l_k maps (alive from their layer to their fusion) and
+// the position tables have buffers of their own.
 struct DptWorkspace::Buffers {
   int ph = -1, pw = -1;
   const DptHead::Weights* w = nullptr;
   std::vector<float> arena;                  // see DptArena
   float *norm = nullptr, *proj = nullptr;    // [ph·pw, dim_in]; [ph, pw, C_k] (+pos), one k at a time
   float* resized = nullptr;                  // after resize_layers[k] (k = 0, 1, 3), one k at a time
-  float *big0 = nullptr, *big1 = nullptr;    // fusion outputs up to [fh, fw, F]
+  float* band = nullptr;                     // a band of a fusion's resize output, [kBandRows, ow, F]
+  float* big1 = nullptr;                     // fusion outputs up to [fh, fw, F]
   float *t0 = nullptr, *t1 = nullptr;        // fusion scratch up to the largest fusion input (l1)
-  float *full = nullptr, *hidden = nullptr;  // [H, W, C1]; [H, W, head_hidden]
-  float* out2 = nullptr;                     // [H, W, output_dim]
+  float* out1 = nullptr;                     // output_conv1's output [fh, fw, C1]
+  float *full = nullptr, *hidden = nullptr;  // [H, W, C1] (feature-only) or a band of it; a band of hidden
+  float* out2 = nullptr;                     // a band of [H, W, output_dim]
   std::array<std::vector<float>, 4> rn;      // l_k [h_k, w_k, F]
   // 0.1·UVpos(C_k) at [ph, pw] and 0.1·UVpos(C1) at [H, W], separable: [w, C/2] and [h, C/2].
   std::array<std::vector<float>, 4> pos_x, pos_y;
@@ -169,14 +173,14 @@ struct DptWorkspace::Buffers {
 namespace {
 // Offsets (floats, 64-byte aligned) of the maps in the arena; the maps a step reads and writes are disjoint:
 //   layers (k = 0..3)   norm | proj | resized
-//   fusion              big0 (resize output) | big1 (out_conv output; the next fusion's x0, h·w·F ≤ l1)
-//                       t0 over big0 (dead during the RCUs), t1 in big1 after x0 (dead before out_conv)
-//   output              big0's first fh·fw·C1 (output_conv1) | full — over big1, dead by then — and hidden
-//                       where output_conv1's output was (read before hidden is written) or else after full;
-//                       out2 after hidden (full is dead when out2 is written).
+//   fusion              t0 (the RCUs' scratch) or band | t1 (the RCUs' output, read by the banded resize) |
+//                       big1 (out_conv's output, the next fusion's x0, h·w·F ≤ l1), not before out1's end
+//   output              out1 (output_conv1's output) at 0; then full, hidden, out2 (over big1, dead by then):
+//                       depth mode's bands of kBandRows rows (+ 1 each side), or the whole [H, W, C1] map in
+//                       feature-only mode.
 struct DptArena {
-  int64_t norm = 0, proj = 0, resized = 0, big0 = 0, big1 = 0, t0 = 0, t1 = 0, full = 0, hidden = 0, out2 = 0,
-          size = 0;
+  int64_t norm = 0, proj = 0, resized = 0, band = 0, t0 = 0, t1 = 0, big1 = 0, out1 = 0, full = 0, hidden = 0,
+          out2 = 0, size = 0;
   DptArena(const DptConfig& c, const DptSizes& s) {
     auto up = [](int64_t n) { return (n + 15) / 16 * 16; };
     const int64_t np = int64_t(s.ph) * s.pw, F = c.features, C1 = c.out_conv1_channels();
@@ -188,19 +192,18 @@ struct DptArena {
     proj = up(np * c.dim_in);
     resized = proj + up(proj_n);
     const int64_t layers_end = resized + resized_n;
-    const int64_t big = int64_t(s.fh) * s.fw * F, out1 = int64_t(s.fh) * s.fw * C1;
+    const int64_t big = int64_t(s.fh) * s.fw * F, out1_n = int64_t(s.fh) * s.fw * C1;
     const int64_t lvl = int64_t(s.h[0]) * s.w[0] * F;  // the largest fusion input (l1)
-    big1 = up(std::max({big, out1, lvl}));
-    t0 = big0;
-    t1 = big1 + up(lvl);
-    full = up(out1);
-    const int64_t full_end = full + int64_t(s.H) * s.W * C1;
+    t1 = up(std::max(lvl, int64_t(kBandRows) * s.fw * F));
+    big1 = std::max(t1 + up(lvl), up(out1_n));
+    const int64_t fusion_end = big1 + std::max(big, lvl);
+    full = up(out1_n);
     const bool depth = c.mode == DptMode::depth;
-    const int64_t hidden_n = depth ? int64_t(s.H) * s.W * c.head_hidden : 0;
-    hidden = hidden_n <= full ? 0 : up(full_end);
-    out2 = hidden + up(hidden_n);
-    const int64_t out2_n = depth ? int64_t(s.H) * s.W * c.output_dim : 0;
-    size = std::max({layers_end, big1 + big, t1 + lvl, full_end, hidden + hidden_n, out2 + out2_n});
+    const int64_t rows = depth ? std::min(s.H, kBandRows + 2) : s.H;
+    hidden = full + up(rows * s.W * C1);
+    out2 = hidden + up(depth ? rows * s.W * c.head_hidden : 0);
+    const int64_t out2_n = depth ? int64_t(kBandRows) * s.W * c.output_dim : 0;
+    size = std::max({layers_end, fusion_end, out2 + out2_n});
   }
 };
 }  // namespace
@@ -229,10 +232,11 @@ void DptWorkspace::reserve(const DptHead& head, int ph, int pw) {
   b.norm = base + ar.norm;
   b.proj = base + ar.proj;
   b.resized = base + ar.resized;
-  b.big0 = base + ar.big0;
+  b.band = base + ar.band;
   b.big1 = base + ar.big1;
   b.t0 = base + ar.t0;
   b.t1 = base + ar.t1;
+  b.out1 = base + ar.out1;
   b.full = base + ar.full;
   b.hidden = base + ar.hidden;
   b.out2 = base + ar.out2;
@@ -367,7 +371,7 @@ Status DptHead::load(TensorLoader& ld, std::string_view prefix, const Arch& arch
   return Status::Ok();
 }
 
-// The trunk up to and including the final UV pos-embed; returns the [H, W, C1] map in the workspace.
+// The trunk up to and including output_conv1; returns its [fh, fw, C1] output in the workspace.
 const float* DptHead::trunk(const float* const layers[4], int ph, int pw, DptWorkspace& ws, int threads,
                             int64_t ld) const {
   SURE_CHECK(w_);
@@ -389,7 +393,7 @@ const float* DptHead::trunk(const float* const layers[4], int ph, int pw, DptWor
     ep.bias = W.proj_b[k].data();
     kernels::gemm(np, b.norm, c.dim_in, W.proj_w[k], b.proj, ck, ep, threads);
     // (acc + bias) + pos, the order of `projects[k](x)` then `x + pos_embed`.
-    add_uv_pos(b.proj, ph, pw, ck, b.pos_x[k], b.pos_y[k], threads);
+    add_uv_pos(b.proj, 0, ph, pw, ck, b.pos_x[k], b.pos_y[k], threads);
     const float* x = b.proj;
     if (k == 0) {
       kernels::conv_transpose2d(W.resize0, x, ph, pw, b.resized, Act::none, threads);
@@ -413,8 +417,8 @@ const float* DptHead::trunk(const float* const layers[4], int ph, int pw, DptWor
     cp.residual = x;
     kernels::conv2d(r.conv2, b.t0, h, w, out, cp, threads);
   };
-  // FeatureFusionBlock: out = x0 [+ RCU1(x1)]; RCU2; bilinear (align_corners) to oh×ow; 1×1 out_conv -> big1.
-  // x0 is big1 (or, for refinenet4, l4 itself); x1 = l_k is consumed.
+  // FeatureFusionBlock: out = x0 [+ RCU1(x1)]; RCU2; bilinear (align_corners) to oh×ow; 1×1 out_conv -> big1,
+  // the last two in bands of output rows. x0 is big1 (or, for refinenet4, l4 itself); x1 = l_k is consumed.
   auto fusion = [&](const Weights::Fusion& f, float* x0, float* x1, int h, int w, int oh, int ow) {
     const int64_t n = int64_t(h) * w * F;
     if (f.has_rcu1) {
@@ -422,37 +426,53 @@ const float* DptHead::trunk(const float* const layers[4], int ph, int pw, DptWor
       add_inplace_threaded(x0, b.t1, n, threads);  // x0 + res
     }
     rcu(f.rcu2, x0, h, w, b.t1);
-    kernels::resize_bilinear_align_corners(b.t1, h, w, F, b.big0, oh, ow, threads);
-    kernels::conv2d(f.out_conv, b.big0, oh, ow, b.big1, Act::none, threads);
+    for (int r0 = 0; r0 < oh; r0 += kBandRows) {
+      const int r1 = std::min(oh, r0 + kBandRows);
+      kernels::resize_bilinear_align_corners_rows(b.t1, h, w, F, b.band, oh, ow, r0, r1, threads);
+      kernels::conv2d(f.out_conv, b.band, r1 - r0, ow, b.big1 + int64_t(r0) * ow * F, Act::none, threads);
+    }
   };
   fusion(W.refine[3], b.rn[3].data(), nullptr, s.h[3], s.w[3], s.h[2], s.w[2]);
   fusion(W.refine[2], b.big1, b.rn[2].data(), s.h[2], s.w[2], s.h[1], s.w[1]);
   fusion(W.refine[1], b.big1, b.rn[1].data(), s.h[1], s.w[1], s.h[0], s.w[0]);
   fusion(W.refine[0], b.big1, b.rn[0].data(), s.h[0], s.w[0], s.fh, s.fw);
 
-  // output_conv1, bilinear to (H, W), + 0.1·UVpos.
-  const int C1 = c.out_conv1_channels();
-  kernels::conv2d(W.out_conv1, b.big1, s.fh, s.fw, b.big0, Act::none, threads);
-  kernels::resize_bilinear_align_corners(b.big0, s.fh, s.fw, C1, b.full, s.H, s.W, threads);
-  add_uv_pos(b.full, s.H, s.W, C1, b.pos_out_x, b.pos_out_y, threads);
-  return b.full;
+  kernels::conv2d(W.out_conv1, b.big1, s.fh, s.fw, b.out1, Act::none, threads);
+  return b.out1;
+}
+
+// output_conv1's map bilinear to (H, W) + 0.1·UVpos, rows y0..y1 - 1 into b.full.
+void DptHead::upsample(const float* out1, int ph, int pw, DptWorkspace& ws, int y0, int y1,
+                       int threads) const {
+  DptWorkspace::Buffers& b = *ws.b_;
+  const DptSizes s(w_->cfg, ph, pw);
+  const int C1 = w_->cfg.out_conv1_channels();
+  kernels::resize_bilinear_align_corners_rows(out1, s.fh, s.fw, C1, b.full, s.H, s.W, y0, y1, threads);
+  add_uv_pos(b.full, y0, y1 - y0, s.W, C1, b.pos_out_x, b.pos_out_y, threads);
 }
 
 void DptHead::forward(const float* const layers[4], int ph, int pw, DptWorkspace& ws, float* depth,
                       float* conf, int threads, int64_t ld) const {
   SURE_CHECK(w_ && w_->cfg.mode == DptMode::depth);
-  const float* x = trunk(layers, ph, pw, ws, threads, ld);
+  const float* out1 = trunk(layers, ph, pw, ws, threads, ld);
   DptWorkspace::Buffers& b = *ws.b_;
   const Weights& W = *w_;
   const int H = W.cfg.patch_size * ph, Wd = W.cfg.patch_size * pw;
-  kernels::conv2d(W.out_conv2a, x, H, Wd, b.hidden, Act::relu, threads);
-  kernels::conv2d(W.out_conv2b, b.hidden, H, Wd, b.out2, Act::none, threads);
-  // activate_head: depth = exp(c0) ("exp"), conf = 1 + exp(c1) ("expp1").
-  const int64_t n = int64_t(H) * Wd;
-  const float* o = b.out2;
-  for (int64_t i = 0; i < n; ++i) {
-    depth[i] = std::exp(o[2 * i]);
-    conf[i] = 1.0f + std::exp(o[2 * i + 1]);
+  // Bands of output rows; the 3×3 conv of a band reads one row more each side (upsampled again), its outputs
+  // there (computed against the band's zero padding) are dropped.
+  for (int y0 = 0; y0 < H; y0 += kBandRows) {
+    const int y1 = std::min(H, y0 + kBandRows), a = std::max(0, y0 - 1), e = std::min(H, y1 + 1);
+    upsample(out1, ph, pw, ws, a, e, threads);
+    kernels::conv2d(W.out_conv2a, b.full, e - a, Wd, b.hidden, Act::relu, threads);
+    const float* hidden = b.hidden + int64_t(y0 - a) * Wd * W.cfg.head_hidden;
+    kernels::conv2d(W.out_conv2b, hidden, y1 - y0, Wd, b.out2, Act::none, threads);
+    // activate_head: depth = exp(c0) ("exp"), conf = 1 + exp(c1) ("expp1").
+    const int64_t n = int64_t(y1 - y0) * Wd, at = int64_t(y0) * Wd;
+    const float* o = b.out2;
+    for (int64_t i = 0; i < n; ++i) {
+      depth[at + i] = std::exp(o[2 * i]);
+      conf[at + i] = 1.0f + std::exp(o[2 * i + 1]);
+    }
   }
 }
 
@@ -465,7 +485,9 @@ void DptHead::forward(const float* const layers[4], int ph, int pw, float* depth
 const float* DptHead::forward_features(const float* const layers[4], int ph, int pw, DptWorkspace& ws,
                                        int threads, int64_t ld) const {
   SURE_CHECK(w_ && w_->cfg.mode == DptMode::feature_only);
-  return trunk(layers, ph, pw, ws, threads, ld);
+  const float* out1 = trunk(layers, ph, pw, ws, threads, ld);
+  upsample(out1, ph, pw, ws, 0, w_->cfg.patch_size * ph, threads);
+  return ws.b_->full;
 }
 
 }  // namespace sure

@@ -118,6 +118,7 @@ class DptHead {
   struct Weights;
   const float* trunk(const float* const layers[4], int ph, int pw, DptWorkspace& ws, int threads,
                      int64_t ld) const;
+  void upsample(const float* out1, int ph, int pw, DptWorkspace& ws, int y0, int y1, int threads) const;
   std::unique_ptr<Weights> w_;
 };
 

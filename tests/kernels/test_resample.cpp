@@ -151,6 +151,12 @@ TEST_CASE("bilinear align_corners: every ISA bit-identical to the reference, any
       sk::resize_bilinear_align_corners(x.data(), s.h, s.w, s.c, y2.data(), s.oh, s.ow, 2);
       CHECK(max_abs_diff(ref, y1) <= kBilinearTol);
       CHECK(std::memcmp(y1.data(), y2.data(), y1.size() * sizeof(float)) == 0);
+      // A band of output rows is the same rows of the whole resize, bit for bit.
+      const int r0 = s.oh / 3, r1 = s.oh - s.oh / 4;
+      const size_t row = static_cast<size_t>(s.ow) * s.c;
+      std::vector<float> band((r1 - r0) * row, -7.0f);
+      sk::resize_bilinear_align_corners_rows(x.data(), s.h, s.w, s.c, band.data(), s.oh, s.ow, r0, r1, 2);
+      CHECK(std::memcmp(band.data(), y1.data() + r0 * row, band.size() * sizeof(float)) == 0);
     }
   }
 }
