@@ -40,7 +40,7 @@ constexpr const char* kHelp =
     "                          --keyframe-interval still accepted)\n"
     "  --full-window i,j,...   also run a full-attention window over these 0-based frame positions\n"
     "  --precision fp32|bf16|q8  aggregator weights and KV cache (default fp32; q8: int8 linear layers\n"
-    "                          and KV cache; camera head always fp32)\n"
+    "                          and KV cache, the camera head bf16 but its MLPs int8; README \"Precision\")\n"
     "  --kv-dtype f32|bf16|q8  the KV cache's storage instead of the precision's (accuracy studies)\n"
     "  --threads T             worker threads (default: all)\n"
     "  --max-pixels N          refuse images above N pixels, from their header (default 50000000)\n";

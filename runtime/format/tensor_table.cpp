@@ -179,8 +179,14 @@ constexpr PrecisionRule kPrecisionRules[] = {
     // DINO's and the aggregator's (frame and global blocks) Linear layers.
     {"aggregator.", DType::bf16, DType::q8},
     // The camera head: fp32 in bf16 mode (its AdaLN loop amplifies rounding, spec §3.1, as the official bf16
-    // deployment keeps it); bf16 in q8 mode, the mode for small memories: 0.43 GB less at full size, for q8
-    // pose_enc 8.52e-3 -> 9.22e-3 and c2w 2.22e-2 -> 2.38e-2 on the tiny golden (README "Precision").
+    // deployment keeps it). In q8 mode, the mode for small memories, bf16 (0.43 GB less at full size; q8
+    // pose_enc 8.52e-3 -> 9.22e-3 on the tiny golden, README "Precision") except its trunk's MLPs (fc1, fc2:
+    // 134 M of its 216 M parameters), q8: 0.12 GB less again for q8 pose_enc 8.88e-3 -> 8.86e-3 (the whole
+    // head q8: 9.65e-3, too close to the 1e-2 target). One row per trunk block (the full size has 4).
+    {"camera_head.trunk.0.mlp.", DType::f32, DType::q8},
+    {"camera_head.trunk.1.mlp.", DType::f32, DType::q8},
+    {"camera_head.trunk.2.mlp.", DType::f32, DType::q8},
+    {"camera_head.trunk.3.mlp.", DType::f32, DType::q8},
     {"camera_head.", DType::f32, DType::bf16},
     // The DPT heads' convolutions (the official bf16 deployment runs them under bf16 autocast). The network
     // packs a head's convolutions as one type (DptHead::load): keep each head's rows uniform.

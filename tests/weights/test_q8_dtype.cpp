@@ -80,9 +80,11 @@ TEST_CASE(
     const bool first_block = spec.name.find("blocks.0.") != std::string::npos;  // kept bf16 (README)
     const bool agg_linear =
         spec.role == TensorRole::linear && spec.name.rfind("aggregator.", 0) == 0 && !first_block;
-    // The sigma head fp32; every other weight (the camera head's too) bf16 when not q8.
+    const bool camera_mlp =
+        spec.name.rfind("camera_head.trunk.", 0) == 0 && spec.name.find(".mlp.") != std::string::npos;
+    // The sigma head fp32; every other weight (the rest of the camera head too) bf16 when not q8.
     const bool f32_kept = spec.name.rfind("sigma_head.", 0) == 0 || spec.role == TensorRole::param;
-    const DType want = agg_linear ? DType::q8 : f32_kept ? DType::f32 : DType::bf16;
+    const DType want = agg_linear || camera_mlp ? DType::q8 : f32_kept ? DType::f32 : DType::bf16;
     CHECK(b->dtype == want);
     CHECK(wt::stored_dtype(spec, DType::q8) == want);
     CHECK(weight_dtype(spec, Precision::q8) == want);  // the rule --precision q8 packs by
@@ -99,18 +101,20 @@ TEST_CASE(
       CHECK(std::memcmp(a->data, b->data, size_t(a->nbytes())) == 0);
     }
   }
-  // small_arch: 1 DINO block and 2 × 4 aggregator blocks, 4 linears each; the first of each kind bf16.
-  CHECK(counts[int(DType::q8)] == 4 * (2 * 3));
+  // small_arch: 1 DINO block and 2 × 4 aggregator blocks, 4 linears each; the first of each kind bf16; one
+  // camera-head trunk block's fc1 and fc2.
+  CHECK(counts[int(DType::q8)] == 4 * (2 * 3) + 2);
   CHECK(counts[int(DType::bf16)] > 0);
   CHECK(q.file_bytes() < f.file_bytes());
 }
 
 // The one precision rule (weight_dtype) in the other modes: fp32 keeps everything f32; bf16 narrows DINO's
 // and the aggregator's weights (the patch embedding too) and the depth head's convolutions, never the camera
-// head, the sigma head or a param. q8 mode narrows the camera head to bf16 (README "Precision"); its params
-// stay f32.
+// head, the sigma head or a param. q8 mode narrows the camera head's trunk MLPs to q8 and its other weights
+// to bf16 (README "Precision"); its params stay f32.
 TEST_CASE(
-    "precision rule: fp32 all f32; bf16 for DINO, the aggregator and the depth head; q8 camera head bf16") {
+    "precision rule: fp32 all f32; bf16 for DINO, the aggregator and the depth head; q8 camera head bf16 "
+    "but its trunk MLPs") {
   int bf16 = 0;
   for (const TensorSpec& spec : expected_tensors(test::small_arch())) {
     CAPTURE(spec.name);
@@ -120,8 +124,11 @@ TEST_CASE(
         weight && (spec.name.rfind("aggregator.", 0) == 0 || spec.name.rfind("depth_head.", 0) == 0);
     CHECK(weight_dtype(spec, Precision::bf16) == (narrow ? DType::bf16 : DType::f32));
     if (!weight) CHECK(weight_dtype(spec, Precision::q8) == DType::f32);
-    if (weight && spec.name.rfind("camera_head.", 0) == 0)
-      CHECK(weight_dtype(spec, Precision::q8) == DType::bf16);
+    if (weight && spec.name.rfind("camera_head.", 0) == 0) {
+      const bool mlp =
+          spec.name.rfind("camera_head.trunk.", 0) == 0 && spec.name.find(".mlp.") != std::string::npos;
+      CHECK(weight_dtype(spec, Precision::q8) == (mlp ? DType::q8 : DType::bf16));
+    }
     bf16 += weight_dtype(spec, Precision::bf16) == DType::bf16;
   }
   CHECK(bf16 > 0);
