@@ -80,8 +80,9 @@ TEST_CASE(
     const bool first_block = spec.name.find("blocks.0.") != std::string::npos;  // kept bf16 (README)
     const bool agg_linear =
         spec.role == TensorRole::linear && spec.name.rfind("aggregator.", 0) == 0 && !first_block;
-    const bool camera_mlp =
-        spec.name.rfind("camera_head.trunk.", 0) == 0 && spec.name.find(".mlp.") != std::string::npos;
+    const bool camera_mlp = spec.role == TensorRole::linear &&
+                            spec.name.rfind("camera_head.trunk.", 0) == 0 &&
+                            spec.name.find(".mlp.") != std::string::npos;
     // The sigma head fp32; every other weight (the rest of the camera head too) bf16 when not q8.
     const bool f32_kept = spec.name.rfind("sigma_head.", 0) == 0 || spec.role == TensorRole::param;
     const DType want = agg_linear || camera_mlp ? DType::q8 : f32_kept ? DType::f32 : DType::bf16;
