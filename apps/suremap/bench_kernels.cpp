@@ -4,6 +4,7 @@
 // instead and prints the best as a tuning file (kernels/tuning.h).
 #include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,7 @@
 #include "kernels/cpu.h"
 #include "kernels/gemm/gemm.h"
 #include "kernels/gemm/gemm_kernels.h"
+#include "kernels/gemm/q8_block.h"
 #include "kernels/norm/norm.h"
 #include "kernels/norm/norm_kernels.h"
 #include "kernels/peak/peak.h"
@@ -118,8 +120,20 @@ void bench_gemm(Bench& b) {
     }
 }
 
+// q8 K/V rows of n tokens × heads × hd (kernels/attention/attention.h): per token and head, quantize_q8.
+std::vector<int8_t> q8_rows(const std::vector<float>& x, int64_t n, int heads, int hd) {
+  const int64_t ld = kv_row_bytes(KvType::q8, heads, hd);
+  std::vector<int8_t> rows(size_t(n * ld));
+  for (int64_t t = 0; t < n; ++t)
+    for (int h = 0; h < heads; ++h) {
+      const float s = quantize_q8(x.data() + (t * heads + h) * hd, hd, rows.data() + t * ld + h * hd);
+      std::memcpy(rows.data() + t * ld + heads * hd + 4 * h, &s, 4);
+    }
+  return rows;
+}
+
 // Fused attention: q = 783 tokens, 16 heads × 64, over kv in {1, 8, 72} frames of 783 tokens; every runnable
-// variant with fp32 and bf16 K/V (and the bf16 dot-product form where a variant has it).
+// variant with fp32, bf16 and q8 K/V (and the bf16 dot-product form where a variant has it).
 void bench_attention(Bench& b) {
   const int nq = 783, heads = 16, hd = 64, dim = heads * hd;
   const std::vector<int> kv_frames = b.quick ? std::vector<int>{1, 8} : std::vector<int>{1, 8, 72};
@@ -131,16 +145,22 @@ void bench_attention(Bench& b) {
     std::vector<uint16_t> kb(kf.size()), vb(vf.size());
     f32_to_bf16_n(kf.data(), kb.data(), int64_t(kf.size()));
     f32_to_bf16_n(vf.data(), vb.data(), int64_t(vf.size()));
+    const std::vector<int8_t> k8 = q8_rows(kf, nk, heads, hd), v8 = q8_rows(vf, nk, heads, hd);
+    const int64_t ld8 = kv_row_bytes(KvType::q8, heads, hd);
     const double flops = 4.0 * nq * nk * hd * heads;
     const std::string shape = "q" + std::to_string(nq) + "_kv" + std::to_string(nk) + "_h16x64";
     for (const AttentionVariant* v : simd_variants(attention_variants()))
-      for (KvType kt : {KvType::f32, KvType::bf16})
+      for (KvType kt : {KvType::f32, KvType::bf16, KvType::q8})
         for (bool dot : {false, true}) {
-          const KvSegment seg = kt == KvType::f32 ? KvSegment{kf.data(), vf.data(), nk, dim}
-                                                  : KvSegment{kb.data(), vb.data(), nk, dim};
+          const KvSegment seg = kt == KvType::f32    ? KvSegment{kf.data(), vf.data(), nk, dim}
+                                : kt == KvType::bf16 ? KvSegment{kb.data(), vb.data(), nk, dim}
+                                                     : KvSegment{k8.data(), v8.data(), nk, ld8};
           AttentionArgs a{q.data(), dim, nq, heads, hd, &seg, 1, kt, 0.125f, nullptr, out.data(), dim, dot};
-          if (!v->accepts(a) || (dot && !(kt == KvType::bf16 && v->bf16_dot))) continue;
-          const char* op = dot ? "attention_bf16dot" : kt == KvType::f32 ? "attention_f32" : "attention_bf16";
+          if (!v->accepts(a) || (dot && !(kt == KvType::bf16 && v->dot == AttnDot::bf16))) continue;
+          const char* op = dot                  ? "attention_bf16dot"
+                           : kt == KvType::f32  ? "attention_f32"
+                           : kt == KvType::bf16 ? "attention_bf16"
+                                                : "attention_q8";
           for (int t : b.threads) {
             ScopedVariant force(v->info.name);
             Timing ta = TimeIt([&] { attention(a, t); }, b.quick ? 1 : 3, b.min_s);

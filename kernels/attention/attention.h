@@ -7,8 +7,9 @@
 // bf16 (raw uint16 bit patterns) or q8, one type per call. Q and out are fp32; out must not overlap Q, K or
 // V. q8 K/V: a token row holds the int8 values [heads·head_dim] (the head-major order above), then one fp32
 // scale per head [heads] at byte heads·head_dim (value = q · scale, kernels::quantize_q8 per token and head);
-// ld_token counts bytes, at least heads·(head_dim + 4). Every variant dequantises a block of keys into its
-// fp32 key/value tile (registers and L1) as it reads them; the cache stays 8-bit.
+// ld_token counts bytes, at least heads·(head_dim + 4). The cache stays 8-bit: the fp32 variants dequantise a
+// block of keys into their fp32 key/value tile (registers and L1) as they read them; on AVX2 (without
+// AVX-512) q8 calls at a fast head_dim run on integer dot products instead (see Numerics).
 //
 // Mask (optional, null = every query sees every key): a dense boolean matrix dense[q*ld + j] != 0 -> query q
 // sees key j (j indexes the concatenated keys), and/or block-causal: q sees j iff j/k_block <= q/q_block +
@@ -17,6 +18,10 @@
 //
 // Numerics: scores, running max/sum and the output accumulator are fp32 at every level; the result does not
 // depend on `threads` (work is split into fixed (head × 64-query) tasks, each computed in a fixed order).
+// q8 K/V on AVX2: Q is rounded to int16 per query (max|q|/32767 steps) and the probabilities, times the value
+// scales, to int16 per query and key block; QKᵀ and PV are exact int32 sums of int16 × int8 products
+// (vpmaddwd), scaled to fp32 once per score and once per block and output (attention_i16dot_avx2.cpp:
+// an output moves by at most ~1e-3·max|V| from the fp32 products, typically ~1e-5).
 // head_dim 32, 64, 96, 128 and 256 have AVX2 / AVX-512 fast paths (64 and 128 tuned); any other head_dim runs
 // the scalar reference.
 #pragma once

@@ -22,6 +22,11 @@
 //                                               rank-1 updates: CP V loads + R St broadcasts per key
 //   final   out = O / l (0 when l == 0)
 //
+// The pair-dot shapes (kPairDot) replace the gather, QK and PV steps with 16-bit pair products of their own
+// (FlashShapeBf16Dot below, FlashShapeMmla in attention_neonbf16.cpp, and FlashShapeI16Dot for q8 K/V on AVX2
+// in attention_i16dot_avx2.cpp: int8 rows widened to int16, Q and the probabilities rounded to int16); the
+// masking, the fp32 online softmax and the final division stay the ones here.
+//
 // St is BK × G floats (12 KB on AVX-512): the scores of one block for one group, never the full matrix.
 // Every query's result depends only on D, the ISA and the key order, not on the task split or thread count.
 #pragma once
@@ -59,7 +64,12 @@ struct FlashShape {
                                                : 1;
   static constexpr int R = W == 8 ? 6 : 4;
   static constexpr bool kPrefetch = true;  // prefetch the next key block's K/V rows
-  static constexpr bool kBf16Dot = false;  // QKᵀ with vdpbf16ps on bf16 Q and K (FlashShapeBf16Dot)
+  // A pair-dot shape (FlashShapeBf16Dot, FlashShapeMmla, FlashShapeI16Dot): Q packed as 16-bit pairs,
+  // kQWords uint32 per group, and the shape's own gather / qk / pv; kQInt16: the pairs are int16 with a
+  // scale per query (the shape's pack_q_row), else bf16.
+  static constexpr bool kPairDot = false;
+  static constexpr bool kQInt16 = false;
+  static constexpr int kQWords = D / 2 * G;
   static_assert(detail::kMaxQueriesPerTask % G == 0 && BK % NK == 0 && R <= G && D % (CP * W) == 0);
 };
 
@@ -256,8 +266,8 @@ inline void gather_kv_bf16dot(const AttentionArgs& a, const int64_t* key_start, 
 // keys per instruction: the probabilities are rounded to bf16 pairs (as FlashAttention does before its PV
 // product; the running sums stay fp32) and the value rows are gathered pair-interleaved.
 //
-// A bf16-dot shape (kBf16Dot) gives flash_task its layouts and products (the NEON one:
-// attention_neonbf16.cpp):
+// A pair-dot shape (kPairDot) gives flash_task its layouts and products (the NEON one:
+// attention_neonbf16.cpp; the int16 one for q8 K/V on AVX2: attention_i16dot_avx2.cpp):
 //   q16_index(p, r)  where query r's dims 2p, 2p+1 (one bf16 pair) go in its group's packed Q (D/2·G pairs)
 //   gather           the block's K and V rows from the segments into kb, vb (bf16, the shape's layouts)
 //   qk               st[j·G + i] = qscale·(Q·Kᵀ) for the npad keys of the block, one group
@@ -265,7 +275,7 @@ inline void gather_kv_bf16dot(const AttentionArgs& a, const int64_t* key_start, 
 template <class S, int D>
 struct FlashShapeBf16Dot : FlashShape<S, D> {
   using B = FlashShape<S, D>;
-  static constexpr bool kBf16Dot = true;
+  static constexpr bool kPairDot = true;
   static int q16_index(int p, int r) { return p * B::G + r; }
   static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
                      float* kb, float* vb) {
@@ -323,8 +333,8 @@ inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, i
 }
 
 // Packs (scale·log2(e)·Q)ᵀ per group into qt[ng][D][G], so scores come out in base 2 and the softmax uses
-// exp2; lanes past q1 are zero. (bf16-dot: Q itself rounded to bf16 pairs at Sh::q16_index, D/2·G pairs per
-// group; the scale is applied to the scores.)
+// exp2; lanes past q1 are zero. (Pair-dot: Q itself rounded to bf16 pairs at Sh::q16_index, or packed by
+// Sh::pack_q_row (kQInt16), Sh::kQWords uint32 per group; the scale is applied to the scores.)
 template <int D, class Sh>
 void pack_q(const AttentionArgs& a, int h, int64_t q0, int64_t q1, int ng, float qscale, float* qt) {
   constexpr int G = Sh::G;
@@ -333,11 +343,13 @@ void pack_q(const AttentionArgs& a, int h, int64_t q0, int64_t q1, int ng, float
     for (int r = 0; r < G; ++r) {
       const int64_t q = q0 + g * G + r;
       const float* qrow = a.q + q * a.q_ld + static_cast<int64_t>(h) * D;
-      if constexpr (Sh::kBf16Dot) {
+      if constexpr (Sh::kQInt16) {
+        Sh::pack_q_row(q < q1 ? qrow : nullptr, r, qt16 + g * Sh::kQWords);
+      } else if constexpr (Sh::kPairDot) {
         for (int p = 0; p < D / 2; ++p) {
           const uint32_t pair =
               q < q1 ? f32_to_bf16(qrow[2 * p]) | uint32_t{f32_to_bf16(qrow[2 * p + 1])} << 16 : 0u;
-          std::memcpy(qt16 + g * (D / 2) * G + Sh::q16_index(p, r), &pair, 4);  // no aliasing stores
+          std::memcpy(qt16 + g * Sh::kQWords + Sh::q16_index(p, r), &pair, 4);  // no aliasing stores
         }
       } else {
         for (int d = 0; d < D; ++d) qt[(g * D + d) * G + r] = q < q1 ? qrow[d] * qscale : 0.0f;
@@ -441,7 +453,7 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
   float* m = st + BK * G;      // [QT] running max
   float* l = m + QT;           // [QT] running sum
   float* alpha = l + QT;       // [G]
-  // bf16-dot: the probabilities of one group in bf16, BK·G/2 uint32.
+  // Pair-dot: the probabilities of one group in 16-bit pairs, BK·G/2 uint32.
   uint32_t* pp = reinterpret_cast<uint32_t*>(alpha + G);
 
   const float qscale = a.scale * coef::kLog2e;
@@ -465,7 +477,7 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
   for (int64_t j0 = 0; j0 < task_lim; j0 += BK) {
     const int nb = static_cast<int>(std::min<int64_t>(BK, task_lim - j0));
     const int npad = (nb + NK - 1) / NK * NK;
-    if constexpr (Sh::kBf16Dot)
+    if constexpr (Sh::kPairDot)
       Sh::gather(a, key_start, h, j0, nb, npad, kb, vb);
     else
       gather_kv<D>(a, key_start, h, j0, nb, npad, kb, vb);
@@ -473,14 +485,14 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
       prefetch_kv<D>(a, key_start, h, j0 + BK, static_cast<int>(std::min<int64_t>(BK, task_lim - j0 - BK)));
     for (int g = 0; g < ng; ++g) {
       if (j0 >= glim[g]) continue;  // no query of the group sees this block
-      if constexpr (Sh::kBf16Dot) {
-        Sh::qk(reinterpret_cast<const uint32_t*>(qt) + g * (D / 2) * G, kb, npad, st, qscale);
+      if constexpr (Sh::kPairDot) {
+        Sh::qk(reinterpret_cast<const uint32_t*>(qt) + g * Sh::kQWords, kb, npad, st, qscale);
       } else {
         for (int j = 0; j < npad; j += NK) qk_tile<S, D, NK, Sh::GV>(qt + g * D * G, kb + j * D, st + j * G);
       }
       mask_block<G>(mask, nk, q0 + g * G, q1, j0, nb, npad, j0 + nb > gmin[g] || dense, st);
       softmax_update<S, G>(st, npad, m + g * G, l + g * G, alpha);
-      if constexpr (Sh::kBf16Dot)
+      if constexpr (Sh::kPairDot)
         Sh::pv(st, npad, vb, alpha, o + g * G * D, pp);
       else
         pv_group<S, D, Sh>(st, npad, vb, alpha, o + g * G * D);
@@ -496,22 +508,22 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
   }
 }
 
-// The flash task at the head sizes the variants are built for (the dispatcher checks head_dim first, so
-// another size here is a caller's bug).
-template <class S>
+// The flash task (shape Shape<S, D>) at the head sizes the variants are built for (the dispatcher checks
+// head_dim first, so another size here is a caller's bug).
+template <class S, template <class, int> class Shape = FlashShape>
 void flash_task_any_dim(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0, int64_t q1,
                         const char* variant) {
   switch (a.head_dim) {
     case 32:
-      return flash_task<S, 32>(a, key_start, head, q0, q1);
+      return flash_task<S, 32, Shape<S, 32>>(a, key_start, head, q0, q1);
     case 64:
-      return flash_task<S, 64>(a, key_start, head, q0, q1);
+      return flash_task<S, 64, Shape<S, 64>>(a, key_start, head, q0, q1);
     case 96:
-      return flash_task<S, 96>(a, key_start, head, q0, q1);
+      return flash_task<S, 96, Shape<S, 96>>(a, key_start, head, q0, q1);
     case 128:
-      return flash_task<S, 128>(a, key_start, head, q0, q1);
+      return flash_task<S, 128, Shape<S, 128>>(a, key_start, head, q0, q1);
     case 256:
-      return flash_task<S, 256>(a, key_start, head, q0, q1);
+      return flash_task<S, 256, Shape<S, 256>>(a, key_start, head, q0, q1);
     default:
       std::fprintf(stderr, "sure::kernels: %s called with head_dim %d\n", variant, a.head_dim);
       std::abort();

@@ -22,6 +22,9 @@ using AttentionTaskFn = void (*)(const AttentionArgs& a, const int64_t* key_star
                                  int64_t q1);
 
 void attention_task__avx2(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0, int64_t q1);
+// q8 K/V at a fast head_dim on AVX2: QKᵀ and PV on int16 (vpmaddwd; attention_i16dot_avx2.cpp).
+void attention_task__avx2i16(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
+                             int64_t q1);
 void attention_task__avx512(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                             int64_t q1);
 void attention_task__neon(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0, int64_t q1);
@@ -41,11 +44,18 @@ inline bool attention_fast_head_dim(int d) {
 
 namespace sure::kernels {
 
+// The numerics of a variant's QKᵀ and PV products.
+enum class AttnDot : uint8_t {
+  f32,   // fp32 (K/V widened or dequantised to fp32)
+  bf16,  // bf16 Q, K, probabilities and V (the AttentionArgs::bf16_dot trade)
+  i16,   // q8 K/V: int16 Q and probabilities, exact int32 sums
+};
+
 struct AttentionVariant {
   VariantInfo info;
   detail::AttentionTaskFn task;  // null: attention_reference runs the whole call
   bool (*accepts)(const AttentionArgs&);
-  bool bf16_dot;  // computes QKᵀ and PV in bf16 (the AttentionArgs::bf16_dot trade)
+  AttnDot dot;
 };
 
 // Every attention variant, best first, the reference last (it accepts every call).

@@ -1,7 +1,7 @@
 // FEAT_BF16 flash attention (AttentionArgs::bf16_dot with bf16 K/V, head_dim 64 / 128): the NEON
 // counterpart of attention_avx512bf16.cpp, on BFMMLA for both products. The shared flash_task
 // (attention_impl.h) runs the blocks, the masking and the fp32 online softmax; this file gives it its layouts
-// and products (the kBf16Dot hooks).
+// and products (the kPairDot hooks).
 //
 //   BFMMLA acc.4s, a.8h, b.8h:  acc[i][j] += Σ_{k<4} a[i][k]·b[j][k]   (2×2 fp32 tile, rows of 4 bf16)
 //
@@ -150,7 +150,7 @@ template <int D>
 struct FlashShapeMmla : vmath::FlashShape<F32x4, D> {
   using B = vmath::FlashShape<F32x4, D>;
   static_assert(B::G == 8 && B::NK == 12 && D % 8 == 0, "the tiles above: 8 queries, 12 keys, 8 dims");
-  static constexpr bool kBf16Dot = true;
+  static constexpr bool kPairDot = true;
   static int q16_index(int p, int r) { return ((p / 2) * 4 + r / 2) * 4 + (r % 2) * 2 + p % 2; }
   static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
                      float* kb, float* vb) {

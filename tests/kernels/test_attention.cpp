@@ -220,11 +220,12 @@ double worst(const std::vector<float>& got, const std::vector<float>& ref, doubl
 
 const float kSentinel = 12345.0f;  // out padding must keep it
 
-// The runnable variants of the registry that keep the scores in fp32 (all but the opt-in bf16_dot one).
-std::vector<const sk::AttentionVariant*> fp32_score_variants() {
+// The runnable variants of the registry with products of one kind (fp32: all but the opt-in bf16_dot ones
+// and the int16 q8 ones).
+std::vector<const sk::AttentionVariant*> runnable_variants(sk::AttnDot dot) {
   std::vector<const sk::AttentionVariant*> out;
   for (const sk::AttentionVariant& v : sk::attention_variants())
-    if (sk::runnable(v.info) && !v.bf16_dot) out.push_back(&v);
+    if (sk::runnable(v.info) && v.dot == dot) out.push_back(&v);
   return out;
 }
 
@@ -261,7 +262,7 @@ TEST_CASE("attention: every variant against attention_reference") {
               const Problem p = make_problem(nq, segs, heads, d, type, mk, rng);
               std::vector<float> ref(p.nq * p.out_ld, kSentinel);
               sk::attention_reference(p.args(ref.data()));
-              for (const sk::AttentionVariant* v : fp32_score_variants()) {
+              for (const sk::AttentionVariant* v : runnable_variants(sk::AttnDot::f32)) {
                 CAPTURE(v->info.name);
                 CAPTURE(int(type));
                 CAPTURE(nq);
@@ -286,12 +287,14 @@ TEST_CASE("attention: results do not depend on the thread count") {
   for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16, sk::KvType::q8}) {
     const Problem p = make_problem(300, {100, 0, 333}, 4, 64, type, MaskKind::block_causal, rng);
     for (const sk::AttentionVariant& v : sk::attention_variants()) {
-      if (!sk::runnable(v.info) || (v.bf16_dot && type != sk::KvType::bf16)) continue;
+      const bool other_type = (v.dot == sk::AttnDot::bf16 && type != sk::KvType::bf16) ||
+                              (v.dot == sk::AttnDot::i16 && type != sk::KvType::q8);
+      if (!sk::runnable(v.info) || other_type) continue;
       CAPTURE(v.info.name);
       sk::ScopedVariant force(v.info.name);
       std::vector<float> a(p.nq * p.out_ld, 0.0f), b(p.nq * p.out_ld, 0.0f);
       sk::AttentionArgs a1 = p.args(a.data()), a2 = p.args(b.data());
-      a1.bf16_dot = a2.bf16_dot = v.bf16_dot;
+      a1.bf16_dot = a2.bf16_dot = v.dot == sk::AttnDot::bf16;
       sk::attention(a1, 1);
       sk::attention(a2, 2);
       CHECK(std::memcmp(a.data(), b.data(), a.size() * 4) == 0);
@@ -300,14 +303,6 @@ TEST_CASE("attention: results do not depend on the thread count") {
 }
 
 namespace {
-
-// The runnable bf16_dot variants (AVX512-BF16, FEAT_BF16).
-std::vector<const sk::AttentionVariant*> bf16_dot_variants() {
-  std::vector<const sk::AttentionVariant*> out;
-  for (const sk::AttentionVariant& v : sk::attention_variants())
-    if (sk::runnable(v.info) && v.bf16_dot) out.push_back(&v);
-  return out;
-}
 
 // A bf16_dot call on a CPU without a bf16-dot variant (e.g. the emulated Cortex-A53 / A76) is an fp32 call.
 void check_bf16_dot_not_taken() {
@@ -325,7 +320,7 @@ void check_bf16_dot_not_taken() {
 }  // namespace
 
 TEST_CASE("attention: every bf16_dot variant against attention_reference") {
-  if (bf16_dot_variants().empty()) {
+  if (runnable_variants(sk::AttnDot::bf16).empty()) {
     std::printf(
         "SKIP: no bf16_dot variant runnable (no AVX512-BF16 / FEAT_BF16); checked that it is not taken\n");
     check_bf16_dot_not_taken();
@@ -337,7 +332,7 @@ TEST_CASE("attention: every bf16_dot variant against attention_reference") {
   constexpr double kBf16DotTolAbs = 1e-2;
   CHECK(sk::bf16_native());
   std::mt19937 rng(34);
-  for (const sk::AttentionVariant* v : bf16_dot_variants()) {
+  for (const sk::AttentionVariant* v : runnable_variants(sk::AttnDot::bf16)) {
     sk::ScopedVariant force(v->info.name);
     for (int d : {64, 128}) {
       for (MaskKind mk : {MaskKind::none, MaskKind::both}) {
@@ -369,6 +364,59 @@ TEST_CASE("attention: every bf16_dot variant against attention_reference") {
           }
         }
       }
+    }
+  }
+}
+
+namespace {
+
+double max_abs(const std::vector<float>& x) {
+  double m = 0;
+  for (float v : x) m = std::max(m, double(std::fabs(v)));
+  return m;
+}
+
+// The int16-dot bound of attention_i16dot_avx2.cpp for problem p: Q's rounding moves a score by at most
+// δ = scale·D·max|q|·max|k|/65534 (an output by (e^{2δ} − 1)·max|V|), the probabilities' by at most
+// BK·max|V|/65534 with BK <= 96 keys per block; plus the fp32 tolerance of the other variants.
+double i16_dot_tolerance(const Problem& p) {
+  double kmax = 0, vmax = 0;
+  for (const auto& seg : p.kf) kmax = std::max(kmax, max_abs(seg));
+  for (const auto& seg : p.vf) vmax = std::max(vmax, max_abs(seg));
+  const double delta = p.d * max_abs(p.q) * kmax / 65534.0 / std::sqrt(double(p.d));
+  return std::expm1(2 * delta) * vmax + 96.0 * vmax / 65534.0 + kAttnTolAbs;
+}
+
+}  // namespace
+
+TEST_CASE("attention: every int16-dot q8 variant against attention_reference") {
+  const auto variants = runnable_variants(sk::AttnDot::i16);
+  if (variants.empty()) {
+    std::printf("SKIP: no int16-dot q8 attention variant runnable (AVX2 only)\n");
+    return;
+  }
+  std::mt19937 rng(36);
+  for (const sk::AttentionVariant* v : variants) {
+    sk::ScopedVariant force(v->info.name);
+    for (int d : {32, 64, 96, 128, 256}) {
+      double worst_abs = 0;
+      for (MaskKind mk : {MaskKind::none, MaskKind::both}) {
+        for (const std::vector<int64_t>& segs : {std::vector<int64_t>{5, 0, 131}, std::vector<int64_t>{37}}) {
+          CAPTURE(v->info.name);
+          CAPTURE(d);
+          CAPTURE(mask_name(mk));
+          CAPTURE(segs.size());
+          const Problem p = make_problem(segs.size() == 3 ? 70 : 17, segs, 2, d, sk::KvType::q8, mk, rng);
+          std::vector<float> ref(p.nq * p.out_ld, kSentinel), got(p.nq * p.out_ld, kSentinel);
+          sk::attention_reference(p.args(ref.data()));
+          const sk::AttentionArgs a = p.args(got.data());
+          REQUIRE(v->accepts(a));  // forced and accepting: this variant runs the call
+          sk::attention(a, 1);
+          CHECK(worst(got, ref, i16_dot_tolerance(p), 0) <= 1.0);
+          worst_abs = std::max(worst_abs, worst(got, ref, 1.0, 0));
+        }
+      }
+      MESSAGE(std::string(v->info.name) << " d=" << d << ": max|d| " << worst_abs);
     }
   }
 }

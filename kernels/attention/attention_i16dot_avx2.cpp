@@ -1,0 +1,212 @@
+// AVX2 flash attention on q8 K/V with integer dot products (the variant of every q8 call at a fast head_dim
+// on AVX2 CPUs; AVX-512 CPUs keep the fp32 products of attention_avx512.cpp). The shared flash_task
+// (attention_impl.h) runs the blocks, the masking and the fp32 online softmax; this file gives it its layouts
+// and products (the kPairDot hooks), both on
+//
+//   vpmaddwd acc, a, b:  acc.i32[l] = a.i16[2l]·b.i16[2l] + a.i16[2l+1]·b.i16[2l+1]   (exact)
+//
+// QKᵀ: each query row is rounded to int16 once per task, q16 = round(q / sq) with sq = max|q| / 32767, and
+//      the block's int8 key rows are widened to int16 at gather time:
+//        St[j][i] = float(Σ_d q16[i][d]·k8[j][d]) · (sq_i·scale·log2e) · sk_j
+//      (the int32 sum is exact: |q16·k8| <= 32767·127 and D <= 256 keep it below 2^31). Tile 6 keys × 16
+//      queries = 12 accumulators; per dim pair: 2 Q loads, 6 key-pair broadcasts, 12 vpmaddwd.
+// PV:  the value scale goes into the probabilities, p'[j][r] = p[j][r]·sv_j (p <= 1), rounded to int16 per
+//      query row and block, p16 = round(p' / sp_r) with sp_r = max_j p'[j][r] / 32767; the block's int8 value
+//      rows are widened to int16, pair-interleaved:
+//        O[r][:] = alpha_r·O[r][:] + float(Σ_j p16[j][r]·v8[j][:]) · sp_r
+//      (exact int32: BK·32767·127 < 2^31 for BK <= 96). Tile 6 rows × 16 dims = 12 accumulators; per key
+//      pair: 2 V loads, 6 probability-pair broadcasts, 12 vpmaddwd.
+// Error against fp32 products on the same q8 K/V: each q moves by at most max|q|/65534, so a score moves by
+// at most δ = scale·D·max|q|·max|k|/65534 and an output by at most (e^{2δ} − 1)·max|V|; each p' moves by at
+// most half its row's step, sp_r/2 <= Σ_{j in block} p'_j/65534, so an output moves by at most
+// BK·max|V|/65534 (the int8 weights are |v8| <= 127 times sv_j; the sum is normalised by l >= Σ p_j).
+//
+// Layouts (the flash_task buffers, read as 16-bit pairs):
+//   Q (per group)  uint32 at p·16 + i: q16[i][2p] | q16[i][2p+1] << 16; then sq_i (fp32) at D/2·16 + i
+//   K (per block)  int16 at j·D + d; sk_j (fp32) at float offset BK·D/2
+//   V (per block)  int16 at ((j/2)·D + d)·2 + j%2; sv_j (fp32) at float offset BK·D/2
+//   P (per group)  uint32 at q·16 + r: p16[2q][r] | p16[2q+1][r] << 16; sp_r on the stack
+#include <immintrin.h>
+
+#include <cmath>
+
+#include "kernels/attention/attention_impl.h"
+
+namespace sure::kernels::detail {
+namespace {
+
+using vmath::F32x8;
+using vmath::kv_segment;
+
+constexpr float kI16Max = 32767.0f;
+constexpr int kG = 16, kNK = 6;  // the AVX2 query group and QK tile (FlashShape<F32x8, D>)
+
+// q[0..n) = round(x / s) with s = max|x| / 32767 (s = 0 and q = 0 when x is all zero); returns s.
+float quantize_i16(const float* x, int n, int16_t* q) {
+  float amax = 0.f;
+  for (int i = 0; i < n; ++i) amax = std::max(amax, std::fabs(x[i]));
+  const float inv = amax > 0.f ? kI16Max / amax : 0.f;
+  for (int i = 0; i < n; ++i) q[i] = int16_t(std::clamp(std::nearbyint(x[i] * inv), -kI16Max, kI16Max));
+  return amax / kI16Max;
+}
+
+inline __m256i madd_add(__m256i acc, __m256i a, __m256i b) {
+  return _mm256_add_epi32(acc, _mm256_madd_epi16(a, b));
+}
+
+// st[k·16 + i] = float(Σ_p dot2(q[p·16 + i], kb[k·D + 2p ..])) · sq[i]·sk[k] for the 6 keys at kb.
+template <int D>
+void qk_tile_i16(const uint32_t* q, const int16_t* kb, const float* sk, const __m256 sq[2], float* st) {
+  __m256i acc[kNK][2];
+#pragma GCC unroll 6
+  for (int k = 0; k < kNK; ++k) acc[k][0] = acc[k][1] = _mm256_setzero_si256();
+#pragma GCC unroll 2
+  for (int p = 0; p < D / 2; ++p) {
+    const __m256i q0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + p * kG));
+    const __m256i q1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + p * kG + 8));
+#pragma GCC unroll 6
+    for (int k = 0; k < kNK; ++k) {
+      int32_t pair;
+      std::memcpy(&pair, kb + k * D + 2 * p, 4);
+      const __m256i kv = _mm256_set1_epi32(pair);
+      acc[k][0] = madd_add(acc[k][0], q0, kv);
+      acc[k][1] = madd_add(acc[k][1], q1, kv);
+    }
+  }
+#pragma GCC unroll 6
+  for (int k = 0; k < kNK; ++k) {
+    const __m256 s = _mm256_set1_ps(sk[k]);
+#pragma GCC unroll 2
+    for (int v = 0; v < 2; ++v)
+      _mm256_storeu_ps(st + k * kG + v * 8,
+                       _mm256_mul_ps(_mm256_cvtepi32_ps(acc[k][v]), _mm256_mul_ps(sq[v], s)));
+  }
+}
+
+// p'[j][r] = st[j·16 + r]·sv[j] rounded per row r to int16 pairs pp[q·16 + r] (keys 2q, 2q+1) with the
+// row's scale sp[r] = max_j p'[j][r] / 32767 (0 for a row that sees no key of the block).
+void pack_probs_i16(const float* st, int npad, const float* sv, uint32_t* pp, float* sp) {
+  for (int v = 0; v < 2; ++v) {
+    const float* s = st + v * 8;
+    __m256 mx = _mm256_setzero_ps();
+    for (int j = 0; j < npad; ++j)
+      mx = _mm256_max_ps(mx, _mm256_mul_ps(_mm256_loadu_ps(s + j * kG), _mm256_set1_ps(sv[j])));
+    _mm256_storeu_ps(sp + v * 8, _mm256_div_ps(mx, _mm256_set1_ps(kI16Max)));
+    const __m256 inv = _mm256_and_ps(_mm256_div_ps(_mm256_set1_ps(kI16Max), mx),
+                                     _mm256_cmp_ps(mx, _mm256_setzero_ps(), _CMP_GT_OQ));
+    for (int q = 0; q < npad / 2; ++q) {
+      const __m256 p0 = _mm256_mul_ps(_mm256_loadu_ps(s + 2 * q * kG), _mm256_set1_ps(sv[2 * q]));
+      const __m256 p1 = _mm256_mul_ps(_mm256_loadu_ps(s + (2 * q + 1) * kG), _mm256_set1_ps(sv[2 * q + 1]));
+      const __m256i lo = _mm256_cvtps_epi32(_mm256_mul_ps(p0, inv));  // round to nearest even, in [0, 32767]
+      const __m256i hi = _mm256_cvtps_epi32(_mm256_mul_ps(p1, inv));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(pp + q * kG + v * 8),
+                          _mm256_or_si256(lo, _mm256_slli_epi32(hi, 16)));
+    }
+  }
+}
+
+// o[r][c0 .. c0 + 16) = alpha[r]·o[r][..] + float(Σ_q dot2(vp[q·D + c0 ..], pp[q·16 + r]))·sp[r] for r < R.
+template <int D, int R>
+void pv_tile_i16(const uint32_t* pp, int npairs, const uint32_t* vp, int c0, const float* alpha,
+                 const float* sp, float* o) {
+  __m256i acc[R][2];
+#pragma GCC unroll 6
+  for (int r = 0; r < R; ++r) acc[r][0] = acc[r][1] = _mm256_setzero_si256();
+  for (int q = 0; q < npairs; ++q) {
+    const __m256i v0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(vp + q * D + c0));
+    const __m256i v1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(vp + q * D + c0 + 8));
+#pragma GCC unroll 6
+    for (int r = 0; r < R; ++r) {
+      const __m256i p = _mm256_set1_epi32(static_cast<int>(pp[q * kG + r]));
+      acc[r][0] = madd_add(acc[r][0], v0, p);
+      acc[r][1] = madd_add(acc[r][1], v1, p);
+    }
+  }
+#pragma GCC unroll 6
+  for (int r = 0; r < R; ++r) {
+    const __m256 al = _mm256_set1_ps(alpha[r]), s = _mm256_set1_ps(sp[r]);
+#pragma GCC unroll 2
+    for (int c = 0; c < 2; ++c) {
+      float* dst = o + r * D + c0 + c * 8;
+      _mm256_storeu_ps(
+          dst, _mm256_fmadd_ps(_mm256_cvtepi32_ps(acc[r][c]), s, _mm256_mul_ps(_mm256_loadu_ps(dst), al)));
+    }
+  }
+}
+
+// Keys/values [j0, j0 + nb) of head h widened into the K and V layouts with their scales; keys nb .. npad
+// (even) are zero with scale 0.
+template <int D>
+void gather_kv_i16(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
+                   int16_t* kb, float* sk, int16_t* vp, float* sv) {
+  std::memset(vp + (nb & ~1) * D, 0, sizeof(int16_t) * D * (npad - (nb & ~1)));
+  int s = 0;
+  for (int i = 0; i < nb; ++i) {
+    int64_t row;
+    const KvSegment& seg = kv_segment(a, key_start, j0 + i, s, &row);
+    const int8_t* krow = static_cast<const int8_t*>(seg.k) + row;
+    const int8_t* vrow = static_cast<const int8_t*>(seg.v) + row;
+    sk[i] = kv_q8_scale(krow, a.heads, D, h);
+    sv[i] = kv_q8_scale(vrow, a.heads, D, h);
+    int16_t* vd = vp + (i / 2) * 2 * D + (i & 1);
+    for (int d = 0; d < D; ++d) {
+      kb[i * D + d] = krow[h * D + d];
+      vd[2 * d] = vrow[h * D + d];
+    }
+  }
+  std::memset(kb + nb * D, 0, sizeof(int16_t) * D * (npad - nb));
+  for (int i = nb; i < npad; ++i) sk[i] = sv[i] = 0.f;
+}
+
+template <class S, int D>
+struct FlashShapeI16Dot : vmath::FlashShape<S, D> {
+  using B = vmath::FlashShape<S, D>;
+  static_assert(B::G == kG && B::NK == kNK && B::CP == 2 && B::BK <= 96, "the tiles and bounds above");
+  static constexpr bool kPairDot = true, kQInt16 = true;
+  static constexpr int kQWords = D / 2 * kG + kG;  // the pairs, then the query scales
+  static constexpr int kScales = B::BK * D / 2;    // float offset of a block's scales in kb / vb
+
+  static void pack_q_row(const float* qrow, int r, uint32_t* group) {
+    int16_t q16[D] = {};
+    const float sq = qrow ? quantize_i16(qrow, D, q16) : 0.f;
+    for (int p = 0; p < D / 2; ++p) {
+      const uint32_t pair = uint16_t(q16[2 * p]) | uint32_t{uint16_t(q16[2 * p + 1])} << 16;
+      std::memcpy(group + p * kG + r, &pair, 4);  // no aliasing stores (the buffer is float)
+    }
+    std::memcpy(group + D / 2 * kG + r, &sq, 4);
+  }
+  static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
+                     float* kb, float* vb) {
+    gather_kv_i16<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<int16_t*>(kb), kb + kScales,
+                     reinterpret_cast<int16_t*>(vb), vb + kScales);
+  }
+  static void qk(const uint32_t* qt16, const float* kb, int npad, float* st, float qscale) {
+    const float* sq = reinterpret_cast<const float*>(qt16 + D / 2 * kG);
+    const __m256 sqv[2] = {_mm256_mul_ps(_mm256_loadu_ps(sq), _mm256_set1_ps(qscale)),
+                           _mm256_mul_ps(_mm256_loadu_ps(sq + 8), _mm256_set1_ps(qscale))};
+    const int16_t* kb16 = reinterpret_cast<const int16_t*>(kb);
+    for (int j = 0; j < npad; j += kNK)
+      qk_tile_i16<D>(qt16, kb16 + j * D, kb + kScales + j, sqv, st + j * kG);
+  }
+  static void pv(const float* st, int npad, const float* vb, const float* alpha, float* og, uint32_t* pp) {
+    constexpr int R = B::R, RT = kG % R;
+    float sp[kG];
+    pack_probs_i16(st, npad, vb + kScales, pp, sp);
+    const uint32_t* vp = reinterpret_cast<const uint32_t*>(vb);
+    for (int c0 = 0; c0 < D; c0 += 16) {
+      for (int r = 0; r + R <= kG; r += R)
+        pv_tile_i16<D, R>(pp + r, npad / 2, vp, c0, alpha + r, sp + r, og + r * D);
+      if constexpr (RT != 0)
+        pv_tile_i16<D, RT>(pp + kG - RT, npad / 2, vp, c0, alpha + kG - RT, sp + kG - RT, og + (kG - RT) * D);
+    }
+  }
+};
+
+}  // namespace
+
+void attention_task__avx2i16(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
+                             int64_t q1) {
+  vmath::flash_task_any_dim<F32x8, FlashShapeI16Dot>(a, key_start, head, q0, q1, "attention_task__avx2i16");
+}
+
+}  // namespace sure::kernels::detail
