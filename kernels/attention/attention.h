@@ -21,7 +21,7 @@
 // q8 K/V on AVX2: Q is rounded to int16 per query (max|q|/32767 steps) and the probabilities, times the value
 // scales, to int16 per query and key block; QKᵀ and PV are exact int32 sums of int16 × int8 products
 // (vpmaddwd), scaled to fp32 once per score and once per block and output (attention_i16dot_avx2.cpp:
-// an output moves by at most ~1e-3·max|V| from the fp32 products, typically ~1e-5).
+// an output moves by at most ~1e-3·max|V| from the fp32 products, 5e-5·max|V| measured in the tests).
 // head_dim 32, 64, 96, 128 and 256 have AVX2 / AVX-512 fast paths (64 and 128 tuned); any other head_dim runs
 // the scalar reference.
 #pragma once
