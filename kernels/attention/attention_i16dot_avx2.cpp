@@ -8,14 +8,16 @@
 // QKᵀ: each query row is rounded to int16 once per task, q16 = round(q / sq) with sq = max|q| / 32767, and
 //      the block's int8 key rows are widened to int16 at gather time:
 //        St[j][i] = float(Σ_d q16[i][d]·k8[j][d]) · (sq_i·scale·log2e) · sk_j
-//      (the int32 sum is exact: |q16·k8| <= 32767·127 and D <= 256 keep it below 2^31). Tile 6 keys × 16
-//      queries = 12 accumulators; per dim pair: 2 Q loads, 6 key-pair broadcasts, 12 vpmaddwd.
+//      (the int32 sum is exact: |q16·k8| <= 32767·127 and D <= 256 keep it below 2^31). Tile 3 keys × 16
+//      queries = 6 accumulators; per dim pair: 2 Q loads, 3 key-pair broadcasts, 6 vpmaddwd.
 // PV:  the value scale goes into the probabilities, p'[j][r] = p[j][r]·sv_j (p <= 1), rounded to int16 per
 //      query row and block, p16 = round(p' / sp_r) with sp_r = max_j p'[j][r] / 32767; the block's int8 value
 //      rows are widened to int16, pair-interleaved:
 //        O[r][:] = alpha_r·O[r][:] + float(Σ_j p16[j][r]·v8[j][:]) · sp_r
-//      (exact int32: BK·32767·127 < 2^31 for BK <= 96). Tile 6 rows × 16 dims = 12 accumulators; per key
-//      pair: 2 V loads, 6 probability-pair broadcasts, 12 vpmaddwd.
+//      (exact int32: BK·32767·127 < 2^31 for BK <= 96). Tile 4 rows × 16 dims = 8 accumulators; per key
+//      pair: 2 V loads, 4 probability-pair broadcasts, 8 vpmaddwd.
+// The tiles are smaller than the fp32 ones (6 × 16): vpmaddwd needs a register for its product besides the
+// broadcast, and with 12 accumulators GCC 12 spilled them in both loops.
 // Error against fp32 products on the same q8 K/V: each q moves by at most max|q|/65534, so a score moves by
 // at most δ = scale·D·max|q|·max|k|/65534 and an output by at most (e^{2δ} − 1)·max|V|; each p' moves by at
 // most half its row's step, sp_r/2 <= Σ_{j in block} p'_j/65534, so an output moves by at most
@@ -39,7 +41,8 @@ using vmath::F32x8;
 using vmath::kv_segment;
 
 constexpr float kI16Max = 32767.0f;
-constexpr int kG = 16, kNK = 6;  // the AVX2 query group and QK tile (FlashShape<F32x8, D>)
+constexpr int kG = 16;           // the AVX2 query group (FlashShape<F32x8, D>)
+constexpr int kQK = 3, kPV = 4;  // keys per QK tile, query rows per PV tile
 
 // q[0..n) = round(x / s) with s = max|x| / 32767 (s = 0 and q = 0 when x is all zero); returns s.
 float quantize_i16(const float* x, int n, int16_t* q) {
@@ -54,18 +57,18 @@ inline __m256i madd_add(__m256i acc, __m256i a, __m256i b) {
   return _mm256_add_epi32(acc, _mm256_madd_epi16(a, b));
 }
 
-// st[k·16 + i] = float(Σ_p dot2(q[p·16 + i], kb[k·D + 2p ..])) · sq[i]·sk[k] for the 6 keys at kb.
+// st[k·16 + i] = float(Σ_p dot2(q[p·16 + i], kb[k·D + 2p ..])) · sq[i]·sk[k] for the 3 keys at kb.
 template <int D>
 void qk_tile_i16(const uint32_t* q, const int16_t* kb, const float* sk, const __m256 sq[2], float* st) {
-  __m256i acc[kNK][2];
-#pragma GCC unroll 6
-  for (int k = 0; k < kNK; ++k) acc[k][0] = acc[k][1] = _mm256_setzero_si256();
+  __m256i acc[kQK][2];
+#pragma GCC unroll 3
+  for (int k = 0; k < kQK; ++k) acc[k][0] = acc[k][1] = _mm256_setzero_si256();
 #pragma GCC unroll 2
   for (int p = 0; p < D / 2; ++p) {
     const __m256i q0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + p * kG));
     const __m256i q1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + p * kG + 8));
-#pragma GCC unroll 6
-    for (int k = 0; k < kNK; ++k) {
+#pragma GCC unroll 3
+    for (int k = 0; k < kQK; ++k) {
       int32_t pair;
       std::memcpy(&pair, kb + k * D + 2 * p, 4);
       const __m256i kv = _mm256_set1_epi32(pair);
@@ -73,8 +76,8 @@ void qk_tile_i16(const uint32_t* q, const int16_t* kb, const float* sk, const __
       acc[k][1] = madd_add(acc[k][1], q1, kv);
     }
   }
-#pragma GCC unroll 6
-  for (int k = 0; k < kNK; ++k) {
+#pragma GCC unroll 3
+  for (int k = 0; k < kQK; ++k) {
     const __m256 s = _mm256_set1_ps(sk[k]);
 #pragma GCC unroll 2
     for (int v = 0; v < 2; ++v)
@@ -110,19 +113,19 @@ template <int D, int R>
 void pv_tile_i16(const uint32_t* pp, int npairs, const uint32_t* vp, int c0, const float* alpha,
                  const float* sp, float* o) {
   __m256i acc[R][2];
-#pragma GCC unroll 6
+#pragma GCC unroll 4
   for (int r = 0; r < R; ++r) acc[r][0] = acc[r][1] = _mm256_setzero_si256();
   for (int q = 0; q < npairs; ++q) {
     const __m256i v0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(vp + q * D + c0));
     const __m256i v1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(vp + q * D + c0 + 8));
-#pragma GCC unroll 6
+#pragma GCC unroll 4
     for (int r = 0; r < R; ++r) {
       const __m256i p = _mm256_set1_epi32(static_cast<int>(pp[q * kG + r]));
       acc[r][0] = madd_add(acc[r][0], v0, p);
       acc[r][1] = madd_add(acc[r][1], v1, p);
     }
   }
-#pragma GCC unroll 6
+#pragma GCC unroll 4
   for (int r = 0; r < R; ++r) {
     const __m256 al = _mm256_set1_ps(alpha[r]), s = _mm256_set1_ps(sp[r]);
 #pragma GCC unroll 2
@@ -161,7 +164,8 @@ void gather_kv_i16(const AttentionArgs& a, const int64_t* key_start, int h, int6
 template <class S, int D>
 struct FlashShapeI16Dot : vmath::FlashShape<S, D> {
   using B = vmath::FlashShape<S, D>;
-  static_assert(B::G == kG && B::NK == kNK && B::CP == 2 && B::BK <= 96, "the tiles and bounds above");
+  static_assert(B::G == kG && B::NK % kQK == 0 && kG % kPV == 0 && D % 16 == 0 && B::BK <= 96,
+                "the tiles and bounds above");
   static constexpr bool kPairDot = true, kQInt16 = true;
   static constexpr int kQWords = D / 2 * kG + kG;  // the pairs, then the query scales
   static constexpr int kScales = B::BK * D / 2;    // float offset of a block's scales in kb / vb
@@ -185,20 +189,16 @@ struct FlashShapeI16Dot : vmath::FlashShape<S, D> {
     const __m256 sqv[2] = {_mm256_mul_ps(_mm256_loadu_ps(sq), _mm256_set1_ps(qscale)),
                            _mm256_mul_ps(_mm256_loadu_ps(sq + 8), _mm256_set1_ps(qscale))};
     const int16_t* kb16 = reinterpret_cast<const int16_t*>(kb);
-    for (int j = 0; j < npad; j += kNK)
+    for (int j = 0; j < npad; j += kQK)
       qk_tile_i16<D>(qt16, kb16 + j * D, kb + kScales + j, sqv, st + j * kG);
   }
   static void pv(const float* st, int npad, const float* vb, const float* alpha, float* og, uint32_t* pp) {
-    constexpr int R = B::R, RT = kG % R;
     float sp[kG];
     pack_probs_i16(st, npad, vb + kScales, pp, sp);
     const uint32_t* vp = reinterpret_cast<const uint32_t*>(vb);
-    for (int c0 = 0; c0 < D; c0 += 16) {
-      for (int r = 0; r + R <= kG; r += R)
-        pv_tile_i16<D, R>(pp + r, npad / 2, vp, c0, alpha + r, sp + r, og + r * D);
-      if constexpr (RT != 0)
-        pv_tile_i16<D, RT>(pp + kG - RT, npad / 2, vp, c0, alpha + kG - RT, sp + kG - RT, og + (kG - RT) * D);
-    }
+    for (int c0 = 0; c0 < D; c0 += 16)
+      for (int r = 0; r < kG; r += kPV)
+        pv_tile_i16<D, kPV>(pp + r, npad / 2, vp, c0, alpha + r, sp + r, og + r * D);
   }
 };
 
