@@ -159,17 +159,19 @@ TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16, q8 weights, q8 KV and q8 (reg
         "depth_conf %.3g, sigma log_var %.3g\n",
         m.name, e.pose, e.c2w, e.depth, e.conf, m.sigma);
   }
-  // Measured (pose_enc / c2w / depth / depth_conf / sigma log_var): q8 weights 7.01e-3 / 1.60e-2 / 7.55e-3 /
-  // 4.08e-3 / 9.31e-3, q8 KV (the camera head's cache q8 too) 7.19e-4 / 1.66e-3 / 2.67e-4 / 1.30e-4
-  // / 4.49e-4, both 8.86e-3 / 2.25e-2 / 8.25e-3 / 4.51e-3 / 9.00e-3 (q8 mode's camera head bf16, its trunk
-  // MLPs q8).
+  // Measured (pose_enc / c2w / depth / depth_conf / sigma log_var; q8 mode's camera head bf16, its trunk MLPs
+  // q8): q8 weights 7.01e-3 / 1.60e-2 / 7.55e-3 / 4.08e-3 / 9.31e-3; q8 KV (the camera head's cache q8 too)
+  // 8.78e-4 / 1.98e-3 / 2.71e-4 / 1.33e-4 / 4.43e-4 with AVX2's int16-dot attention, 7.19e-4 / 1.66e-3 /
+  // 2.67e-4 / 1.30e-4 / 4.49e-4 where attention dequantises to fp32 (AVX-512, NEON); both 6.69e-3 / 1.74e-2 /
+  // 7.37e-3 / 4.93e-3 / 9.35e-3 (int16-dot), 8.86e-3 / 2.25e-2 / 8.25e-3 / 4.51e-3 / 9.00e-3 (fp32 tiles).
+  // Each bound covers the larger of the two.
   const Mode &w = modes[2], &kv = modes[3], &q = modes[4];
   CHECK(w.e.pose <= 9.8e-3);
   CHECK(w.e.c2w <= 2.2e-2);
   CHECK(w.e.depth <= 1e-2);  // the issue's target (+40 % would be 1.06e-2)
   CHECK(w.e.conf <= 5.7e-3);
-  CHECK(kv.e.pose <= 1.0e-3);
-  CHECK(kv.e.c2w <= 2.3e-3);
+  CHECK(kv.e.pose <= 1.23e-3);
+  CHECK(kv.e.c2w <= 2.8e-3);
   CHECK(kv.e.depth <= 3.8e-4);
   CHECK(kv.e.conf <= 1.9e-4);
   CHECK(q.e.pose <= 1e-2);  // the issue's target (+40 %: 1.2e-2)
