@@ -82,7 +82,9 @@ void f32_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int64_t k, float*
 
 // Per k pair: the even products first (panel values shifted up), then the odd ones (panel masked to its
 // high halves), so only two widened panel vectors are live at a time; A comes pre-widened by its packer
-// (bf16_pack_a_6__avx2), so its values are plain float broadcasts.
+// (bf16_pack_a_6__avx2), so its values are plain float broadcasts. The empty asm after each row's FMAs pins
+// its accumulators to registers: without it GCC 12 keeps 5 of the 12 on the stack (an FMA with a memory
+// operand and a store per k pair), which ran this kernel at 63 % of the FMA peak instead of 91 %.
 void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
                           int64_t ldt, bool accumulate) {
   SURE_ROWS_6(SURE_ZERO)
@@ -97,6 +99,7 @@ void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, 
     const __m256 ar = _mm256_broadcast_ss(aw + r); \
     c##r##0 = _mm256_fmadd_ps(ar, e0, c##r##0);    \
     c##r##1 = _mm256_fmadd_ps(ar, e1, c##r##1);    \
+    __asm__("" : "+x"(c##r##0), "+x"(c##r##1));    \
   }
       SURE_ROWS_6(SURE_EVEN)
 #undef SURE_EVEN
@@ -109,6 +112,7 @@ void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, 
     const __m256 ar = _mm256_broadcast_ss(aw + 6 + r); \
     c##r##0 = _mm256_fmadd_ps(ar, o0, c##r##0);        \
     c##r##1 = _mm256_fmadd_ps(ar, o1, c##r##1);        \
+    __asm__("" : "+x"(c##r##0), "+x"(c##r##1));        \
   }
     SURE_ROWS_6(SURE_ODD)
 #undef SURE_ODD
