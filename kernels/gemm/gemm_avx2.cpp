@@ -44,14 +44,33 @@ void f32_gemm_6x16__avx2(int64_t k, const float* a, const float* b, int64_t ldb,
   SURE_ROWS_6(SURE_STORE)
 }
 
-// 8 columns at a time: the rows' 8-float runs (zeros past `rows`) transposed in registers as 8 rows (the last
-// two zero), then column p's 6 values stored at out + 6p (8-float stores, each overwriting the previous one's
-// 2 spare lanes; the last one split 4 + 2); the k % 8 tail element by element.
-void f32_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int64_t k, float* out) {
+namespace {
+
+// f32_to_bf16 on 8 floats, as floats: the rounded bf16 in the high half, the low half zero (a NaN quieted).
+__m256 round_bf16(__m256 v) {
+  const __m256i u = _mm256_castps_si256(v), hi = _mm256_set1_epi32(static_cast<int>(0xffff0000u));
+  const __m256i odd = _mm256_and_si256(_mm256_srli_epi32(u, 16), _mm256_set1_epi32(1));
+  const __m256i rounded = _mm256_add_epi32(_mm256_add_epi32(u, _mm256_set1_epi32(0x7fff)), odd);
+  const __m256i quiet = _mm256_or_si256(u, _mm256_set1_epi32(0x400000));
+  const __m256i nan =
+      _mm256_cmpgt_epi32(_mm256_and_si256(u, _mm256_set1_epi32(0x7fffffff)), _mm256_set1_epi32(0x7f800000));
+  return _mm256_castsi256_ps(_mm256_and_si256(_mm256_blendv_epi8(rounded, quiet, nan), hi));
+}
+
+// The 6-row A micro-panel out[p*6 + r] = x[r][p], columns [0, k), zero past `rows` and past kvalid; kBf16:
+// each value rounded to bf16 (the pre-widened pairs of bf16_gemm_6x16__avx2 are this layout: pair q's even
+// values at 12q, its odd ones at 12q + 6). 8 columns at a time: the rows' 8-float runs transposed in
+// registers as 8 rows (the last two zero), then column p's 6 values stored at out + 6p (8-float stores, each
+// overwriting the previous one's 2 spare lanes; the last one split 4 + 2); the tail element by element.
+template <bool kBf16>
+void pack_a_6(const float* x, int64_t ldx, int rows, int64_t kvalid, int64_t k, float* out) {
   int64_t p = 0;
-  for (; p + 8 <= k; p += 8, out += 48) {
+  for (; p + 8 <= kvalid; p += 8, out += 48) {
     __m256 r[6];
-    for (int i = 0; i < 6; ++i) r[i] = i < rows ? _mm256_loadu_ps(x + i * ldx + p) : _mm256_setzero_ps();
+    for (int i = 0; i < 6; ++i) {
+      r[i] = i < rows ? _mm256_loadu_ps(x + i * ldx + p) : _mm256_setzero_ps();
+      if constexpr (kBf16) r[i] = round_bf16(r[i]);
+    }
     const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]);
     const __m256 t2 = _mm256_unpacklo_ps(r[2], r[3]), t3 = _mm256_unpackhi_ps(r[2], r[3]);
     const __m256 t4 = _mm256_unpacklo_ps(r[4], r[5]), t5 = _mm256_unpackhi_ps(r[4], r[5]);
@@ -77,7 +96,16 @@ void f32_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int64_t k, float*
     _mm_storel_pi(reinterpret_cast<__m64*>(out + 46), _mm256_extractf128_ps(c7, 1));
   }
   for (; p < k; ++p, out += 6)
-    for (int i = 0; i < 6; ++i) out[i] = i < rows ? x[i * ldx + p] : 0.0f;
+    for (int i = 0; i < 6; ++i) {
+      const float v = i < rows && p < kvalid ? x[i * ldx + p] : 0.0f;
+      out[i] = kBf16 ? bf16_to_f32(f32_to_bf16(v)) : v;
+    }
+}
+
+}  // namespace
+
+void f32_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int64_t k, float* out) {
+  pack_a_6<false>(x, ldx, rows, k, k, out);
 }
 
 // Per k pair: the even products first (panel values shifted up), then the odd ones (panel masked to its
@@ -123,12 +151,7 @@ void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, 
 // The pre-widened A of bf16_gemm_6x16__avx2: pair q of row r as two floats holding the bf16-rounded values,
 // a[q*12 + r] = bf16(x[r][2q]), a[q*12 + 6 + r] = bf16(x[r][2q+1]) (columns >= kvalid and rows >= rows 0).
 void bf16_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs, uint32_t* a) {
-  for (int r = 0; r < 6; ++r)
-    for (int64_t q = 0; q < kpairs; ++q) {
-      const int64_t k0 = 2 * q, k1 = 2 * q + 1;
-      a[q * 12 + r] = r < rows && k0 < kvalid ? uint32_t(f32_to_bf16(x[r * ldx + k0])) << 16 : 0u;
-      a[q * 12 + 6 + r] = r < rows && k1 < kvalid ? uint32_t(f32_to_bf16(x[r * ldx + k1])) << 16 : 0u;
-    }
+  pack_a_6<true>(x, ldx, rows, kvalid, 2 * kpairs, reinterpret_cast<float*>(a));
 }
 
 // acc + the 4-k dots of 8 columns: vpmaddubsw(|a|, sign(b, a)) (16 int16 sums of 2 products), vpmaddwd with

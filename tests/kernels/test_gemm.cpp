@@ -313,3 +313,37 @@ TEST_CASE("bf16 array conversion equals the scalar one bit for bit") {
   for (size_t i = 0; i < x.size(); ++i) REQUIRE(y[i] == f32_to_bf16(x[i]));
   CHECK(y.back() == 0xdead);  // writes exactly n values
 }
+
+// Each bf16 A packer rounds as f32_to_bf16 does, bit for bit: packing x equals packing x already rounded by
+// the scalar conversion (which leaves bf16 values unchanged), on ties, NaN, infinities, denormals and signed
+// zeros, with missing rows and an odd kvalid (the padding column zero in both).
+TEST_CASE("gemm: every bf16 A packer rounds like f32_to_bf16") {
+  std::mt19937 rng(17);
+  const int kvalid = 37, kpairs = 19, ldx = 41;
+  std::vector<float> x = sure::test::normal_floats(size_t(16) * ldx, rng, 100.f);
+  const float specials[] = {std::nanf(""),
+                            -std::numeric_limits<float>::infinity(),
+                            std::numeric_limits<float>::denorm_min(),
+                            1.00390625f,
+                            1.01171875f,
+                            -0.0f,
+                            std::numeric_limits<float>::max(),
+                            -1.00390625f};
+  for (size_t i = 0; i < std::size(specials); ++i) x[i * 7] = specials[i];
+  std::vector<float> rounded(x.size());
+  for (size_t i = 0; i < x.size(); ++i) rounded[i] = bf16_to_f32(f32_to_bf16(x[i]));
+  int checked = 0;
+  for (const GemmVariant* v : runnable_gemm_variants()) {
+    if (!v->pack_bf16) continue;
+    CAPTURE(v->info.name);
+    for (int rows = 1; rows <= v->mr; ++rows) {
+      const size_t words = size_t(kpairs) * v->mr * v->a_words;
+      std::vector<uint32_t> a(words, 0xdeadbeef), b(words, 0xdeadbeef);
+      v->pack_bf16(x.data(), ldx, rows, kvalid, kpairs, a.data());
+      v->pack_bf16(rounded.data(), ldx, rows, kvalid, kpairs, b.data());
+      REQUIRE(a == b);
+    }
+    ++checked;
+  }
+  MESSAGE(checked << " bf16 A packer(s) checked");
+}
