@@ -166,7 +166,7 @@ struct FlashShapeI16Dot : vmath::FlashShape<S, D> {
   using B = vmath::FlashShape<S, D>;
   static_assert(B::G == kG && B::NK % kQK == 0 && kG % kPV == 0 && D % 16 == 0 && B::BK <= 96,
                 "the tiles and bounds above");
-  static constexpr bool kPairDot = true, kQInt16 = true;
+  static constexpr bool kPairDot = true;
   static constexpr int kQWords = D / 2 * kG + kG;  // the pairs, then the query scales
   static constexpr int kScales = B::BK * D / 2;    // float offset of a block's scales in kb / vb
 

@@ -64,11 +64,9 @@ struct FlashShape {
                                                : 1;
   static constexpr int R = W == 8 ? 6 : 4;
   static constexpr bool kPrefetch = true;  // prefetch the next key block's K/V rows
-  // A pair-dot shape (FlashShapeBf16Dot, FlashShapeMmla, FlashShapeI16Dot): Q packed as 16-bit pairs,
-  // kQWords uint32 per group, and the shape's own gather / qk / pv; kQInt16: the pairs are int16 with a
-  // scale per query (the shape's pack_q_row), else bf16.
+  // A pair-dot shape (FlashShapeBf16Dot, FlashShapeMmla, FlashShapeI16Dot): Q packed by the shape's own
+  // pack_q_row, kQWords uint32 per group, and the shape's own gather / qk / pv.
   static constexpr bool kPairDot = false;
-  static constexpr bool kQInt16 = false;
   static constexpr int kQWords = D / 2 * G;
   static_assert(detail::kMaxQueriesPerTask % G == 0 && BK % NK == 0 && R <= G && D % (CP * W) == 0);
 };
@@ -268,15 +266,29 @@ inline void gather_kv_bf16dot(const AttentionArgs& a, const int64_t* key_start, 
 //
 // A pair-dot shape (kPairDot) gives flash_task its layouts and products (the NEON one:
 // attention_neonbf16.cpp; the int16 one for q8 K/V on AVX2: attention_i16dot_avx2.cpp):
-//   q16_index(p, r)  where query r's dims 2p, 2p+1 (one bf16 pair) go in its group's packed Q (D/2·G pairs)
+//   pack_q_row       query r's row into its group's packed Q (kQWords uint32; zeros for a null row past q1)
 //   gather           the block's K and V rows from the segments into kb, vb (bf16, the shape's layouts)
 //   qk               st[j·G + i] = qscale·(Q·Kᵀ) for the npad keys of the block, one group
 //   pv               og[r][:] = alpha[r]·og[r][:] + Σ_j st[j·G + r]·V[j][:] (st rounded to bf16 in pp)
+//
+// The bf16 shapes pack Q alike, each at its own position of a pair: query r's dims 2p, 2p+1 rounded to bf16
+// (element 2p in the low half) at group[index(p, r)], zero when qrow is null.
+template <int D, int (*index)(int p, int r)>
+inline void pack_q_row_bf16(const float* qrow, int r, uint32_t* group) {
+  for (int p = 0; p < D / 2; ++p) {
+    const uint32_t pair = qrow ? f32_to_bf16(qrow[2 * p]) | uint32_t{f32_to_bf16(qrow[2 * p + 1])} << 16 : 0u;
+    std::memcpy(group + index(p, r), &pair, 4);  // no aliasing stores (the buffer is float)
+  }
+}
+
 template <class S, int D>
 struct FlashShapeBf16Dot : FlashShape<S, D> {
   using B = FlashShape<S, D>;
   static constexpr bool kPairDot = true;
   static int q16_index(int p, int r) { return p * B::G + r; }
+  static void pack_q_row(const float* qrow, int r, uint32_t* group) {
+    pack_q_row_bf16<D, q16_index>(qrow, r, group);
+  }
   static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
                      float* kb, float* vb) {
     gather_kv_bf16dot<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<uint16_t*>(kb),
@@ -333,8 +345,8 @@ inline void gather_kv(const AttentionArgs& a, const int64_t* key_start, int h, i
 }
 
 // Packs (scale·log2(e)·Q)ᵀ per group into qt[ng][D][G], so scores come out in base 2 and the softmax uses
-// exp2; lanes past q1 are zero. (Pair-dot: Q itself rounded to bf16 pairs at Sh::q16_index, or packed by
-// Sh::pack_q_row (kQInt16), Sh::kQWords uint32 per group; the scale is applied to the scores.)
+// exp2; lanes past q1 are zero. (Pair-dot: Q itself packed by Sh::pack_q_row, Sh::kQWords uint32 per group;
+// the scale is applied to the scores.)
 template <int D, class Sh>
 void pack_q(const AttentionArgs& a, int h, int64_t q0, int64_t q1, int ng, float qscale, float* qt) {
   constexpr int G = Sh::G;
@@ -343,14 +355,8 @@ void pack_q(const AttentionArgs& a, int h, int64_t q0, int64_t q1, int ng, float
     for (int r = 0; r < G; ++r) {
       const int64_t q = q0 + g * G + r;
       const float* qrow = a.q + q * a.q_ld + static_cast<int64_t>(h) * D;
-      if constexpr (Sh::kQInt16) {
+      if constexpr (Sh::kPairDot) {
         Sh::pack_q_row(q < q1 ? qrow : nullptr, r, qt16 + g * Sh::kQWords);
-      } else if constexpr (Sh::kPairDot) {
-        for (int p = 0; p < D / 2; ++p) {
-          const uint32_t pair =
-              q < q1 ? f32_to_bf16(qrow[2 * p]) | uint32_t{f32_to_bf16(qrow[2 * p + 1])} << 16 : 0u;
-          std::memcpy(qt16 + g * Sh::kQWords + Sh::q16_index(p, r), &pair, 4);  // no aliasing stores
-        }
       } else {
         for (int d = 0; d < D; ++d) qt[(g * D + d) * G + r] = q < q1 ? qrow[d] * qscale : 0.0f;
       }

@@ -151,7 +151,11 @@ struct FlashShapeMmla : vmath::FlashShape<F32x4, D> {
   using B = vmath::FlashShape<F32x4, D>;
   static_assert(B::G == 8 && B::NK == 12 && D % 8 == 0, "the tiles above: 8 queries, 12 keys, 8 dims");
   static constexpr bool kPairDot = true;
+  // Query r's pair p in the Q layout above (chunk (p/2, r/2), query r%2's half, pair p%2 of it).
   static int q16_index(int p, int r) { return ((p / 2) * 4 + r / 2) * 4 + (r % 2) * 2 + p % 2; }
+  static void pack_q_row(const float* qrow, int r, uint32_t* group) {
+    vmath::pack_q_row_bf16<D, q16_index>(qrow, r, group);
+  }
   static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
                      float* kb, float* vb) {
     gather_kv_mmla<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<uint16_t*>(kb),
