@@ -44,7 +44,7 @@ bool fast_head_dim(const AttentionArgs& a) {
 [[maybe_unused]] bool bf16_dot_call(const AttentionArgs& a) {  // unused where no bf16-dot variant is built
   return a.bf16_dot && a.kv_type == KvType::bf16 && (a.head_dim == 64 || a.head_dim == 128);
 }
-[[maybe_unused]] bool i16_dot_call(const AttentionArgs& a) {  // unused where no AVX2 variant is built
+[[maybe_unused]] bool q8_dot_call(const AttentionArgs& a) {  // unused where no integer-dot variant is built
   return a.kv_type == KvType::q8 && fast_head_dim(a);
 }
 bool any_call(const AttentionArgs&) {
@@ -58,11 +58,13 @@ constexpr AttentionVariant kVariants[] = {
                     detail::attention_task__avx512bf16, bf16_dot_call, AttnDot::bf16})
     SURE_IF_AVX512({{"attention_flash__avx512", Isa::avx512}, detail::attention_task__avx512, fast_head_dim,
                     AttnDot::f32})
-    SURE_IF_AVX2({{"attention_i16dot__avx2", Isa::avx2}, detail::attention_task__avx2i16, i16_dot_call,
+    SURE_IF_AVX2({{"attention_i16dot__avx2", Isa::avx2}, detail::attention_task__avx2i16, q8_dot_call,
                   AttnDot::i16})
     SURE_IF_AVX2({{"attention_flash__avx2", Isa::avx2}, detail::attention_task__avx2, fast_head_dim, AttnDot::f32})
     SURE_IF_NEON({{"attention_bf16mmla__neonbf16", Isa::neon, Feature::arm_bf16},
                   detail::attention_task__neonbf16, bf16_dot_call, AttnDot::bf16})
+    SURE_IF_NEON({{"attention_i8dot__neondot", Isa::neon, Feature::arm_dotprod}, detail::attention_task__neondot,
+                  q8_dot_call, AttnDot::i8})
     SURE_IF_NEON({{"attention_flash__neon", Isa::neon}, detail::attention_task__neon, fast_head_dim, AttnDot::f32})
     {{"attention__scalar", Isa::scalar}, nullptr, any_call, AttnDot::f32},
 };

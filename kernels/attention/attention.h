@@ -9,7 +9,8 @@
 // scale per head [heads] at byte heads·head_dim (value = q · scale, kernels::quantize_q8 per token and head);
 // ld_token counts bytes, at least heads·(head_dim + 4). The cache stays 8-bit: the fp32 variants dequantise a
 // block of keys into their fp32 key/value tile (registers and L1) as they read them; on AVX2 (without
-// AVX-512) q8 calls at a fast head_dim run on integer dot products instead (see Numerics).
+// AVX-512) and on aarch64 CPUs with FEAT_DotProd, q8 calls at a fast head_dim run on integer dot products
+// instead (see Numerics).
 //
 // Mask (optional, null = every query sees every key): a dense boolean matrix dense[q*ld + j] != 0 -> query q
 // sees key j (j indexes the concatenated keys), and/or block-causal: q sees j iff j/k_block <= q/q_block +
@@ -22,6 +23,9 @@
 // scales, to int16 per query and key block; QKᵀ and PV are exact int32 sums of int16 × int8 products
 // (vpmaddwd), scaled to fp32 once per score and once per block and output (attention_i16dot_avx2.cpp:
 // an output moves by at most ~1e-3·max|V| from the fp32 products, 5e-5·max|V| measured in the tests).
+// q8 K/V on FEAT_DotProd: the same with int8 Q (max|q|/127 steps, the KV cache's quantiser) and the
+// probabilities in 256 steps per query and key block (SDOT; attention_i8dot_neondot.cpp: coarser, see there
+// and the measured figures in tests/kernels/test_attention.cpp).
 // head_dim 32, 64, 96, 128 and 256 have AVX2 / AVX-512 fast paths (64 and 128 tuned); any other head_dim runs
 // the scalar reference.
 #pragma once

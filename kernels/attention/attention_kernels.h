@@ -34,6 +34,9 @@ void attention_task__avx512bf16(const AttentionArgs& a, const int64_t* key_start
 // The same calls on FEAT_BF16 CPUs (BFMMLA).
 void attention_task__neonbf16(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                               int64_t q1);
+// q8 K/V at a fast head_dim on FEAT_DotProd CPUs: QKᵀ and PV on int8 (SDOT; attention_i8dot_neondot.cpp).
+void attention_task__neondot(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
+                             int64_t q1);
 
 // head_dim values with AVX2 / AVX-512 / NEON fast paths; others run attention_reference.
 inline bool attention_fast_head_dim(int d) {
@@ -49,6 +52,7 @@ enum class AttnDot : uint8_t {
   f32,   // fp32 (K/V widened or dequantised to fp32)
   bf16,  // bf16 Q, K, probabilities and V (the AttentionArgs::bf16_dot trade)
   i16,   // q8 K/V: int16 Q and probabilities, exact int32 sums
+  i8,    // q8 K/V: int8 Q and probabilities, exact int32 sums
 };
 
 struct AttentionVariant {

@@ -42,6 +42,8 @@
 #define SURE_VMATH_NS avx2
 #elif defined(__ARM_FEATURE_BF16_VECTOR_ARITHMETIC)
 #define SURE_VMATH_NS neonbf16
+#elif defined(__ARM_FEATURE_DOTPROD)
+#define SURE_VMATH_NS neondot
 #elif defined(__ARM_NEON)
 #define SURE_VMATH_NS neon
 #else

@@ -287,8 +287,9 @@ TEST_CASE("attention: results do not depend on the thread count") {
   for (sk::KvType type : {sk::KvType::f32, sk::KvType::bf16, sk::KvType::q8}) {
     const Problem p = make_problem(300, {100, 0, 333}, 4, 64, type, MaskKind::block_causal, rng);
     for (const sk::AttentionVariant& v : sk::attention_variants()) {
-      const bool other_type = (v.dot == sk::AttnDot::bf16 && type != sk::KvType::bf16) ||
-                              (v.dot == sk::AttnDot::i16 && type != sk::KvType::q8);
+      const bool other_type =
+          (v.dot == sk::AttnDot::bf16 && type != sk::KvType::bf16) ||
+          ((v.dot == sk::AttnDot::i16 || v.dot == sk::AttnDot::i8) && type != sk::KvType::q8);
       if (!sk::runnable(v.info) || other_type) continue;
       CAPTURE(v.info.name);
       sk::ScopedVariant force(v.info.name);
@@ -417,6 +418,135 @@ TEST_CASE("attention: every int16-dot q8 variant against attention_reference") {
         }
       }
       MESSAGE(std::string(v->info.name) << " d=" << d << ": max|d| " << worst_abs);
+    }
+  }
+}
+
+namespace {
+
+// The int8-dot bound of attention_i8dot_neondot.cpp, per query of problem p: Q's rounding moves a score by at
+// most δ = scale·max|q|·max_j Σ_d |k_jd| / 254 (0 when Q is int8-representable, `exact_q`), an output by
+// (e^{2δ} − 1)·max|V|; the probabilities' rounding a block b of n_b visible keys by n_b·max_{j in b}
+// p_j·max|V| / (510·l), with p and l those of the kernel's (perturbed) scores, within e^{2δ} of the exact
+// ones computed here; plus the fp32 tolerance of the other variants. Blocks are the kernel's: bk keys from
+// key 0.
+std::vector<double> i8_dot_tolerance(const Problem& p, int h, int bk, bool exact_q) {
+  double kl1 = 0, vmax = 0;
+  for (size_t s = 0; s < p.segs.size(); ++s)
+    for (int64_t t = 0; t < p.segs[s].tokens; ++t) {
+      double l1 = 0;
+      for (int c = 0; c < p.d; ++c) {
+        l1 += std::fabs(p.kf[s][t * p.kv_ld + h * p.d + c]);
+        vmax = std::max(vmax, double(std::fabs(p.vf[s][t * p.kv_ld + h * p.d + c])));
+      }
+      kl1 = std::max(kl1, l1);
+    }
+  std::vector<const float*> krow;
+  for (size_t s = 0; s < p.segs.size(); ++s)
+    for (int64_t t = 0; t < p.segs[s].tokens; ++t) krow.push_back(p.kf[s].data() + t * p.kv_ld + h * p.d);
+  const double scale = 1.0 / std::sqrt(double(p.d));
+  std::vector<double> tol(p.nq, kAttnTolAbs), sc(p.nk);
+  for (int64_t i = 0; i < p.nq; ++i) {
+    const float* q = p.q.data() + i * p.q_ld + h * p.d;
+    double qmax = 0, mx = -std::numeric_limits<double>::infinity();
+    for (int c = 0; c < p.d; ++c) qmax = std::max(qmax, double(std::fabs(q[c])));
+    for (int64_t j = 0; j < p.nk; ++j) {
+      double s = 0;
+      for (int c = 0; c < p.d; ++c) s += double(q[c]) * krow[j][c];
+      bool vis = true;
+      if (p.use_mask && p.mask.dense) vis = p.mask.dense[i * p.mask.ld + j] != 0;
+      if (p.use_mask && p.mask.q_block > 0)
+        vis = vis && (j / p.mask.k_block <= i / p.mask.q_block + p.mask.q_block_offset);
+      sc[j] = vis ? s * scale : -std::numeric_limits<double>::infinity();
+      mx = std::max(mx, sc[j]);
+    }
+    if (std::isinf(mx)) continue;  // no visible key: zeros
+    double l = 0, blocks = 0;
+    for (int64_t j = 0; j < p.nk; ++j) l += std::exp(sc[j] - mx);
+    for (int64_t b0 = 0; b0 < p.nk; b0 += bk) {
+      double pmax = 0;
+      int n = 0;
+      for (int64_t j = b0; j < std::min<int64_t>(p.nk, b0 + bk); ++j)
+        if (!std::isinf(sc[j])) {
+          pmax = std::max(pmax, std::exp(sc[j] - mx));
+          ++n;
+        }
+      blocks += n * pmax;
+    }
+    const double e2d = exact_q ? 1.0 : std::exp(2 * scale * qmax * kl1 / 254.0);
+    tol[i] += (e2d - 1) * vmax + e2d * blocks / (510.0 * l) * vmax;
+  }
+  return tol;
+}
+
+// The kernels' key block at head_dim d (FlashShape::BK, kernels/attention/attention_impl.h).
+int flash_block_keys(int d) {
+  return d <= 64 ? 96 : d <= 128 ? 48 : 24;
+}
+
+}  // namespace
+
+TEST_CASE("attention: every int8-dot q8 variant against attention_reference") {
+  const auto variants = runnable_variants(sk::AttnDot::i8);
+  std::mt19937 rng(37);
+  if (variants.empty()) {  // e.g. Cortex-A53 (no FEAT_DotProd): a q8 call takes another path
+    const Problem p = make_problem(17, {37}, 2, 64, sk::KvType::q8, MaskKind::none, rng);
+    std::vector<float> out(p.nq * p.out_ld, kSentinel);
+    const sk::AttentionArgs a = p.args(out.data());
+    const sk::AttentionVariant* v = sk::select_variant(
+        sk::attention_variants(), [&](const sk::AttentionVariant& c) { return c.accepts(a); });
+    REQUIRE(v);
+    std::printf("SKIP: no int8-dot q8 attention variant runnable (FEAT_DotProd only); q8 runs %s\n",
+                v->info.name);
+    CHECK(v->dot != sk::AttnDot::i8);
+    return;
+  }
+  for (const sk::AttentionVariant* v : variants) {
+    sk::ScopedVariant force(v->info.name);
+    for (int d : {32, 64, 96, 128, 256}) {
+      double worst_abs[2] = {0, 0};
+      for (bool exact_q : {true, false}) {
+        for (MaskKind mk : {MaskKind::none, MaskKind::both}) {
+          for (const std::vector<int64_t>& segs :
+               {std::vector<int64_t>{5, 0, 131}, std::vector<int64_t>{37}}) {
+            CAPTURE(v->info.name);
+            CAPTURE(d);
+            CAPTURE(exact_q);
+            CAPTURE(mask_name(mk));
+            CAPTURE(segs.size());
+            Problem p = make_problem(segs.size() == 3 ? 70 : 17, segs, 2, d, sk::KvType::q8, mk, rng);
+            if (exact_q)  // rows of 2^-6 times int8 with a ±127 in each head: quantize_q8 keeps them exactly
+              for (int64_t i = 0; i < p.nq; ++i)
+                for (int h = 0; h < p.heads; ++h) {
+                  float* q = p.q.data() + i * p.q_ld + h * d;
+                  for (int c = 0; c < d; ++c) q[c] = std::ldexp(std::nearbyint(q[c] * 63.5f), -6);
+                  q[int(i + h) % d] = std::ldexp(i % 2 ? 127.f : -127.f, -6);
+                }
+            std::vector<float> ref(p.nq * p.out_ld, kSentinel), got(p.nq * p.out_ld, kSentinel);
+            sk::attention_reference(p.args(ref.data()));
+            const sk::AttentionArgs a = p.args(got.data());
+            REQUIRE(v->accepts(a));  // forced and accepting: this variant runs the call
+            sk::attention(a, 1);
+            double w = 0;
+            for (int h = 0; h < p.heads; ++h) {
+              const std::vector<double> tol = i8_dot_tolerance(p, h, flash_block_keys(d), exact_q);
+              for (int64_t i = 0; i < p.nq; ++i)
+                for (int c = 0; c < d; ++c) {
+                  const int64_t at = i * p.out_ld + h * d + c;
+                  const double e = std::fabs(double(got[at]) - ref[at]);
+                  CHECK(e <= tol[i]);
+                  w = std::max(w, e);
+                }
+            }
+            for (int64_t at = p.heads * d; at < p.nq * p.out_ld; at += p.out_ld)
+              CHECK(got[at] == kSentinel);  // row padding untouched
+            worst_abs[exact_q] = std::max(worst_abs[exact_q], w);
+          }
+        }
+      }
+      CHECK(worst_abs[1] > kAttnTolAbs);  // P was rounded: the int8 PV ran
+      MESSAGE(std::string(v->info.name)
+              << " d=" << d << ": max|d| " << worst_abs[1] << " (int8 Q), " << worst_abs[0] << " (fp32 Q)");
     }
   }
 }
