@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "kernels/attention/attention_kernels.h"
 #include "kernels/cpu.h"
 #include "tests/runtime/golden_tiny.h"
 
@@ -118,6 +119,17 @@ TEST_CASE("lingbot-tiny-a: bf16 mode (aggregator weights and KV cache in bf16, c
   CHECK(e.depth > 1e-6);
 }
 
+// The products of the attention variant that runs the tiny model's q8 K/V calls on this CPU (head_dim 64; the
+// camera head's 128 takes the same one): fp32 tiles, AVX2's int16 or FEAT_DotProd's int8 dot products.
+kernels::AttnDot q8_attention_dot() {
+  kernels::AttentionArgs a;
+  a.kv_type = kernels::KvType::q8;
+  a.head_dim = 64;
+  return kernels::select_variant(kernels::attention_variants(),
+                                 [&](const kernels::AttentionVariant& v) { return v.accepts(a); })
+      ->dot;
+}
+
 // The accuracy ladder: max|Δ|/max|ref| against the official fp32 outputs for fp32, bf16, q8 weights alone
 // (the precision rule's q8 mode: int8 DINO and aggregator linear layers but their first blocks bf16, the rest
 // as bf16, bf16 KV cache), the q8 KV cache alone (fp32 weights, int8 K/V with a scale per token and head) and
@@ -164,23 +176,27 @@ TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16, q8 weights, q8 KV and q8 (reg
   // 8.78e-4 / 1.98e-3 / 2.71e-4 / 1.33e-4 / 4.43e-4 with AVX2's int16-dot attention, 7.19e-4 / 1.66e-3 /
   // 2.67e-4 / 1.30e-4 / 4.49e-4 where attention dequantises to fp32 (AVX-512, NEON); both 6.69e-3 / 1.74e-2 /
   // 7.37e-3 / 4.93e-3 / 9.35e-3 (int16-dot), 8.86e-3 / 2.25e-2 / 8.25e-3 / 4.51e-3 / 9.00e-3 (fp32 tiles).
-  // Each bound covers the larger of the two.
+  // Each bound covers the larger of the two. FEAT_DotProd's int8-dot attention (int8 Q, probabilities in
+  // 256 steps per row and block; measured under qemu-aarch64 -cpu max, 2026-12-18, only the last two modes)
+  // is coarser: q8 KV 2.42e-3 / 4.79e-3 / 9.27e-4 / 5.70e-4 / 1.56e-3, its own bounds below; both 7.35e-3 /
+  // 1.96e-2 / 8.29e-3 / 4.60e-3 / 9.18e-3, within the bounds above.
   const Mode &w = modes[2], &kv = modes[3], &q = modes[4];
   CHECK(w.e.pose <= 9.8e-3);
   CHECK(w.e.c2w <= 2.2e-2);
   CHECK(w.e.depth <= 1e-2);  // the issue's target (+40 % would be 1.06e-2)
   CHECK(w.e.conf <= 5.7e-3);
-  CHECK(kv.e.pose <= 1.23e-3);
-  CHECK(kv.e.c2w <= 2.8e-3);
-  CHECK(kv.e.depth <= 3.8e-4);
-  CHECK(kv.e.conf <= 1.9e-4);
+  const bool i8 = q8_attention_dot() == kernels::AttnDot::i8;
+  CHECK(kv.e.pose <= (i8 ? 3.4e-3 : 1.23e-3));
+  CHECK(kv.e.c2w <= (i8 ? 6.7e-3 : 2.8e-3));
+  CHECK(kv.e.depth <= (i8 ? 1.3e-3 : 3.8e-4));
+  CHECK(kv.e.conf <= (i8 ? 8e-4 : 1.9e-4));
   CHECK(q.e.pose <= 1e-2);  // the issue's target (+40 %: 1.2e-2)
   CHECK(q.e.c2w <= 3.1e-2);
   CHECK(q.e.depth <= 1e-2);  // the issue's target (+40 %: 1.16e-2)
   CHECK(q.e.conf <= 6.3e-3);
   if (sigma) {
     CHECK(w.sigma <= 1.3e-2);
-    CHECK(kv.sigma <= 6.3e-4);
+    CHECK(kv.sigma <= (i8 ? 2.2e-3 : 6.3e-4));
     CHECK(q.sigma <= 1.26e-2);
     CHECK(q.sigma > modes[0].sigma);
   }
