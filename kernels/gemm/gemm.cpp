@@ -38,7 +38,9 @@ struct AlignedAlloc {
 // The one list of GEMM variants, best first per weight type. Default blockings are the measured best of
 // each ISA (`suremap bench kernels --sweep`): AVX-512 on AMD Zen 5, AVX2 on AMD Zen 3. NEON: not measured
 // (no ARM machine here): kc = 256 keeps the 12-wide B slice (12 KB) in a 32 KB L1, the 96 × 256 A block
-// (96 KB) in L2.
+// (96 KB) in L2. q8 on AVX2 (Zen 3): a byte per weight makes the 16-wide B slice 18 KB at kc = 1024, so the
+// kernel runs twice the blocks per call (its per-call set-up and tile store amortised: +2–3 % over kc = 512
+// on the model's shapes), and mc = 200 keeps the A block (225 KB) and the task's C block in L2.
 // clang-format off
 constexpr GemmVariant kVariants[] = {
     // {name, ISA, feature}, type, mr, nr, panel, kernel (f32, bf16), A packer (f32, bf16), row kernel,
@@ -66,7 +68,7 @@ constexpr GemmVariant kVariants[] = {
     SURE_IF_NEON({.info = {"q8_gemm_4x16__neondot", Isa::neon, Feature::arm_dotprod}, .type = WType::q8, .mr = 4,
                   .nr = 16, .panel = 16, .blocking = {256, 96, 192}, .q8 = gd::q8_gemm_4x16__neondot})
     SURE_IF_AVX2({.info = {"q8_gemm_4x16__avx2", Isa::avx2}, .type = WType::q8, .mr = 4, .nr = 16, .panel = 16,
-                  .blocking = {512, 396, 256}, .q8 = gd::q8_gemm_4x16__avx2,
+                  .blocking = {1024, 200, 256}, .q8 = gd::q8_gemm_4x16__avx2,
                   .pack_q8 = gd::q8_pack_a_4__avx2})
     {.info = {"q8_gemm_4x16__scalar", Isa::scalar}, .type = WType::q8, .mr = 4, .nr = 16, .panel = 16,
      .blocking = {512, 32, 256}, .q8 = gd::q8_gemm_4x16__scalar},
