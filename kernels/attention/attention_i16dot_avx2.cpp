@@ -38,7 +38,8 @@ namespace sure::kernels::detail {
 namespace {
 
 using vmath::F32x8;
-using vmath::kv_segment;
+using vmath::kv_q8_row;
+using vmath::KvQ8Row;
 
 constexpr float kI16Max = 32767.0f;
 constexpr int kG = 16;           // the AVX2 query group (FlashShape<F32x8, D>)
@@ -145,12 +146,10 @@ void gather_kv_i16(const AttentionArgs& a, const int64_t* key_start, int h, int6
   std::memset(vp + (nb & ~1) * D, 0, sizeof(int16_t) * D * (npad - (nb & ~1)));
   int s = 0;
   for (int i = 0; i < nb; ++i) {
-    int64_t row;
-    const KvSegment& seg = kv_segment(a, key_start, j0 + i, s, &row);
-    const int8_t* krow = static_cast<const int8_t*>(seg.k) + row;
-    const int8_t* vrow = static_cast<const int8_t*>(seg.v) + row;
-    sk[i] = kv_q8_scale(krow, a.heads, D, h);
-    sv[i] = kv_q8_scale(vrow, a.heads, D, h);
+    const KvQ8Row q = kv_q8_row(a, key_start, j0 + i, h, D, s);
+    const int8_t *krow = q.k, *vrow = q.v;
+    sk[i] = q.sk;
+    sv[i] = q.sv;
     int16_t* vd = vp + (i / 2) * 2 * D + (i & 1);
     for (int d = 0; d < D; ++d) {
       kb[i * D + d] = krow[h * D + d];

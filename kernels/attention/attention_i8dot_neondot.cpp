@@ -42,7 +42,8 @@ namespace sure::kernels::detail {
 namespace {
 
 using vmath::F32x4;
-using vmath::kv_segment;
+using vmath::kv_q8_row;
+using vmath::KvQ8Row;
 
 constexpr int kG = 8, kNK = 12;  // the NEON query group and QK tile (FlashShape<F32x4, D>)
 
@@ -141,12 +142,10 @@ void gather_kv_i8(const AttentionArgs& a, const int64_t* key_start, int h, int64
   int32_t sum[D] = {};
   int s = 0;
   for (int i = 0; i < nb; ++i) {
-    int64_t row;
-    const KvSegment& seg = kv_segment(a, key_start, j0 + i, s, &row);
-    const int8_t* krow = static_cast<const int8_t*>(seg.k) + row;
-    const int8_t* vrow = static_cast<const int8_t*>(seg.v) + row;
-    sk[i] = kv_q8_scale(krow, a.heads, D, h);
-    sv[i] = kv_q8_scale(vrow, a.heads, D, h);
+    const KvQ8Row q = kv_q8_row(a, key_start, j0 + i, h, D, s);
+    const int8_t *krow = q.k, *vrow = q.v;
+    sk[i] = q.sk;
+    sv[i] = q.sv;
     for (int c = 0; c < D / 4; ++c) std::memcpy(kt + (c * BK + i) * 4, krow + h * D + 4 * c, 4);
     int8_t* vd = vt + (i / 4) * 4 * D + i % 4;
     for (int d = 0; d < D; ++d) {

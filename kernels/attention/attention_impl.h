@@ -220,6 +220,21 @@ inline const KvSegment& kv_segment(const AttentionArgs& a, const int64_t* key_st
   return a.segments[s];
 }
 
+// Key j's q8 K and V rows (every head's values, then the scales) and head h's two scales.
+struct KvQ8Row {
+  const int8_t *k, *v;
+  float sk, sv;
+};
+inline KvQ8Row kv_q8_row(const AttentionArgs& a, const int64_t* key_start, int64_t j, int h, int head_dim,
+                         int& s) {
+  int64_t row;
+  const KvSegment& seg = kv_segment(a, key_start, j, s, &row);
+  KvQ8Row r{static_cast<const int8_t*>(seg.k) + row, static_cast<const int8_t*>(seg.v) + row, 0.f, 0.f};
+  r.sk = kv_q8_scale(r.k, a.heads, head_dim, h);
+  r.sv = kv_q8_scale(r.v, a.heads, head_dim, h);
+  return r;
+}
+
 // Prefetches (towards L2) the K/V rows of keys [j0, j0 + nb) of head h: the rows of one head are short pieces
 // of long token strides, which the hardware prefetchers do not follow well.
 template <int D>
