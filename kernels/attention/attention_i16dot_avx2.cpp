@@ -147,13 +147,12 @@ void gather_kv_i16(const AttentionArgs& a, const int64_t* key_start, int h, int6
   int s = 0;
   for (int i = 0; i < nb; ++i) {
     const KvQ8Row q = kv_q8_row(a, key_start, j0 + i, h, D, s);
-    const int8_t *krow = q.k, *vrow = q.v;
     sk[i] = q.sk;
     sv[i] = q.sv;
     int16_t* vd = vp + (i / 2) * 2 * D + (i & 1);
     for (int d = 0; d < D; ++d) {
-      kb[i * D + d] = krow[h * D + d];
-      vd[2 * d] = vrow[h * D + d];
+      kb[i * D + d] = q.k[d];
+      vd[2 * d] = q.v[d];
     }
   }
   std::memset(kb + nb * D, 0, sizeof(int16_t) * D * (npad - nb));

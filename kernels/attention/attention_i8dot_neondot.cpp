@@ -143,14 +143,13 @@ void gather_kv_i8(const AttentionArgs& a, const int64_t* key_start, int h, int64
   int s = 0;
   for (int i = 0; i < nb; ++i) {
     const KvQ8Row q = kv_q8_row(a, key_start, j0 + i, h, D, s);
-    const int8_t *krow = q.k, *vrow = q.v;
     sk[i] = q.sk;
     sv[i] = q.sv;
-    for (int c = 0; c < D / 4; ++c) std::memcpy(kt + (c * BK + i) * 4, krow + h * D + 4 * c, 4);
+    for (int c = 0; c < D / 4; ++c) std::memcpy(kt + (c * BK + i) * 4, q.k + 4 * c, 4);
     int8_t* vd = vt + (i / 4) * 4 * D + i % 4;
     for (int d = 0; d < D; ++d) {
-      vd[4 * d] = vrow[h * D + d];
-      sum[d] += vrow[h * D + d];
+      vd[4 * d] = q.v[d];
+      sum[d] += q.v[d];
     }
   }
   for (int i = nb; i < npad; ++i) sk[i] = sv[i] = 0.f;

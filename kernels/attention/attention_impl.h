@@ -220,7 +220,7 @@ inline const KvSegment& kv_segment(const AttentionArgs& a, const int64_t* key_st
   return a.segments[s];
 }
 
-// Key j's q8 K and V rows (every head's values, then the scales) and head h's two scales.
+// Key j's q8 K and V values of head h (head_dim int8 each) and their two scales.
 struct KvQ8Row {
   const int8_t *k, *v;
   float sk, sv;
@@ -229,10 +229,9 @@ inline KvQ8Row kv_q8_row(const AttentionArgs& a, const int64_t* key_start, int64
                          int& s) {
   int64_t row;
   const KvSegment& seg = kv_segment(a, key_start, j, s, &row);
-  KvQ8Row r{static_cast<const int8_t*>(seg.k) + row, static_cast<const int8_t*>(seg.v) + row, 0.f, 0.f};
-  r.sk = kv_q8_scale(r.k, a.heads, head_dim, h);
-  r.sv = kv_q8_scale(r.v, a.heads, head_dim, h);
-  return r;
+  const int8_t *k = static_cast<const int8_t*>(seg.k) + row, *v = static_cast<const int8_t*>(seg.v) + row;
+  const int64_t off = static_cast<int64_t>(h) * head_dim;
+  return {k + off, v + off, kv_q8_scale(k, a.heads, head_dim, h), kv_q8_scale(v, a.heads, head_dim, h)};
 }
 
 // Prefetches (towards L2) the K/V rows of keys [j0, j0 + nb) of head h: the rows of one head are short pieces
