@@ -19,7 +19,8 @@ struct CpuFeatures {
   bool avx2_fma = false;     // AVX2 + FMA3 + F16C, OS-enabled YMM state
   bool avx512 = false;       // AVX-512 F/BW/DQ/VL, OS-enabled ZMM state
   bool avx512_bf16 = false;  // AVX512-BF16 (vdpbf16ps, vcvtne2ps2bf16)
-  bool vnni = false;         // AVX512-VNNI or AVX-VNNI (vpdpbusd): reported only, no kernel uses it yet
+  bool avx512_vnni = false;  // AVX512-VNNI (vpdpbusd on zmm)
+  bool avx_vnni = false;     // AVX-VNNI (the VEX vpdpbusd on ymm; CPUs with or without AVX-512)
   // aarch64 (HWCAP names)
   bool neon = false;     // asimd: Advanced SIMD, fp32 FMLA (every ARMv8-A core)
   bool dotprod = false;  // asimddp: SDOT / UDOT (ARMv8.2+, optional; Cortex-A55/A76, Neoverse N1)

@@ -29,10 +29,10 @@ CpuFeatures detect_cpu_features() {
   const bool f512 = b & (1u << 16), dq = b & (1u << 17), bw = b & (1u << 30), vl = b & (1u << 31);
   f.avx2_fma = ymm_os && avx2 && fma && f16c;
   f.avx512 = f.avx2_fma && zmm_os && f512 && dq && bw && vl;
-  const bool avx512_vnni = f.avx512 && (c & (1u << 11));
+  f.avx512_vnni = f.avx512 && (c & (1u << 11));
   __cpuid_count(7, 1, a, b, c, d);
   f.avx512_bf16 = f.avx512 && (a & (1u << 5));
-  f.vnni = avx512_vnni || (f.avx2_fma && (a & (1u << 4)));  // AVX-VNNI: CPUID.(7,1):EAX[4]
+  f.avx_vnni = f.avx2_fma && (a & (1u << 4));  // CPUID.(7,1):EAX[4]
   return f;
 }
 

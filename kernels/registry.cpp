@@ -36,6 +36,10 @@ bool has_feature(Feature f) {
       return true;
     case Feature::avx512_bf16:
       return cpu_features().avx512_bf16;
+    case Feature::avx512_vnni:
+      return cpu_features().avx512_vnni;
+    case Feature::avx_vnni:
+      return cpu_features().avx_vnni;
     case Feature::arm_bf16:
       return cpu_features().bf16;
     case Feature::arm_dotprod:

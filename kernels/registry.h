@@ -6,8 +6,8 @@
 //   - `suremap bench kernels`: a row per variant.
 // Adding an ISA is adding entries to the tables, nothing else.
 //
-// A variant needs an ISA level and optionally one extra CPU feature (AVX512-BF16, or FEAT_BF16, FEAT_DotProd
-// or FEAT_I8MM on aarch64).
+// A variant needs an ISA level and optionally one extra CPU feature (AVX512-BF16, AVX512-VNNI or AVX-VNNI; or
+// FEAT_BF16, FEAT_DotProd or FEAT_I8MM on aarch64).
 // It is runnable when its level is compiled in, at most the active level, and the CPU has the feature. Names
 // follow XNNPACK's what__how convention ("f32_gemm_6x16__avx2") and are unique across families.
 //
@@ -23,7 +23,7 @@
 
 namespace sure::kernels {
 
-enum class Feature : uint8_t { none, avx512_bf16, arm_bf16, arm_dotprod, arm_i8mm };
+enum class Feature : uint8_t { none, avx512_bf16, avx512_vnni, avx_vnni, arm_bf16, arm_dotprod, arm_i8mm };
 
 struct VariantInfo {
   const char* name;

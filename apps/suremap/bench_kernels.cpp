@@ -227,8 +227,8 @@ void print_json(const Bench& b, const char* cpu_model) {
       "{\"cpu\":\"%s\",\"isa\":\"%s\",\"bf16_native\":%s,\"vnni\":%s,\"peak_gflops_per_core\":%.2f,"
       "\"peak_gflops_2_threads\":%.2f,\"openblas\":%s,\"openblas_core\":\"%s\",\"results\":[",
       cpu_model, isa_name(active_isa()), bf16_native() ? "true" : "false",
-      cpu_features().vnni ? "true" : "false", b.peak, b.peak2, b.blas->ok() ? "true" : "false",
-      b.blas->core.c_str());
+      (cpu_features().avx512_vnni || cpu_features().avx_vnni) ? "true" : "false", b.peak, b.peak2,
+      b.blas->ok() ? "true" : "false", b.blas->core.c_str());
   for (size_t i = 0; i < b.rows.size(); ++i) {
     const Row& r = b.rows[i];
     std::printf("%s{\"op\":\"%s\",\"variant\":\"%s\",\"shape\":\"%s\",\"threads\":%d,\"gflops\":%.2f",
@@ -304,8 +304,9 @@ int run(int argc, char** argv) {
     std::printf(
         "cpu %s | isa %s%s | vnni %s | fp32 FMA peak (measured) %.1f GFLOP/s on 1 thread, %.1f on 2 | "
         "OpenBLAS %s\n",
-        cpu.c_str(), isa_name(active_isa()), bf16_native() ? "+bf16" : "", cpu_features().vnni ? "yes" : "no",
-        b.peak, b.peak2, blas.ok() ? (blas.core.empty() ? "yes" : blas.core.c_str()) : "not found");
+        cpu.c_str(), isa_name(active_isa()), bf16_native() ? "+bf16" : "",
+        (cpu_features().avx512_vnni || cpu_features().avx_vnni) ? "yes" : "no", b.peak, b.peak2,
+        blas.ok() ? (blas.core.empty() ? "yes" : blas.core.c_str()) : "not found");
   if (b.runs("gemm")) bench_gemm(b);
   if (b.runs("attention")) bench_attention(b);
   if (b.runs("conv")) bench_conv(b);

@@ -36,11 +36,11 @@ struct AlignedAlloc {
 };
 
 // The one list of GEMM variants, best first per weight type. Default blockings are the measured best of
-// each ISA (`suremap bench kernels --sweep`): AVX-512 on AMD Zen 5, AVX2 on AMD Zen 3. NEON: not measured
-// (no ARM machine here): kc = 256 keeps the 12-wide B slice (12 KB) in a 32 KB L1, the 96 × 256 A block
-// (96 KB) in L2. q8 on AVX2 (Zen 3): a byte per weight makes the 16-wide B slice 18 KB at kc = 1024, so the
-// kernel runs twice the blocks per call (its per-call set-up and tile store amortised: +2–3 % over kc = 512
-// on the model's shapes), and mc = 200 keeps the A block (225 KB) and the task's C block in L2.
+// each ISA (`suremap bench kernels --sweep`; docs/performance/): AVX-512 and the VNNI kernels on AMD Zen 5,
+// AVX2 on AMD Zen 3. NEON: not measured (no ARM machine here): kc = 256 keeps the 12-wide B slice (12 KB) in a
+// 32 KB L1, the 96 × 256 A block (96 KB) in L2. q8: a byte per weight keeps the B slice of kc = 1024 in L1
+// (18 KB at 16 columns, 36 KB at 32), so the kernel runs more blocks per call (its per-call set-up and tile
+// store amortised), and mc = 200 keeps the A block and the task's C block in L2.
 // clang-format off
 constexpr GemmVariant kVariants[] = {
     // {name, ISA, feature}, type, mr, nr, panel, kernel (f32, bf16), A packer (f32, bf16), row kernel,
@@ -62,7 +62,13 @@ constexpr GemmVariant kVariants[] = {
                   nullptr, gd::bf16_pack_a_6__avx2, nullptr, {512, 396, 256}, 2})
     {{"bf16_gemm_4x16__scalar", Isa::scalar}, WType::bf16, 4, 16, 16, nullptr, gd::bf16_gemm_4x16__scalar,
      nullptr, nullptr, nullptr, {512, 32, 256}},
-    // q8: every variant reads the 16-wide panel (4-k groups) and the same packed A (4 rows).
+    // q8: every variant reads a 16- or 32-wide panel of 4-k groups and its own A micro-panels (gemm.h).
+    SURE_IF_AVX512({.info = {"q8_gemm_8x32__avx512vnni", Isa::avx512, Feature::avx512_vnni}, .type = WType::q8,
+                    .mr = 8, .nr = 32, .panel = 32, .blocking = {1024, 200, 256}, .q8 = gd::q8_gemm_8x32__avx512vnni,
+                    .pack_q8 = gd::q8_pack_a_8__avx512vnni})
+    SURE_IF_AVX2({.info = {"q8_gemm_4x16__avx2vnni", Isa::avx2, Feature::avx_vnni}, .type = WType::q8, .mr = 4,
+                  .nr = 16, .panel = 16, .blocking = {1024, 200, 256}, .q8 = gd::q8_gemm_4x16__avx2vnni,
+                  .pack_q8 = gd::q8_pack_a_4__avx2})
     SURE_IF_NEON({.info = {"q8_gemm_4x16__neoni8mm", Isa::neon, Feature::arm_i8mm}, .type = WType::q8, .mr = 4,
                   .nr = 16, .panel = 16, .blocking = {256, 96, 192}, .q8 = gd::q8_gemm_4x16__neoni8mm})
     SURE_IF_NEON({.info = {"q8_gemm_4x16__neondot", Isa::neon, Feature::arm_dotprod}, .type = WType::q8, .mr = 4,

@@ -73,6 +73,8 @@ void bf16_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int kvalid, int6
 void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
                         int64_t ldt, bool accumulate);  // vpmaddubsw on |a| and sign(b, a), vpmaddwd
 void q8_pack_a_4__avx2(const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* a);
+void q8_gemm_4x16__avx2vnni(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
+                            int64_t ldt, bool accumulate);  // AVX-VNNI vpdpbusd (ymm); A: q8_pack_a_4__avx2
 #endif
 #if defined(SURE_KERNELS_NEON)
 void f32_gemm_8x12__neon(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
@@ -94,6 +96,9 @@ void bf16_gemm_14x32__avx512bf16(int64_t kpairs, const uint32_t* a, const uint16
                                  float* tile, int64_t ldt, bool accumulate);
 void bf16_pack_a_14__avx512bf16(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs,
                                 uint32_t* a);
+void q8_gemm_8x32__avx512vnni(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
+                              int64_t ldt, bool accumulate);  // AVX512-VNNI vpdpbusd (zmm)
+void q8_pack_a_8__avx512vnni(const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* a);
 #endif
 
 }  // namespace sure::kernels::gemm_detail

@@ -71,7 +71,7 @@ TEST_CASE("gemm q8: every micro-kernel's int32 dot is exact on extreme values") 
   std::mt19937 rng(21);
   const int kblocks = 3;
   for (const GemmVariant* v : q8_variants())
-    for (int ldb : {16, 32})
+    for (int ldb : {v->nr, 2 * v->nr})
       for (int pattern = 0; pattern < 4; ++pattern) {
         CAPTURE(v->info.name);
         CAPTURE(ldb);

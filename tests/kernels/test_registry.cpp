@@ -128,6 +128,8 @@ TEST_CASE("cpu: the detected features are the ones SURE_TEST_EXPECT_FEATURES nam
   for (const auto& [on, name] : {std::pair{f.avx2_fma, "avx2"},
                                  {f.avx512, "avx512"},
                                  {f.avx512_bf16, "avx512_bf16"},
+                                 {f.avx512_vnni, "avx512_vnni"},
+                                 {f.avx_vnni, "avx_vnni"},
                                  {f.neon, "neon"},
                                  {f.dotprod, "dotprod"},
                                  {f.bf16, "bf16"},
@@ -139,6 +141,8 @@ TEST_CASE("cpu: the detected features are the ones SURE_TEST_EXPECT_FEATURES nam
     for (const sk::VariantInfo& v : fam.variants)
       if ((v.needs == sk::Feature::arm_bf16 && !f.bf16) ||
           (v.needs == sk::Feature::avx512_bf16 && !f.avx512_bf16) ||
+          (v.needs == sk::Feature::avx512_vnni && !f.avx512_vnni) ||
+          (v.needs == sk::Feature::avx_vnni && !f.avx_vnni) ||
           (v.needs == sk::Feature::arm_dotprod && !f.dotprod) ||
           (v.needs == sk::Feature::arm_i8mm && !f.i8mm))
         CHECK_FALSE(sk::runnable(v));
