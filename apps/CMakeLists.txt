@@ -1,7 +1,9 @@
 # apps/: the executables. Each subcommand lives in its own file and registers itself (apps/command.h).
-file(GLOB SURE_SUREMAP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/suremap/*.cpp)
+# suremap's folders by role, each including only those below it (tests/apps/test_layering.cpp):
+#   commands -> sources -> online -> outputs -> common, sim/ under sources/; eval/ and bench/ are leaves.
+file(GLOB_RECURSE SURE_SUREMAP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/suremap/*.cpp)
 if(NOT SURE_BENCH)
-  list(FILTER SURE_SUREMAP_SOURCES EXCLUDE REGEX "/bench_[^/]*\\.cpp$")
+  list(FILTER SURE_SUREMAP_SOURCES EXCLUDE REGEX "/suremap/bench/[^/]*\\.cpp$")
 endif()
 file(GLOB SURE_SUREW_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/surew/*.cpp)
 add_library(sure_cli STATIC command.cpp signals.cpp)

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 
 #include "surecore/lie.h"
 
@@ -19,19 +18,9 @@ std::shared_ptr<const std::vector<float>> CopyDepth(const DepthMap& d) {
 bool FinitePose(const Eigen::Isometry3d& T) {
   return T.matrix().allFinite();
 }
-// Every step-th pixel in both axes, starting at 0 (the matching intrinsics: Pinhole::Subsampled).
-std::shared_ptr<const std::vector<float>> SubsampleDepth(const DepthMap& d, int step, int* w, int* h) {
-  *w = (d.w + step - 1) / step;
-  *h = (d.h + step - 1) / step;
-  auto v = std::make_shared<std::vector<float>>(static_cast<size_t>(*w) * *h);
-  for (int y = 0; y < *h; ++y)
-    for (int x = 0; x < *w; ++x) (*v)[static_cast<size_t>(y) * *w + x] = d.at(x * step, y * step);
-  return v;
-}
 }  // namespace
 
-Corrector::Corrector(const Config& cfg)
-    : cfg_(cfg), selector_(cfg.keyframes), retriever_(cfg.loop.retrieval) {}
+Corrector::Corrector(const Config& cfg) : cfg_(cfg), selector_(cfg.keyframes), loop_(cfg.loop) {}
 
 // One streamed frame: edge, refine (§4), keyframe (§5), store, loop (§6).
 FrameReport Corrector::AddFrame(const FrameInput& in) {
@@ -157,109 +146,56 @@ void Corrector::Store(const Edge& e, const StoredDepth& cur, const FrameReport& 
 
 // §6 online: retrieval at fixed keyframes, verification by ICP (or a request for the runner).
 void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
-  const LoopConfig& lc = cfg_.loop;
   if (in.descriptor.size() == 0 || !selector_.IsFixed(frame)) return;
-  const std::vector<LoopCandidate> cands = retriever_.Query(frame, in.descriptor);
-  retriever_.Add(frame, in.descriptor);
-  const int step = LoopDepthStep(in.depth.w);
-  LoopEnd cur;
-  if (!in.depth.empty()) {
-    cur.depth.data = SubsampleDepth(in.depth, step, &cur.depth.w, &cur.depth.h);
-    cur.depth.K = in.K.Subsampled(step);
-  }
-  if (!in.gray.empty() && !in.depth.empty())
-    cur.features = std::make_shared<const KeyframeFeatures>(BackProjectFeatures(
-        ExtractFeatures(in.gray, lc.features), in.depth, in.K, lc.icp.min_depth, lc.icp.max_depth));
-  std::vector<LoopJob> jobs;
+  LoopCloser::End cur;
+  const std::vector<LoopCandidate> cands =
+      loop_.Retrieve(frame, in.descriptor, in.depth, in.K, in.gray, &cur);
+  std::vector<LoopCloser::Job> jobs;
   {
     std::lock_guard<std::mutex> lock(state_mutex_);
-    if (cur.depth.data) {
-      loop_ends_[frame] = cur;
-      loop_memory_bytes_ += cur.bytes();
-      ThinLoopMemoryLocked();
-    }
-    if (!lc.verify_by_icp) {
-      for (const LoopCandidate& c : cands) {
-        LoopRecord r;
-        r.i = c.match;
-        r.j = c.query;
-        r.similarity = c.similarity;
-        r.reason = "pending";
-        loops_.push_back(r);
-      }
+    loop_.Keep(frame, cur, [&](int id) { return Eigen::Vector3d(edges_[id].raw_world_T_cam.translation()); });
+    if (!cfg_.loop.verify_by_icp) {
+      loop_.AddPending(cands);
       rep->loop_requests = cands;
       return;
     }
     if (cands.empty()) return;
-    const std::vector<Sim3> poses = CorrectedLocked();
-    for (const LoopCandidate& c : cands) {
-      LoopJob jb{c, {}, cur, poses[c.match].inverse() * poses[c.query]};
-      if (auto it = loop_ends_.find(c.match); it != loop_ends_.end()) jb.end_i = it->second;
-      jobs.push_back(jb);
-    }
+    jobs = loop_.Jobs(cands, cur, CorrectedLocked());
   }
-  for (const LoopJob& jb : jobs) {  // measured outside the lock
+  for (const LoopCloser::Job& jb : jobs) {  // measured outside the lock
     std::string reject;
-    const LoopMeasurement m = MeasureLoop(jb, &reject);
+    const LoopMeasurement m = loop_.Measure(jb, &reject);
     std::lock_guard<std::mutex> lock(state_mutex_);
     rep->loops.push_back(DecideLocked(m, jb.c.similarity, reject.empty() ? nullptr : reject.c_str()));
   }
 }
 
-// The measurement of one candidate: ICP of j's stored depth (source) onto i's (target). With features at both
-// ends ICP starts from their relative pose and must end near it; without, it starts from the estimate and,
-// with icp_identity_init, also from the identity (both converged results must agree).
-LoopMeasurement Corrector::MeasureLoop(const LoopJob& jb, std::string* reject) const {
-  const LoopConfig& lc = cfg_.loop;
-  const int i = jb.c.match, j = jb.c.query;
-  LoopMeasurement m;
-  m.i = i;
-  m.j = j;
-  if (!jb.end_i.depth.data || !jb.end_j.depth.data) {
-    *reject = "no stored depth at one end";
-    return m;
-  }
-  const StoredDepth &di = jb.end_i.depth, &dj = jb.end_j.depth;
-  const auto icp = [&](const Eigen::Isometry3d& init, const IcpConfig& ic) {
-    return PointToPlaneIcp(dj.view(), dj.K, di.view(), di.K, init, ic);
-  };
-  const auto agree = [](const IcpResult& a, const Eigen::Isometry3d& b, double t, double r) {
-    const Eigen::Isometry3d d = a.target_T_source.inverse() * b;
-    return d.translation().norm() <= t && so3_log(d.linear()).norm() <= r;
-  };
-  if (jb.end_i.features && jb.end_j.features) {
-    const FeaturePose fp =
-        RelativePoseFromFeatures(i, *jb.end_i.features, j, *jb.end_j.features, lc.features);
-    if (!fp.ok) {
-      *reject = fp.reason;
-      return m;
-    }
-    const FeatureConfig& fc = lc.features;
-    IcpConfig ic = lc.icp;
-    ic.levels = std::min(ic.levels, fc.icp_levels);
-    const IcpResult r = icp(fp.i_T_j, ic);
-    if (r.converged && !agree(r, fp.i_T_j, lc.icp_agree_translation, lc.icp_agree_rotation))
-      *reject = "ICP moved away from the features' relative pose";
-    return MeasurementFromIcp(i, j, r);
-  }
-  IcpResult best = icp(jb.estimate.isometry(), lc.icp);
-  if (lc.icp_identity_init) {
-    const IcpResult r = icp(Eigen::Isometry3d::Identity(), lc.icp);
-    if (r.converged && best.converged) {
-      if (!agree(best, r.target_T_source, lc.icp_agree_translation, lc.icp_agree_rotation))
-        *reject = "ICP from the estimate and from the identity disagree (ambiguous)";
-      else if (r.inliers > best.inliers)
-        best = r;
-    } else if (r.converged) {
-      best = r;
-    }
-  }
-  return MeasurementFromIcp(i, j, best);
-}
-
 LoopRecord Corrector::AddLoopMeasurement(const LoopMeasurement& m) {
   std::lock_guard<std::mutex> lock(state_mutex_);
   return DecideLocked(m, 0.0);
+}
+
+LoopRecord Corrector::AddWindowLoop(const LoopWindow& lw) {
+  const int i = lw.i, j = lw.j;
+  std::vector<float> si, sj;
+  int wi = 0, hi = 0, wj = 0, hj = 0;
+  WindowLoopInput in;
+  if (!LoopDepth(i, &si, &wi, &hi, &in.K_i) || !LoopDepth(j, &sj, &wj, &hj, &in.K_j) || wi != wj || hi != hj)
+    return RejectLoop(i, j, "no stored stream depth at a loop end");
+  const int step = LoopDepthStep(lw.depth_i.w);
+  const std::vector<float> di = SubsampleInto(lw.depth_i, step, wi, hi),
+                           dj = SubsampleInto(lw.depth_j, step, wj, hj);
+  in.i = i;
+  in.j = j;
+  in.window_T_i = lw.window_T_i;
+  in.window_T_j = lw.window_T_j;
+  in.window_i = {di.data(), wi, hi, wi};
+  in.window_j = {dj.data(), wj, hj, wj};
+  in.stream_i = {si.data(), wi, hi, wi};
+  in.stream_j = {sj.data(), wj, hj, wj};
+  const WindowLoopResult m = MeasurementFromWindow(in, cfg_.scale);
+  if (!m.ok) return RejectLoop(i, j, m.reason);
+  return AddLoopMeasurement(m.measurement);
 }
 
 LoopRecord Corrector::RejectLoop(int i, int j, const std::string& reason) {
@@ -271,137 +207,46 @@ LoopRecord Corrector::RejectLoop(int i, int j, const std::string& reason) {
 }
 
 LoopRecord Corrector::DecideLocked(const LoopMeasurement& m, double similarity, const char* reject) {
-  LoopRecord r;
-  r.i = m.i;
-  r.j = m.j;
-  r.similarity = similarity;
-  r.decided = true;
-  r.inliers = m.inliers;
-  r.rmse = m.rmse;
-  r.i_T_j = m.i_T_j;
-  const int n = static_cast<int>(edges_.size());
-  if (reject) {
-    r.reason = reject;
-  } else if (!cfg_.loop.enabled) {
-    r.reason = "loop closure disabled";
-  } else if (m.i < 0 || m.i >= m.j || m.j >= n) {
-    r.reason = "loop must join frames 0 <= i < j < frames fed";
-  } else {
-    const std::vector<Sim3> poses = CorrectedLocked();
-    const LoopDecision d = VerifyLoop(m, poses[m.i].inverse() * poses[m.j], cfg_.loop.verify);
-    r.accepted = d.accepted;
-    r.reason = d.reason;
-    if (d.accepted) {
-      loop_edges_.push_back(d.edge);
-      ++chain_version_;
-    }
-  }
-  // A pending request for the same pair is answered in place.
-  for (LoopRecord& x : loops_)
-    if (!x.decided && x.i == r.i && x.j == r.j) {
-      if (similarity == 0.0) r.similarity = x.similarity;
-      x = r;
-      return r;
-    }
-  loops_.push_back(r);
-  return r;
-}
-
-// Spatial thinning under the loop-memory budget: the stored keyframe nearest (raw camera centres) to its
-// stored predecessor is forgotten (depth and descriptor), until the budget holds; the newest is kept.
-void Corrector::ThinLoopMemoryLocked() {
-  const long long budget = cfg_.loop.memory_bytes;
-  while (budget > 0 && loop_ends_.size() > 2 && loop_memory_bytes_ + retriever_.bytes() > budget) {
-    auto victim = loop_ends_.end();
-    double best = std::numeric_limits<double>::infinity();
-    auto prev = loop_ends_.begin();
-    for (auto it = std::next(prev); std::next(it) != loop_ends_.end(); prev = it++) {
-      const double d = (edges_[it->first].raw_world_T_cam.translation() -
-                        edges_[prev->first].raw_world_T_cam.translation())
-                           .norm();
-      if (d < best || victim == loop_ends_.end()) best = d, victim = it;
-    }
-    loop_memory_bytes_ -= victim->second.bytes();
-    retriever_.Remove(victim->first);
-    loop_ends_.erase(victim);
-    ++loop_forgotten_;
-  }
+  return loop_.Decide(m, similarity, reject, static_cast<int>(edges_.size()),
+                      [&] { return CorrectedLocked(); });
 }
 
 int Corrector::loop_keyframes_kept() const {
   std::lock_guard<std::mutex> lock(state_mutex_);
-  return static_cast<int>(loop_ends_.size());
+  return loop_.kept();
 }
 
 int Corrector::loop_keyframes_forgotten() const {
   std::lock_guard<std::mutex> lock(state_mutex_);
-  return loop_forgotten_;
+  return loop_.forgotten();
 }
 
 int Corrector::LoopDepthStep(int width) const {
-  const LoopConfig& lc = cfg_.loop;
-  return std::clamp(width / std::max(1, lc.min_stored_width), 1, std::max(1, lc.depth_subsample));
+  return loop_.DepthStep(width);
 }
 
 bool Corrector::LoopDepth(int frame, std::vector<float>* depth, int* w, int* h, Pinhole* K) const {
   std::lock_guard<std::mutex> lock(state_mutex_);
-  auto it = loop_ends_.find(frame);
-  if (it == loop_ends_.end() || !it->second.depth.data) return false;
-  const StoredDepth& d = it->second.depth;
-  *depth = *d.data;
-  *w = d.w;
-  *h = d.h;
-  *K = d.K;
-  return true;
+  return loop_.Depth(frame, depth, w, h, K);
 }
 
 std::vector<LoopRecord> Corrector::loops() const {
   std::lock_guard<std::mutex> lock(state_mutex_);
-  return loops_;
+  return loop_.records();
 }
 
 int Corrector::loops_accepted() const {
   std::lock_guard<std::mutex> lock(state_mutex_);
-  return static_cast<int>(loop_edges_.size());
+  return loop_.accepted();
 }
 
 PgoSummary Corrector::last_pgo() const {
   std::lock_guard<std::mutex> lock(state_mutex_);
-  if (pgo_.version < 0) {
-    PgoSummary s;
-    s.status = PgoStatus::kNoFreeNodes;
-    s.message = "no pose-graph optimisation run (no accepted loop)";
-    return s;
-  }
-  return pgo_.summary;
+  return loop_.last_pgo();
 }
 
 std::vector<Sim3> Corrector::CorrectedLocked() const {
-  const std::vector<Eigen::Isometry3d> edges = EdgesLocked();
-  const int n = static_cast<int>(edges.size());
-  std::vector<Sim3> chain(n);
-  for (int k = 0; k < n; ++k) chain[k] = k == 0 ? Sim3(edges[0]) : chain[k - 1] * Sim3(edges[k]);
-  if (loop_edges_.empty() || n == 0) return chain;
-  if (pgo_.version != chain_version_) {
-    PoseGraph g;
-    for (const Sim3& T : chain) g.AddNode(T);
-    const Matrix7d info = IsotropicInformation(cfg_.loop.verify.sequential_weight);
-    for (int k = 1; k < n; ++k) g.AddEdge({k - 1, k, Sim3(edges[k]), info});
-    for (const PoseGraphEdge& e : loop_edges_) g.AddEdge(e);
-    pgo_.summary = g.Optimize(cfg_.loop.pgo);
-    pgo_.nodes = g.nodes();
-    for (const Sim3& T : pgo_.nodes)
-      if (!T.IsValid()) {
-        pgo_.nodes = chain;
-        break;
-      }
-    pgo_.version = chain_version_;
-  }
-  // Frames streamed since the last optimisation are chained from the last optimised node.
-  std::vector<Sim3> out(n);
-  const int m = std::min(n, static_cast<int>(pgo_.nodes.size()));
-  for (int k = 0; k < n; ++k) out[k] = k < m ? pgo_.nodes[k] : out[k - 1] * Sim3(edges[k]);
-  return out;
+  return loop_.Optimised(EdgesLocked());
 }
 
 WindowReport Corrector::AddWindow(const WindowInput& in) {
@@ -470,7 +315,7 @@ WindowReport Corrector::AddWindow(const WindowInput& in) {
     auto pos = std::upper_bound(anchors_.begin(), anchors_.end(), rep.anchor.frame,
                                 [](double f, const ScaleAnchor& a) { return f < a.frame; });
     anchors_.insert(pos, rep.anchor);
-    ++chain_version_;  // the corrected chain changed: the loop PGO (if any) is re-run
+    loop_.ChainChanged();  // the loop PGO (if any) is re-run
   }
   rep.accepted = true;
   rep.reason = "accepted";
@@ -522,9 +367,27 @@ std::vector<Eigen::Isometry3d> Corrector::EdgesLocked() const {
   return out;
 }
 
+std::vector<Eigen::Isometry3d> Corrector::StageTrajectory(Stage s) const {
+  if (s == Stage::full) return CorrectedPoses();
+  std::vector<Eigen::Isometry3d> out = RawPoses();
+  if (s == Stage::raw || out.empty()) return out;
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  std::vector<double> factors;
+  EdgeScaleFactors(anchors_, static_cast<int>(edges_.size()), &factors);
+  const double mu = cfg_.gn.mu();
+  for (size_t i = 1; i < out.size(); ++i) {
+    Eigen::Isometry3d e = edges_[i - 1].raw_world_T_cam.inverse() * edges_[i].raw_world_T_cam;
+    if (s == Stage::gn && edges_[i].gn_accepted)
+      e.translation() = FuseTranslation(e.translation(), edges_[i].t_gn, true, 1.0, mu);  // Eq. (12), s = 1
+    if (s == Stage::scale && std::isfinite(factors[i])) e.translation() *= factors[i];
+    out[i] = out[i - 1] * e;
+  }
+  return out;
+}
+
 std::vector<Eigen::Isometry3d> Corrector::CorrectedPoses() const {
   std::lock_guard<std::mutex> lock(state_mutex_);
-  if (loop_edges_.empty()) {
+  if (loop_.accepted() == 0) {
     std::vector<Eigen::Isometry3d> edges = EdgesLocked();
     for (size_t i = 1; i < edges.size(); ++i) edges[i] = edges[i - 1] * edges[i];
     return edges;

@@ -15,21 +15,10 @@
 //                   (Eq. 12, accepted edges) or s_i t_raw, rotation kept, re-chained from the first raw pose.
 // clang-format on
 //
-// Loop closure (§6, cfg.loop.enabled): every fixed keyframe with a descriptor is a retrieval query over the
-// earlier ones (LoopRetriever) and keeps a down-sampled copy of its depth (every step-th pixel, step =
-// clamp(w / loop.min_stored_width, 1, loop.depth_subsample), with the matching Pinhole; bounded memory: no
-// full-resolution depth is kept for loops) and, when the frame brings a grey image, its features
-// (features.h, back-projected with the frame's depth). Each candidate (i older, j) is verified either here,
-// by point-to-plane ICP of j's stored depth onto i's, initialised from the features' relative pose (RANSAC
-// over the matches; ICP must end near it) when both ends have features, else from the current corrected
-// relative pose T_i^{-1} T_j and, with loop.icp_identity_init, also from the identity (both converged results
-// must agree, else the candidate is rejected as ambiguous; the better-supported one is the measurement), or,
-// with !loop.verify_by_icp, returned in FrameReport::loop_requests for the runner to answer with
-// AddLoopMeasurement (thread-safe). VerifyLoop decides against the current corrected estimate; accepted loops
-// become Sim(3) pose-graph edges and CorrectedPoses() is then the PGO of the corrected chain (sequential
-// edges = the corrected relative edges, weight loop.verify.sequential_weight) with the loop edges. The PGO
-// result is cached and re-run only after an accepted loop or an accepted window; frames streamed since are
-// chained from the last optimised node.
+// Loop closure (§6, cfg.loop.enabled) is the LoopCloser's (loop_closer.h): retrieval and verification at
+// fixed keyframes, candidates returned in FrameReport::loop_requests for the runner to answer with
+// AddLoopMeasurement or AddWindowLoop when !loop.verify_by_icp; with accepted loops CorrectedPoses() is the
+// PGO of the corrected chain.
 //
 // The corrector copies what it needs (the previous depth, keyframe depths for late windows); input views are
 // only read during the call. Degenerate input never produces a non-finite pose: a non-finite input pose is
@@ -40,7 +29,6 @@
 #include <Eigen/Geometry>
 #include <deque>
 #include <map>
-#include <memory>
 #include <mutex>
 #include <string>
 #include <utility>
@@ -50,6 +38,7 @@
 #include "surecore/config.h"
 #include "surecore/keyframes.h"
 #include "surecore/lie.h"
+#include "surecore/loop_closer.h"
 #include "surecore/loop_closure.h"
 #include "surecore/pose_graph.h"
 #include "surecore/scale_recalibration.h"
@@ -69,18 +58,6 @@ struct FrameInput {
   SigmaMap sigma;              // optional log-variances of the backward flow; read during the call only
   Eigen::VectorXf descriptor;  // optional global descriptor for loop retrieval (any length; empty = none)
   GrayView gray;               // optional grey image (loop verification features); read during the call only
-};
-
-// One loop candidate and what became of it.
-struct LoopRecord {
-  int i = 0, j = 0;         // the loop joins frames i (older) and j
-  double similarity = 0.0;  // retrieval similarity (0 for a measurement without a candidate)
-  bool decided = false;     // verified (ICP here, or a measurement arrived)
-  bool accepted = false;    //
-  std::string reason;       // "pending", "accepted" or why it was rejected
-  int inliers = 0;          // of the measurement
-  double rmse = 0.0;        //
-  Sim3 i_T_j;               // the measured relative pose T_i^{-1} T_j (when decided)
 };
 
 struct FrameReport {
@@ -106,6 +83,13 @@ struct WindowInput {
   std::vector<DepthMap> stream_depth;
 };
 
+// The stage trajectories, re-chained from the first raw pose with the raw rotations:
+//   raw    t_i = t_raw (the raw poses themselves)
+//   gn     t_i = (1 − μ) t_raw + μ t_gn on accepted edges (Eq. 12 with s = 1)
+//   scale  t_i = s_i t_raw (anchors only)
+//   full   CorrectedPoses() (both, and the loop-closed PGO with accepted loops)
+enum class Stage { raw, gn, scale, full };
+
 struct WindowReport {
   bool accepted = false;
   int pairs = 0;  // window frames with a stored stream depth of the same size
@@ -124,6 +108,10 @@ class Corrector {
   // A measured loop i_T_j (i < j, both fed already), e.g. from backbone window inference around both ends;
   // verified against the current corrected estimate. Callable from any thread.
   LoopRecord AddLoopMeasurement(const LoopMeasurement& m);
+  // A loop measured by a loop-verification window (MeasurementFromWindow over the stored loop depths of both
+  // ends, η from the window-vs-stream depth ratio), decided as AddLoopMeasurement; rejected with the reason
+  // when no measurement can be formed. Callable from any thread.
+  LoopRecord AddWindowLoop(const LoopWindow& w);
   // The runner could not measure loop (i, j) (e.g. the window failed): answers the request as rejected.
   LoopRecord RejectLoop(int i, int j, const std::string& reason);
   // The stored (down-sampled) loop depth of keyframe `frame`: false when none is kept.
@@ -135,6 +123,7 @@ class Corrector {
   int num_frames() const;
   std::vector<Eigen::Isometry3d> RawPoses() const;
   std::vector<Eigen::Isometry3d> CorrectedPoses() const;
+  std::vector<Eigen::Isometry3d> StageTrajectory(Stage s) const;
   std::vector<double> EdgeFactors() const;
   std::vector<ScaleAnchor> anchors() const;
   std::vector<LoopRecord> loops() const;  // every candidate / measurement so far, in arrival order
@@ -146,12 +135,6 @@ class Corrector {
   int loop_keyframes_forgotten() const;
 
  private:
-  struct StoredDepth {
-    std::shared_ptr<const std::vector<float>> data;
-    int w = 0, h = 0;
-    Pinhole K;
-    DepthMap view() const { return {data ? data->data() : nullptr, w, h, w}; }
-  };
   struct Edge {
     Eigen::Isometry3d raw_world_T_cam = Eigen::Isometry3d::Identity();
     Eigen::Matrix3d prev_R_cur = Eigen::Matrix3d::Identity();
@@ -167,26 +150,7 @@ class Corrector {
   void RefineEdge(const FrameInput& in, Edge* e, FrameReport* rep);
   KeyframeDecision SelectKeyframe(const FrameInput& in, const Edge& e, int frame);
   void Store(const Edge& e, const StoredDepth& cur, const FrameReport& rep);
-  // What loop verification keeps of a retrievable keyframe: its down-sampled depth and, with a grey image,
-  // its features.
-  struct LoopEnd {
-    StoredDepth depth;
-    std::shared_ptr<const KeyframeFeatures> features;
-    long long bytes() const {  // what it holds: the depth and the features' pixels, descriptors and points
-      const long long d = depth.data ? static_cast<long long>(depth.data->size()) * 4 : 0;
-      const long long per_feature =
-          sizeof(Eigen::Vector2f) + sizeof(BinaryDescriptor) + sizeof(Eigen::Vector3f);
-      return d + (features ? static_cast<long long>(features->size()) * per_feature : 0);
-    }
-  };
-  struct LoopJob {
-    LoopCandidate c;
-    LoopEnd end_i, end_j;
-    Sim3 estimate;  // the current corrected i_T_j
-  };
   void LoopStage(int frame, const FrameInput& in, FrameReport* rep);
-  LoopMeasurement MeasureLoop(const LoopJob& job, std::string* reject) const;
-  void ThinLoopMemoryLocked();
 
   Config cfg_;
   // Streaming-thread state (only AddFrame touches it).
@@ -194,26 +158,13 @@ class Corrector {
   GNWorkspace gn_ws_;
   std::deque<std::pair<int, StoredDepth>> recent_;  // frames since the last keyframe (midpoint candidates)
   // Shared state.
-  mutable std::mutex state_mutex_;  // guards the shared state below
+  mutable std::mutex state_mutex_;  // guards the shared state below (and loop_, but its retrieval)
   std::vector<Edge> edges_;
   std::map<int, StoredDepth> keyframe_depths_;
   std::map<std::vector<int>, std::vector<StoredDepth>>
       pinned_;                        // stream depths of requested, unanswered windows
   std::vector<ScaleAnchor> anchors_;  // sorted by frame
-  // Loop closure.
-  LoopRetriever retriever_{RetrievalConfig{}};  // streaming thread only
-  std::map<int, LoopEnd> loop_ends_;            // the retrievable keyframes
-  long long loop_memory_bytes_ = 0;             // their storage
-  int loop_forgotten_ = 0;
-  std::vector<LoopRecord> loops_;
-  std::vector<PoseGraphEdge> loop_edges_;
-  long chain_version_ = 0;  // bumped by accepted loops and accepted windows
-  struct PgoCache {
-    long version = -1;
-    std::vector<Sim3> nodes;  // optimised poses of frames [0, nodes.size())
-    PgoSummary summary;
-  };
-  mutable PgoCache pgo_;
+  LoopCloser loop_;
 };
 
 }  // namespace sure::core

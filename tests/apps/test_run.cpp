@@ -272,7 +272,7 @@ fs::path wall_predictions() {
 
 }  // namespace
 
-TEST_CASE("report.json: run, correct and demo share one schema (README, apps/suremap/report.h)") {
+TEST_CASE("report.json: run, correct and demo share one schema (README, apps/suremap/outputs/report.h)") {
   const std::vector<std::string> schema = {"command",
                                            "version",
                                            "input",

@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "apps/suremap/kv_keyframes.h"
+#include "apps/suremap/sources/kv_keyframes.h"
 #include "tests/apps/app_runner.h"
 #include "tests/apps/tiny_model.h"
 

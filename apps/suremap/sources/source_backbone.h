@@ -1,0 +1,113 @@
+// The frame source of `suremap run`: images (frame_reader.h: a folder, a list, a y4m file or stdin) through
+// the LingBot-Map streaming session (runtime/stream/session.h), σ from the model's uncertainty head, the
+// depth-consistency proxy or none; keyframe windows and loop-verification windows by full-attention window
+// inference (runtime/stream/window.h) on the shared, immutable Model, run on the runner's worker thread.
+// Scale windows use the preprocessed images retained for the keyframes; loop windows re-read their (old)
+// frames from the input (not possible for stdin: those loops are rejected), so no image is kept for loops.
+// Which frames enter the KV cache: kv_keyframes.h.
+//
+// Past the kept-frame budget (SessionOptions::max_frames, the 3D-RoPE table: 1024), the stream continues in
+// a new session, as LingBot-Map's windowed mode does (gct_stream_window.py, --mode windowed): the new
+// session is re-anchored on the last n kept frames (its phase 1 runs them again as its scale frames), and
+// its segment is aligned to the stream by the Sim(3) of the official window alignment over that overlap:
+// R = R_a R_bᵀ and t = c_a − s R c_b at the latest overlap frame (a: the stream's pose, b: the new
+// session's), s = median(depth_a / depth_b) over every overlap pixel (clamped to [1e-3, 1e3]). The new
+// session's outputs are then mapped by (s, R, t) (c2w rotation R·R_b, centre s·R·c + t, depth s·depth);
+// its outputs for the overlap frames only serve the alignment (the stream already has them). Each restart
+// is in report.json (source.restarts). Within the first max_frames kept frames nothing changes.
+#pragma once
+
+#include <deque>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "apps/suremap/online/frame_source.h"
+#include "apps/suremap/sources/frame_reader.h"
+#include "apps/suremap/sources/kv_keyframes.h"
+#include "runtime/image/preprocess.h"
+#include "runtime/network/model.h"
+#include "runtime/stream/session.h"
+#include "runtime/stream/window.h"
+#include "surecore/camera.h"
+
+namespace sure::app {
+
+enum class SigmaSource { head, consistency, none };
+
+class BackboneSource : public FrameSource {
+ public:
+  // Reads and preprocesses the first frame and creates the session; a failed status is bad input.
+  // so.keyframe_interval 0: the automatic KV keyframe rule (kv_keyframes.h).
+  static Status Open(const Model& model, const std::string& model_path, std::unique_ptr<FrameReader> reader,
+                     const PreprocessOptions& pre, const SessionOptions& so, SigmaSource sigma,
+                     std::unique_ptr<BackboneSource>* out);
+
+  int frames() const override { return reader_->frames(); }
+  int consumed() const override { return next_; }
+  int width() const override { return session_->width(); }
+  int height() const override { return session_->height(); }
+  std::string uncertainty_source() const override;
+  std::string input() const override { return model_path_; }
+  std::string DescribeJson() const override;
+  bool input_fault() const override { return input_fault_; }
+  Status Next(std::vector<SourceFrame>* out, bool* done) override;
+  Status end_status() const override { return end_status_; }
+  void RequestStop() override;
+
+  WindowMode window_mode() const override { return WindowMode::worker; }
+  bool runs_loop_windows() const override { return true; }
+  WindowTask PrepareWindow(const WindowRequest& r) override;
+  void Release(int before, const std::function<bool(int)>& keep) override;
+
+ private:
+  BackboneSource(const Model& model, const PreprocessOptions& pre) : model_(model), pre_(pre) {}
+  struct Anchor {  // a kept frame: a restart's overlap candidate (pose and depth as streamed)
+    int pos = 0;
+    ImageU8 img;
+    Eigen::Isometry3d world_T_cam;
+    std::vector<float> depth;
+  };
+  struct Restart {
+    int at = 0, kept_before = 0;  // the first stream position of the new session; kept frames before it
+    std::vector<int> overlap;     // the overlap frames (stream positions)
+    double scale = 1.0;
+  };
+  Status ReadFrame(ImageU8* img, bool* end);
+  Status StartSegment(std::vector<FrameOutput>* outs);
+  void AddOverlap(const FrameOutput& fo);
+  std::string RestartsJson() const;
+  SourceFrame Convert(FrameOutput& fo, double ms);
+
+  const Model& model_;
+  std::string model_path_;
+  std::unique_ptr<FrameReader> reader_;
+  StreamPreprocessor pre_;
+  SessionOptions so_;
+  SigmaSource sigma_ = SigmaSource::none;
+  KvKeyframer keyframer_{1, 0};
+  std::unique_ptr<StreamingSession> session_;
+  ImageU8 first_;
+  int first_number_ = 0;
+  int next_ = 0;  // stream position of the next frame read
+  bool input_fault_ = true;
+  bool stopping_ = false;
+  Status end_status_;         // the input ended with this error (the frames before it were streamed)
+  std::vector<int> numbers_;  // input number of every stream position (they differ once frames are dropped)
+  std::map<int, ImageU8> held_;  // preprocessed frames still needed (keyframes for windows)
+  // Windowed restarts: the last n kept frames, the current segment (its first stream position, its overlap
+  // frame count, the overlap outputs of the new session, its alignment), every restart.
+  std::deque<Anchor> anchors_;
+  int seg_base_ = 0, seg_overlap_ = 0;
+  std::vector<std::pair<Eigen::Isometry3d, std::vector<float>>> overlap_out_;
+  double seg_s_ = 1.0;
+  Eigen::Isometry3d seg_T_ = Eigen::Isometry3d::Identity();  // rotation R and translation t of the Sim(3)
+  std::vector<Restart> restarts_;
+  // The previous frame, for the consistency σ.
+  std::vector<float> prev_depth_;
+  core::Pinhole prev_K_;
+  Eigen::Isometry3d prev_pose_ = Eigen::Isometry3d::Identity();
+};
+
+}  // namespace sure::app
