@@ -30,4 +30,12 @@ void ConsistencyLogVariance(const std::vector<float>& cur, const Pinhole& K_cur,
     }
 }
 
+void ConsistencyStream::Next(const std::vector<float>& depth, const Pinhole& K, int w, int h,
+                             const Eigen::Isometry3d& world_T_cam, std::vector<float>* log_var) {
+  ConsistencyLogVariance(depth, K, prev_depth_, prev_K_, w, h, prev_pose_.inverse() * world_T_cam, log_var);
+  prev_depth_ = depth;
+  prev_K_ = K;
+  prev_pose_ = world_T_cam;
+}
+
 }  // namespace sure::core

@@ -17,4 +17,17 @@ void ConsistencyLogVariance(const std::vector<float>& cur, const Pinhole& K_cur,
                             const std::vector<float>& prev, const Pinhole& K_prev, int w, int h,
                             const Eigen::Isometry3d& prev_T_cur, std::vector<float>* log_var);
 
+// The same over a stream: keeps the previous frame (its depth, intrinsics and c2w pose), so each frame's
+// log σ² is taken against the one before it (the first frame's against none).
+class ConsistencyStream {
+ public:
+  void Next(const std::vector<float>& depth, const Pinhole& K, int w, int h,
+            const Eigen::Isometry3d& world_T_cam, std::vector<float>* log_var);
+
+ private:
+  std::vector<float> prev_depth_;
+  Pinhole prev_K_;
+  Eigen::Isometry3d prev_pose_ = Eigen::Isometry3d::Identity();
+};
+
 }  // namespace sure::core

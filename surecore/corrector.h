@@ -157,8 +157,8 @@ class Corrector {
   KeyframeSelector selector_;
   GNWorkspace gn_ws_;
   std::deque<std::pair<int, StoredDepth>> recent_;  // frames since the last keyframe (midpoint candidates)
-  // Shared state.
-  mutable std::mutex state_mutex_;  // guards the shared state below (and loop_, but its retrieval)
+  // Shared state, and loop_ but for its retrieval (streaming thread only).
+  mutable std::mutex state_mutex_;  // guards the shared state below
   std::vector<Edge> edges_;
   std::map<int, StoredDepth> keyframe_depths_;
   std::map<std::vector<int>, std::vector<StoredDepth>>

@@ -379,3 +379,26 @@ TEST_CASE("correct reads images as run does: one reader, EXIF orientation applie
   INFO("stderr: " << r.err);
   CHECK(r.exit_code == 0);  // a reader ignoring the orientation would see 24 × 32 images and refuse them
 }
+
+TEST_CASE("correct --uncertainty consistency: σ from depth reprojection when the folder has none") {
+  const fs::path pred = small_predictions("consistency");
+  const fs::path out = tmp_dir("apps_correct") / "consistency";
+  fs::remove_all(out);
+  const AppRun r =
+      run_suremap("correct --json --quiet --uncertainty consistency --save-uncertainty --predictions " +
+                      pred.string() + " --out " + out.string(),
+                  tmp_dir("apps_correct") / "consistency_run");
+  INFO("stderr: " << r.err);
+  REQUIRE(r.exit_code == 0);
+  sure::JsonValue report;
+  REQUIRE(sure::json_parse(slurp(out / "report.json"), &report).ok());
+  const sure::JsonValue* src = report.find("uncertainty_source");
+  REQUIRE(src != nullptr);
+  CHECK(src->as_string().rfind("consistency", 0) == 0);
+  CHECK(fs::exists(out / "uncertainty" / "000001.png"));
+  const AppRun bad = run_suremap("correct --quiet --uncertainty magic --predictions " + pred.string() +
+                                     " --out " + (out / "bad").string(),
+                                 tmp_dir("apps_correct") / "consistency_bad");
+  CHECK(bad.exit_code == 2);
+  CHECK(bad.err.find("--uncertainty must be predictions or consistency") != std::string::npos);
+}

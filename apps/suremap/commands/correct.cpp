@@ -24,7 +24,10 @@ constexpr const char* kHelp =
     "stage\n"
     "  --overwrite           write into a non-empty OUT\n"
     "  --save-depth          also write OUT/depth/%06d.png (16-bit, mm)\n"
-    "  --save-uncertainty    also write OUT/uncertainty/%06d.png (needs DIR/sigma)\n"
+    "  --uncertainty S       sigma source: predictions (DIR/sigma, else unit weights; default) or\n"
+    "                        consistency (depth-reprojection residuals between consecutive frames)\n"
+    "  --save-uncertainty    also write OUT/uncertainty/%06d.png (needs DIR/sigma or --uncertainty "
+    "consistency)\n"
     "  --no-map              skip points.ply\n"
     "  --no-gn               disable the translation refinement (stage off)\n"
     "  --no-scale            disable keyframes / window scale recalibration (stage off)\n"
@@ -50,6 +53,7 @@ int RunCorrect(int argc, char** argv) {
   }
   const std::string dir = args.get("predictions"), out_dir = args.get("out"), gt_path = args.get("gt");
   const bool overwrite = args.flag("overwrite"), json = args.flag("json");
+  const std::string unc = args.get("uncertainty", "predictions");
   RunnerOptions ro;
   ro.command = "correct";
   ro.rewrite_every = 100;
@@ -63,10 +67,11 @@ int RunCorrect(int argc, char** argv) {
     return UsageError("correct", "--scale-damping must be a number in [0, 1]");
   if (!ParseDouble(args.get("drop-fraction", "0.10"), 0.0, 0.99, &cfg.filter.drop_fraction))
     return UsageError("correct", "--drop-fraction must be a number in [0, 0.99]");
-  if (!ParseDouble(args.get("loop-min-similarity", "0.85"), -1.0, 1.0, &cfg.loop.retrieval.min_similarity))
-    return UsageError("correct", "--loop-min-similarity must be a number in [-1, 1]");
-  if (!ParseInt(args.get("loop-min-gap", "30"), 1, 1 << 20, &cfg.loop.retrieval.min_gap))
-    return UsageError("correct", "--loop-min-gap must be an integer >= 1");
+  if (const std::string bad = ReadLoopRetrievalFlags(args, &cfg.loop.retrieval); !bad.empty())
+    return UsageError("correct", bad);
+  if (unc != "predictions" && unc != "consistency")
+    return UsageError("correct", "--uncertainty must be predictions or consistency");
+  const bool consistency = unc == "consistency";
   if (!ReadMaxPixels(args)) return UsageError("correct", "--max-pixels must be a positive integer");
   if (const std::string left = args.leftover(); !left.empty()) return UsageError("correct", left);
   if (dir.empty() || out_dir.empty())
@@ -82,7 +87,7 @@ int RunCorrect(int argc, char** argv) {
   ro.loop_closure = !cfg.loop.enabled        ? "off"
                     : pred.has_descriptors() ? "descriptors (DIR/descriptors), ICP verification"
                                              : "colour histograms of DIR/images, ICP verification";
-  if (ro.save_uncertainty && !pred.has_sigma())
+  if (ro.save_uncertainty && !pred.has_sigma() && !consistency)
     return UsageError("correct", "--save-uncertainty needs " + dir + "/sigma (log-variance maps)");
   core::Trajectory gt;
   if (!gt_path.empty()) {
@@ -99,7 +104,7 @@ int RunCorrect(int argc, char** argv) {
     ro.gt_name = "--gt " + gt_path;
   }
   const bool histograms = cfg.loop.enabled && !pred.has_descriptors();
-  PredictionsSource source(pred, histograms ? cfg.keyframes.regular_interval : 0);
+  PredictionsSource source(pred, histograms ? cfg.keyframes.regular_interval : 0, consistency);
   return RunOnline(ro, &source, &out, json);
 }
 

@@ -129,10 +129,8 @@ int ParseRunArgs(cli::Args& args, RunArgs* a) {
     return UsageError("run", "--kf-window-size must be an integer >= 2");
   if (!ParseInt(args.get("kf-window-every", "10"), 1, 100000, &cfg.keyframes.window_every))
     return UsageError("run", "--kf-window-every must be an integer >= 1");
-  if (!ParseDouble(args.get("loop-min-similarity", "0.85"), -1.0, 1.0, &cfg.loop.retrieval.min_similarity))
-    return UsageError("run", "--loop-min-similarity must be a number in [-1, 1]");
-  if (!ParseInt(args.get("loop-min-gap", "30"), 1, 1 << 20, &cfg.loop.retrieval.min_gap))
-    return UsageError("run", "--loop-min-gap must be an integer >= 1");
+  if (const std::string bad = ReadLoopRetrievalFlags(args, &cfg.loop.retrieval); !bad.empty())
+    return UsageError("run", bad);
   if (!ReadMaxPixels(args)) return UsageError("run", "--max-pixels must be a positive integer");
   int loop_mib = 256;
   if (!ParseInt(args.get("loop-memory", "256"), 1, 1 << 20, &loop_mib))

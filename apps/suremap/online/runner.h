@@ -52,6 +52,9 @@ struct RunnerOptions {
 
 // The output flags every online command shares: --quiet, --save-depth, --save-uncertainty, --no-map.
 void ReadOutputFlags(cli::Args& args, RunnerOptions* ro);
+// The loop-retrieval flags of `run` and `correct`: --loop-min-similarity, --loop-min-gap. The usage error, or
+// "" when both are valid.
+std::string ReadLoopRetrievalFlags(cli::Args& args, core::RetrievalConfig* retrieval);
 
 // Runs `source` through an OnlineRunner and prints the report (--json: the summary JSON, else the human
 // summary after `header` when given); returns the exit code (0, 1 on a failure while running, 2 on bad

@@ -7,7 +7,6 @@
 
 #include "apps/suremap/common/cli_util.h"
 #include "apps/suremap/common/json_builder.h"
-#include "surecore/consistency_uncertainty.h"
 #include "surecore/io/atomic_file.h"
 
 namespace sure::app {
@@ -218,8 +217,7 @@ SourceFrame BackboneSource::Convert(FrameOutput& fo, double ms) {
     f.log_var_u.assign(fo.sigma_logvar.begin(), fo.sigma_logvar.begin() + hw);
     f.log_var_v.assign(fo.sigma_logvar.begin() + hw, fo.sigma_logvar.end());
   } else if (sigma_ == SigmaSource::consistency) {
-    core::ConsistencyLogVariance(f.depth, f.K, prev_depth_, prev_K_, f.w, f.h,
-                                 prev_pose_.inverse() * f.world_T_cam, &f.log_var_u);
+    consistency_.Next(f.depth, f.K, f.w, f.h, f.world_T_cam, &f.log_var_u);
     f.log_var_v = f.log_var_u;
   }
   f.rgb = held_.at(pos).rgb;
@@ -229,9 +227,6 @@ SourceFrame BackboneSource::Convert(FrameOutput& fo, double ms) {
     anchors_.push_back({pos, held_.at(pos), f.world_T_cam, f.depth});
     if (static_cast<int>(anchors_.size()) > so_.scale_frames) anchors_.pop_front();
   }
-  prev_depth_ = f.depth;
-  prev_K_ = f.K;
-  prev_pose_ = f.world_T_cam;
   return sf;
 }
 

@@ -31,6 +31,7 @@
 #include "runtime/stream/session.h"
 #include "runtime/stream/window.h"
 #include "surecore/camera.h"
+#include "surecore/consistency_uncertainty.h"
 
 namespace sure::app {
 
@@ -104,10 +105,7 @@ class BackboneSource : public FrameSource {
   double seg_s_ = 1.0;
   Eigen::Isometry3d seg_T_ = Eigen::Isometry3d::Identity();  // rotation R and translation t of the Sim(3)
   std::vector<Restart> restarts_;
-  // The previous frame, for the consistency σ.
-  std::vector<float> prev_depth_;
-  core::Pinhole prev_K_;
-  Eigen::Isometry3d prev_pose_ = Eigen::Isometry3d::Identity();
+  core::ConsistencyStream consistency_;  // SigmaSource::consistency: the previous frame
 };
 
 }  // namespace sure::app

@@ -27,6 +27,10 @@ Status PredictionsSource::Next(std::vector<SourceFrame>* out, bool* done) {
   sf.index = p_.frames[k];
   StreamFrame& f = sf.frame;
   SURE_RETURN_IF_ERROR(LoadFrame(p_, k, &f));
+  if (consistency_on_) {
+    consistency_.Next(f.depth, f.K, f.w, f.h, f.world_T_cam, &f.log_var_u);
+    f.log_var_v = f.log_var_u;
+  }
   if (histogram_every_ > 0 && f.descriptor.empty() && k % histogram_every_ == 0) {
     // Model-free retrieval: only fixed keyframes are queries / matches, so only they need a descriptor.
     const Eigen::VectorXf d = core::ColorHistogramDescriptor(f.rgb.data(), f.w, f.h);
