@@ -1,15 +1,16 @@
 // Where the online runner's frames come from (online/runner.h). A FrameSource turns its input into streamed
 // predictions, frame by frame, and says how it answers the corrector's keyframe-window requests:
 //
-//   source                  frames from                         windows
-//   BackboneSource (run)    LingBot-Map streaming session       full-attention window inference, run by the
-//                                                               runner's worker thread (WindowMode::worker)
-//   PredictionsSource       a predictions folder                the folder's own windows, delivered when
-//   their (correct)                                                   last frame has been streamed (none
-//   requested) DemoSource (demo)       the simulated model on the          simulated window predictions,
-//   computed on the
-//                           procedural room                     streaming thread L frames after the request
-//                                                               (WindowMode::deferred: a worker's latency)
+// clang-format off
+//   source                     frames from                     windows
+//   BackboneSource (run)       LingBot-Map streaming session   full-attention window inference, run by the
+//                                                              runner's worker thread (WindowMode::worker)
+//   PredictionsSource          a predictions folder            the folder's own windows, delivered when their
+//     (correct)                                                last frame has been streamed (none requested)
+//   DemoSource (demo)          the simulated model on the      simulated window predictions, computed on the
+//                              procedural room                 streaming thread L frames after the request
+//                                                              (WindowMode::deferred: a worker's latency)
+// clang-format on
 //
 // A live camera is the BackboneSource on a y4m stream from stdin (frame_reader.h); the runner (corrector,
 // window queue, loop verification, outputs, progress, report) does not change.

@@ -44,10 +44,8 @@ class Pipeline {
   void AddWindow(const WindowPrediction& w, int arrived_at);
 
   int frames() const { return static_cast<int>(reports_.size()); }
-  const std::vector<core::FrameReport>& reports() const { return reports_; }
   const std::vector<WindowRecord>& windows() const { return windows_; }
   std::vector<Eigen::Isometry3d> Trajectory(core::Stage s) const { return corrector_.StageTrajectory(s); }
-  std::vector<double> EdgeFactors() const { return corrector_.EdgeFactors(); }
   int gn_edges_accepted() const;
   int gn_edges_run() const;
   int scale_anchors() const { return static_cast<int>(corrector_.anchors().size()); }

@@ -73,7 +73,6 @@ class OnlineRunner {
   // *bad_input says whether the input was at fault (exit code 2) rather than the run (exit code 1).
   Status Run(bool* bad_input);
   const RunReport& report() const { return report_; }
-  const Pipeline& pipeline() const { return pipe_; }
 
  private:
   struct Job {
