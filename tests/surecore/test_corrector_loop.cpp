@@ -452,3 +452,58 @@ TEST_CASE("corrector loop: 7-Scenes online loop closure lowers the ATE of the si
   CHECK(on->last_pgo().ok());
   CHECK(ate_on < 0.9 * ate_off);
 }
+
+TEST_CASE("corrector loop: AddWindowLoop measures a loop window's full-resolution depths in one call") {
+  // The same requests answered by Corrector::AddWindowLoop: the window's depths at full resolution,
+  // sub-sampled by the corrector itself.
+  const Revisit s = MakeRevisit();
+  Config cfg = LoopOnlyConfig();
+  cfg.loop.verify_by_icp = false;
+  Corrector corr(cfg);
+  const double g = 1.7;
+  const Eigen::Isometry3d A = MakePose({0.3, -0.8, 0.2}, {1.0, 2.0, -0.5});
+  int answered = 0;
+  for (int f = 0; f < kFrames; ++f) {
+    const FrameReport r = corr.AddFrame(Input(s, f));
+    for (const LoopCandidate& c : r.loop_requests) {
+      std::vector<float> wi(s.depth[c.match].size()), wj(s.depth[c.query].size());
+      for (size_t p = 0; p < wi.size(); ++p) wi[p] = static_cast<float>(g * s.depth[c.match][p]);
+      for (size_t p = 0; p < wj.size(); ++p) wj[p] = static_cast<float>(g * s.depth[c.query][p]);
+      LoopWindow lw;
+      lw.i = c.match;
+      lw.j = c.query;
+      lw.window_T_i = A * s.truth[c.match];
+      lw.window_T_j = A * s.truth[c.query];
+      lw.window_T_i.translation() *= g;
+      lw.window_T_j.translation() *= g;
+      lw.depth_i = {wi.data(), kW, kH, kW};
+      lw.depth_j = {wj.data(), kW, kH, kW};
+      const LoopRecord rec = corr.AddWindowLoop(lw);
+      CAPTURE(rec.reason);
+      CHECK(rec.accepted);
+      ++answered;
+    }
+  }
+  REQUIRE(answered > 0);
+  CHECK(corr.loops_accepted() == answered);
+  CHECK(sure::test::AteSim3(corr.CorrectedPoses(), s.truth, 1) <
+        0.5 * sure::test::AteSim3(s.raw, s.truth, 1));
+  // An end without a stored loop depth (frame 3 is no keyframe) is rejected with the reason.
+  LoopWindow none;
+  none.i = 3;
+  none.j = kFrames - 1;
+  const LoopRecord rec = corr.AddWindowLoop(none);
+  CHECK_FALSE(rec.accepted);
+  CHECK(rec.reason == "no stored stream depth at a loop end");
+  // The stage trajectories: raw is the raw stream, full the corrected (loop-closed) poses.
+  const std::vector<Eigen::Isometry3d> raw = corr.StageTrajectory(Stage::raw),
+                                       full = corr.StageTrajectory(Stage::full);
+  const std::vector<Eigen::Isometry3d> raw_poses = corr.RawPoses(), corrected = corr.CorrectedPoses();
+  REQUIRE(raw.size() == raw_poses.size());
+  REQUIRE(full.size() == corrected.size());
+  for (size_t k = 0; k < raw.size(); ++k) {
+    CHECK(raw[k].matrix() == raw_poses[k].matrix());
+    CHECK(full[k].matrix() == corrected[k].matrix());
+  }
+  CHECK(corr.StageTrajectory(Stage::gn).size() == raw.size());
+}
