@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <random>
 
@@ -276,48 +277,72 @@ TEST_CASE("corrector loop: a window measurement (relative pose / eta, depth supp
   CHECK(!ro.reason.empty());
 }
 
-TEST_CASE("corrector loop: requests answered from window predictions on the stored depths close the loop") {
-  // What `suremap run --loop-closure` does: a window (here the truth at scale 1.7 in another frame) over the
-  // two ends, sub-sampled to the stored loop depth, η-scaled relative pose -> AddLoopMeasurement.
-  const Revisit s = MakeRevisit();
-  Config cfg = LoopOnlyConfig();
-  cfg.loop.verify_by_icp = false;
-  Corrector corr(cfg);
-  const double g = 1.7;
-  const Eigen::Isometry3d A = MakePose({0.3, -0.8, 0.2}, {1.0, 2.0, -0.5});
+namespace {
+
+// The loop windows of the tests below: the truth at scale kWindowScale in another frame.
+constexpr double kWindowScale = 1.7;
+Eigen::Isometry3d WindowPose(const Revisit& s, int k) {
+  Eigen::Isometry3d T = MakePose({0.3, -0.8, 0.2}, {1.0, 2.0, -0.5}) * s.truth[k];
+  T.translation() *= kWindowScale;
+  return T;
+}
+
+// Streams the revisit through a corrector that leaves its loop requests to the runner
+// (!loop.verify_by_icp); `answer` answers each, and each answer must be accepted. The requests answered.
+int StreamAnsweringLoops(const Revisit& s, Corrector* corr,
+                         const std::function<LoopRecord(const LoopCandidate&)>& answer) {
   int answered = 0;
   for (int f = 0; f < kFrames; ++f) {
-    const FrameReport r = corr.AddFrame(Input(s, f));
+    const FrameReport r = corr->AddFrame(Input(s, f));
     for (const LoopCandidate& c : r.loop_requests) {
-      WindowLoopInput in;
-      in.i = c.match;
-      in.j = c.query;
-      std::vector<float> si, sj, wi, wj;
-      int w = 0, h = 0;
-      REQUIRE(corr.LoopDepth(c.match, &si, &w, &h, &in.K_i));
-      REQUIRE(corr.LoopDepth(c.query, &sj, &w, &h, &in.K_j));
-      const int step = kW / w;
-      for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-          wi.push_back(static_cast<float>(g * s.depth[c.match][(y * step) * kW + x * step]));
-          wj.push_back(static_cast<float>(g * s.depth[c.query][(y * step) * kW + x * step]));
-        }
-      in.window_T_i = A * s.truth[c.match];
-      in.window_T_j = A * s.truth[c.query];
-      in.window_T_i.translation() *= g;
-      in.window_T_j.translation() *= g;
-      in.window_i = {wi.data(), w, h, w};
-      in.window_j = {wj.data(), w, h, w};
-      in.stream_i = {si.data(), w, h, w};
-      in.stream_j = {sj.data(), w, h, w};
-      const WindowLoopResult m = MeasurementFromWindow(in, cfg.scale);
-      REQUIRE_MESSAGE(m.ok, m.reason);
-      const LoopRecord rec = corr.AddLoopMeasurement(m.measurement);
+      const LoopRecord rec = answer(c);
       CAPTURE(rec.reason);
       CHECK(rec.accepted);
       ++answered;
     }
   }
+  return answered;
+}
+
+Config WindowAnsweredConfig() {
+  Config cfg = LoopOnlyConfig();
+  cfg.loop.verify_by_icp = false;
+  return cfg;
+}
+
+}  // namespace
+
+TEST_CASE("corrector loop: requests answered from window predictions on the stored depths close the loop") {
+  // What `suremap run --loop-closure` does: a window (here the truth at scale 1.7 in another frame) over the
+  // two ends, sub-sampled to the stored loop depth, η-scaled relative pose -> AddLoopMeasurement.
+  const Revisit s = MakeRevisit();
+  const Config cfg = WindowAnsweredConfig();
+  Corrector corr(cfg);
+  const double g = kWindowScale;
+  const int answered = StreamAnsweringLoops(s, &corr, [&](const LoopCandidate& c) {
+    WindowLoopInput in;
+    in.i = c.match;
+    in.j = c.query;
+    std::vector<float> si, sj, wi, wj;
+    int w = 0, h = 0;
+    REQUIRE(corr.LoopDepth(c.match, &si, &w, &h, &in.K_i));
+    REQUIRE(corr.LoopDepth(c.query, &sj, &w, &h, &in.K_j));
+    const int step = kW / w;
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        wi.push_back(static_cast<float>(g * s.depth[c.match][(y * step) * kW + x * step]));
+        wj.push_back(static_cast<float>(g * s.depth[c.query][(y * step) * kW + x * step]));
+      }
+    in.window_T_i = WindowPose(s, c.match);
+    in.window_T_j = WindowPose(s, c.query);
+    in.window_i = {wi.data(), w, h, w};
+    in.window_j = {wj.data(), w, h, w};
+    in.stream_i = {si.data(), w, h, w};
+    in.stream_j = {sj.data(), w, h, w};
+    const WindowLoopResult m = MeasurementFromWindow(in, cfg.scale);
+    REQUIRE_MESSAGE(m.ok, m.reason);
+    return corr.AddLoopMeasurement(m.measurement);
+  });
   REQUIRE(answered > 0);
   CHECK(corr.loops_accepted() == answered);
   for (const LoopRecord& l : corr.loops()) CHECK(l.decided);
@@ -457,33 +482,20 @@ TEST_CASE("corrector loop: AddWindowLoop measures a loop window's full-resolutio
   // The same requests answered by Corrector::AddWindowLoop: the window's depths at full resolution,
   // sub-sampled by the corrector itself.
   const Revisit s = MakeRevisit();
-  Config cfg = LoopOnlyConfig();
-  cfg.loop.verify_by_icp = false;
-  Corrector corr(cfg);
-  const double g = 1.7;
-  const Eigen::Isometry3d A = MakePose({0.3, -0.8, 0.2}, {1.0, 2.0, -0.5});
-  int answered = 0;
-  for (int f = 0; f < kFrames; ++f) {
-    const FrameReport r = corr.AddFrame(Input(s, f));
-    for (const LoopCandidate& c : r.loop_requests) {
-      std::vector<float> wi(s.depth[c.match].size()), wj(s.depth[c.query].size());
-      for (size_t p = 0; p < wi.size(); ++p) wi[p] = static_cast<float>(g * s.depth[c.match][p]);
-      for (size_t p = 0; p < wj.size(); ++p) wj[p] = static_cast<float>(g * s.depth[c.query][p]);
-      LoopWindow lw;
-      lw.i = c.match;
-      lw.j = c.query;
-      lw.window_T_i = A * s.truth[c.match];
-      lw.window_T_j = A * s.truth[c.query];
-      lw.window_T_i.translation() *= g;
-      lw.window_T_j.translation() *= g;
-      lw.depth_i = {wi.data(), kW, kH, kW};
-      lw.depth_j = {wj.data(), kW, kH, kW};
-      const LoopRecord rec = corr.AddWindowLoop(lw);
-      CAPTURE(rec.reason);
-      CHECK(rec.accepted);
-      ++answered;
-    }
-  }
+  Corrector corr(WindowAnsweredConfig());
+  const int answered = StreamAnsweringLoops(s, &corr, [&](const LoopCandidate& c) {
+    std::vector<float> wi(s.depth[c.match].size()), wj(s.depth[c.query].size());
+    for (size_t p = 0; p < wi.size(); ++p) wi[p] = static_cast<float>(kWindowScale * s.depth[c.match][p]);
+    for (size_t p = 0; p < wj.size(); ++p) wj[p] = static_cast<float>(kWindowScale * s.depth[c.query][p]);
+    LoopWindow lw;
+    lw.i = c.match;
+    lw.j = c.query;
+    lw.window_T_i = WindowPose(s, c.match);
+    lw.window_T_j = WindowPose(s, c.query);
+    lw.depth_i = {wi.data(), kW, kH, kW};
+    lw.depth_j = {wj.data(), kW, kH, kW};
+    return corr.AddWindowLoop(lw);
+  });
   REQUIRE(answered > 0);
   CHECK(corr.loops_accepted() == answered);
   CHECK(sure::test::AteSim3(corr.CorrectedPoses(), s.truth, 1) <
