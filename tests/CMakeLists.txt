@@ -32,6 +32,8 @@ foreach(dir IN LISTS SURE_TEST_SUITES)
       target_link_libraries(test_${suite} PRIVATE sure_test_main ${libs})
       if(suite STREQUAL "apps")  # the app-side rules tested as units (the rest runs the binaries)
         target_sources(test_${suite} PRIVATE ${CMAKE_SOURCE_DIR}/apps/suremap/kv_keyframes.cpp)
+        # test_readme.cpp reads README.md and docs/ from the source tree.
+        target_compile_definitions(test_${suite} PRIVATE SURE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
       endif()
       add_test(NAME ${suite} COMMAND test_${suite})
       set_tests_properties(${suite} PROPERTIES TIMEOUT 900)
