@@ -1,7 +1,7 @@
 // Process-wide count of the arithmetic the heavy kernels performed (GEMM: 2·m·n·k, including every
 // convolution, which lowers to GEMM; attention: 4·nq·nk·head_dim per head, masked-out keys included).
-// Elementwise kernels (norms, activations, RoPE, resizes) are not counted: they are O(tokens·dim), < 0.5 % of
-// a LingBot-Map frame. Benchmarks read the counter before and after a frame to report the FLOPs of every
+// Elementwise kernels (norms, activations, RoPE, resizes) are not counted: they are O(tokens·dim), a small share of
+// a LingBot-Map frame (`suremap bench model --profile` times every operator; docs/performance/). Benchmarks read the counter before and after a frame to report the FLOPs of every
 // layer and the fraction of the machine's peak reached. One relaxed atomic add per kernel call.
 #pragma once
 

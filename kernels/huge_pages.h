@@ -1,6 +1,6 @@
 // Large buffers on transparent huge pages. With THP in "madvise" mode (the Debian default) anonymous memory
 // gets 2 MiB pages only where asked: for the packed weights and the KV cache that cuts the first-touch page
-// faults 512-fold (about 12 µs each on this VM class) and the TLB misses of streaming them (a KV row of one
+// faults 512-fold (their cost: docs/performance/zen3.md) and the TLB misses of streaming them (a KV row of one
 // head sits in its own 4 KiB page, every 4 KiB of the token stride). Buffers below 2 MiB, and the tail of a
 // buffer beyond its last whole 2 MiB page, stay on ordinary pages. The memory is uninitialised.
 #pragma once

@@ -46,7 +46,7 @@ ChordalResidual ChordalEdgeResidual(const Eigen::Isometry3d& world_T_i, const Ei
 // The curvature part of the exact Hessian of the chordal terms, Σ_k r_k ∇²r_k, for the residual r above:
 // nonzero only in the ω–ω blocks of node i and node j (3×3 each). Newton's method (JᵀJ + S) instead of
 // Gauss–Newton (JᵀJ): the benchmark graphs have large residuals at their optimum, where Gauss–Newton
-// converges only linearly (smallGrid3D: 79 iterations to 1e-12, Newton: a handful).
+// converges only linearly (iteration counts: docs/results.md).
 void ChordalEdgeCurvature(const Eigen::Isometry3d& world_T_i, const Eigen::Isometry3d& world_T_j,
                           const Eigen::Isometry3d& i_T_j, double tau, double kappa, const ChordalResidual& r,
                           Eigen::Matrix3d* S_i, Eigen::Matrix3d* S_j);

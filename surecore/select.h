@@ -1,7 +1,7 @@
 // Exact order statistics of float arrays in linear time without reordering the input: radix selection on
 // the order-preserving integer image of the floats: a histogram of the high 16 bits picks the bucket, a
-// histogram of the low 16 bits of that bucket's members the value. Same values as std::nth_element, about
-// 4× faster on the 10⁵–10⁷ pixel arrays of GN, filtering and the scale fit. NaNs sort after +inf.
+// histogram of the low 16 bits of that bucket's members the value. Same values as std::nth_element, faster on
+// the 10⁵–10⁷ pixel arrays (docs/results.md) of GN, filtering and the scale fit. NaNs sort after +inf.
 #pragma once
 
 #include <cstddef>

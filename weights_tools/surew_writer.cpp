@@ -106,7 +106,7 @@ Status SurewWriter::begin(const std::string& path, const Arch& arch, std::vector
   for (size_t s : crc_slots) crc_slots_.push_back(table_off + s);
   crcs_.assign(entries_.size(), 0);
 
-  // PATH.tmp (README: every output is written as NAME.tmp and renamed); a stale one of an interrupted run is
+  // PATH.tmp (docs/cli.md: every output is written as NAME.tmp and renamed); a stale one of an interrupted run is
   // replaced.
   tmp_ = path + ".tmp";
   const int fd = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);

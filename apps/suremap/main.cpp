@@ -6,9 +6,9 @@
 #include "surecore/io/atomic_file.h"
 
 int main(int argc, char** argv) {
-  // Keep freed memory in the heap instead of returning it to the kernel after every large free: a page fault
-  // costs ~12 µs on the VMs we measured (first touch of 10 MiB: 31 ms, second: 0.5 ms), and the per-frame
-  // and per-PGO scratch (tens of MiB, sizes varying by a little each time) would otherwise be faulted in
+  // Keep freed memory in the heap instead of returning it to the kernel after every large free: page faults
+  // are expensive on virtual machines (figures: docs/performance/zen3.md), and the per-frame and per-PGO
+  // scratch (tens of MiB, sizes varying by a little each time) would otherwise be faulted in
   // again each time. Blocks above 32 MiB (model activations) are still mapped and unmapped directly.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 256 << 20);

@@ -1,4 +1,4 @@
-// Reader of the predictions folder of `suremap correct` (issue 5; README "Predictions layout"):
+// Reader of the predictions folder of `suremap correct` (issue 5; docs/io.md):
 //   DIR/meta.json      {"width": W, "height": H, "fx": .., "fy": .., "cx": .., "cy": .., "depth_scale": 1000}
 //                      (depth PNG value / depth_scale = metres; depth_scale defaults to 1000)
 //   DIR/intrinsics.txt optional per-frame intrinsics, one line "index fx fy cx cy" per frame

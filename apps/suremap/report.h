@@ -1,6 +1,6 @@
 // report.json of `run`, `correct` and `demo`: one schema, built in one place (ReportJson) from what the
 // online runner measured. Every key is always present, in this order (null where it does not apply, e.g.
-// the ATE keys without ground truth); the README documents the schema and tests/apps checks that the three
+// the ATE keys without ground truth); docs/io.md documents the schema and tests/apps checks that the three
 // commands' reports share it.
 //
 //   command, version        "run" | "correct" | "demo", SURE_VERSION

@@ -4,9 +4,9 @@ namespace sure::kernels {
 
 double fma_peak_avx2(long iters) {
   // Twelve independent chains (2 FMA pipes × 4-cycle latency needs ≥ 8). They start from different values
-  // and pass through an empty asm each iteration: with equal starting values the compiler proved the chains
-  // identical and kept one, so the probe timed a single latency-bound chain and reported 12× its flops (a
-  // 1.5× too high "peak" on Zen 5).
+  // and pass through an empty asm each iteration: with equal starting values the compiler can prove the
+  // chains identical and keep one, and the probe would then time a single latency-bound chain while counting
+  // the flops of twelve, overstating the peak.
   __m256 a0 = _mm256_set1_ps(1.00f), a1 = _mm256_set1_ps(1.01f), a2 = _mm256_set1_ps(1.02f),
          a3 = _mm256_set1_ps(1.03f);
   __m256 a4 = _mm256_set1_ps(1.04f), a5 = _mm256_set1_ps(1.05f), a6 = _mm256_set1_ps(1.06f),

@@ -169,20 +169,19 @@ struct PrecisionRule {
 constexpr PrecisionRule kPrecisionRules[] = {
     // DINO's patch embedding (a convolution run as a GEMM): bf16.
     {"aggregator.patch_embed.patch_embed.", DType::bf16, DType::bf16},
-    // q8 mode keeps the first block of DINO, of the frame and of the global blocks in bf16: measured on the
-    // tiny golden (README "Precision"), the q8 error is spread over every block and layer (half of it the
-    // activations' int8 rounding, mostly at fc2), and the first blocks cost the most depth (their error runs
-    // through every later layer); 3 of 72 blocks at full size, +33 MB.
+    // q8 mode keeps the first block of DINO, of the frame and of the global blocks in bf16: the q8 error is
+    // spread over every block and layer, and the first blocks cost the most depth (their error runs through
+    // every later layer). The measurements behind this choice: docs/precision.md, "Where the q8 error comes
+    // from".
     {"aggregator.patch_embed.blocks.0.", DType::bf16, DType::bf16},
     {"aggregator.frame_blocks.0.", DType::bf16, DType::bf16},
     {"aggregator.global_blocks.0.", DType::bf16, DType::bf16},
     // DINO's and the aggregator's (frame and global blocks) Linear layers.
     {"aggregator.", DType::bf16, DType::q8},
     // The camera head: fp32 in bf16 mode (its AdaLN loop amplifies rounding, spec §3.1, as the official bf16
-    // deployment keeps it). In q8 mode, the mode for small memories, bf16 (0.43 GB less at full size; q8
-    // pose_enc 8.52e-3 -> 9.22e-3 on the tiny golden, README "Precision") except its trunk's MLPs (fc1, fc2:
-    // 134 M of its 216 M parameters), q8: 0.12 GB less again for q8 pose_enc 8.88e-3 -> 8.86e-3 (the whole
-    // head q8: 9.65e-3, too close to the 1e-2 target). One row per trunk block (the full size has 4).
+    // deployment keeps it). In q8 mode, the mode for small memories, bf16 except its trunk's MLPs (fc1, fc2:
+    // most of its parameters), which are q8; the whole head in q8 costs too much pose accuracy. Memory and
+    // accuracy of each choice: docs/precision.md. One row per trunk block (the full size has 4).
     {"camera_head.trunk.0.mlp.", DType::f32, DType::q8},
     {"camera_head.trunk.1.mlp.", DType::f32, DType::q8},
     {"camera_head.trunk.2.mlp.", DType::f32, DType::q8},

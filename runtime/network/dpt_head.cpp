@@ -144,8 +144,8 @@ struct DptSizes {
 // The activations of one frame. The maps live in one arena, laid out by liveness (DptArena): the per-layer
 // norm / projection / resize outputs are dead before the fusion starts, the fusion's scratch and outputs and
 // then the output maps reuse it, so the workspace holds about the largest stage, not the sum of all; the
-// fusions' resizes and depth mode's full-resolution stages run in bands of kBandRows output rows (the full
-// model at 518×294: 76 MB instead of 270 MB). Only the l_k maps (alive from their layer to their fusion) and
+// fusions' resizes and depth mode's full-resolution stages run in bands of kBandRows output rows, so no
+// full-resolution map is held whole (the workspace's size at full size: docs/precision.md). Only the l_k maps (alive from their layer to their fusion) and
 // the position tables have buffers of their own.
 struct DptWorkspace::Buffers {
   int ph = -1, pw = -1;

@@ -23,8 +23,8 @@ StreamingSession::StreamingSession(const Model& model, int height, int width, co
       step_max_(o.scale_frames),
       dino_(model, height, width, &scratch_),
       agg_(model, ph_, pw_, o.scale_frames, &scratch_),
-      // The camera head's cache q8 beside a q8 KV cache (the small-memory mode: 64 instead of 256 MiB for
-      // 1024 kept frames at full size), fp32 otherwise (the head runs fp32 in fp32 and bf16 modes).
+      // The camera head's cache q8 beside a q8 KV cache (the small-memory mode: about a quarter of the fp32 cache's
+      // bytes; sizes in docs/precision.md), fp32 otherwise (the head runs fp32 in fp32 and bf16 modes).
       cam_(model, o.scale_frames, o.max_frames,
            kv_type_for(o) == kernels::KvType::q8 ? kernels::KvType::q8 : kernels::KvType::f32) {
   const Arch& c = m_.arch();

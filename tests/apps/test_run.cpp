@@ -131,7 +131,7 @@ TEST_CASE("run: golden tiny model, every output valid, raw trajectory = suremap 
 
   // surew diff reads infer's dumps: a dump against itself is identical (exit 0); the bf16 mode's dump
   // against the fp32 one differs (exit 1) by a largest relative figure of bf16's size: measured 7.1e-3
-  // (depth; README "Precision" has 5.9e-3 on the golden's own frames), pinned at 1e-2 (measured + 40 %).
+  // (depth; docs/precision.md has 5.9e-3 on the golden's own frames), pinned at 1e-2 (measured + 40 %).
   const AppRun same =
       run_tool("surew", "diff " + dump.string() + " " + dump.string(), tmp_dir("apps_run") / "d0");
   CHECK(same.exit_code == 0);

@@ -1,6 +1,6 @@
 // Streams without an end (issue 13): the automatic KV keyframe rule, y4m input (file, stdin, malformed),
 // windowed restarts past the kept-frame budget, SIGINT on a live run. On the golden tiny model (random
-// weights + σ head) with a 24-frame clip; the long-stream memory figures are measured outside CI (README).
+// weights + σ head) with a 24-frame clip; the long-stream memory figures are measured outside CI (docs/streaming.md).
 #include <doctest/doctest.h>
 #include <stb_image.h>
 

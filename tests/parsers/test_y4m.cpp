@@ -1,5 +1,5 @@
 // The y4m reader's parts (runtime/image/y4m.h): header and frame-line parsing under crafted and truncated
-// input, and YUV -> RGB against the installed ffmpeg (`ffmpeg -pix_fmt rgb24`, the conversion the README
+// input, and YUV -> RGB against the installed ffmpeg (`ffmpeg -pix_fmt rgb24`, the conversion docs/streaming.md
 // promises) on generated 4:2:0, 4:2:2 and 4:4:4 clips, limited and full range. SKIP without ffmpeg.
 #include <doctest/doctest.h>
 

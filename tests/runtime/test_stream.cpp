@@ -134,10 +134,10 @@ kernels::AttnDot q8_attention_dot() {
 // (the precision rule's q8 mode: int8 DINO and aggregator linear layers but their first blocks bf16, the rest
 // as bf16, bf16 KV cache), the q8 KV cache alone (fp32 weights, int8 K/V with a scale per token and head) and
 // both (--precision q8), and the sigma head's streamed log σ², printed for the record. The bounds are
-// regression guards: the figures measured on x86 AVX2 (2026-12-18) plus about 40 % (q8_0 rounding is about
+// regression guards: the figures measured on x86 AVX2 (docs/precision.md) plus about 40 % (q8_0 rounding is about
 // 1/254 of each block's largest value, on top of bf16's own noise; a broken scale or a lost block gives O(1),
-// which this catches), and the 1e-2 target where it binds (pose_enc and depth; c2w misses it: README
-// "Precision").
+// which this catches), and the 1e-2 target where it binds (pose_enc and depth; c2w misses it:
+// docs/precision.md).
 TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16, q8 weights, q8 KV and q8 (regression guard)") {
   if (!have_shared(kTinyCase)) return;
   const TinyCase& c = tiny_case();

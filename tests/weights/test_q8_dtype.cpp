@@ -77,7 +77,7 @@ TEST_CASE(
     const TensorView* a = f.find(spec.name);
     const TensorView* b = q.find(spec.name);
     REQUIRE((a && b));
-    const bool first_block = spec.name.find("blocks.0.") != std::string::npos;  // kept bf16 (README)
+    const bool first_block = spec.name.find("blocks.0.") != std::string::npos;  // kept bf16 (docs/precision.md)
     const bool agg_linear =
         spec.role == TensorRole::linear && spec.name.rfind("aggregator.", 0) == 0 && !first_block;
     const bool camera_mlp = spec.role == TensorRole::linear &&
@@ -112,7 +112,7 @@ TEST_CASE(
 // The one precision rule (weight_dtype) in the other modes: fp32 keeps everything f32; bf16 narrows DINO's
 // and the aggregator's weights (the patch embedding too) and the depth head's convolutions, never the camera
 // head, the sigma head or a param. q8 mode narrows the camera head's trunk MLPs to q8 and its other weights
-// to bf16 (README "Precision"); its params stay f32.
+// to bf16 (docs/precision.md); its params stay f32.
 TEST_CASE(
     "precision rule: fp32 all f32; bf16 for DINO, the aggregator and the depth head; q8 camera head bf16 "
     "but its trunk MLPs") {
