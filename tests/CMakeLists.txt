@@ -32,6 +32,7 @@ foreach(dir IN LISTS SURE_TEST_SUITES)
       target_link_libraries(test_${suite} PRIVATE sure_test_main ${libs})
       if(suite STREQUAL "apps")  # the app-side rules tested as units (the rest runs the binaries)
         target_sources(test_${suite} PRIVATE ${CMAKE_SOURCE_DIR}/apps/suremap/sources/kv_keyframes.cpp)
+        # test_readme.cpp reads README.md and docs/ from the source tree.
         target_compile_definitions(test_${suite} PRIVATE SURE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
       endif()
       add_test(NAME ${suite} COMMAND test_${suite})
