@@ -51,9 +51,12 @@ bool any_call(const AttentionArgs&) {
   return true;
 }
 
-// AVX-512 CPUs run q8 K/V on attention_flash__avx512 (fp32 products), listed before the int16 AVX2 one.
+// AVX-512 CPUs without VNNI run q8 K/V on attention_flash__avx512 (fp32 products), listed before the int16
+// AVX2 one.
 // clang-format off
 constexpr AttentionVariant kVariants[] = {
+    SURE_IF_AVX512({{"attention_i16dot__avx512vnni", Isa::avx512, Feature::avx512_vnni},
+                    detail::attention_task__avx512vnni, q8_dot_call, AttnDot::i16})
     SURE_IF_AVX512({{"attention_bf16dot__avx512bf16", Isa::avx512, Feature::avx512_bf16},
                     detail::attention_task__avx512bf16, bf16_dot_call, AttnDot::bf16})
     SURE_IF_AVX512({{"attention_flash__avx512", Isa::avx512}, detail::attention_task__avx512, fast_head_dim,

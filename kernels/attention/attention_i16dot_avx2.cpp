@@ -30,29 +30,16 @@
 //   P (per group)  uint32 at q·16 + r: p16[2q][r] | p16[2q+1][r] << 16; sp_r on the stack
 #include <immintrin.h>
 
-#include <cmath>
-
 #include "kernels/attention/attention_impl.h"
 
 namespace sure::kernels::detail {
 namespace {
 
 using vmath::F32x8;
-using vmath::kv_q8_row;
-using vmath::KvQ8Row;
 
 constexpr float kI16Max = 32767.0f;
 constexpr int kG = 16;           // the AVX2 query group (FlashShape<F32x8, D>)
 constexpr int kQK = 3, kPV = 4;  // keys per QK tile, query rows per PV tile
-
-// q[0..n) = round(x / s) with s = max|x| / 32767 (s = 0 and q = 0 when x is all zero); returns s.
-float quantize_i16(const float* x, int n, int16_t* q) {
-  float amax = 0.f;
-  for (int i = 0; i < n; ++i) amax = std::max(amax, std::fabs(x[i]));
-  const float inv = amax > 0.f ? kI16Max / amax : 0.f;
-  for (int i = 0; i < n; ++i) q[i] = int16_t(std::clamp(std::nearbyint(x[i] * inv), -kI16Max, kI16Max));
-  return amax / kI16Max;
-}
 
 inline __m256i madd_add(__m256i acc, __m256i a, __m256i b) {
   return _mm256_add_epi32(acc, _mm256_madd_epi16(a, b));
@@ -138,27 +125,6 @@ void pv_tile_i16(const uint32_t* pp, int npairs, const uint32_t* vp, int c0, con
   }
 }
 
-// Keys/values [j0, j0 + nb) of head h widened into the K and V layouts with their scales; keys nb .. npad
-// (even) are zero with scale 0.
-template <int D>
-void gather_kv_i16(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
-                   int16_t* kb, float* sk, int16_t* vp, float* sv) {
-  std::memset(vp + (nb & ~1) * D, 0, sizeof(int16_t) * D * (npad - (nb & ~1)));
-  int s = 0;
-  for (int i = 0; i < nb; ++i) {
-    const KvQ8Row q = kv_q8_row(a, key_start, j0 + i, h, D, s);
-    sk[i] = q.sk;
-    sv[i] = q.sv;
-    int16_t* vd = vp + (i / 2) * 2 * D + (i & 1);
-    for (int d = 0; d < D; ++d) {
-      kb[i * D + d] = q.k[d];
-      vd[2 * d] = q.v[d];
-    }
-  }
-  std::memset(kb + nb * D, 0, sizeof(int16_t) * D * (npad - nb));
-  for (int i = nb; i < npad; ++i) sk[i] = sv[i] = 0.f;
-}
-
 template <class S, int D>
 struct FlashShapeI16Dot : vmath::FlashShape<S, D> {
   using B = vmath::FlashShape<S, D>;
@@ -169,18 +135,12 @@ struct FlashShapeI16Dot : vmath::FlashShape<S, D> {
   static constexpr int kScales = B::BK * D / 2;    // float offset of a block's scales in kb / vb
 
   static void pack_q_row(const float* qrow, int r, uint32_t* group) {
-    int16_t q16[D] = {};
-    const float sq = qrow ? quantize_i16(qrow, D, q16) : 0.f;
-    for (int p = 0; p < D / 2; ++p) {
-      const uint32_t pair = uint16_t(q16[2 * p]) | uint32_t{uint16_t(q16[2 * p + 1])} << 16;
-      std::memcpy(group + p * kG + r, &pair, 4);  // no aliasing stores (the buffer is float)
-    }
-    std::memcpy(group + D / 2 * kG + r, &sq, 4);
+    vmath::pack_q_row_i16<D, kG>(qrow, r, group);
   }
   static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
                      float* kb, float* vb) {
-    gather_kv_i16<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<int16_t*>(kb), kb + kScales,
-                     reinterpret_cast<int16_t*>(vb), vb + kScales);
+    vmath::gather_kv_i16<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<int16_t*>(kb), kb + kScales,
+                            reinterpret_cast<int16_t*>(vb), vb + kScales);
   }
   static void qk(const uint32_t* qt16, const float* kb, int npad, float* st, float qscale) {
     const float* sq = reinterpret_cast<const float*>(qt16 + D / 2 * kG);

@@ -32,6 +32,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -232,6 +233,51 @@ inline KvQ8Row kv_q8_row(const AttentionArgs& a, const int64_t* key_start, int64
   const int8_t *k = static_cast<const int8_t*>(seg.k) + row, *v = static_cast<const int8_t*>(seg.v) + row;
   const int64_t off = static_cast<int64_t>(h) * head_dim;
   return {k + off, v + off, kv_q8_scale(k, a.heads, head_dim, h), kv_q8_scale(v, a.heads, head_dim, h)};
+}
+
+// The int16-dot q8 shapes (attention_i16dot_*.cpp) share their quantiser, Q packing and K/V gather.
+// q[0..n) = round(x / s) with s = max|x| / 32767 (s = 0 and q = 0 when x is all zero); returns s.
+inline float quantize_i16(const float* x, int n, int16_t* q) {
+  constexpr float kI16Max = 32767.0f;
+  float amax = 0.f;
+  for (int i = 0; i < n; ++i) amax = std::max(amax, std::fabs(x[i]));
+  const float inv = amax > 0.f ? kI16Max / amax : 0.f;
+  for (int i = 0; i < n; ++i) q[i] = int16_t(std::clamp(std::nearbyint(x[i] * inv), -kI16Max, kI16Max));
+  return amax / kI16Max;
+}
+
+// Query r's row rounded to int16 pairs into its group of G: pair p at group[p·G + r], the scale at
+// group[D/2·G + r] (zeros for a null row).
+template <int D, int G>
+inline void pack_q_row_i16(const float* qrow, int r, uint32_t* group) {
+  int16_t q16[D] = {};
+  const float sq = qrow ? quantize_i16(qrow, D, q16) : 0.f;
+  for (int p = 0; p < D / 2; ++p) {
+    const uint32_t pair = uint16_t(q16[2 * p]) | uint32_t{uint16_t(q16[2 * p + 1])} << 16;
+    std::memcpy(group + p * G + r, &pair, 4);  // no aliasing stores (the buffer is float)
+  }
+  std::memcpy(group + D / 2 * G + r, &sq, 4);
+}
+
+// Keys/values [j0, j0 + nb) of head h widened to int16 with their scales: K at kb[j·D + d], V
+// pair-interleaved at vp[((j/2)·D + d)·2 + j%2]; keys nb .. npad (even) are zero with scale 0.
+template <int D>
+void gather_kv_i16(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
+                   int16_t* kb, float* sk, int16_t* vp, float* sv) {
+  std::memset(vp + (nb & ~1) * D, 0, sizeof(int16_t) * D * (npad - (nb & ~1)));
+  int s = 0;
+  for (int i = 0; i < nb; ++i) {
+    const KvQ8Row q = kv_q8_row(a, key_start, j0 + i, h, D, s);
+    sk[i] = q.sk;
+    sv[i] = q.sv;
+    int16_t* vd = vp + (i / 2) * 2 * D + (i & 1);
+    for (int d = 0; d < D; ++d) {
+      kb[i * D + d] = q.k[d];
+      vd[2 * d] = q.v[d];
+    }
+  }
+  std::memset(kb + nb * D, 0, sizeof(int16_t) * D * (npad - nb));
+  for (int i = nb; i < npad; ++i) sk[i] = sv[i] = 0.f;
 }
 
 // Prefetches (towards L2) the K/V rows of keys [j0, j0 + nb) of head h: the rows of one head are short pieces

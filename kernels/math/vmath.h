@@ -36,7 +36,9 @@
 
 #include <cstdint>
 
-#if defined(__AVX512F__)
+#if defined(__AVX512F__) && defined(__AVX512VNNI__)
+#define SURE_VMATH_NS avx512vnni
+#elif defined(__AVX512F__)
 #define SURE_VMATH_NS avx512
 #elif defined(__AVX2__)
 #define SURE_VMATH_NS avx2
