@@ -125,46 +125,37 @@ void pv_tile_i16(const uint32_t* pp, int npairs, const uint32_t* vp, int c0, con
   }
 }
 
-template <class S, int D>
-struct FlashShapeI16Dot : vmath::FlashShape<S, D> {
-  using B = vmath::FlashShape<S, D>;
-  static_assert(B::G == kG && B::NK % kQK == 0 && kG % kPV == 0 && D % 16 == 0 && B::BK <= 96,
-                "the tiles and bounds above");
-  static constexpr bool kPairDot = true;
-  static constexpr int kQWords = D / 2 * kG + kG;  // the pairs, then the query scales
-  static constexpr int kScales = B::BK * D / 2;    // float offset of a block's scales in kb / vb
-
-  static void pack_q_row(const float* qrow, int r, uint32_t* group) {
-    vmath::pack_q_row_i16<D, kG>(qrow, r, group);
-  }
-  static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
-                     float* kb, float* vb) {
-    vmath::gather_kv_i16<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<int16_t*>(kb), kb + kScales,
-                            reinterpret_cast<int16_t*>(vb), vb + kScales);
-  }
-  static void qk(const uint32_t* qt16, const float* kb, int npad, float* st, float qscale) {
-    const float* sq = reinterpret_cast<const float*>(qt16 + D / 2 * kG);
+// The products of FlashShapeI16Dot (attention_impl.h).
+struct Tiles {
+  static constexpr int kG = ::sure::kernels::detail::kG, kQK = ::sure::kernels::detail::kQK;
+  template <int D>
+  static void qk(const uint32_t* q, const int16_t* kb16, const float* sk, const float* sq, float qscale,
+                 int npad, float* st) {
     const __m256 sqv[2] = {_mm256_mul_ps(_mm256_loadu_ps(sq), _mm256_set1_ps(qscale)),
                            _mm256_mul_ps(_mm256_loadu_ps(sq + 8), _mm256_set1_ps(qscale))};
-    const int16_t* kb16 = reinterpret_cast<const int16_t*>(kb);
-    for (int j = 0; j < npad; j += kQK)
-      qk_tile_i16<D>(qt16, kb16 + j * D, kb + kScales + j, sqv, st + j * kG);
+    for (int j = 0; j < npad; j += kQK) qk_tile_i16<D>(q, kb16 + j * D, sk + j, sqv, st + j * kG);
   }
-  static void pv(const float* st, int npad, const float* vb, const float* alpha, float* og, uint32_t* pp) {
-    float sp[kG];
-    pack_probs_i16(st, npad, vb + kScales, pp, sp);
-    const uint32_t* vp = reinterpret_cast<const uint32_t*>(vb);
+  static void pack_probs(const float* st, int npad, const float* sv, uint32_t* pp, float* sp) {
+    pack_probs_i16(st, npad, sv, pp, sp);
+  }
+  template <int D>
+  static void pv(const uint32_t* pp, int npad, const uint32_t* vp, const float* alpha, const float* sp,
+                 float* og) {
+    static_assert(D % 16 == 0 && kG % kPV == 0, "the PV tile");
     for (int c0 = 0; c0 < D; c0 += 16)
       for (int r = 0; r < kG; r += kPV)
         pv_tile_i16<D, kPV>(pp + r, npad / 2, vp, c0, alpha + r, sp + r, og + r * D);
   }
 };
 
+template <class S, int D>
+using Shape = vmath::FlashShapeI16Dot<S, D, Tiles>;
+
 }  // namespace
 
 void attention_task__avx2i16(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                              int64_t q1) {
-  vmath::flash_task_any_dim<F32x8, FlashShapeI16Dot>(a, key_start, head, q0, q1, "attention_task__avx2i16");
+  vmath::flash_task_any_dim<F32x8, Shape>(a, key_start, head, q0, q1, "attention_task__avx2i16");
 }
 
 }  // namespace sure::kernels::detail

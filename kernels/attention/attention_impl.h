@@ -280,6 +280,39 @@ void gather_kv_i16(const AttentionArgs& a, const int64_t* key_start, int h, int6
   for (int i = nb; i < npad; ++i) sk[i] = sv[i] = 0.f;
 }
 
+// The int16-dot q8 shape (kPairDot; attention_i16dot_*.cpp) over an ISA's products T: T::kG (the query
+// group), T::kQK (keys per QK tile) and
+//   T::qk<D>(q, kb16, sk, sq, qscale, npad, st)   st[j·G + i] = float(Σ_d
+//   q16[i][d]·k16[j][d])·sq_i·qscale·sk_j T::pack_probs(st, npad, sv, pp, sp)           the probabilities
+//   times sv, rounded to int16 pairs per row T::pv<D>(pp, npad, vp, alpha, sp, og)          og[r][:] =
+//   alpha[r]·og[r][:] + float(Σ_j p16·v16)·sp[r]
+// with the Q, K and V layouts of pack_q_row_i16 and gather_kv_i16.
+template <class S, int D, class T>
+struct FlashShapeI16Dot : FlashShape<S, D> {
+  using B = FlashShape<S, D>;
+  static constexpr int kG = T::kG;
+  static_assert(B::G == kG && B::NK % T::kQK == 0 && D % 16 == 0 && B::BK <= 96, "the tiles and bounds");
+  static constexpr bool kPairDot = true;
+  static constexpr int kQWords = D / 2 * kG + kG;  // the pairs, then the query scales
+  static constexpr int kScales = B::BK * D / 2;    // float offset of a block's scales in kb / vb
+
+  static void pack_q_row(const float* qrow, int r, uint32_t* group) { pack_q_row_i16<D, kG>(qrow, r, group); }
+  static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
+                     float* kb, float* vb) {
+    gather_kv_i16<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<int16_t*>(kb), kb + kScales,
+                     reinterpret_cast<int16_t*>(vb), vb + kScales);
+  }
+  static void qk(const uint32_t* qt16, const float* kb, int npad, float* st, float qscale) {
+    T::template qk<D>(qt16, reinterpret_cast<const int16_t*>(kb), kb + kScales,
+                      reinterpret_cast<const float*>(qt16 + D / 2 * kG), qscale, npad, st);
+  }
+  static void pv(const float* st, int npad, const float* vb, const float* alpha, float* og, uint32_t* pp) {
+    float sp[kG];
+    T::pack_probs(st, npad, vb + kScales, pp, sp);
+    T::template pv<D>(pp, npad, reinterpret_cast<const uint32_t*>(vb), alpha, sp, og);
+  }
+};
+
 // Prefetches (towards L2) the K/V rows of keys [j0, j0 + nb) of head h: the rows of one head are short pieces
 // of long token strides, which the hardware prefetchers do not follow well.
 template <int D>
