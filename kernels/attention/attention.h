@@ -21,8 +21,8 @@
 // depend on `threads` (work is split into fixed (head × 64-query) tasks, each computed in a fixed order).
 // q8 K/V on AVX2: Q is rounded to int16 per query (max|q|/32767 steps) and the probabilities, times the value
 // scales, to int16 per query and key block; QKᵀ and PV are exact int32 sums of int16 × int8 products
-// (vpmaddwd), scaled to fp32 once per score and once per block and output (attention_i16dot_avx2.cpp:
-// an output moves by at most ~1e-3·max|V| from the fp32 products, 5e-5·max|V| measured in the tests).
+// (vpmaddwd), scaled to fp32 once per score and once per block and output (attention_i16dot_avx2.cpp
+// derives the bound an output keeps from the fp32 products; measured errors: docs/precision.md).
 // q8 K/V on FEAT_DotProd: the same with int8 Q (max|q|/127 steps, the KV cache's quantiser) and the
 // probabilities in 256 steps per query and key block (SDOT; attention_i8dot_neondot.cpp: coarser, see there
 // and the measured figures in tests/kernels/test_attention.cpp).
@@ -82,8 +82,8 @@ struct AttentionArgs {
   int64_t out_ld = 0;
   // Opt-in speed/accuracy trade: with bf16 K/V, head_dim 64/128 and an AVX512-BF16 or FEAT_BF16 CPU
   // (bf16_native()), round Q and the softmax probabilities to bf16 and compute QKᵀ and PV with vdpbf16ps /
-  // BFMMLA (both ~2x faster; scores carry Q's bf16 rounding and the weights of V their own, ~3 significant
-  // digits; the softmax sums stay fp32). Ignored elsewhere, so results then depend on the CPU.
+  // BFMMLA (scores carry Q's bf16 rounding and the weights of V their own; the softmax sums stay fp32; speed
+  // and accuracy: docs/precision.md, docs/arm64.md). Ignored elsewhere, so results then depend on the CPU.
   bool bf16_dot = false;
 };
 

@@ -22,11 +22,9 @@
 // most δ = scale·max|q|·max_j Σ_d |k_jd| / 254 and an output by at most (e^{2δ} − 1)·max|V|; each p' moves by
 // at most half its row's step, sp_r/2, and |v8| <= 127 with sv_j·127 <= max|V|, so a block of n keys moves
 // an output by at most n·max_j p_j·max|V| / (510·l) (l the softmax sum). int8 is coarser than AVX2's int16:
-// a probability below 1/510 of its block's largest rounds to 0 (tests/kernels/test_attention.cpp measures
-// the figures, 6e-3–9e-3·max|V| on random data, and holds the variant to these bounds). On lingbot-tiny-a
-// the q8 KV errors are about 3× those of the fp32 tiles (tests/runtime/test_stream.cpp), and Q's rounding
-// dominates there: P in 16 bits (two bytes, a second SDOT per PV product) was tried and lowered them by only
-// ~10 % (pose_enc 2.19e-3 instead of 2.42e-3 under qemu -cpu max), so P stays one byte.
+// a probability below 1/510 of its block's largest rounds to 0 (tests/kernels/test_attention.cpp holds the
+// variant to these bounds). Q's rounding dominates the model-level error, so P stays one byte rather than
+// two (a second SDOT per PV product); the measured figures and that comparison: docs/precision.md.
 //
 // Layouts (the flash_task buffers, read as bytes; BK keys per block):
 //   Q (per group)  int8 at (c·8 + i)·4 + b: q8[i][4c + b]; then sq_i (fp32) at word 2D + i

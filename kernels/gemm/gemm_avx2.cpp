@@ -113,7 +113,7 @@ void f32_pack_a_6__avx2(const float* x, int64_t ldx, int rows, int64_t k, float*
 // high halves), so only two widened panel vectors are live at a time; A comes pre-widened by its packer
 // (bf16_pack_a_6__avx2), so its values are plain float broadcasts. The empty asm after each row's FMAs pins
 // its accumulators to registers: without it GCC 12 keeps 5 of the 12 on the stack (an FMA with a memory
-// operand and a store per k pair), which ran this kernel at 63 % of the FMA peak instead of 91 %.
+// operand and a store per k pair); what that costs: docs/performance/zen3.md.
 void bf16_gemm_6x16__avx2(int64_t kpairs, const uint32_t* a, const uint16_t* b, int64_t ldb, float* tile,
                           int64_t ldt, bool accumulate) {
   SURE_ROWS_6(SURE_ZERO)
