@@ -1,5 +1,5 @@
 // The flash-attention task, templated on the vector wrapper S of kernels/math/simd.h (W = 16, 8 or 4 lanes)
-// and the head dimension D. Included only by attention_avx2.cpp / attention_avx512*.cpp / attention_neon.cpp.
+// and the head dimension D. Included only by the attention variants' files (attention_<how>_<isa>.cpp).
 //
 // head_dim must be a multiple of W (the fast paths instantiate D = 32, 64, 96, 128, 256).
 //
@@ -22,10 +22,11 @@
 //                                               rank-1 updates: CP V loads + R St broadcasts per key
 //   final   out = O / l (0 when l == 0)
 //
-// The pair-dot shapes (kPairDot) replace the gather, QK and PV steps with 16-bit pair products of their own
-// (FlashShapeBf16Dot below, FlashShapeMmla in attention_neonbf16.cpp, and FlashShapeI16Dot for q8 K/V on AVX2
-// in attention_i16dot_avx2.cpp: int8 rows widened to int16, Q and the probabilities rounded to int16); the
-// masking, the fp32 online softmax and the final division stay the ones here.
+// The pair-dot shapes (kPairDot) replace the gather, QK and PV steps with products of their own, each in its
+// variant's file (FlashShapeBf16Dot: attention_avx512bf16.cpp, FlashShapeMmla: attention_neonbf16.cpp,
+// FlashShapeI16Dot for q8 K/V on AVX2: attention_i16dot_avx2.cpp, int8 rows widened to int16, Q and the
+// probabilities rounded to int16; the int8 SDOT shape: attention_i8dot_neondot.cpp); the masking, the fp32
+// online softmax and the final division stay the ones here.
 //
 // St is BK × G floats (12 KB on AVX-512): the scores of one block for one group, never the full matrix.
 // Every query's result depends only on D, the ISA and the key order, not on the task split or thread count.
@@ -40,6 +41,7 @@
 #include <vector>
 
 #include "kernels/attention/attention_kernels.h"
+#include "kernels/check.h"
 #include "kernels/math/simd.h"
 
 namespace sure::kernels::vmath {
@@ -70,89 +72,6 @@ struct FlashShape {
   static constexpr int kQWords = D / 2 * G;
   static_assert(detail::kMaxQueriesPerTask % G == 0 && BK % NK == 0 && R <= G && D % (CP * W) == 0);
 };
-
-// st[k·G + i] = qscale·Σ_p dot2(kb16[k·D + 2p .. 2p+1], qt16[p·G + i]) for k < NK; qt16 holds bf16 pairs
-// (element 2p in the low half). Defined only where AVX512-BF16 is enabled (attention_avx512bf16.cpp).
-template <class S, int D, int NK, int GV>
-void qk_tile_bf16(const uint32_t* qt16, const uint16_t* kb16, float* st, float qscale);
-template <int G>
-void pair_probs_bf16(const float* st, int npairs, uint32_t* pp);
-template <int D, int G, int R, int CP>
-void pv_tile_bf16(const uint32_t* pp, int npairs, const uint32_t* vp, int c0, const float* alpha, float* o);
-
-#if defined(__AVX512BF16__)
-template <class S, int D, int NK, int GV>
-inline void qk_tile_bf16(const uint32_t* qt16, const uint16_t* kb16, float* st, float qscale) {
-  constexpr int W = 16, G = GV * 16;
-  __m512 acc[NK][GV];
-#pragma GCC unroll 16
-  for (int k = 0; k < NK; ++k)
-#pragma GCC unroll 2
-    for (int v = 0; v < GV; ++v) acc[k][v] = _mm512_setzero_ps();
-#pragma GCC unroll 2
-  for (int p = 0; p < D / 2; ++p) {
-    __m512bh q[GV];
-#pragma GCC unroll 2
-    for (int v = 0; v < GV; ++v) q[v] = (__m512bh)_mm512_loadu_si512(qt16 + p * G + v * W);
-#pragma GCC unroll 16
-    for (int k = 0; k < NK; ++k) {
-      uint32_t pair;
-      std::memcpy(&pair, kb16 + k * D + 2 * p, 4);
-      const __m512bh kv = (__m512bh)_mm512_set1_epi32(static_cast<int>(pair));
-#pragma GCC unroll 2
-      for (int v = 0; v < GV; ++v) acc[k][v] = _mm512_dpbf16_ps(acc[k][v], q[v], kv);
-    }
-  }
-  const __m512 sc = _mm512_set1_ps(qscale);
-#pragma GCC unroll 16
-  for (int k = 0; k < NK; ++k)
-#pragma GCC unroll 2
-    for (int v = 0; v < GV; ++v) _mm512_storeu_ps(st + k * G + v * W, _mm512_mul_ps(acc[k][v], sc));
-}
-
-// pp[q·G + i] = bf16(st[2q·G + i]) | bf16(st[(2q+1)·G + i]) << 16 for q < npairs, i < G.
-template <int G>
-inline void pair_probs_bf16(const float* st, int npairs, uint32_t* pp) {
-  for (int q = 0; q < npairs; ++q)
-#pragma GCC unroll 2
-    for (int v = 0; v < G / 16; ++v) {
-      const __m256i lo = (__m256i)_mm512_cvtneps_pbh(_mm512_loadu_ps(st + 2 * q * G + v * 16));
-      const __m256i hi = (__m256i)_mm512_cvtneps_pbh(_mm512_loadu_ps(st + (2 * q + 1) * G + v * 16));
-      _mm512_storeu_si512(
-          pp + q * G + v * 16,
-          _mm512_or_si512(_mm512_cvtepu16_epi32(lo), _mm512_slli_epi32(_mm512_cvtepu16_epi32(hi), 16)));
-    }
-}
-
-// o[r][c0 .. c0 + CP·16) = alpha[r]·o[r][..] + Σ_{q < npairs} dot2(pp[q·G + r], vp[q·D + c0 ..]) for r < R;
-// vp holds the value rows 2q, 2q+1 interleaved per dim (element 2d = row 2q).
-template <int D, int G, int R, int CP>
-inline void pv_tile_bf16(const uint32_t* pp, int npairs, const uint32_t* vp, int c0, const float* alpha,
-                         float* o) {
-  __m512 acc[R][CP];
-#pragma GCC unroll 8
-  for (int r = 0; r < R; ++r) {
-    const __m512 al = _mm512_set1_ps(alpha[r]);
-#pragma GCC unroll 4
-    for (int c = 0; c < CP; ++c) acc[r][c] = _mm512_mul_ps(_mm512_loadu_ps(o + r * D + c0 + c * 16), al);
-  }
-  for (int q = 0; q < npairs; ++q) {
-    __m512bh v[CP];
-#pragma GCC unroll 4
-    for (int c = 0; c < CP; ++c) v[c] = (__m512bh)_mm512_loadu_si512(vp + q * D + c0 + c * 16);
-#pragma GCC unroll 8
-    for (int r = 0; r < R; ++r) {
-      const __m512bh p = (__m512bh)_mm512_set1_epi32(static_cast<int>(pp[q * G + r]));
-#pragma GCC unroll 4
-      for (int c = 0; c < CP; ++c) acc[r][c] = _mm512_dpbf16_ps(acc[r][c], p, v[c]);
-    }
-  }
-#pragma GCC unroll 8
-  for (int r = 0; r < R; ++r)
-#pragma GCC unroll 4
-    for (int c = 0; c < CP; ++c) _mm512_storeu_ps(o + r * D + c0 + c * 16, acc[r][c]);
-}
-#endif  // __AVX512BF16__
 
 // st[k·G + i] = Σ_d kb[k·D + d]·qt[d·G + i] for k < NK, i < G = GV·W.
 template <class S, int D, int NK, int GV>
@@ -252,34 +171,9 @@ inline void prefetch_kv(const AttentionArgs& a, const int64_t* key_start, int h,
   }
 }
 
-// Copies bf16 key rows [j0, j0 + nb) of head h into kb16 (row stride D) and widens the value rows into vb;
-// rows nb .. npad (even) are zeroed. The value rows go pair-interleaved into vp16: row i, dim d at
-// ((i / 2)·D + d)·2 + i % 2.
-template <int D>
-inline void gather_kv_bf16dot(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb,
-                              int npad, uint16_t* kb16, uint16_t* vp16) {
-  std::memset(vp16 + (nb & ~1) * D, 0, sizeof(uint16_t) * D * (npad - (nb & ~1)));
-  int s = 0;
-  for (int i = 0; i < nb; ++i) {
-    const int64_t j = j0 + i;
-    int64_t row;
-    const KvSegment& seg = kv_segment(a, key_start, j, s, &row);
-    const int64_t off = row + static_cast<int64_t>(h) * D;
-    std::memcpy(kb16 + i * D, static_cast<const uint16_t*>(seg.k) + off, D * sizeof(uint16_t));
-    const uint16_t* v16 = static_cast<const uint16_t*>(seg.v) + off;
-    uint16_t* dst = vp16 + (i / 2) * 2 * D + (i & 1);
-    for (int d = 0; d < D; ++d) dst[2 * d] = v16[d];
-  }
-  std::memset(kb16 + nb * D, 0, sizeof(uint16_t) * D * (npad - nb));
-}
-
-// AVX512-BF16 variant (AttentionArgs::bf16_dot with bf16 K/V): Q is rounded to bf16 once per task and QKᵀ
-// runs on vdpbf16ps, two dims per instruction, straight from the bf16 key rows. PV runs on vdpbf16ps too, two
-// keys per instruction: the probabilities are rounded to bf16 pairs (as FlashAttention does before its PV
-// product; the running sums stay fp32) and the value rows are gathered pair-interleaved.
-//
-// A pair-dot shape (kPairDot) gives flash_task its layouts and products (the NEON one:
-// attention_neonbf16.cpp; the int16 one for q8 K/V on AVX2: attention_i16dot_avx2.cpp):
+// A pair-dot shape (kPairDot) gives flash_task its layouts and products, each in the file of its variant
+// (AVX512-BF16: attention_avx512bf16.cpp; NEON BF16: attention_neonbf16.cpp; int16 for q8 K/V on AVX2:
+// attention_i16dot_avx2.cpp; int8 for q8 K/V on FEAT_DotProd: attention_i8dot_neondot.cpp):
 //   pack_q_row       query r's row into its group's packed Q (kQWords uint32; zeros for a null row past q1)
 //   gather           the block's K and V rows from the segments into kb, vb (bf16, the shape's layouts)
 //   qk               st[j·G + i] = qscale·(Q·Kᵀ) for the npad keys of the block, one group
@@ -294,35 +188,6 @@ inline void pack_q_row_bf16(const float* qrow, int r, uint32_t* group) {
     std::memcpy(group + index(p, r), &pair, 4);  // no aliasing stores (the buffer is float)
   }
 }
-
-template <class S, int D>
-struct FlashShapeBf16Dot : FlashShape<S, D> {
-  using B = FlashShape<S, D>;
-  static constexpr bool kPairDot = true;
-  static int q16_index(int p, int r) { return p * B::G + r; }
-  static void pack_q_row(const float* qrow, int r, uint32_t* group) {
-    pack_q_row_bf16<D, q16_index>(qrow, r, group);
-  }
-  static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
-                     float* kb, float* vb) {
-    gather_kv_bf16dot<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<uint16_t*>(kb),
-                         reinterpret_cast<uint16_t*>(vb));
-  }
-  static void qk(const uint32_t* qt16, const float* kb, int npad, float* st, float qscale) {
-    const uint16_t* kb16 = reinterpret_cast<const uint16_t*>(kb);
-    for (int j = 0; j < npad; j += B::NK)
-      qk_tile_bf16<S, D, B::NK, B::GV>(qt16, kb16 + j * D, st + j * B::G, qscale);
-  }
-  static void pv(const float* st, int npad, const float* vb, const float* alpha, float* og, uint32_t* pp) {
-    static_assert(B::NK % 2 == 0, "key pairs: npad must be even");
-    constexpr int G = B::G, R = B::R, CP = B::CP;
-    pair_probs_bf16<G>(st, npad / 2, pp);
-    const uint32_t* vp = reinterpret_cast<const uint32_t*>(vb);
-    for (int r = 0; r < G; r += R)
-      for (int c0 = 0; c0 < D; c0 += CP * B::W)
-        pv_tile_bf16<D, G, R, CP>(pp + r, npad / 2, vp, c0, alpha + r, og + r * D);
-  }
-};
 
 // Copies keys/values [j0, j0 + nb) of head h into kb/vb (fp32, row stride D); rows nb .. npad are zeroed.
 template <int D>
@@ -545,8 +410,8 @@ void flash_task_any_dim(const AttentionArgs& a, const int64_t* key_start, int he
     case 256:
       return flash_task<S, 256, Shape<S, 256>>(a, key_start, head, q0, q1);
     default:
-      std::fprintf(stderr, "sure::kernels: %s called with head_dim %d\n", variant, a.head_dim);
-      std::abort();
+      precondition_failed("attention",
+                          std::string(variant) + " called with head_dim " + std::to_string(a.head_dim));
   }
 }
 
