@@ -108,6 +108,8 @@ function(sure_folder_library name)
   endif()
 endfunction()
 
+# The AVX2 flags of every *_avx2.cpp file, in kernels/ and surecore/ alike.
+set(SURE_AVX2_FLAGS -mavx2 -mfma -mf16c)
 add_subdirectory(kernels)
 add_subdirectory(runtime)
 add_subdirectory(weights_tools)

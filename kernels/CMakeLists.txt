@@ -13,8 +13,32 @@
 #            *_neoni8mm.cpp    -march=armv8.2-a+i8mm (SMMLA, FEAT_I8MM)
 #            *_aarch64.cpp     baseline ARMv8.0-A (getauxval detection)
 # Everything else builds for the baseline of the target; dispatch picks a variant at run time (kernels/cpu.h).
+#
+# sure_isa, the dispatch leaf: the ISA level (cpu.h: detection, SURE_ISA, set_isa) and the variant registry
+# (registry.h), libc and libstdc++ only. sure_kernels and surecore's hand-vectorised loops both dispatch
+# through it, so surecore reaches the one mechanism without depending on the kernels themselves.
+set(SURE_ISA_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cpu.cpp ${CMAKE_CURRENT_SOURCE_DIR}/registry.cpp)
+if(SURE_ARCH STREQUAL "x86_64")
+  list(APPEND SURE_ISA_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cpu_x86.cpp)
+else()
+  list(APPEND SURE_ISA_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cpu_aarch64.cpp)
+endif()
+add_library(sure_isa STATIC ${SURE_ISA_SOURCES})
+target_link_libraries(sure_isa PUBLIC sure_flags)
+# Which levels are compiled in (kernels/cpu.cpp, SURE_IF_AVX2 and the like): public, for every user of the leaf.
+if(SURE_AVX2)
+  target_compile_definitions(sure_isa PUBLIC SURE_KERNELS_AVX2=1)
+endif()
+if(SURE_AVX512)
+  target_compile_definitions(sure_isa PUBLIC SURE_KERNELS_AVX512=1)
+endif()
+if(SURE_NEON)
+  target_compile_definitions(sure_isa PUBLIC SURE_KERNELS_NEON=1)
+endif()
+
 file(GLOB_RECURSE SURE_KERNEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-set(SURE_AVX2_FLAGS -mavx2 -mfma -mf16c)
+list(REMOVE_ITEM SURE_KERNEL_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cpu.cpp ${CMAKE_CURRENT_SOURCE_DIR}/registry.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/cpu_x86.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cpu_aarch64.cpp)
 set(SURE_AVX512_FLAGS -mavx2 -mfma -mf16c -mavx512f -mavx512bw -mavx512dq -mavx512vl)
 set(SURE_NEONBF16_FLAGS -march=armv8.2-a+bf16)
 set(SURE_NEONDOT_FLAGS -march=armv8.2-a+dotprod)
@@ -80,15 +104,6 @@ foreach(src IN LISTS SURE_KERNEL_SOURCES)
 endforeach()
 
 add_library(sure_kernels STATIC ${SURE_KERNEL_FILES})
-target_link_libraries(sure_kernels PUBLIC sure_flags)
+target_link_libraries(sure_kernels PUBLIC sure_flags sure_isa)
 # -Wno-maybe-uninitialized: GCC 12 false positives inside its own AVX-512 intrinsic headers (_mm512_undefined_*).
 target_compile_options(sure_kernels PRIVATE -O3 -ffp-contract=off -Wno-maybe-uninitialized)
-if(SURE_AVX2)
-  target_compile_definitions(sure_kernels PUBLIC SURE_KERNELS_AVX2=1)
-endif()
-if(SURE_AVX512)
-  target_compile_definitions(sure_kernels PUBLIC SURE_KERNELS_AVX512=1)
-endif()
-if(SURE_NEON)
-  target_compile_definitions(sure_kernels PUBLIC SURE_KERNELS_NEON=1)
-endif()

@@ -1,2 +1,16 @@
-# surecore/: geometric self-correction, loop closure, evaluation. Eigen only; never depends on runtime/.
-sure_folder_library(sure_core sure_flags sure_stb Eigen3::Eigen)
+# surecore/: geometric self-correction, loop closure, evaluation. Eigen only; never depends on runtime/ or on
+# the kernels. Its hand-vectorised loops dispatch like the kernels', through the dispatch leaf sure_isa
+# (kernels/cpu.h, kernels/registry.h: libc only): one file per variant, *_avx2.cpp built with the AVX2 flags
+# (+ POPCNT, which every AVX2 CPU has) on x86-64 builds with SURE_AVX2, left out elsewhere.
+file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+foreach(src IN LISTS sources)
+  if(src MATCHES "_avx2\\.cpp$")
+    if(SURE_ARCH STREQUAL "x86_64" AND SURE_AVX2)
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${SURE_AVX2_FLAGS};-mpopcnt")
+    else()
+      list(REMOVE_ITEM sources ${src})
+    endif()
+  endif()
+endforeach()
+add_library(sure_core STATIC ${sources})
+target_link_libraries(sure_core PUBLIC sure_flags sure_stb sure_isa Eigen3::Eigen)

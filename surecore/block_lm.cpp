@@ -1,10 +1,11 @@
 #include "surecore/block_lm.h"
 
-#if defined(__x86_64__)
-#include <immintrin.h>
-#endif
-
 namespace sure::core {
+namespace detail {
+// block_lm_avx2.cpp (3 ≤ D ≤ 8).
+template <int D>
+void subtract_abt__avx2(double* C, const double* A, const double* B);
+}  // namespace detail
 namespace {
 
 // AMD on the block graph of the free variables; returns old -> new.
@@ -55,66 +56,43 @@ void subtract_abt_eigen(double* C, const double* A, const double* B) {
   Eigen::Map<Block>(C).noalias() -= Eigen::Map<const Block>(A) * Eigen::Map<const Block>(B).transpose();
 }
 
-#if defined(__x86_64__)
-// N ≤ 4 consecutive doubles of a column in one register (lanes past N read and written as nothing).
-template <int N>
-__attribute__((target("avx2,fma"))) __m256d load_part(const double* x) {
-  if constexpr (N == 4) return _mm256_loadu_pd(x);
-  if constexpr (N == 2) return _mm256_castpd128_pd256(_mm_loadu_pd(x));
-  return _mm256_maskload_pd(x, _mm256_setr_epi64x(-1, -(N > 1), -(N > 2), 0));
-}
-template <int N>
-__attribute__((target("avx2,fma"))) void store_part(double* x, __m256d v) {
-  if constexpr (N == 4) return _mm256_storeu_pd(x, v);
-  if constexpr (N == 2) return _mm_storeu_pd(x, _mm256_castpd256_pd128(v));
-  _mm256_maskstore_pd(x, _mm256_setr_epi64x(-1, -(N > 1), -(N > 2), 0), v);
-}
-// C(:, j) −= Σ_k A(:, k) B(j, k) for 3 ≤ D ≤ 8: a column is rows 0..H−1 in one register and the rest (T rows)
-// in a second; A's columns stay in registers, one broadcast of B per (j, k).
-template <int D>
-__attribute__((target("avx2,fma"))) void subtract_abt_avx2(double* C, const double* A, const double* B) {
-  constexpr int H = D < 4 ? D : 4, T = D - H;
-  __m256d a_head[D], a_tail[D];
-  for (int k = 0; k < D; ++k) {
-    a_head[k] = load_part<H>(A + D * k);
-    if constexpr (T > 0) a_tail[k] = load_part<T>(A + D * k + H);
-  }
-  for (int j = 0; j < D; ++j) {
-    __m256d head = load_part<H>(C + D * j), tail = _mm256_setzero_pd();
-    if constexpr (T > 0) tail = load_part<T>(C + D * j + H);
-    for (int k = 0; k < D; ++k) {
-      const __m256d b = _mm256_broadcast_sd(B + j + D * k);
-      head = _mm256_fnmadd_pd(a_head[k], b, head);
-      if constexpr (T > 0) tail = _mm256_fnmadd_pd(a_tail[k], b, tail);
-    }
-    store_part<H>(C + D * j, head);
-    if constexpr (T > 0) store_part<T>(C + D * j + H, tail);
-  }
-}
-#endif
-
-template <int D>
-using SubtractFn = void (*)(double*, const double*, const double*);
-template <int D>
-SubtractFn<D> pick_subtract() {
-#if defined(__x86_64__)
-  if constexpr (D >= 3)
-    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return subtract_abt_avx2<D>;
-#endif
-  return subtract_abt_eigen<D>;
-}
+// The tables, best first, the reference last (kernels/registry.h); D = 1 has the reference only.
+using kernels::FnVariant;
+using kernels::Isa;
+constexpr FnVariant<SubtractABtFn> kSubtract1[] = {
+    {{"f64_subtract_abt_1x1__scalar", Isa::scalar}, subtract_abt_eigen<1>},
+};
+constexpr FnVariant<SubtractABtFn> kSubtract3[] = {
+    SURE_IF_AVX2({{"f64_subtract_abt_3x3__avx2", Isa::avx2}, detail::subtract_abt__avx2<3>}){
+        {"f64_subtract_abt_3x3__scalar", Isa::scalar}, subtract_abt_eigen<3>},
+};
+constexpr FnVariant<SubtractABtFn> kSubtract6[] = {
+    SURE_IF_AVX2({{"f64_subtract_abt_6x6__avx2", Isa::avx2}, detail::subtract_abt__avx2<6>}){
+        {"f64_subtract_abt_6x6__scalar", Isa::scalar}, subtract_abt_eigen<6>},
+};
+constexpr FnVariant<SubtractABtFn> kSubtract7[] = {
+    SURE_IF_AVX2({{"f64_subtract_abt_7x7__avx2", Isa::avx2}, detail::subtract_abt__avx2<7>}){
+        {"f64_subtract_abt_7x7__scalar", Isa::scalar}, subtract_abt_eigen<7>},
+};
 
 }  // namespace
 
-template <int D>
-void SubtractABt(double* C, const double* A, const double* B) {
-  static const SubtractFn<D> fn = pick_subtract<D>();
-  fn(C, A, B);
+template <>
+std::span<const kernels::FnVariant<SubtractABtFn>> SubtractABtVariants<1>() {
+  return kSubtract1;
 }
-template void SubtractABt<1>(double*, const double*, const double*);
-template void SubtractABt<3>(double*, const double*, const double*);
-template void SubtractABt<6>(double*, const double*, const double*);
-template void SubtractABt<7>(double*, const double*, const double*);
+template <>
+std::span<const kernels::FnVariant<SubtractABtFn>> SubtractABtVariants<3>() {
+  return kSubtract3;
+}
+template <>
+std::span<const kernels::FnVariant<SubtractABtFn>> SubtractABtVariants<6>() {
+  return kSubtract6;
+}
+template <>
+std::span<const kernels::FnVariant<SubtractABtFn>> SubtractABtVariants<7>() {
+  return kSubtract7;
+}
 
 BlockPattern BuildBlockPattern(const std::vector<std::pair<int, int>>& pairs,
                                const std::vector<bool>& fixed) {

@@ -18,9 +18,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <span>
 #include <utility>
 #include <vector>
 
+#include "kernels/registry.h"
 #include "surecore/config.h"
 #include "surecore/status.h"
 
@@ -65,11 +67,20 @@ struct BlockPattern {
 // Pattern of the graph: `fixed[k]` nodes are left out of the unknowns; pairs are (i, j) node ids.
 BlockPattern BuildBlockPattern(const std::vector<std::pair<int, int>>& pairs, const std::vector<bool>& fixed);
 
-// C −= A Bᵀ for column-major D×D blocks, the Schur update that is most of a factorisation's time: with
-// AVX2 + FMA where the CPU has them (checked once; D ≥ 3), else Eigen's product. Rounding may differ
-// between the two paths by the last bits (FMA), never between runs on one machine.
+// C −= A Bᵀ for column-major D×D blocks, the Schur update that is most of a factorisation's time. A
+// registry family like the kernels' (kernels/registry.h), one table per D, best first: AVX2 + FMA
+// (block_lm_avx2.cpp, D ≥ 3), then the reference on Eigen's product. The active ISA level (SURE_ISA,
+// kernels::set_isa) and SURE_KERNELS choose, as for every kernel. The two differ by the last bits of the
+// rounding (FMA: each of the D products rounded once with its sum instead of twice), never between runs of
+// one variant.
+using SubtractABtFn = void (*)(double* C, const double* A, const double* B);
 template <int D>
-void SubtractABt(double* C, const double* A, const double* B);
+std::span<const kernels::FnVariant<SubtractABtFn>> SubtractABtVariants();  // D = 1, 3, 6, 7
+// The variant a factorisation runs now.
+template <int D>
+const kernels::FnVariant<SubtractABtFn>& SelectSubtractABt() {
+  return *kernels::select_variant(SubtractABtVariants<D>());
+}
 
 template <int D>
 class BlockSparseSystem {
@@ -125,6 +136,7 @@ class BlockSparseSystem {
   bool Factorize(double lambda) {
     const std::vector<int>&col_start = p_.col_start, &rows = p_.rows;
     std::fill(L_.begin(), L_.end(), Block::Zero());
+    const SubtractABtFn subtract_abt = SelectSubtractABt<D>().fn;  // chosen once per factorisation
     for (size_t h = 0; h < H_.size(); ++h) L_[p_.h_block[h]] = H_[h];
     for (int v = 0; v < p_.num_vars; ++v)
       for (int c = 0; c < D; ++c)
@@ -143,7 +155,7 @@ class BlockSparseSystem {
         for (int p = q; p < p1; ++p) {
           const int r = rows[p];
           while (rows[t] < r) ++t;
-          SubtractABt<D>(L_[t].data(), L_[p].data(), L_[q].data());
+          subtract_abt(L_[t].data(), L_[p].data(), L_[q].data());
         }
       }
     }

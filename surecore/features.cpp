@@ -4,6 +4,8 @@
 #include <bit>
 #include <cmath>
 
+#include "surecore/features_hamming.h"
+
 namespace sure::core {
 namespace {
 
@@ -157,22 +159,10 @@ BinaryDescriptor Describe(const GrayView& smooth, int x, int y, double angle) {
   return d;
 }
 
-// All Hamming distances d(a_i, b_j), row-major |a| × |b|. POPCNT where the CPU has it (x86: chosen at load
-// time; the portable fallback is libgcc's table-free popcount).
-#if defined(__x86_64__)
-__attribute__((target_clones("popcnt", "default")))
-#endif
-std::vector<uint16_t>
-HammingMatrix(const Features& a, const Features& b) {
+// All Hamming distances d(a_i, b_j), row-major |a| × |b|: the registry's variant (features_hamming.h).
+std::vector<uint16_t> HammingMatrix(const Features& a, const Features& b) {
   std::vector<uint16_t> d(a.size() * b.size());
-  for (size_t i = 0; i < a.size(); ++i) {
-    const BinaryDescriptor& x = a.desc[i];
-    for (size_t j = 0; j < b.size(); ++j) {
-      const BinaryDescriptor& y = b.desc[j];
-      d[i * b.size() + j] = static_cast<uint16_t>(std::popcount(x[0] ^ y[0]) + std::popcount(x[1] ^ y[1]) +
-                                                  std::popcount(x[2] ^ y[2]) + std::popcount(x[3] ^ y[3]));
-    }
-  }
+  SelectHammingMatrix().fn(a.desc.data(), a.size(), b.desc.data(), b.size(), d.data());
   return d;
 }
 
