@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "kernels/attention/attention_kernels.h"
+#include "kernels/check.h"
 #include "kernels/flops.h"
 #include "kernels/parallel.h"
 #include "kernels/profile/profile.h"
@@ -13,29 +14,26 @@
 namespace sure::kernels {
 namespace {
 
-// Broken invariants of the call (a caller bug, not a recoverable condition): print what is wrong and abort.
-void require(bool ok, const char* what) {
-  if (ok) return;
-  std::fprintf(stderr, "sure::kernels::attention: %s\n", what);
-  std::abort();
-}
+// The kernel name of this file's precondition messages (kernels/check.h).
+constexpr char kKernel[] = "attention";
 
 void check_args(const AttentionArgs& a) {
   const int64_t width = static_cast<int64_t>(a.heads) * a.head_dim;
-  require(a.head_dim > 0, "head_dim must be positive");
-  require(a.q && a.out, "q and out must not be null");
-  require(a.q_ld >= width && a.out_ld >= width, "q_ld and out_ld must be >= heads*head_dim");
-  require(a.nseg >= 0 && (a.nseg == 0 || a.segments), "segments must not be null when nseg > 0");
+  check(a.head_dim > 0, kKernel, "head_dim must be positive");
+  check(a.q && a.out, kKernel, "q and out must not be null");
+  check(a.q_ld >= width && a.out_ld >= width, kKernel, "q_ld and out_ld must be >= heads*head_dim");
+  check(a.nseg >= 0 && (a.nseg == 0 || a.segments), kKernel, "segments must not be null when nseg > 0");
   int64_t nk = 0;
   for (int s = 0; s < a.nseg; ++s) {
     const KvSegment& g = a.segments[s];
-    require(g.tokens >= 0, "segment token count must be >= 0");
+    check(g.tokens >= 0, kKernel, "segment token count must be >= 0");
     const int64_t row = a.kv_type == KvType::q8 ? kv_row_bytes(KvType::q8, a.heads, a.head_dim) : width;
-    require(g.tokens == 0 || (g.k && g.v && g.ld_token >= row),
-            "a non-empty segment needs k, v and ld_token >= heads*head_dim (q8: heads*(head_dim+4) bytes)");
+    check(g.tokens == 0 || (g.k && g.v && g.ld_token >= row), kKernel,
+          "a non-empty segment needs k, v and ld_token >= heads*head_dim (q8: heads*(head_dim+4) bytes)");
     nk += g.tokens;
   }
-  if (a.mask && a.mask->dense) require(a.mask->ld >= nk, "dense mask ld must be >= the total key count");
+  if (a.mask && a.mask->dense)
+    check(a.mask->ld >= nk, kKernel, "dense mask ld must be >= the total key count");
 }
 
 bool fast_head_dim(const AttentionArgs& a) {

@@ -8,6 +8,7 @@
 #include <cstring>
 #include <vector>
 
+#include "kernels/check.h"
 #include "kernels/conv/conv.h"
 #include "kernels/parallel.h"
 #include "kernels/profile/profile.h"
@@ -15,12 +16,8 @@
 namespace sure::kernels {
 namespace {
 
-// Broken invariants of the call (a caller bug, not a recoverable condition): print what is wrong and abort.
-void require(bool ok, const char* what) {
-  if (ok) return;
-  std::fprintf(stderr, "sure::kernels::conv2d: %s\n", what);
-  std::abort();
-}
+// The kernel name of this file's precondition messages (kernels/check.h).
+constexpr char kKernel[] = "conv2d";
 
 void copy_run(const float* src, float* dst, int64_t n, bool relu) {
   if (!relu) {
@@ -77,9 +74,9 @@ int conv2d_out_size(int in, int k, int stride, int pad) {
 
 Conv2d pack_conv2d(const float* w_oihw, const float* bias, int cout, int cin, int kh, int kw, int stride,
                    int pad, WType type) {
-  require(w_oihw != nullptr, "pack_conv2d: null weights");
-  require(cout > 0 && cin > 0 && kh > 0 && kw > 0, "pack_conv2d: cout, cin, kh, kw must be positive");
-  require(stride > 0 && pad >= 0, "pack_conv2d: stride must be positive and pad non-negative");
+  check(w_oihw != nullptr, kKernel, "pack_conv2d: null weights");
+  check(cout > 0 && cin > 0 && kh > 0 && kw > 0, kKernel, "pack_conv2d: cout, cin, kh, kw must be positive");
+  check(stride > 0 && pad >= 0, kKernel, "pack_conv2d: stride must be positive and pad non-negative");
   Conv2d c;
   c.cin = cin;
   c.cout = cout;
@@ -108,12 +105,13 @@ void conv2d(const Conv2d& conv, const float* x, int h, int w, float* y, Act act,
 
 void conv2d(const Conv2d& c, const float* x, int h, int w, float* y, const ConvParams& p, int threads) {
   ScopedOp timed(Op::conv);
-  require(!c.w.empty() && c.w.n() == c.cout && c.w.k() == c.kh * c.kw * c.cin, "conv2d: not a packed Conv2d");
-  require(h >= 0 && w >= 0, "conv2d: negative input size");
+  check(!c.w.empty() && c.w.n() == c.cout && c.w.k() == c.kh * c.kw * c.cin, kKernel,
+        "conv2d: not a packed Conv2d");
+  check(h >= 0 && w >= 0, kKernel, "conv2d: negative input size");
   const int oh = conv2d_out_size(h, c.kh, c.stride, c.pad), ow = conv2d_out_size(w, c.kw, c.stride, c.pad);
   if (h == 0 || w == 0 || oh <= 0 || ow <= 0) return;
-  require(x && y, "conv2d: null input or output");
-  require(x != y, "conv2d: the output must not overlap the input");
+  check(x && y, kKernel, "conv2d: null input or output");
+  check(x != y, kKernel, "conv2d: the output must not overlap the input");
   Epilogue ep;
   ep.bias = c.bias.empty() ? nullptr : c.bias.data();
   ep.act = p.act;

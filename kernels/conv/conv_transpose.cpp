@@ -7,6 +7,7 @@
 #include <cstring>
 #include <vector>
 
+#include "kernels/check.h"
 #include "kernels/conv/conv.h"
 #include "kernels/parallel.h"
 #include "kernels/profile/profile.h"
@@ -14,12 +15,8 @@
 namespace sure::kernels {
 namespace {
 
-// Broken invariants of the call (a caller bug, not a recoverable condition): print what is wrong and abort.
-void require(bool ok, const char* what) {
-  if (ok) return;
-  std::fprintf(stderr, "sure::kernels::conv_transpose2d: %s\n", what);
-  std::abort();
-}
+// The kernel name of this file's precondition messages (kernels/check.h).
+constexpr char kKernel[] = "conv_transpose2d";
 
 std::vector<float>& band_scratch() {
   thread_local std::vector<float> s;
@@ -30,8 +27,8 @@ std::vector<float>& band_scratch() {
 
 ConvTranspose2d pack_conv_transpose2d(const float* w_iohw, const float* bias, int cin, int cout, int k,
                                       WType type) {
-  require(w_iohw != nullptr, "pack_conv_transpose2d: null weights");
-  require(cin > 0 && cout > 0 && k > 0, "pack_conv_transpose2d: cin, cout, k must be positive");
+  check(w_iohw != nullptr, kKernel, "pack_conv_transpose2d: null weights");
+  check(cin > 0 && cout > 0 && k > 0, kKernel, "pack_conv_transpose2d: cin, cout, k must be positive");
   ConvTranspose2d c;
   c.cin = cin;
   c.cout = cout;
@@ -56,11 +53,11 @@ ConvTranspose2d pack_conv_transpose2d(const float* w_iohw, const float* bias, in
 void conv_transpose2d(const ConvTranspose2d& c, const float* x, int h, int w, float* y, Act act,
                       int threads) {
   ScopedOp timed(Op::conv);
-  require(!c.w.empty() && c.w.n() == c.k * c.k * c.cout && c.w.k() == c.cin,
-          "conv_transpose2d: not a packed ConvTranspose2d");
-  require(h >= 0 && w >= 0, "conv_transpose2d: negative input size");
+  check(!c.w.empty() && c.w.n() == c.k * c.k * c.cout && c.w.k() == c.cin, kKernel,
+        "conv_transpose2d: not a packed ConvTranspose2d");
+  check(h >= 0 && w >= 0, kKernel, "conv_transpose2d: negative input size");
   if (h == 0 || w == 0) return;
-  require(x && y && x != y, "conv_transpose2d: null or overlapping input/output");
+  check(x && y && x != y, kKernel, "conv_transpose2d: null or overlapping input/output");
   const int k = c.k, n = k * k * c.cout, ow = w * k;
   const int64_t run = static_cast<int64_t>(k) * c.cout;  // one (dx, co) run of an output row
   Epilogue ep;

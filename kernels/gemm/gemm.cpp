@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "kernels/activation/activation.h"
+#include "kernels/check.h"
 #include "kernels/cpu.h"
 #include "kernels/flops.h"
 #include "kernels/gemm/gemm_kernels.h"
@@ -310,7 +311,7 @@ void run_tasks(const Call& c, float* y, int64_t ldy, const Epilogue& ep, int thr
 // Checks that `v` reads `w`, counts the call's flops and fits b.mc to m: M blocks of equal size (at most
 // b.mc rows, a multiple of mr): 783 rows at mc = 396 are 396 + 387 rows.
 GemmBlocking begin_call(const GemmVariant& v, GemmBlocking b, int m, const PackedMatrix& w) {
-  if (!gemm_accepts(v, w)) throw std::invalid_argument(std::string(v.info.name) + " cannot read this matrix");
+  if (!gemm_accepts(v, w)) precondition_failed("gemm", std::string(v.info.name) + " cannot read this matrix");
   count_flops(2.0 * m * w.n() * w.k());
   const int m_blocks = (m + b.mc - 1) / b.mc;
   b.mc = std::min(b.mc, ((m + m_blocks - 1) / m_blocks + v.mr - 1) / v.mr * v.mr);
@@ -337,8 +338,7 @@ PackedMatrix PackedMatrix::allocate(int n, int k, WType type, int panel) {
         select_variant(gemm_variants(), [&](const GemmVariant& c) { return c.type == type; });
     panel = v->panel;
   }
-  if (panel <= 0 || panel % 16)
-    throw std::invalid_argument("PackedMatrix: panel width must be a multiple of 16");
+  check(panel > 0 && panel % 16 == 0, "PackedMatrix", "panel width must be a multiple of 16");
   PackedMatrix pm;
   pm.n_ = n;
   pm.k_ = k;

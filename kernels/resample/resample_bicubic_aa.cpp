@@ -10,18 +10,15 @@
 #include <cstring>
 #include <vector>
 
+#include "kernels/check.h"
 #include "kernels/profile/profile.h"
 #include "kernels/resample/resample.h"
 
 namespace sure::kernels {
 namespace {
 
-// Broken invariants of the call (a caller bug, not a recoverable condition): print what is wrong and abort.
-void require(bool ok, const char* what) {
-  if (ok) return;
-  std::fprintf(stderr, "sure::kernels::resize_bicubic_aa: %s\n", what);
-  std::abort();
-}
+// The kernel name of this file's precondition messages (kernels/check.h).
+constexpr char kKernel[] = "resize_bicubic_aa";
 
 // Keys' cubic convolution with a = −0.5, written as torch's cubic_convolution1/2 (same operation order); the
 // double-precision reference evaluates it plainly.
@@ -137,10 +134,10 @@ void pass(const float* x, float* y, int64_t outer, int n_in, int n_out, int64_t 
 
 template <class T, class MakeTaps>
 void separable(const float* x, int h, int w, int c, float* y, int oh, int ow, MakeTaps make_taps) {
-  require(h >= 0 && w >= 0 && c >= 0 && oh >= 0 && ow >= 0, "negative size");
+  check(h >= 0 && w >= 0 && c >= 0 && oh >= 0 && ow >= 0, kKernel, "negative size");
   if (oh == 0 || ow == 0 || c == 0) return;
-  require(h > 0 && w > 0, "empty input with a non-empty output");
-  require(x && y && x != y, "null or overlapping input/output");
+  check(h > 0 && w > 0, kKernel, "empty input with a non-empty output");
+  check(x && y && x != y, kKernel, "null or overlapping input/output");
   const int64_t row_in = static_cast<int64_t>(w) * c;
   if (h == oh && w == ow) {
     std::memcpy(y, x, sizeof(float) * h * row_in);

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <vector>
 
+#include "kernels/check.h"
 #include "kernels/parallel.h"
 #include "kernels/profile/profile.h"
 #include "kernels/resample/resample.h"
@@ -13,12 +14,8 @@
 namespace sure::kernels {
 namespace {
 
-// Broken invariants of the call (a caller bug, not a recoverable condition): print what is wrong and abort.
-void require(bool ok, const char* what) {
-  if (ok) return;
-  std::fprintf(stderr, "sure::kernels::resize_bilinear_align_corners: %s\n", what);
-  std::abort();
-}
+// The kernel name of this file's precondition messages (kernels/check.h).
+constexpr char kKernel[] = "resize_bilinear_align_corners";
 
 // clang-format off
 constexpr FnVariant<BilinearRowFn> kVariants[] = {
@@ -43,11 +40,11 @@ void resize_bilinear_align_corners(const float* x, int h, int w, int c, float* y
 void resize_bilinear_align_corners_rows(const float* x, int h, int w, int c, float* y, int oh, int ow,
                                         int row0, int row1, int threads) {
   ScopedOp timed(Op::resize);
-  require(h >= 0 && w >= 0 && c >= 0 && oh >= 0 && ow >= 0, "negative size");
-  require(0 <= row0 && row0 <= row1 && row1 <= oh, "row range outside the output");
+  check(h >= 0 && w >= 0 && c >= 0 && oh >= 0 && ow >= 0, kKernel, "negative size");
+  check(0 <= row0 && row0 <= row1 && row1 <= oh, kKernel, "row range outside the output");
   if (row0 == row1 || ow == 0 || c == 0) return;
-  require(h > 0 && w > 0, "empty input with a non-empty output");
-  require(x && y && x != y, "null or overlapping input/output");
+  check(h > 0 && w > 0, kKernel, "empty input with a non-empty output");
+  check(x && y && x != y, kKernel, "null or overlapping input/output");
   std::vector<int64_t> c0(ow), c1(ow);
   std::vector<float> m0(ow), m1(ow);
   for (int j = 0; j < ow; ++j) {

@@ -12,17 +12,14 @@
 #include <cstring>
 #include <vector>
 
+#include "kernels/check.h"
 #include "kernels/resample/resample.h"
 
 namespace sure::kernels {
 namespace {
 
-// Broken invariants of the call (a caller bug, not a recoverable condition): print what is wrong and abort.
-void require(bool ok, const char* what) {
-  if (ok) return;
-  std::fprintf(stderr, "sure::kernels::resize_bicubic_pillow_u8: %s\n", what);
-  std::abort();
-}
+// The kernel name of this file's precondition messages (kernels/check.h).
+constexpr char kKernel[] = "resize_bicubic_pillow_u8";
 
 constexpr int kPrecisionBits = 32 - 8 - 2;
 
@@ -128,11 +125,11 @@ void vertical(const uint8_t* src, int w, int ch, int row0, const FixedTaps& t, i
 }  // namespace
 
 void resize_bicubic_pillow_u8(const uint8_t* rgb, int w, int h, int channels, uint8_t* out, int ow, int oh) {
-  require(channels >= 1 && channels <= 4, "channels must be 1..4");
-  require(w >= 0 && h >= 0 && ow >= 0 && oh >= 0, "negative size");
+  check(channels >= 1 && channels <= 4, kKernel, "channels must be 1..4");
+  check(w >= 0 && h >= 0 && ow >= 0 && oh >= 0, kKernel, "negative size");
   if (ow == 0 || oh == 0) return;
-  require(w > 0 && h > 0, "empty input with a non-empty output");
-  require(rgb && out && rgb != out, "null or overlapping input/output");
+  check(w > 0 && h > 0, kKernel, "empty input with a non-empty output");
+  check(rgb && out && rgb != out, kKernel, "null or overlapping input/output");
   const bool need_h = ow != w, need_v = oh != h;
   if (!need_h && !need_v) {
     std::memcpy(out, rgb, static_cast<size_t>(w) * h * channels);

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "kernels/check.h"
 #include "kernels/profile/profile.h"
 #include "kernels/rope/rope_kernels.h"
 
@@ -11,9 +12,8 @@ namespace {
 
 void require_multiple(const char* what, int head_dim, int multiple) {
   if (head_dim > 0 && head_dim % multiple == 0) return;
-  std::fprintf(stderr, "sure::kernels: %s needs a positive head_dim divisible by %d (got %d)\n", what,
-               multiple, head_dim);
-  std::abort();
+  precondition_failed("rope", std::string(what) + " needs a positive head_dim divisible by " +
+                                  std::to_string(multiple) + " (got " + std::to_string(head_dim) + ")");
 }
 
 void run(RopeTokenFn fn, float* x, int64_t tokens, int heads, int head_dim, int64_t ld_token,
