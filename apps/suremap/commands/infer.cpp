@@ -41,7 +41,7 @@ constexpr const char* kHelp =
     "  --full-window i,j,...   also run a full-attention window over these 0-based frame positions\n"
     "  --precision fp32|bf16|q8  weights and KV cache (default fp32; bf16: matrices bf16, camera head\n"
     "                          fp32; q8: int8 linear layers and KV caches, camera head bf16 but its\n"
-    "                          MLPs int8; README \"Precision\")\n"
+    "                          MLPs int8; docs/precision.md)\n"
     "  --kv-dtype f32|bf16|q8  the KV cache's storage instead of the precision's (accuracy studies)\n"
     "  --threads T             worker threads (default: all)\n"
     "  --max-pixels N          refuse images above N pixels, from their header (default 50000000)\n";
