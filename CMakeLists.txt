@@ -21,6 +21,8 @@ endif()
 if(SURE_ARCH STREQUAL "x86_64")
   option(SURE_AVX2 "Compile the AVX2+FMA kernel set" ON)
   option(SURE_AVX512 "Compile the AVX-512 (and AVX512-BF16) kernel set" ON)
+  # The emulated lane (.ci/test-avx512-emu): kernels/CMakeLists.txt, kernels/math/x86_simd.h.
+  option(SURE_AVX512_EMU "Emulate the AVX-512 / BF16 / VNNI kernels with SIMDe on any AVX2 CPU" OFF)
 else()
   option(SURE_NEON "Compile the NEON kernel set (and its BF16 variants)" ON)
 endif()

@@ -67,6 +67,27 @@ foreach(src IN LISTS SURE_KERNEL_SOURCES)
   endif()
 endforeach()
 
+# SURE_AVX512_EMU: every *_avx512*.cpp and *_avxvnni.cpp file is compiled with the AVX2 flags only and
+# SURE_X86_EMU (+ SURE_X86_EMU_<SUFFIX>: AVX512BF16, AVX512VNNI, AVXVNNI), so that kernels/math/x86_simd.h
+# implements its intrinsics with SIMDe (libsimde-dev) and the shims of kernels/math/x86_emu.h; the build then
+# counts AVX-512, AVX512-BF16 and VNNI as present on any AVX2 + FMA CPU (kernels/cpu.h).
+if(SURE_AVX512_EMU)
+  if(NOT SURE_AVX2 OR NOT SURE_AVX512 OR NOT SURE_ARCH STREQUAL "x86_64")
+    message(FATAL_ERROR "SURE_AVX512_EMU needs an x86-64 build with SURE_AVX2 and SURE_AVX512 on")
+  endif()
+  find_path(SURE_SIMDE_INCLUDE_DIR simde/x86/avx512.h REQUIRED)
+  foreach(src IN LISTS SURE_KERNEL_FILES)
+    if(src MATCHES "_(avx512[a-z0-9]*|avxvnni)\\.cpp$")
+      string(TOUPPER "${CMAKE_MATCH_1}" suffix)
+      set(defs SURE_X86_EMU=1)
+      if(NOT suffix STREQUAL "AVX512")
+        list(APPEND defs SURE_X86_EMU_${suffix}=1)
+      endif()
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${SURE_AVX2_FLAGS}" COMPILE_DEFINITIONS "${defs}")
+    endif()
+  endforeach()
+endif()
+
 add_library(sure_kernels STATIC ${SURE_KERNEL_FILES})
 target_link_libraries(sure_kernels PUBLIC sure_flags)
 # -Wno-maybe-uninitialized: GCC 12 false positives inside its own AVX-512 intrinsic headers (_mm512_undefined_*).
@@ -79,4 +100,8 @@ if(SURE_AVX512)
 endif()
 if(SURE_NEON)
   target_compile_definitions(sure_kernels PUBLIC SURE_KERNELS_NEON=1)
+endif()
+if(SURE_AVX512_EMU)
+  target_include_directories(sure_kernels SYSTEM PUBLIC ${SURE_SIMDE_INCLUDE_DIR})
+  target_compile_definitions(sure_kernels PUBLIC SURE_KERNELS_AVX512_EMU=1)
 endif()

@@ -74,8 +74,25 @@ std::atomic<int>& level_slot() {
 
 }  // namespace
 
-const CpuFeatures& cpu_features() {
+const CpuFeatures& host_cpu_features() {
   static const CpuFeatures f = detail::detect_cpu_features();
+  return f;
+}
+
+bool x86_emulated() {
+#if defined(SURE_KERNELS_AVX512_EMU)
+  return true;
+#else
+  return false;
+#endif
+}
+
+const CpuFeatures& cpu_features() {
+  static const CpuFeatures f = [] {
+    CpuFeatures c = host_cpu_features();
+    if (x86_emulated() && c.avx2_fma) c.avx512 = c.avx512_bf16 = c.vnni = true;
+    return c;
+  }();
   return f;
 }
 

@@ -27,8 +27,17 @@ struct CpuFeatures {
   bool i8mm = false;     // i8mm: SMMLA / USMMLA (FEAT_I8MM)
 };
 
-// What the processor and OS support (detected once, cached).
+// The features the kernels may use (detected once, cached): the host's, except in an emulated build
+// (x86_emulated()), where AVX-512 F/BW/DQ/VL, AVX512-BF16 and VNNI are present whenever the host has AVX2 +
+// FMA, since their kernels then run on AVX2 instructions.
 const CpuFeatures& cpu_features();
+
+// What the processor and OS support.
+const CpuFeatures& host_cpu_features();
+
+// True in a build with SURE_AVX512_EMU (the CI lane .ci/test-avx512-emu): the AVX-512, AVX512-BF16 and
+// VNNI kernels are compiled against SIMDe (kernels/math/x86_simd.h), never to those instructions.
+bool x86_emulated();
 
 // Highest level both supported by the CPU and compiled into this binary.
 Isa best_isa();

@@ -53,6 +53,25 @@ bool runnable(const VariantInfo& v) {
          has_feature(v.needs);
 }
 
+Execution execution(const VariantInfo& v) {
+  if (!isa_available(v.isa) || !has_feature(v.needs)) return Execution::none;
+  // Every x86 feature of an emulated build is emulated (aarch64 builds are never emulated).
+  if (x86_emulated() && (v.isa == Isa::avx512 || v.needs != Feature::none)) return Execution::emulated;
+  return Execution::native;
+}
+
+const char* execution_name(Execution e) {
+  switch (e) {
+    case Execution::native:
+      return "native";
+    case Execution::emulated:
+      return "emulated";
+    case Execution::none:
+      return "none";
+  }
+  return "?";
+}
+
 bool any_variant_forced() {
   return forced().any.load(std::memory_order_relaxed);
 }

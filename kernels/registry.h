@@ -34,6 +34,13 @@ struct VariantInfo {
 // Level compiled in, <= the active level, and the CPU has `needs`.
 bool runnable(const VariantInfo& v);
 
+// How this build runs `v` on this machine at any level: on the CPU's own instructions, emulated (an
+// AVX-512, BF16 or VNNI variant of a SURE_AVX512_EMU build, kernels/cpu.h), or not at all (its level is
+// not compiled in or the CPU lacks its level or feature).
+enum class Execution { native, emulated, none };
+Execution execution(const VariantInfo& v);
+const char* execution_name(Execution e);  // "native", "emulated", "none"
+
 // The forced names: SURE_KERNELS at start, then force_variant / unforce_variant.
 bool any_variant_forced();  // one relaxed load
 bool variant_forced(const char* name);

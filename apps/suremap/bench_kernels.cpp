@@ -21,9 +21,11 @@
 #include "kernels/gemm/gemm.h"
 #include "kernels/gemm/gemm_kernels.h"
 #include "kernels/gemm/q8_block.h"
+#include "kernels/math/vmath_arrays.h"
 #include "kernels/norm/norm.h"
 #include "kernels/norm/norm_kernels.h"
 #include "kernels/peak/peak.h"
+#include "kernels/registry.h"
 #include "kernels/resample/resample.h"
 #include "kernels/resample/resample_kernels.h"
 #include "kernels/rope/rope.h"
@@ -222,13 +224,51 @@ void bench_memory_bound(Bench& b) {
                   [&](int t) { resize_bilinear_align_corners(x.data(), h, w, c, up.data(), oh, ow, t); });
 }
 
+// Every variant of every family with how it runs here (kernels/registry.h: native, emulated, none).
+struct VariantRun {
+  const char* name;
+  Execution how;
+};
+template <class V>
+void add_runs(std::span<const V> table, std::vector<VariantRun>* out) {
+  for (const V& v : table) out->push_back({v.info.name, execution(v.info)});
+}
+std::vector<VariantRun> variant_runs() {
+  std::vector<VariantRun> out;
+  add_runs(gemm_variants(), &out);
+  add_runs(attention_variants(), &out);
+  add_runs(layernorm_variants(), &out);
+  add_runs(softmax_variants(), &out);
+  add_runs(activation_variants(), &out);
+  add_runs(rope_rotate_half_2d_variants(), &out);
+  add_runs(rope_interleaved_variants(), &out);
+  add_runs(bilinear_row_variants(), &out);
+  add_runs(vmath_map_variants(), &out);
+  return out;
+}
+
+void print_variant_runs() {
+  for (Execution how : {Execution::native, Execution::emulated, Execution::none}) {
+    std::string names;
+    for (const VariantRun& r : variant_runs())
+      if (r.how == how) names += (names.empty() ? "" : " ") + std::string(r.name);
+    std::printf("variants %s: %s\n", execution_name(how), names.empty() ? "-" : names.c_str());
+  }
+}
+
 void print_json(const Bench& b, const char* cpu_model) {
   std::printf(
       "{\"cpu\":\"%s\",\"isa\":\"%s\",\"bf16_native\":%s,\"vnni\":%s,\"peak_gflops_per_core\":%.2f,"
-      "\"peak_gflops_2_threads\":%.2f,\"openblas\":%s,\"openblas_core\":\"%s\",\"results\":[",
+      "\"peak_gflops_2_threads\":%.2f,\"openblas\":%s,\"openblas_core\":\"%s\",\"emulated\":%s,\"variants\":"
+      "[",
       cpu_model, isa_name(active_isa()), bf16_native() ? "true" : "false",
       cpu_features().vnni ? "true" : "false", b.peak, b.peak2, b.blas->ok() ? "true" : "false",
-      b.blas->core.c_str());
+      b.blas->core.c_str(), x86_emulated() ? "true" : "false");
+  const auto runs = variant_runs();
+  for (size_t i = 0; i < runs.size(); ++i)
+    std::printf("%s{\"name\":\"%s\",\"execution\":\"%s\"}", i ? "," : "", runs[i].name,
+                execution_name(runs[i].how));
+  std::printf("],\"results\":[");
   for (size_t i = 0; i < b.rows.size(); ++i) {
     const Row& r = b.rows[i];
     std::printf("%s{\"op\":\"%s\",\"variant\":\"%s\",\"shape\":\"%s\",\"threads\":%d,\"gflops\":%.2f",
@@ -266,8 +306,8 @@ void print_help() {
       "  SURE_ISA=avx2 on an AVX-512 CPU, its Haswell AVX2 kernels, so both AVX2 paths are compared).\n"
       "  --quick       fewer shapes and repetitions (about a minute)\n"
       "  --only LIST   run only these families: gemm,attention,conv,memory\n"
-      "  --json        one JSON object {cpu, isa, vnni, peak_gflops_per_core, openblas_core, results: "
-      "[...]}\n"
+      "  --json        one JSON object {cpu, isa, vnni, peak_gflops_per_core, openblas_core, emulated,\n"
+      "                variants: [{name, execution: native|emulated|none}], results: [...]}\n"
       "  --sweep       time candidate blockings (kc, mc, nc) of each GEMM variant on the model's shapes\n"
       "                and print the best as a tuning file; load it with SURE_TUNING=FILE\n"
       "  --sweep-out FILE  also write that tuning file\n"
@@ -306,6 +346,7 @@ int run(int argc, char** argv) {
         "OpenBLAS %s\n",
         cpu.c_str(), isa_name(active_isa()), bf16_native() ? "+bf16" : "", cpu_features().vnni ? "yes" : "no",
         b.peak, b.peak2, blas.ok() ? (blas.core.empty() ? "yes" : blas.core.c_str()) : "not found");
+  if (!b.json) print_variant_runs();
   if (b.runs("gemm")) bench_gemm(b);
   if (b.runs("attention")) bench_attention(b);
   if (b.runs("conv")) bench_conv(b);

@@ -80,7 +80,7 @@ void pair_probs_bf16(const float* st, int npairs, uint32_t* pp);
 template <int D, int G, int R, int CP>
 void pv_tile_bf16(const uint32_t* pp, int npairs, const uint32_t* vp, int c0, const float* alpha, float* o);
 
-#if defined(__AVX512BF16__)
+#if defined(SURE_X86_AVX512BF16)
 template <class S, int D, int NK, int GV>
 inline void qk_tile_bf16(const uint32_t* qt16, const uint16_t* kb16, float* st, float qscale) {
   constexpr int W = 16, G = GV * 16;
@@ -152,7 +152,7 @@ inline void pv_tile_bf16(const uint32_t* pp, int npairs, const uint32_t* vp, int
 #pragma GCC unroll 4
     for (int c = 0; c < CP; ++c) _mm512_storeu_ps(o + r * D + c0 + c * 16, acc[r][c]);
 }
-#endif  // __AVX512BF16__
+#endif  // SURE_X86_AVX512BF16
 
 // st[k·G + i] = Σ_d kb[k·D + d]·qt[d·G + i] for k < NK, i < G = GV·W.
 template <class S, int D, int NK, int GV>

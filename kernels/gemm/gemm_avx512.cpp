@@ -1,10 +1,9 @@
 // f32_gemm_14x32__avx512: 14 rows × 2 zmm columns = 28 accumulators, 2 panel loads and 14 broadcasts per k;
 // f32_pack_a_14__avx512: its A micro-panel packer; f32_gemm_1x32__avx512: the one-row form (matrix-vector
 // products: the camera head's single token), the same per-element FMA chain as row 0 of the 14-row kernel.
-#include <immintrin.h>
-
 #include "kernels/gemm/gemm_kernels.h"
 #include "kernels/gemm/gemm_tile_14x32_avx512.h"
+#include "kernels/math/x86_simd.h"
 
 namespace sure::kernels::gemm_detail {
 

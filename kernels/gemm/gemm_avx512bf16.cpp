@@ -1,10 +1,9 @@
 // bf16_gemm_14x32__avx512bf16: vdpbf16ps over k pairs; 28 fp32 accumulators, 2 panel loads (64 bf16) and 14
 // 32-bit pair broadcasts per k pair; bf16_pack_a_14__avx512bf16: its A micro-panel packer.
-#include <immintrin.h>
-
 #include "kernels/gemm/gemm.h"
 #include "kernels/gemm/gemm_kernels.h"
 #include "kernels/gemm/gemm_tile_14x32_avx512.h"
+#include "kernels/math/x86_simd.h"
 
 namespace sure::kernels::gemm_detail {
 

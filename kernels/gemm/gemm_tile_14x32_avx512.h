@@ -3,7 +3,7 @@
 // files (compiled with AVX-512 enabled).
 #pragma once
 
-#include <immintrin.h>
+#include "kernels/math/x86_simd.h"
 
 #define SURE_TILE_ROWS_14(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8) X(9) X(10) X(11) X(12) X(13)
 

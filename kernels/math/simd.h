@@ -8,7 +8,7 @@
 #pragma once
 
 #if defined(__x86_64__)
-#include <immintrin.h>
+#include "kernels/math/x86_simd.h"
 #elif defined(__aarch64__)
 #include <arm_neon.h>
 #endif
@@ -20,7 +20,7 @@
 namespace sure::kernels::vmath {
 inline namespace SURE_VMATH_NS {
 
-#if defined(__AVX512F__)
+#if defined(SURE_X86_AVX512)
 struct F32x16 {
   using V = __m512;
   static constexpr int W = 16;
@@ -66,7 +66,7 @@ struct F32x16 {
     return _mm_cvtss_f32(q);
   }
 };
-#endif  // __AVX512F__
+#endif  // SURE_X86_AVX512
 
 #if defined(__AVX2__) && defined(__FMA__)
 struct F32x8 {

@@ -29,14 +29,14 @@
 #pragma once
 
 #if defined(__x86_64__)
-#include <immintrin.h>
+#include "kernels/math/x86_simd.h"
 #elif defined(__aarch64__)
 #include <arm_neon.h>
 #endif
 
 #include <cstdint>
 
-#if defined(__AVX512F__)
+#if defined(SURE_X86_AVX512)
 #define SURE_VMATH_NS avx512
 #elif defined(__AVX2__)
 #define SURE_VMATH_NS avx2
@@ -83,7 +83,7 @@ inline constexpr float kTanh[5] = {-3.3333281942e-01f, 1.3331442200e-01f, -5.373
 inline constexpr float kInvSqrt2 = 0.70710678118654752f;
 }  // namespace coef
 
-#if defined(__AVX512F__)
+#if defined(SURE_X86_AVX512)
 inline __m512 exp16(__m512 x) {
   using namespace coef;
   // max(lo, x) / min(hi, .) keep NaN (the second operand is returned when either is NaN).
@@ -182,7 +182,7 @@ inline void map16(const float* x, float* y, int64_t n, F f) {
     _mm512_mask_storeu_ps(y + i, m, f(_mm512_maskz_loadu_ps(m, x + i)));
   }
 }
-#endif  // __AVX512F__
+#endif  // SURE_X86_AVX512
 
 #if defined(__AVX2__) && defined(__FMA__)
 

@@ -1,4 +1,4 @@
-#include <immintrin.h>
+#include "kernels/math/x86_simd.h"
 
 namespace sure::kernels {
 
@@ -20,8 +20,10 @@ double fma_peak_avx512(long iters) {
     a6 = _mm512_fmadd_ps(a6, m, c), a7 = _mm512_fmadd_ps(a7, m, c), a8 = _mm512_fmadd_ps(a8, m, c);
     a9 = _mm512_fmadd_ps(a9, m, c), a10 = _mm512_fmadd_ps(a10, m, c), a11 = _mm512_fmadd_ps(a11, m, c);
     __asm__ volatile(""
-                     : "+v"(a0), "+v"(a1), "+v"(a2), "+v"(a3), "+v"(a4), "+v"(a5), "+v"(a6), "+v"(a7),
-                       "+v"(a8), "+v"(a9), "+v"(a10), "+v"(a11));
+                     : SURE_X86_ZMM_PIN(a0), SURE_X86_ZMM_PIN(a1), SURE_X86_ZMM_PIN(a2), SURE_X86_ZMM_PIN(a3),
+                       SURE_X86_ZMM_PIN(a4), SURE_X86_ZMM_PIN(a5), SURE_X86_ZMM_PIN(a6), SURE_X86_ZMM_PIN(a7),
+                       SURE_X86_ZMM_PIN(a8), SURE_X86_ZMM_PIN(a9), SURE_X86_ZMM_PIN(a10),
+                       SURE_X86_ZMM_PIN(a11));
   }
   __m512 s = _mm512_add_ps(_mm512_add_ps(_mm512_add_ps(a0, a1), _mm512_add_ps(a2, a3)),
                            _mm512_add_ps(_mm512_add_ps(a4, a5), _mm512_add_ps(a6, a7)));

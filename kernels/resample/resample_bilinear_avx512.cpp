@@ -1,7 +1,6 @@
 // AVX-512 bilinear row micro-kernel: 16 channels per step, masked tail; mul/add only (no FMA) to stay
 // bit-identical with the scalar reference.
-#include <immintrin.h>
-
+#include "kernels/math/x86_simd.h"
 #include "kernels/resample/resample_kernels.h"
 
 namespace sure::kernels::detail {

@@ -143,3 +143,34 @@ TEST_CASE("cpu: the detected features are the ones SURE_TEST_EXPECT_FEATURES nam
           (v.needs == sk::Feature::arm_i8mm && !f.i8mm))
         CHECK_FALSE(sk::runnable(v));
 }
+
+// How each variant runs here (kernels/registry.h). In an emulated build (SURE_AVX512_EMU) every AVX-512, BF16
+// and VNNI variant is emulated; SURE_TEST_EXPECT_EMULATED=1 (.ci/test-avx512-emu) requires that build and
+// that every such variant is then runnable at the AVX-512 level, so that the suites below cover them.
+TEST_CASE("registry: every variant runs natively, emulated or not at all, as the build and CPU say") {
+  const bool expect_emulated = std::getenv("SURE_TEST_EXPECT_EMULATED") != nullptr;
+  if (expect_emulated) REQUIRE(sk::x86_emulated());
+  int counts[3] = {};
+  std::string emulated;
+  for (const Family& fam : all_families())
+    for (const sk::VariantInfo& v : fam.variants) {
+      CAPTURE(v.name);
+      const sk::Execution how = sk::execution(v);
+      ++counts[static_cast<int>(how)];
+      if (v.isa == sk::Isa::scalar) CHECK(how == sk::Execution::native);
+      // AVX-512, or an x86 feature beyond a level (AVX512-BF16, VNNI)
+      const bool x86_simd_extension =
+          v.isa == sk::Isa::avx512 || (v.isa == sk::Isa::avx2 && v.needs != sk::Feature::none);
+      if (how != sk::Execution::none)
+        CHECK((how == sk::Execution::emulated) == (sk::x86_emulated() && x86_simd_extension));
+      if (expect_emulated && x86_simd_extension) {
+        CHECK(how == sk::Execution::emulated);
+        sure::test::IsaScope guard;
+        REQUIRE(sk::set_isa(sk::Isa::avx512));
+        CHECK(sk::runnable(v));
+      }
+      if (how == sk::Execution::emulated) emulated += (emulated.empty() ? "" : " ") + std::string(v.name);
+    }
+  std::printf("registry: %d variants native, %d emulated (%s), %d not here\n", counts[0], counts[1],
+              emulated.empty() ? "-" : emulated.c_str(), counts[2]);
+}
