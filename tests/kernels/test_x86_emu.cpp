@@ -340,6 +340,7 @@ TEST_CASE("x86 emulation: vfmaddsub, vscalefps and SIMDe's vrndscaleps bit for b
   std::vector<float> n(a.size());  // scalef exponents: integers and fractions over [-320, 320], specials
   for (size_t i = 0; i < n.size(); ++i)
     n[i] = i < 64 ? b[i] : i % 3 ? float(int(rng() % 641) - 320) : float(int(rng() % 6401) - 3200) / 10;
+  int simde_scalef_differs = 0;
   for (size_t i = 0; i < a.size(); i += 16) {
     float e[16], r[16];
     st(e, _mm512_fmaddsub_ps(ld(&a[i]), ld(&b[i]), ld(&c[i])));
@@ -357,6 +358,9 @@ TEST_CASE("x86 emulation: vfmaddsub, vscalefps and SIMDe's vrndscaleps bit for b
     }
     if (real) {
       real_scalef(&a[i], &n[i], r);
+      float s[16];
+      st(s, simde_mm512_scalef_ps(ld(&a[i]), ld(&n[i])));
+      for (int j = 0; j < 16; ++j) simde_scalef_differs += !same(s[j], r[j]);
       for (int j = 0; j < 16; ++j) {
         CAPTURE(bits(a[i + j]));
         CAPTURE(n[i + j]);
@@ -367,6 +371,9 @@ TEST_CASE("x86 emulation: vfmaddsub, vscalefps and SIMDe's vrndscaleps bit for b
       for (int j = 0; j < 16; ++j) REQUIRE(same(e[j], r[j]));
     }
   }
+  if (real)
+    MESSAGE("SIMDe's own vscalefps differs from the instruction in " << simde_scalef_differs << " of "
+                                                                     << a.size() << " lanes");
 }
 
 TEST_CASE("x86 emulation: vdpbf16ps bit for bit") {
