@@ -70,7 +70,7 @@ u32 bits(float f) {
 float from_bits(u32 u) {
   return std::bit_cast<float>(u);
 }
-// Equal bits, or both NaN (the instruction's NaN payload is checked separately where it is defined).
+// Equal bits, or both NaN (NaN payloads are compared where the results are integers: the bf16 conversions).
 bool same(float a, float b) {
   return bits(a) == bits(b) || (std::isnan(a) && std::isnan(b));
 }
