@@ -83,7 +83,10 @@ if(SURE_AVX512_EMU)
       if(NOT suffix STREQUAL "AVX512")
         list(APPEND defs SURE_X86_EMU_${suffix}=1)
       endif()
-      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${SURE_AVX2_FLAGS}" COMPILE_DEFINITIONS "${defs}")
+      # -include: a file that names <immintrin.h> itself still gets SIMDe's intrinsics (included first).
+      set_source_files_properties(${src} PROPERTIES
+        COMPILE_OPTIONS "${SURE_AVX2_FLAGS};-include;${CMAKE_CURRENT_SOURCE_DIR}/math/x86_simd.h"
+        COMPILE_DEFINITIONS "${defs}")
     endif()
   endforeach()
 endif()

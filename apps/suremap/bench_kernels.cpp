@@ -342,9 +342,10 @@ int run(int argc, char** argv) {
   const std::string cpu = sure::app::CpuModelName();
   if (!b.json)
     std::printf(
-        "cpu %s | isa %s%s | vnni %s | fp32 FMA peak (measured) %.1f GFLOP/s on 1 thread, %.1f on 2 | "
+        "cpu %s | isa %s%s%s | vnni %s | fp32 FMA peak (measured) %.1f GFLOP/s on 1 thread, %.1f on 2 | "
         "OpenBLAS %s\n",
-        cpu.c_str(), isa_name(active_isa()), bf16_native() ? "+bf16" : "", cpu_features().vnni ? "yes" : "no",
+        cpu.c_str(), isa_name(active_isa()), bf16_native() ? "+bf16" : "",
+        x86_emulated() ? " (AVX-512, BF16 and VNNI emulated)" : "", cpu_features().vnni ? "yes" : "no",
         b.peak, b.peak2, blas.ok() ? (blas.core.empty() ? "yes" : blas.core.c_str()) : "not found");
   if (!b.json) print_variant_runs();
   if (b.runs("gemm")) bench_gemm(b);
