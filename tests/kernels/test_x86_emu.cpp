@@ -8,10 +8,12 @@
 // from the SURE_REAL functions below (compiled for AVX-512) when the CPU has it. Vectors cross between the
 // two only through memory (a vector argument of a function with other target flags changes the ABI).
 // Optimised builds only: without optimisation GCC defines the immediate-operand intrinsics as macros, which
-// have no name in parentheses.
+// have no name in parentheses. Not in the sanitizer build (.ci/sanitize): there GCC 12 miscompiles this
+// file's lane checks under -fsanitize=undefined at -O2 (equal lanes compared unequal in the vshuff32x4 case).
 #include <doctest/doctest.h>
 
-#if defined(__x86_64__) && defined(__OPTIMIZE__) && __has_include(<simde/x86/avx512.h>)
+#if defined(__x86_64__) && defined(__OPTIMIZE__) && !defined(__SANITIZE_ADDRESS__) && \
+    __has_include(<simde/x86/avx512.h>)
 
 #include <immintrin.h>  // GCC's intrinsics first, so that their names in parentheses stay the real ones
 
@@ -455,7 +457,11 @@ TEST_CASE("x86 emulation: vpdpbusd (AVX512-VNNI zmm, AVX-VNNI ymm) exact") {
 }
 
 #else
+#include <cstdio>
+
 TEST_CASE("x86 emulation: shims") {
-  std::printf("SKIP: the x86 emulation shims need an optimised x86-64 build with SIMDe (libsimde-dev)\n");
+  std::printf(
+      "SKIP: the x86 emulation shims need an optimised, unsanitized x86-64 build with SIMDe "
+      "(libsimde-dev)\n");
 }
 #endif
