@@ -4,6 +4,8 @@
 #   x86-64:  *_avx2.cpp        -mavx2 -mfma -mf16c
 #            *_avx512.cpp      AVX-512 F/BW/DQ/VL + FMA
 #            *_avx512bf16.cpp  the above + AVX512-BF16
+#            *_avx512vnni.cpp  the above + AVX512-VNNI
+#            *_avx2vnni.cpp    the AVX2 flags + AVX-VNNI
 #            *_x86.cpp         baseline x86-64 (CPUID detection)
 #   aarch64: *_neon.cpp        baseline ARMv8.0-A (NEON is part of it)
 #            *_neonbf16.cpp    -march=armv8.2-a+bf16 (BFMMLA / BFDOT, FEAT_BF16)
@@ -19,7 +21,7 @@ set(SURE_NEONDOT_FLAGS -march=armv8.2-a+dotprod)
 set(SURE_NEONI8MM_FLAGS -march=armv8.2-a+i8mm)
 set(SURE_KERNEL_FILES "")
 foreach(src IN LISTS SURE_KERNEL_SOURCES)
-  if(src MATCHES "_(avx2|avx512|avx512bf16|x86)\\.cpp$")
+  if(src MATCHES "_(avx2|avx512|avx512bf16|avx512vnni|avx2vnni|x86)\\.cpp$")
     if(NOT SURE_ARCH STREQUAL "x86_64")
       continue()
     endif()
@@ -31,6 +33,16 @@ foreach(src IN LISTS SURE_KERNEL_SOURCES)
   if(src MATCHES "_avx512bf16\\.cpp$")
     if(SURE_AVX512)
       set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${SURE_AVX512_FLAGS};-mavx512bf16")
+      list(APPEND SURE_KERNEL_FILES ${src})
+    endif()
+  elseif(src MATCHES "_avx512vnni\\.cpp$")
+    if(SURE_AVX512)
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${SURE_AVX512_FLAGS};-mavx512vnni")
+      list(APPEND SURE_KERNEL_FILES ${src})
+    endif()
+  elseif(src MATCHES "_avx2vnni\\.cpp$")
+    if(SURE_AVX2)
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${SURE_AVX2_FLAGS};-mavxvnni")
       list(APPEND SURE_KERNEL_FILES ${src})
     endif()
   elseif(src MATCHES "_avx512\\.cpp$")
@@ -67,8 +79,8 @@ foreach(src IN LISTS SURE_KERNEL_SOURCES)
   endif()
 endforeach()
 
-# SURE_AVX512_EMU: every *_avx512*.cpp and *_avxvnni.cpp file is compiled with the AVX2 flags only and
-# SURE_X86_EMU (+ SURE_X86_EMU_<SUFFIX>: AVX512BF16, AVX512VNNI, AVXVNNI), so that kernels/math/x86_simd.h
+# SURE_AVX512_EMU: every *_avx512*.cpp and *_avx2vnni.cpp file is compiled with the AVX2 flags only and
+# SURE_X86_EMU (+ SURE_X86_EMU_<SUFFIX>: AVX512BF16, AVX512VNNI, AVX2VNNI), so that kernels/math/x86_simd.h
 # implements its intrinsics with SIMDe (libsimde-dev) and the shims of kernels/math/x86_emu.h; the build then
 # counts AVX-512, AVX512-BF16 and VNNI as present on any AVX2 + FMA CPU (kernels/cpu.h).
 if(SURE_AVX512_EMU)
@@ -77,7 +89,7 @@ if(SURE_AVX512_EMU)
   endif()
   find_path(SURE_SIMDE_INCLUDE_DIR simde/x86/avx512.h REQUIRED)
   foreach(src IN LISTS SURE_KERNEL_FILES)
-    if(src MATCHES "_(avx512[a-z0-9]*|avxvnni)\\.cpp$")
+    if(src MATCHES "_(avx512[a-z0-9]*|avx2vnni)\\.cpp$")
       string(TOUPPER "${CMAKE_MATCH_1}" suffix)
       set(defs SURE_X86_EMU=1)
       if(NOT suffix STREQUAL "AVX512")

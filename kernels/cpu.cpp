@@ -90,7 +90,7 @@ bool x86_emulated() {
 const CpuFeatures& cpu_features() {
   static const CpuFeatures f = [] {
     CpuFeatures c = host_cpu_features();
-    if (x86_emulated() && c.avx2_fma) c.avx512 = c.avx512_bf16 = c.vnni = true;
+    if (x86_emulated() && c.avx2_fma) c.avx512 = c.avx512_bf16 = c.avx512_vnni = c.avx_vnni = true;
     return c;
   }();
   return f;

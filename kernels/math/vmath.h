@@ -36,7 +36,9 @@
 
 #include <cstdint>
 
-#if defined(SURE_X86_AVX512)
+#if defined(SURE_X86_AVX512) && defined(SURE_X86_AVX512VNNI)
+#define SURE_VMATH_NS avx512vnni
+#elif defined(SURE_X86_AVX512)
 #define SURE_VMATH_NS avx512
 #elif defined(__AVX2__)
 #define SURE_VMATH_NS avx2

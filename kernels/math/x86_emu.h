@@ -114,6 +114,25 @@ template <class V, class T>
   return from_lanes<simde__m512i>(r);
 }
 
+// vcvtdq2ps and vcvtps2dq at MXCSR's defaults (round to nearest even); a float out of the int32 range or NaN
+// gives 0x80000000, the integer indefinite.
+[[gnu::always_inline]] inline simde__m512 mm512_cvtepi32_ps(simde__m512i v) {
+  int32_t a[16];
+  float r[16];
+  to_lanes(v, a);
+  for (int i = 0; i < 16; ++i) r[i] = static_cast<float>(a[i]);
+  return from_lanes<simde__m512>(r);
+}
+[[gnu::always_inline]] inline simde__m512i mm512_cvtps_epi32(simde__m512 v) {
+  float a[16];
+  int32_t r[16];
+  to_lanes(v, a);
+  for (int i = 0; i < 16; ++i)
+    r[i] = a[i] >= -2147483648.0f && a[i] < 2147483648.0f ? static_cast<int32_t>(std::nearbyint(a[i]))
+                                                          : std::numeric_limits<int32_t>::min();
+  return from_lanes<simde__m512i>(r);
+}
+
 // vscalefps at MXCSR's defaults: a·2^floor(b) rounded once (subnormal results and overflow as one
 // multiplication would give them). SIMDe 0.7 multiplies by exp2(floor(b)), which is 0 or inf outside the
 // float range of 2^n, where the instruction's result is not.
@@ -204,6 +223,10 @@ template <int N, class V>
 #define _mm512_cvtepu16_epi32(v) ::sure::kernels::x86emu::mm512_cvtepu16_epi32(v)
 #undef _mm512_shuffle_f32x4  // SIMDe's own form, which it does not alias
 #define _mm512_shuffle_f32x4(a, b, imm) simde_mm512_shuffle_f32x4(a, b, imm)
+#undef _mm512_cvtepi32_ps
+#define _mm512_cvtepi32_ps(v) ::sure::kernels::x86emu::mm512_cvtepi32_ps(v)
+#undef _mm512_cvtps_epi32
+#define _mm512_cvtps_epi32(v) ::sure::kernels::x86emu::mm512_cvtps_epi32(v)
 #undef _mm512_undefined_ps
 #define _mm512_undefined_ps() _mm512_setzero_ps()
 #undef _mm512_scalef_ps

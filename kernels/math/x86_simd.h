@@ -3,7 +3,7 @@
 //
 // Native (the default): <immintrin.h>; the ISA sections are selected by the compiler's -m flags.
 // Emulated (SURE_X86_EMU, set per file by kernels/CMakeLists.txt under SURE_AVX512_EMU=ON for the
-// *_avx512*.cpp and *_avxvnni.cpp files): the file is compiled with the AVX2 flags only, and SIMDe
+// *_avx512*.cpp and *_avx2vnni.cpp files): the file is compiled with the AVX2 flags only, and SIMDe
 // (Debian libsimde-dev) implements the AVX-512 intrinsics with AVX2 instructions, under the intrinsics'
 // own names (SIMDE_ENABLE_NATIVE_ALIASES). The intrinsics SIMDe 0.7 lacks are shims of our own
 // (kernels/math/x86_emu.h, tested against the real instructions in tests/kernels/test_x86_emu.cpp). The
@@ -15,7 +15,7 @@
 //   SURE_X86_AVX512     AVX-512 F/BW/DQ/VL (+ FMA): the *_avx512*.cpp files
 //   SURE_X86_AVX512BF16 + AVX512-BF16: *_avx512bf16.cpp
 //   SURE_X86_AVX512VNNI + AVX512-VNNI: *_avx512vnni.cpp
-//   SURE_X86_AVXVNNI    AVX-VNNI (VEX vpdpbusd on ymm): *_avxvnni.cpp
+//   SURE_X86_AVXVNNI    AVX-VNNI (VEX vpdpbusd on ymm): *_avx2vnni.cpp
 //   SURE_X86_EMULATED   the emulated form of the above
 // SURE_X86_ZMM_PIN(x): an asm operand that keeps the vector x live and opaque to the optimiser (a "+v"
 // register operand natively, a "+m" memory operand under emulation, where x is not a register).
@@ -38,7 +38,7 @@
 #if defined(SURE_X86_EMU_AVX512VNNI)
 #define SURE_X86_AVX512VNNI 1
 #endif
-#if defined(SURE_X86_EMU_AVXVNNI)
+#if defined(SURE_X86_EMU_AVX2VNNI)
 #undef SURE_X86_AVX512  // AVX2 + AVX-VNNI only
 #define SURE_X86_AVXVNNI 1
 #endif

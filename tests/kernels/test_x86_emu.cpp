@@ -138,6 +138,10 @@ SURE_REAL void real_cvtepu16(const uint16_t* v, u32* out) {
 SURE_REAL void real_scalef(const float* a, const float* b, float* out) {
   (_mm512_storeu_ps)(out, (_mm512_scalef_ps)((_mm512_loadu_ps)(a), (_mm512_loadu_ps)(b)));
 }
+SURE_REAL void real_cvt(const float* a, const int32_t* b, int32_t* to_int, float* to_float) {
+  (_mm512_storeu_si512)(to_int, (_mm512_cvtps_epi32)((_mm512_loadu_ps)(a)));
+  (_mm512_storeu_ps)(to_float, (_mm512_cvtepi32_ps)((_mm512_loadu_si512)(b)));
+}
 SURE_REAL void real_roundscale(const float* a, float* out) {
   (_mm512_storeu_ps)(
       out, (_mm512_roundscale_ps)((_mm512_loadu_ps)(a), _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC));
@@ -376,6 +380,37 @@ TEST_CASE("x86 emulation: vfmaddsub, vscalefps and SIMDe's vrndscaleps bit for b
   if (real)
     MESSAGE("SIMDe's own vscalefps differs from the instruction in " << simde_scalef_differs << " of "
                                                                      << a.size() << " lanes");
+}
+
+TEST_CASE("x86 emulation: vcvtps2dq and vcvtdq2ps bit for bit") {
+  const bool real = real_avx512();
+  report_real("vcvtps2dq / vcvtdq2ps", real);
+  auto a = test_floats(16 * 256, 15);
+  for (float x : {2147483520.f, 2147483648.f, -2147483648.f, -2147483904.f, 0.5f, 1.5f, 2.5f, -0.5f, -1.5f})
+    a.push_back(x);
+  while (a.size() % 16) a.push_back(0.f);
+  std::mt19937 rng(16);
+  for (size_t i = 0; i < a.size(); i += 16) {
+    int32_t b[16], ei[16], ri[16];
+    float ef[16], rf[16];
+    for (auto& x : b) x = i == 0 ? INT32_MAX - int32_t(rng() % 256) : int32_t(rng());
+    _mm512_storeu_si512(ei, _mm512_cvtps_epi32(ld(&a[i])));
+    st(ef, _mm512_cvtepi32_ps(_mm512_loadu_si512(b)));
+    for (int j = 0; j < 16; ++j) {
+      const float x = a[i + j];
+      const bool in = x >= -2147483648.f && x < 2147483648.f;  // false for NaN
+      REQUIRE(ei[j] == (in ? int32_t(std::nearbyint(double(x))) : INT32_MIN));
+      REQUIRE(bits(ef[j]) == bits(float(b[j])));
+    }
+    if (real) {
+      real_cvt(&a[i], b, ri, rf);
+      for (int j = 0; j < 16; ++j) {
+        CAPTURE(bits(a[i + j]));
+        REQUIRE(ei[j] == ri[j]);
+        REQUIRE(bits(ef[j]) == bits(rf[j]));
+      }
+    }
+  }
 }
 
 TEST_CASE("x86 emulation: vdpbf16ps bit for bit") {
