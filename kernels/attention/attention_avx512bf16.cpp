@@ -2,11 +2,10 @@
 // runs on vdpbf16ps, two dims per instruction, straight from the bf16 key rows. PV runs on vdpbf16ps too, two
 // keys per instruction: the probabilities are rounded to bf16 pairs (as FlashAttention does before its PV
 // product; the running sums stay fp32) and the value rows are gathered pair-interleaved.
-#include <immintrin.h>
-
 #include <cstring>
 
 #include "kernels/attention/attention_impl.h"
+#include "kernels/math/x86_simd.h"
 
 namespace sure::kernels::detail {
 namespace {

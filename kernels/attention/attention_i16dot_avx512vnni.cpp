@@ -14,9 +14,8 @@
 //   K (per block)  int16 at j·D + d; sk_j (fp32) at float offset BK·D/2
 //   V (per block)  int16 at ((j/2)·D + d)·2 + j%2; sv_j (fp32) at float offset BK·D/2
 //   P (per group)  uint32 at q·32 + r: p16[2q][r] | p16[2q+1][r] << 16; sp_r on the stack
-#include <immintrin.h>
-
 #include "kernels/attention/attention_impl.h"
+#include "kernels/math/x86_simd.h"
 
 namespace sure::kernels::detail {
 namespace {

@@ -3,11 +3,10 @@
 // unsigned by b + 128 per panel load, activations broadcast signed, −128 · Σa of the row's block added to the
 // int32 accumulators at the block's end) on 4 rows × 2 ymm of 8 columns: 8 int32 accumulators, the fp32 ones
 // in an L1 array, as in q8_gemm_4x16__avx2 (whose A packer it shares).
-#include <immintrin.h>
-
 #include <cstring>
 
 #include "kernels/gemm/gemm_kernels.h"
+#include "kernels/math/x86_simd.h"
 
 namespace sure::kernels::gemm_detail {
 namespace {

@@ -9,12 +9,11 @@
 // exact, as in every q8 variant, and the per-block scaling (float(d) · (sa · sb), then the add, no FMA) is
 // the reference's, so the results are the scalar ones bit for bit. The packed layouts are the common q8 ones
 // (gemm_kernels.h): A 8 rows (36 bytes a row and block), B a 32-wide slice of a panel (2 zmm per 4-k group).
-#include <immintrin.h>
-
 #include <cstring>
 
 #include "kernels/gemm/gemm_kernels.h"
 #include "kernels/gemm/q8_pack_avx2.h"
+#include "kernels/math/x86_simd.h"
 
 namespace sure::kernels::gemm_detail {
 namespace {
