@@ -16,8 +16,7 @@
 //    in/out: support = 2·max(scale, 1); centre c = scale·(i + 0.5); taps j ∈ [⌊c − support + 0.5⌋, ⌊c +
 //    support + 0.5⌋) ∩ [0, in); w_j = cubic((j − c + 0.5)/max(scale, 1)) with Keys' a = −0.5, normalised to
 //    sum 1; weights and sums in fp32 with torch's order of operations (the cubic polynomial FMA-contracted as
-//    in torch's AVX2 build). Golden DINO pos-embed (torch 1.13, 37×37 → 12×16): max-abs difference 1.2e-7 (1
-//    ulp).
+//    in torch's AVX2 build); its agreement with the golden DINO pos-embed: docs/precision.md.
 //
 // 3. resize_bicubic_pillow_u8: Pillow's Image.resize(size, Image.BICUBIC) on 8-bit images (preprocessing).
 //    Pillow's ImagingResample: the same antialiased a = −0.5 cubic with double-precision coefficients rounded

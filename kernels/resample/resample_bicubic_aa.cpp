@@ -31,8 +31,8 @@ double cubic_aa_f64(double x) {
 }
 
 // The fp32 weights as torch's AVX2 CPU build evaluates them: GCC contracts the two polynomials into FMAs
-// there. With std::fma (exact on every machine) the golden dino_pos_embed is matched to 1 ulp (1.2e-7
-// max-abs), against 3.6e-7 when the polynomials are evaluated with separate multiplies and adds.
+// there, so std::fma (exact on every machine) matches the golden dino_pos_embed more closely than separate
+// multiplies and adds (the figures: docs/precision.md).
 float cubic_aa_f32(float x) {
   constexpr float a = -0.5f;
   x = std::abs(x);
