@@ -36,8 +36,8 @@ namespace sure::kernels::detail {
 namespace {
 
 using vmath::F32x8;
+using vmath::kI16Max;
 
-constexpr float kI16Max = 32767.0f;
 constexpr int kG = 16;           // the AVX2 query group (FlashShape<F32x8, D>)
 constexpr int kQK = 3, kPV = 4;  // keys per QK tile, query rows per PV tile
 

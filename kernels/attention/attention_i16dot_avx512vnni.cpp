@@ -21,8 +21,8 @@ namespace sure::kernels::detail {
 namespace {
 
 using vmath::F32x16;
+using vmath::kI16Max;
 
-constexpr float kI16Max = 32767.0f;
 constexpr int kG = 32;           // the AVX-512 query group (FlashShape<F32x16, D>)
 constexpr int kQK = 6, kPV = 8;  // keys per QK tile, query rows per PV tile
 

@@ -155,9 +155,10 @@ inline KvQ8Row kv_q8_row(const AttentionArgs& a, const int64_t* key_start, int64
 }
 
 // The int16-dot q8 shapes (attention_i16dot_*.cpp) share their quantiser, Q packing and K/V gather.
+inline constexpr float kI16Max = 32767.0f;  // the int16 steps of Q and of the probabilities
+
 // q[0..n) = round(x / s) with s = max|x| / 32767 (s = 0 and q = 0 when x is all zero); returns s.
 inline float quantize_i16(const float* x, int n, int16_t* q) {
-  constexpr float kI16Max = 32767.0f;
   float amax = 0.f;
   for (int i = 0; i < n; ++i) amax = std::max(amax, std::fabs(x[i]));
   const float inv = amax > 0.f ? kI16Max / amax : 0.f;
