@@ -89,7 +89,8 @@ class HelpPages {
       std::smatch m;
       if (!std::regex_search(l, m, row)) continue;
       names.insert(m[1]);
-      if (const auto sp = m[1].str().find(' '); sp != std::string::npos) names.insert(m[1].str().substr(0, sp));
+      if (const auto sp = m[1].str().find(' '); sp != std::string::npos)
+        names.insert(m[1].str().substr(0, sp));
     }
     return names;
   }
@@ -99,9 +100,10 @@ class HelpPages {
     const std::string& p = page(tool, words);
     for (size_t at = p.find(opt); at != std::string::npos; at = p.find(opt, at + 1)) {
       const size_t end = at + opt.size();
-      const bool left_ok = at == 0 || !(std::isalnum(static_cast<unsigned char>(p[at - 1])) || p[at - 1] == '-');
-      const bool right_ok =
-          end == p.size() || !(std::isalnum(static_cast<unsigned char>(p[end])) || p[end] == '-' || p[end] == '_');
+      const bool left_ok =
+          at == 0 || !(std::isalnum(static_cast<unsigned char>(p[at - 1])) || p[at - 1] == '-');
+      const bool right_ok = end == p.size() || !(std::isalnum(static_cast<unsigned char>(p[end])) ||
+                                                 p[end] == '-' || p[end] == '_');
       if (left_ok && right_ok) return true;
     }
     return false;
@@ -123,8 +125,10 @@ bool find_command(const std::string& text, HelpPages& help, Named* out) {
     out->words.clear();
     const auto& names = help.commands(base);
     size_t used = 0;
-    if (i + 2 < tokens.size() && names.count(tokens[i + 1] + " " + tokens[i + 2])) used = 2;
-    else if (i + 1 < tokens.size() && names.count(tokens[i + 1])) used = 1;
+    if (i + 2 < tokens.size() && names.count(tokens[i + 1] + " " + tokens[i + 2]))
+      used = 2;
+    else if (i + 1 < tokens.size() && names.count(tokens[i + 1]))
+      used = 1;
     for (size_t k = 1; k <= used; ++k) out->words += (k > 1 ? " " : "") + tokens[i + k];
     std::string rest;
     for (size_t k = i + 1 + used; k < tokens.size(); ++k) rest += tokens[k] + " ";
@@ -154,7 +158,8 @@ bool runnable(const Named& c) {
 
 AppRun run_shell(const std::string& cmd, const fs::path& dir) {
   const fs::path o = dir / "cmd.stdout", e = dir / "cmd.stderr";
-  const std::string full = "cd '" + dir.string() + "' && " + cmd + " > '" + o.string() + "' 2> '" + e.string() + "'";
+  const std::string full =
+      "cd '" + dir.string() + "' && " + cmd + " > '" + o.string() + "' 2> '" + e.string() + "'";
   AppRun r;
   const int st = std::system(full.c_str());
   r.exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
@@ -164,7 +169,8 @@ AppRun run_shell(const std::string& cmd, const fs::path& dir) {
 }
 
 std::string replace_all(std::string s, const std::string& from, const std::string& to) {
-  for (size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
+  for (size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size()))
+    s.replace(at, from.size(), to);
   return s;
 }
 
@@ -227,7 +233,8 @@ Report check_readme(const std::string& readme, HelpPages& help, const fs::path& 
         const std::string p = trim(part);
         if (shell && p.rfind("bash ", 0) == 0) {
           const auto w = split_ws(p);
-          if (w.size() < 2 || !fs::exists(source_dir() / w[1])) problem(ln, "no script " + (w.size() > 1 ? w[1] : p));
+          if (w.size() < 2 || !fs::exists(source_dir() / w[1]))
+            problem(ln, "no script " + (w.size() > 1 ? w[1] : p));
           continue;
         }
         if (!find_command(p, help, &c)) continue;
@@ -283,7 +290,8 @@ Report check_readme(const std::string& readme, HelpPages& help, const fs::path& 
       });
       if (opts.empty() || generic) continue;
       if (trim(s).rfind("--", 0) != 0 || heading_commands.empty()) {
-        problem(ln, "`" + s + "` names an option but no suremap / surew command (write the command, or put it " +
+        problem(ln, "`" + s +
+                        "` names an option but no suremap / surew command (write the command, or put it " +
                         "under a heading that names one)");
         continue;
       }
@@ -318,8 +326,9 @@ TEST_CASE("README.md: every suremap / surew option it names is in --help, and it
   const Report r = check_readme(text, help, scratch, true);
   INFO(report_text(r));
   CHECK(r.problems.empty());
-  MESSAGE("README.md: " << r.commands << " commands, " << r.options_checked << " options checked against --help, "
-                        << r.ran << " fenced commands run, " << r.skipped << " skipped");
+  MESSAGE("README.md: " << r.commands << " commands, " << r.options_checked
+                        << " options checked against --help, " << r.ran << " fenced commands run, "
+                        << r.skipped << " skipped");
   // The parse must find the README's commands (a broken parse would check nothing and pass).
   CHECK(r.commands >= 30);
   CHECK(r.options_checked >= 100);
@@ -331,7 +340,8 @@ TEST_CASE("README.md: an option the programs do not have is reported") {
   HelpPages help(scratch);
   const std::string bad =
       "# T\n\n### `suremap run`\n\n| x | `--kv-window k`, `--no-such-option` |\n\n```sh\n"
-      "build/bin/suremap demo --frames 40 --bogus-flag\nbuild/bin/surew convert a b --dtype q8 --nope\n```\n\n"
+      "build/bin/suremap demo --frames 40 --bogus-flag\nbuild/bin/surew convert a b --dtype q8 "
+      "--nope\n```\n\n"
       "## Other\n\nUse `--orphan` or --plain here.\n";
   const Report r = check_readme(bad, help, scratch, false);
   const std::string all = report_text(r);

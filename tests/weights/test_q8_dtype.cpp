@@ -77,7 +77,8 @@ TEST_CASE(
     const TensorView* a = f.find(spec.name);
     const TensorView* b = q.find(spec.name);
     REQUIRE((a && b));
-    const bool first_block = spec.name.find("blocks.0.") != std::string::npos;  // kept bf16 (docs/precision.md)
+    const bool first_block =
+        spec.name.find("blocks.0.") != std::string::npos;  // kept bf16 (docs/precision.md)
     const bool agg_linear =
         spec.role == TensorRole::linear && spec.name.rfind("aggregator.", 0) == 0 && !first_block;
     const bool camera_mlp = spec.role == TensorRole::linear &&
