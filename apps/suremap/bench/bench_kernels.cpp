@@ -256,14 +256,19 @@ void print_variant_runs() {
   }
 }
 
+// Either VNNI form (the zmm or the VEX ymm vpdpbusd), as the header line and the JSON's "vnni" report it.
+bool has_vnni() {
+  return cpu_features().avx512_vnni || cpu_features().avx_vnni;
+}
+
 void print_json(const Bench& b, const char* cpu_model) {
   std::printf(
       "{\"cpu\":\"%s\",\"isa\":\"%s\",\"bf16_native\":%s,\"vnni\":%s,\"peak_gflops_per_core\":%.2f,"
       "\"peak_gflops_2_threads\":%.2f,\"openblas\":%s,\"openblas_core\":\"%s\",\"emulated\":%s,\"variants\":"
       "[",
-      cpu_model, isa_name(active_isa()), bf16_native() ? "true" : "false",
-      (cpu_features().avx512_vnni || cpu_features().avx_vnni) ? "true" : "false", b.peak, b.peak2,
-      b.blas->ok() ? "true" : "false", b.blas->core.c_str(), x86_emulated() ? "true" : "false");
+      cpu_model, isa_name(active_isa()), bf16_native() ? "true" : "false", has_vnni() ? "true" : "false",
+      b.peak, b.peak2, b.blas->ok() ? "true" : "false", b.blas->core.c_str(),
+      x86_emulated() ? "true" : "false");
   const auto runs = variant_runs();
   for (size_t i = 0; i < runs.size(); ++i)
     std::printf("%s{\"name\":\"%s\",\"execution\":\"%s\"}", i ? "," : "", runs[i].name,
@@ -345,9 +350,8 @@ int run(int argc, char** argv) {
         "cpu %s | isa %s%s%s | vnni %s | fp32 FMA peak (measured) %.1f GFLOP/s on 1 thread, %.1f on 2 | "
         "OpenBLAS %s\n",
         cpu.c_str(), isa_name(active_isa()), bf16_native() ? "+bf16" : "",
-        x86_emulated() ? " (AVX-512, BF16 and VNNI emulated)" : "",
-        (cpu_features().avx512_vnni || cpu_features().avx_vnni) ? "yes" : "no", b.peak, b.peak2,
-        blas.ok() ? (blas.core.empty() ? "yes" : blas.core.c_str()) : "not found");
+        x86_emulated() ? " (AVX-512, BF16 and VNNI emulated)" : "", has_vnni() ? "yes" : "no", b.peak,
+        b.peak2, blas.ok() ? (blas.core.empty() ? "yes" : blas.core.c_str()) : "not found");
   if (!b.json) print_variant_runs();
   if (b.runs("gemm")) bench_gemm(b);
   if (b.runs("attention")) bench_attention(b);
