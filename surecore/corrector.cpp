@@ -328,11 +328,7 @@ int Corrector::num_frames() const {
 }
 
 std::vector<Eigen::Isometry3d> Corrector::RawPoses() const {
-  std::lock_guard<std::mutex> lock(state_mutex_);
-  std::vector<Eigen::Isometry3d> out;
-  out.reserve(edges_.size());
-  for (const Edge& e : edges_) out.push_back(e.raw_world_T_cam);
-  return out;
+  return StageTrajectory(Stage::raw);
 }
 
 std::vector<double> Corrector::EdgeFactors() const {
@@ -347,56 +343,64 @@ std::vector<ScaleAnchor> Corrector::anchors() const {
   return anchors_;
 }
 
+Eigen::Isometry3d Corrector::StageEdgeLocked(Stage s, size_t i, double factor, double mu) const {
+  const Edge& e = edges_[i];
+  Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
+  if (s == Stage::full) {
+    const double f = std::isfinite(factor) ? factor : 1.0;
+    Eigen::Vector3d t = FuseTranslation(e.t_raw, e.t_gn, e.gn_accepted, f, mu);  // Eq. (12)
+    if (!t.allFinite()) t = e.t_raw;
+    out.linear() = e.prev_R_cur;
+    out.translation() = t;
+    return out;
+  }
+  out = edges_[i - 1].raw_world_T_cam.inverse() * e.raw_world_T_cam;
+  if (s == Stage::gn && e.gn_accepted)
+    out.translation() = FuseTranslation(out.translation(), e.t_gn, true, 1.0, mu);  // Eq. (12), s = 1
+  if (s == Stage::scale && std::isfinite(factor)) out.translation() *= factor;
+  return out;
+}
+
 std::vector<Eigen::Isometry3d> Corrector::EdgesLocked() const {
   std::vector<double> factors;
   EdgeScaleFactors(anchors_, static_cast<int>(edges_.size()), &factors);
   const double mu = cfg_.gn.mu();
   std::vector<Eigen::Isometry3d> out(edges_.size(), Eigen::Isometry3d::Identity());
-  for (size_t i = 0; i < edges_.size(); ++i) {
-    const Edge& e = edges_[i];
-    if (i == 0) {
-      out[0] = e.raw_world_T_cam;
-      continue;
-    }
-    const double s = std::isfinite(factors[i]) ? factors[i] : 1.0;
-    Eigen::Vector3d t = FuseTranslation(e.t_raw, e.t_gn, e.gn_accepted, s, mu);  // Eq. (12)
-    if (!t.allFinite()) t = e.t_raw;
-    out[i].linear() = e.prev_R_cur;
-    out[i].translation() = t;
-  }
+  if (!edges_.empty()) out[0] = edges_[0].raw_world_T_cam;
+  for (size_t i = 1; i < edges_.size(); ++i) out[i] = StageEdgeLocked(Stage::full, i, factors[i], mu);
   return out;
 }
 
-std::vector<Eigen::Isometry3d> Corrector::StageTrajectory(Stage s) const {
-  if (s == Stage::full) return CorrectedPoses();
-  std::vector<Eigen::Isometry3d> out = RawPoses();
-  if (s == Stage::raw || out.empty()) return out;
+void Corrector::ForEachPose(Stage s, int from, const PoseVisitor& visit) const {
   std::lock_guard<std::mutex> lock(state_mutex_);
-  std::vector<double> factors;
-  EdgeScaleFactors(anchors_, static_cast<int>(edges_.size()), &factors);
-  const double mu = cfg_.gn.mu();
-  for (size_t i = 1; i < out.size(); ++i) {
-    Eigen::Isometry3d e = edges_[i - 1].raw_world_T_cam.inverse() * edges_[i].raw_world_T_cam;
-    if (s == Stage::gn && edges_[i].gn_accepted)
-      e.translation() = FuseTranslation(e.translation(), edges_[i].t_gn, true, 1.0, mu);  // Eq. (12), s = 1
-    if (s == Stage::scale && std::isfinite(factors[i])) e.translation() *= factors[i];
-    out[i] = out[i - 1] * e;
+  const int n = static_cast<int>(edges_.size());
+  if (s == Stage::full && loop_.accepted() > 0) {
+    const std::vector<Sim3> poses = CorrectedLocked();
+    for (int i = std::max(0, from); i < n; ++i) visit(i, poses[i].isometry());
+    return;
   }
+  if (s == Stage::raw) {
+    for (int i = std::max(0, from); i < n; ++i) visit(i, edges_[i].raw_world_T_cam);
+    return;
+  }
+  std::vector<double> factors;
+  EdgeScaleFactors(anchors_, n, &factors);
+  const double mu = cfg_.gn.mu();
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  for (int i = 0; i < n; ++i) {
+    T = i == 0 ? edges_[0].raw_world_T_cam : T * StageEdgeLocked(s, i, factors[i], mu);
+    if (i >= from) visit(i, T);
+  }
+}
+
+std::vector<Eigen::Isometry3d> Corrector::StageTrajectory(Stage s) const {
+  std::vector<Eigen::Isometry3d> out;
+  ForEachPose(s, 0, [&](int, const Eigen::Isometry3d& T) { out.push_back(T); });
   return out;
 }
 
 std::vector<Eigen::Isometry3d> Corrector::CorrectedPoses() const {
-  std::lock_guard<std::mutex> lock(state_mutex_);
-  if (loop_.accepted() == 0) {
-    std::vector<Eigen::Isometry3d> edges = EdgesLocked();
-    for (size_t i = 1; i < edges.size(); ++i) edges[i] = edges[i - 1] * edges[i];
-    return edges;
-  }
-  const std::vector<Sim3> poses = CorrectedLocked();
-  std::vector<Eigen::Isometry3d> out;
-  out.reserve(poses.size());
-  for (const Sim3& T : poses) out.push_back(T.isometry());
-  return out;
+  return StageTrajectory(Stage::full);
 }
 
 }  // namespace sure::core

@@ -28,6 +28,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <deque>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <string>
@@ -124,6 +125,11 @@ class Corrector {
   std::vector<Eigen::Isometry3d> RawPoses() const;
   std::vector<Eigen::Isometry3d> CorrectedPoses() const;
   std::vector<Eigen::Isometry3d> StageTrajectory(Stage s) const;
+  // The stage-s poses of frames [from, num_frames()), in frame order, without holding the whole trajectory
+  // (StageTrajectory is these poses collected). Visited under the corrector's lock: `visit` must not call
+  // the corrector.
+  using PoseVisitor = std::function<void(int frame, const Eigen::Isometry3d& world_T_cam)>;
+  void ForEachPose(Stage s, int from, const PoseVisitor& visit) const;
   std::vector<double> EdgeFactors() const;
   std::vector<ScaleAnchor> anchors() const;
   std::vector<LoopRecord> loops() const;  // every candidate / measurement so far, in arrival order
@@ -143,6 +149,8 @@ class Corrector {
     bool gn_accepted = false;
   };
   std::vector<Eigen::Isometry3d> EdgesLocked() const;
+  // Edge i ≥ 1 of stage s (prev_T_cur) given its scale factor; the full stage's is Eq. (12).
+  Eigen::Isometry3d StageEdgeLocked(Stage s, size_t i, double factor, double mu) const;
   std::vector<Sim3> CorrectedLocked() const;  // PGO'd (when loops exist) corrected poses, Sim(3)
   LoopRecord DecideLocked(const LoopMeasurement& m, double similarity, const char* reject = nullptr);
   // The steps of AddFrame.

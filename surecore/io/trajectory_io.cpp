@@ -127,16 +127,20 @@ Status WriteTumTrajectory(const std::string& path, const Trajectory& traj) {
   return WriteFileAtomic(path, out);
 }
 
-Status WriteKittiTrajectory(const std::string& path, const Trajectory& traj) {
+std::string KittiLine(const Eigen::Isometry3d& T) {
   std::string out;
   char buf[64];
-  for (const Eigen::Isometry3d& T : traj.poses) {
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) {
-        std::snprintf(buf, sizeof buf, r == 2 && c == 3 ? "%.17g\n" : "%.17g ", T.matrix()(r, c));
-        out += buf;
-      }
-  }
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) {
+      std::snprintf(buf, sizeof buf, r == 2 && c == 3 ? "%.17g\n" : "%.17g ", T.matrix()(r, c));
+      out += buf;
+    }
+  return out;
+}
+
+Status WriteKittiTrajectory(const std::string& path, const Trajectory& traj) {
+  std::string out;
+  for (const Eigen::Isometry3d& T : traj.poses) out += KittiLine(T);
   return WriteFileAtomic(path, out);
 }
 

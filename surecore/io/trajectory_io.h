@@ -30,6 +30,8 @@ Status ReadTrajectory(const std::string& path, TrajectoryFormat format, Trajecto
 
 Status WriteTumTrajectory(const std::string& path, const Trajectory& traj);  // needs one stamp per pose
 Status WriteKittiTrajectory(const std::string& path, const Trajectory& traj);
+// One KITTI line (row-major 3×4, "%.17g", newline): what WriteKittiTrajectory writes per pose.
+std::string KittiLine(const Eigen::Isometry3d& T);
 Status WriteTrajectory(const std::string& path, TrajectoryFormat format, const Trajectory& traj);
 
 }  // namespace sure::core

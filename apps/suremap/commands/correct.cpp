@@ -56,7 +56,7 @@ int RunCorrect(int argc, char** argv) {
   const std::string unc = args.get("uncertainty", "predictions");
   RunnerOptions ro;
   ro.command = "correct";
-  ro.rewrite_every = 100;
+  ro.checkpoint_every = 100;
   ReadOutputFlags(args, &ro);
   core::Config& cfg = ro.pipeline.cfg;
   cfg.gn.hessian_check = args.flag("hessian-check");

@@ -44,7 +44,7 @@ int RunDemo(int argc, char** argv) {
   const bool overwrite = args.flag("overwrite"), json = args.flag("json");
   RunnerOptions ro;
   ro.command = "demo";
-  ro.rewrite_every = 50;
+  ro.checkpoint_every = 50;
   ReadOutputFlags(args, &ro);
   DemoSceneOptions so;
   int seed = 0, latency = 0;

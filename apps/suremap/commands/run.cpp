@@ -220,7 +220,7 @@ int RunRun(int argc, char** argv) {
   if (Status st = out.Open(a.out_dir, a.overwrite); !st.ok()) return UsageError("run", st.message());
 
   a.ro.command = "run";
-  a.ro.rewrite_every = 50;
+  a.ro.checkpoint_every = 50;
   if (!a.gt_path.empty()) {
     a.ro.gt = &gt;
     a.ro.gt_name = "--gt " + a.gt_path;

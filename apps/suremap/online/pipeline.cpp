@@ -30,18 +30,23 @@ const core::FrameReport& Pipeline::Push(const StreamFrame& f) {
       in.gray = {gray.data(), gw, gh, gw};
     }
   }
-  reports_.push_back(corrector_.AddFrame(in));
+  last_ = corrector_.AddFrame(in);
+  ++frames_;
+  gn_edges_run_ += last_.gn_run ? 1 : 0;
+  gn_edges_accepted_ += last_.gn_run && last_.gn.accepted() ? 1 : 0;
+  keyframes_ += (last_.keyframe.fixed ? 1 : 0) + (last_.keyframe.midpoint >= 0 ? 1 : 0);
 
   std::vector<Eigen::Vector3f> cam;
   std::vector<int> pixels;
   if (opt_.build_map && !f.depth.empty())
     core::FilterPoints(in.depth, in.sigma, f.K, opt_.cfg.filter, &filter_ws_, &cam, &pixels);
   Spill(cam, pixels, f);
-  return reports_.back();
+  return last_;
 }
 
 namespace {
 constexpr size_t kPointBytes = 3 * sizeof(float) + 3;  // one spilled point: x y z, r g b
+using SpillCount = int32_t;                            // a frame's record: its point count, its points
 
 std::FILE* OpenSpill(const std::string& dir) {
 #ifdef O_TMPFILE
@@ -57,15 +62,16 @@ std::FILE* OpenSpill(const std::string& dir) {
 }
 }  // namespace
 
-// Appends one frame's points to the spill file (opened at the first frame with points).
+// Appends one frame's record to the spill file (opened at the first frame).
 void Pipeline::Spill(const std::vector<Eigen::Vector3f>& cam, const std::vector<int>& pixels,
                      const StreamFrame& f) {
-  frame_points_.push_back(0);
-  if (cam.empty() || spill_failed_) return;
+  if (!opt_.build_map || spill_failed_) return;
   if (!spill_) spill_.reset(OpenSpill(opt_.spill_dir));
   const bool colour = f.rgb.size() == 3 * f.depth.size() && pixels.size() == cam.size();
-  spill_buf_.resize(cam.size() * kPointBytes);
-  uint8_t* b = spill_buf_.data();
+  const SpillCount n = static_cast<SpillCount>(cam.size());
+  spill_buf_.resize(sizeof n + cam.size() * kPointBytes);
+  std::memcpy(spill_buf_.data(), &n, sizeof n);
+  uint8_t* b = spill_buf_.data() + sizeof n;
   for (size_t k = 0; k < cam.size(); ++k, b += kPointBytes) {
     std::memcpy(b, cam[k].data(), 3 * sizeof(float));
     for (int c = 0; c < 3; ++c) b[12 + c] = colour ? f.rgb[3 * static_cast<size_t>(pixels[k]) + c] : 200;
@@ -74,8 +80,7 @@ void Pipeline::Spill(const std::vector<Eigen::Vector3f>& cam, const std::vector<
     spill_failed_ = true;  // reported by ForEachMapPoint
     return;
   }
-  frame_points_.back() = static_cast<int>(cam.size());
-  map_points_ += static_cast<int64_t>(cam.size());
+  map_points_ += n;
 }
 
 void Pipeline::AddWindow(const WindowPrediction& w, int arrived_at) {
@@ -91,23 +96,16 @@ void Pipeline::AddWindow(const WindowPrediction& w, int arrived_at) {
   rec.arrived_at = arrived_at;
   rec.report = corrector_.AddWindow(in);
   windows_.push_back(rec);
+  ++windows_applied_;
+  if (windows_.size() > kMaxWindowRecords) windows_.pop_front();
 }
 
-int Pipeline::gn_edges_accepted() const {
-  return static_cast<int>(std::count_if(reports_.begin(), reports_.end(), [](const core::FrameReport& r) {
-    return r.gn_run && r.gn.accepted();
-  }));
-}
-
-int Pipeline::gn_edges_run() const {
-  return static_cast<int>(
-      std::count_if(reports_.begin(), reports_.end(), [](const core::FrameReport& r) { return r.gn_run; }));
-}
-
-int Pipeline::keyframes() const {
-  int n = 0;
-  for (const auto& r : reports_) n += (r.keyframe.fixed ? 1 : 0) + (r.keyframe.midpoint >= 0 ? 1 : 0);
-  return n;
+int Pipeline::SettledFrames() const {
+  if (corrector_.loops_accepted() > 0) return 0;
+  if (!opt_.cfg.corrector.recalibrate_scale) return frames_;
+  const std::vector<core::ScaleAnchor> anchors = corrector_.anchors();
+  if (anchors.empty()) return 0;
+  return std::clamp(static_cast<int>(std::floor(anchors.back().frame)) + 1, 0, frames_);
 }
 
 std::string LoopListJson(const Pipeline& p, const std::vector<double>& stamps) {
@@ -164,22 +162,24 @@ bool Pipeline::ForEachMapPoint(const MapVisitor& visit, std::string* error) cons
   if (!spill_) return true;
   if (std::fflush(spill_.get()) != 0 || std::fseek(spill_.get(), 0, SEEK_SET) != 0)
     return (*error = "cannot read the map's spill file back"), false;
-  const std::vector<Eigen::Isometry3d> poses = Trajectory(core::Stage::full);
   std::vector<uint8_t> buf;
-  for (size_t i = 0; i < frame_points_.size() && i < poses.size(); ++i) {
-    const size_t n = static_cast<size_t>(frame_points_[i]);
-    buf.resize(n * kPointBytes);
+  bool short_read = false;
+  ForEachPose(core::Stage::full, 0, [&](int, const Eigen::Isometry3d& pose) {
+    SpillCount n = 0;
+    if (short_read || std::fread(&n, sizeof n, 1, spill_.get()) != 1) return (void)(short_read = true);
+    buf.resize(static_cast<size_t>(n) * kPointBytes);
     if (n > 0 && std::fread(buf.data(), 1, buf.size(), spill_.get()) != buf.size())
-      return (*error = "the map's spill file is short"), false;
-    const Eigen::Isometry3f T = poses[i].cast<float>();
-    for (size_t k = 0; k < n; ++k) {
+      return (void)(short_read = true);
+    const Eigen::Isometry3f T = pose.cast<float>();
+    for (SpillCount k = 0; k < n; ++k) {
       Eigen::Vector3f q;
       std::memcpy(q.data(), buf.data() + k * kPointBytes, 3 * sizeof(float));
       const uint8_t* c = buf.data() + k * kPointBytes + 12;
       visit(T * q, {c[0], c[1], c[2]});
     }
-  }
+  });
   std::fseek(spill_.get(), 0, SEEK_END);  // further frames append
+  if (short_read) return (*error = "the map's spill file is short"), false;
   return true;
 }
 

@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <cstdio>
+#include <deque>
 #include <memory>
 #include <string>
 #include <vector>
@@ -43,13 +44,23 @@ class Pipeline {
   const core::FrameReport& Push(const StreamFrame& f);
   void AddWindow(const WindowPrediction& w, int arrived_at);
 
-  int frames() const { return static_cast<int>(reports_.size()); }
-  const std::vector<WindowRecord>& windows() const { return windows_; }
+  int frames() const { return frames_; }
+  // The latest kMaxWindowRecords windows applied (report.json, report.html), and how many were applied.
+  static constexpr size_t kMaxWindowRecords = 64;
+  const std::deque<WindowRecord>& windows() const { return windows_; }
+  int windows_applied() const { return windows_applied_; }
   std::vector<Eigen::Isometry3d> Trajectory(core::Stage s) const { return corrector_.StageTrajectory(s); }
-  int gn_edges_accepted() const;
-  int gn_edges_run() const;
+  void ForEachPose(core::Stage s, int from, const core::Corrector::PoseVisitor& visit) const {
+    corrector_.ForEachPose(s, from, visit);
+  }
+  // Frames [0, n) whose corrected pose a later window in stream order cannot change: those up to the
+  // latest scale anchor (a frame's factor depends only on the anchors around it); every frame without
+  // scale recalibration; none once a loop is accepted (the PGO moves every pose).
+  int SettledFrames() const;
+  int gn_edges_accepted() const { return gn_edges_accepted_; }
+  int gn_edges_run() const { return gn_edges_run_; }
   int scale_anchors() const { return static_cast<int>(corrector_.anchors().size()); }
-  int keyframes() const;
+  int keyframes() const { return keyframes_; }
   // Loop closure (cfg.loop.enabled): every candidate / measurement and its outcome, the accepted count.
   std::vector<core::LoopRecord> loops() const { return corrector_.loops(); }
   int loops_accepted() const { return corrector_.loops_accepted(); }
@@ -68,11 +79,13 @@ class Pipeline {
   void Spill(const std::vector<Eigen::Vector3f>& cam, const std::vector<int>& pixels, const StreamFrame& f);
   PipelineOptions opt_;
   core::Corrector corrector_;
-  std::vector<core::FrameReport> reports_;
-  std::vector<WindowRecord> windows_;
-  // The map: per frame, the camera-frame points kept by Eq. (4) and their colours, in a spill file.
+  core::FrameReport last_;  // the latest frame's report; the counts below summarise all of them
+  int frames_ = 0, gn_edges_run_ = 0, gn_edges_accepted_ = 0, keyframes_ = 0;
+  std::deque<WindowRecord> windows_;
+  int windows_applied_ = 0;
+  // The map: per frame, its point count and the camera-frame points kept by Eq. (4) with their colours, in a
+  // spill file.
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> spill_{nullptr, &std::fclose};
-  std::vector<int> frame_points_;  // points of each frame in the spill file
   int64_t map_points_ = 0;
   bool spill_failed_ = false;
   std::vector<uint8_t> spill_buf_;

@@ -6,12 +6,14 @@
 
 #include "apps/signals.h"
 #include "apps/suremap/common/cli_util.h"
+#include "apps/suremap/common/json_builder.h"
 #include "runtime/format/json.h"
 
 namespace sure::app {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+constexpr int kHtmlPoses = 4000;  // report.html plots at most about this many poses of each trajectory
 
 double MsSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
@@ -91,7 +93,8 @@ OnlineRunner::OnlineRunner(const RunnerOptions& opt, FrameSource* source, Output
         po.spill_dir = out->dir();  // the map waits for the final poses in an unnamed file there
         return po;
       }()),
-      progress_(opt.command, source->frames(), opt.quiet) {}
+      progress_(opt.command, source->frames(), opt.quiet),
+      files_(out) {}
 
 // A job still running on the worker must finish before the runner (and the source it reads) goes away.
 OnlineRunner::~OnlineRunner() {
@@ -163,8 +166,14 @@ Status OnlineRunner::Frame(SourceFrame& sf) {
   Request(rep, k);
   SURE_RETURN_IF_ERROR(ApplyWindows(k, false));
   Release(rep, k);
-  correction_ms_.push_back(MsSince(c0));
-  source_ms_.push_back(sf.source_ms);
+  const double correction_ms = MsSince(c0);
+  correction_ms_total_ += correction_ms;
+  source_ms_total_ += sf.source_ms;
+  files_.AddFrameLine(Json()
+                          .integer("frame", sf.index)
+                          .num("source_ms", sf.source_ms)
+                          .num("correction_ms", correction_ms)
+                          .done());
   return WriteFrame(sf, k);
 }
 
@@ -296,13 +305,16 @@ Status OnlineRunner::WriteFrame(const SourceFrame& sf, int k) {
   if (opt_.save_depth) SURE_RETURN_IF_ERROR(WriteDepthPng(*out_, sf.index, f.w, f.h, f.depth));
   if (opt_.save_uncertainty && !f.log_var_u.empty())
     SURE_RETURN_IF_ERROR(WriteUncertaintyPng(*out_, sf.index, f.w, f.h, f.log_var_u, f.log_var_v));
-  if (k % opt_.rewrite_every == opt_.rewrite_every - 1) SURE_RETURN_IF_ERROR(WriteOutTrajectories());
+  if (k % opt_.checkpoint_every == opt_.checkpoint_every - 1)
+    return files_.Checkpoint(k + 1, pipe_.SettledFrames(), Poses(core::Stage::full), Poses(core::Stage::raw),
+                             stamps_);
   return Status::Ok();
 }
 
 // The final outputs, the per-stage ATE and report.json.
 Status OnlineRunner::Finish(double seconds, bool* bad_input) {
-  SURE_RETURN_IF_ERROR(WriteOutTrajectories());
+  SURE_RETURN_IF_ERROR(
+      files_.Finish(pipe_.frames(), Poses(core::Stage::full), Poses(core::Stage::raw), stamps_));
   if (opt_.pipeline.build_map) SURE_RETURN_IF_ERROR(WritePointCloud(*out_, pipe_.map_points(), MapOf(pipe_)));
   const core::Trajectory* own_gt = source_->ground_truth();
   if (own_gt) SURE_RETURN_IF_ERROR(WriteTum(*out_, "trajectory_gt.tum", stamps_, own_gt->poses));
@@ -343,9 +355,8 @@ Status OnlineRunner::Finish(double seconds, bool* bad_input) {
   r.loops = pipe_.loops_accepted();
   r.loop_candidates = static_cast<int>(pipe_.loops().size());
   r.seconds = seconds;
-  r.frame_index.assign(stamps_.begin(), stamps_.end());
-  r.source_ms = source_ms_;
-  r.correction_ms = correction_ms_;
+  r.source_ms_total = source_ms_total_;
+  r.correction_ms_total = correction_ms_total_;
   r.peak_rss_bytes = PeakRssBytes();
   SURE_RETURN_IF_ERROR(out_->Write("report.json", ReportJson(r, true) + "\n"));
   return WriteHtml(gt);
@@ -364,8 +375,11 @@ Status OnlineRunner::WriteHtml(const core::Trajectory* gt) {
   HtmlReportInput html;
   html.command = r.command;
   html.facts = {{"input", r.input}, {"uncertainty", r.uncertainty_source}, {"loop closure", r.loop_closure}};
-  html.raw = pipe_.Trajectory(core::Stage::raw);
-  html.full = pipe_.Trajectory(core::Stage::full);
+  html.pose_stride = 1 + pipe_.frames() / kHtmlPoses;
+  for (auto [s, poses] : {std::pair{core::Stage::raw, &html.raw}, std::pair{core::Stage::full, &html.full}})
+    pipe_.ForEachPose(s, 0, [&, poses = poses](int i, const Eigen::Isometry3d& T) {
+      if (i % html.pose_stride == 0) poses->push_back(T);
+    });
   for (const WindowRecord& w : pipe_.windows())
     html.windows.push_back({w.name, w.first, w.last, w.arrived_at, w.report.accepted, w.report.reason});
   for (const core::LoopRecord& l : pipe_.loops()) html.loops.push_back({l.i, l.j, l.accepted, l.reason});
@@ -386,9 +400,8 @@ Status OnlineRunner::WriteHtml(const core::Trajectory* gt) {
   return WriteReportHtml(*out_, html);
 }
 
-Status OnlineRunner::WriteOutTrajectories() {
-  return WriteTrajectories(*out_, pipe_.Trajectory(core::Stage::full), pipe_.Trajectory(core::Stage::raw),
-                           stamps_);
+PoseRange OnlineRunner::Poses(core::Stage s) const {
+  return [this, s](int from, const PoseVisit& visit) { pipe_.ForEachPose(s, from, visit); };
 }
 
 }  // namespace sure::app

@@ -6,8 +6,11 @@
 //     Request      a due keyframe window and the loop-verification windows -> the window queue
 //     ApplyWindows finished windows -> scale recalibration (AddWindow) or loop measurements (§6)
 //     Release      tell the source which retained inputs no window will need any more
-//     Write        depth / uncertainty PNGs, the trajectories every `rewrite_every` frames
+//     Write        depth / uncertainty PNGs; every `checkpoint_every` frames a checkpoint of the files
+//                  written as the stream goes (outputs/stream_files.h: trajectories, frames.jsonl)
 //   at the end: wait for the queued windows, write the trajectories and the map, build the report.
+//
+// What the runner keeps per frame is its stamp; the timings go to frames.jsonl, the report holds totals.
 //
 // SIGINT / SIGTERM (apps/signals.h, cooperative while a run lasts): the source delivers what it still holds,
 // the windows not started are dropped, and the run ends as at the end of its input (report.json
@@ -34,6 +37,7 @@
 #include "apps/suremap/outputs/outputs.h"
 #include "apps/suremap/outputs/report.h"
 #include "apps/suremap/outputs/report_html.h"
+#include "apps/suremap/outputs/stream_files.h"
 
 namespace sure::app {
 
@@ -42,7 +46,7 @@ struct RunnerOptions {
   PipelineOptions pipeline;          // the corrector's configuration and whether a map is built
   std::string loop_closure = "off";  // report.json "loop_closure": how loops are retrieved and verified
   bool save_depth = false, save_uncertainty = false;
-  int rewrite_every = 50;                // the trajectories are rewritten every N frames
+  int checkpoint_every = 50;             // a checkpoint of the streamed files every N frames
   const core::Trajectory* gt = nullptr;  // --gt (TUM, stamps = frame indices), else the source's own
   std::string gt_name = "--gt";          // names the ground truth in errors
   std::vector<double> gt_stamps;         // each stream position's stamp for the --gt association (empty:
@@ -93,7 +97,7 @@ class OnlineRunner {
   Status WriteFrame(const SourceFrame& sf, int k);
   Status Finish(double seconds, bool* bad_input);
   Status WriteHtml(const core::Trajectory* gt);
-  Status WriteOutTrajectories();
+  PoseRange Poses(core::Stage s) const;
   std::vector<double> GtStamps() const;
 
   RunnerOptions opt_;
@@ -104,7 +108,8 @@ class OnlineRunner {
   std::deque<Job> jobs_;        // front = running (one at a time), the others waiting
   std::vector<int> keyframes_;  // fixed and midpoint keyframes, ascending (image retention)
   std::vector<double> stamps_;  // frame index of every stream position
-  std::vector<double> source_ms_, correction_ms_;
+  double source_ms_total_ = 0, correction_ms_total_ = 0;
+  StreamFiles files_;
   int windows_run_ = 0;
   bool input_fault_ = false;  // the last failed status came from the source's input
   bool stopped_ = false;      // a signal asked the run to stop

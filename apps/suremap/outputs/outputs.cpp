@@ -19,7 +19,6 @@
 #include "surecore/io/atomic_file.h"
 #include "surecore/io/image_io.h"
 #include "surecore/io/ply_io.h"
-#include "surecore/io/trajectory_io.h"
 
 namespace sure::app {
 
@@ -28,7 +27,7 @@ namespace fs = std::filesystem;
 const std::vector<std::string>& OwnedNames() {
   static const std::vector<std::string> names = {
       "trajectory.tum", "trajectory.kitti", "trajectory_raw.tum", "trajectory_gt.tum",
-      "points.ply",     "report.json",      "report.html"};
+      "frames.jsonl",   "points.ply",       "report.json",        "report.html"};
   return names;
 }
 
@@ -111,27 +110,20 @@ std::string EncodePngRgb(int w, int h, const std::vector<uint8_t>& rgb) {
 
 // The apps' TUM files keep their own encoder: surecore's WriteTumTrajectory adds a "# timestamp ..." header
 // line and prints 17 digits, while these files (and what reads them) have one pose per line, "%.6f" stamps.
+std::string TumLine(double stamp, const Eigen::Isometry3d& world_T_cam) {
+  const Eigen::Quaterniond q(world_T_cam.linear());
+  const Eigen::Vector3d t = world_T_cam.translation();
+  // strformat sizes the line itself: "%.9f" of a large translation is hundreds of characters.
+  return strformat("%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", stamp, t.x(), t.y(), t.z(), q.x(), q.y(),
+                   q.z(), q.w());
+}
+
 Status WriteTum(const OutputDir& out, const std::string& rel, const std::vector<double>& stamps,
                 const std::vector<Eigen::Isometry3d>& world_T_cam) {
   std::string text;
-  for (size_t i = 0; i < world_T_cam.size(); ++i) {
-    const Eigen::Quaterniond q(world_T_cam[i].linear());
-    const Eigen::Vector3d t = world_T_cam[i].translation();
-    const double stamp = i < stamps.size() ? stamps[i] : static_cast<double>(i);
-    // strformat sizes the line itself: "%.9f" of a large translation is hundreds of characters.
-    text += strformat("%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", stamp, t.x(), t.y(), t.z(), q.x(), q.y(),
-                      q.z(), q.w());
-  }
+  for (size_t i = 0; i < world_T_cam.size(); ++i)
+    text += TumLine(i < stamps.size() ? stamps[i] : static_cast<double>(i), world_T_cam[i]);
   return out.Write(rel, text);
-}
-
-Status WriteTrajectories(const OutputDir& out, const std::vector<Eigen::Isometry3d>& full,
-                         const std::vector<Eigen::Isometry3d>& raw, const std::vector<double>& stamps) {
-  SURE_RETURN_IF_ERROR(WriteTum(out, "trajectory_raw.tum", stamps, raw));
-  core::Trajectory kitti;
-  kitti.poses = full;
-  SURE_RETURN_IF_ERROR(core::WriteKittiTrajectory(out.Path("trajectory.kitti"), kitti));
-  return WriteTum(out, "trajectory.tum", stamps, full);
 }
 
 // Streamed into points.ply.tmp, then renamed.

@@ -1,13 +1,15 @@
 // The output folder of `run`, `correct` and `demo`:
 //   trajectory.tum, trajectory.kitti   corrected c2w poses (TUM stamps = frame index, or the input's stamps)
 //   trajectory_raw.tum                 the backbone's (or the input's) raw poses
+//   frames.jsonl                       one JSON object per frame: {frame, source_ms, correction_ms}
 //   points.ply                         filtered (Eq. 4), coloured, binary little-endian
 //   depth/%06d.png                     16-bit depth, value / 1000 = metres (0 invalid)   with --save-depth
 //   uncertainty/%06d.png               σ_geo colour-mapped (blue 0.5 px … red 20 px, log scale)  with
 //                                      --save-uncertainty
 //   report.json                        timings, stage figures, anchors, accepted edges, versions
-// Every file is written to NAME.tmp and renamed, so a file either is complete or does not exist; the
-// trajectories are rewritten while a run streams, so an interrupted run leaves valid (shorter) files.
+// Every file is written to NAME.tmp and renamed, so a file either is complete or does not exist, but for
+// the files written as the stream goes (the trajectories and frames.jsonl, stream_files.h), which hold one
+// line per frame seen at every checkpoint, so an interrupted run leaves valid (shorter) files.
 #pragma once
 
 #include <Eigen/Core>
@@ -48,13 +50,12 @@ class OutputDir {
 // The top-level files the online commands write into OUT.
 const std::vector<std::string>& OwnedNames();
 
-// TUM file of c2w poses, one "stamp tx ty tz qx qy qz qw" line each (no header), stamp i = stamps[i] (the
-// frame index where `stamps` is shorter), atomic.
+// The TUM line of one c2w pose: "stamp tx ty tz qx qy qz qw" ("%.6f" stamp, "%.9f" values).
+std::string TumLine(double stamp, const Eigen::Isometry3d& world_T_cam);
+// TUM file of c2w poses, one TumLine each (no header), stamp i = stamps[i] (the frame index where `stamps`
+// is shorter), atomic.
 Status WriteTum(const OutputDir& out, const std::string& rel, const std::vector<double>& stamps,
                 const std::vector<Eigen::Isometry3d>& world_T_cam);
-// trajectory.tum and trajectory.kitti of the corrected poses, trajectory_raw.tum of the raw ones.
-Status WriteTrajectories(const OutputDir& out, const std::vector<Eigen::Isometry3d>& full,
-                         const std::vector<Eigen::Isometry3d>& raw, const std::vector<double>& stamps);
 // points.ply of the `points` points that `map` visits, streamed (the map is never held whole).
 Status WritePointCloud(const OutputDir& out, int64_t points, const MapReader& map);
 // depth/%06d.png and uncertainty/%06d.png of one frame.

@@ -2,18 +2,10 @@
 
 #include <cmath>
 #include <cstdio>
-#include <numeric>
 
 #include "apps/suremap/common/json_builder.h"
 
 namespace sure::app {
-
-double RunReport::source_ms_total() const {
-  return std::accumulate(source_ms.begin(), source_ms.end(), 0.0);
-}
-double RunReport::correction_ms_total() const {
-  return std::accumulate(correction_ms.begin(), correction_ms.end(), 0.0);
-}
 
 namespace {
 
@@ -44,7 +36,7 @@ void AteJson(const RunReport& r, Json* j) {
 
 std::string ReportJson(const RunReport& r, bool with_per_frame) {
   const int n = std::max(1, r.frames);
-  const double src = r.source_ms_total(), cor = r.correction_ms_total();
+  const double src = r.source_ms_total, cor = r.correction_ms_total;
   Json j;
   j.str("command", r.command).str("version", SURE_VERSION).str("input", r.input);
   j.integer("frames", r.frames).integer("width", r.width).integer("height", r.height);
@@ -58,22 +50,13 @@ std::string ReportJson(const RunReport& r, bool with_per_frame) {
   j.num("source_ms_per_frame", src / n).num("correction_ms_per_frame", cor / n);
   j.num("correction_overhead", src > 0 ? cor / src : 0.0).integer("peak_rss_bytes", r.peak_rss_bytes);
   j.raw("pipeline", r.pipeline_json);
-  if (with_per_frame) {
-    std::vector<std::string> rows;
-    for (size_t k = 0; k < r.frame_index.size(); ++k)
-      rows.push_back(Json()
-                         .integer("frame", r.frame_index[k])
-                         .num("source_ms", r.source_ms[k])
-                         .num("correction_ms", r.correction_ms[k])
-                         .done());
-    j.raw("per_frame", JsonArray(rows));
-  }
+  if (with_per_frame) j.str("per_frame", "frames.jsonl");
   return j.done();
 }
 
 void PrintReport(const RunReport& r) {
   const int n = std::max(1, r.frames);
-  const double src = r.source_ms_total(), cor = r.correction_ms_total();
+  const double src = r.source_ms_total, cor = r.correction_ms_total;
   std::printf("%s: %d frames (%dx%d) in %.1f s (%.2f fps); uncertainty: %s\n", r.command.c_str(), r.frames,
               r.width, r.height, r.seconds, r.frames / std::max(r.seconds, 1e-9),
               r.uncertainty_source.c_str());

@@ -21,7 +21,8 @@
 //   correction_overhead (correction / source time), peak_rss_bytes
 //   pipeline                {frames, keyframes, gn_edges_run, gn_edges_accepted, scale_anchors,
 //                           map_points, windows: [...]}
-//   per_frame               [{frame, source_ms, correction_ms}] (report.json only, not the --json summary)
+//   per_frame               "frames.jsonl": the file of per-frame timings, one JSON object a line (report.json
+//                           only, not the --json summary)
 #pragma once
 
 #include <string>
@@ -40,16 +41,12 @@ struct RunReport {
   bool has_ate = false;
   StageAte ate_raw, ate_gn, ate_scale, ate_full;
   double seconds = 0;
-  std::vector<int> frame_index;                  // per stream position
-  std::vector<double> source_ms, correction_ms;  // per stream position
+  double source_ms_total = 0, correction_ms_total = 0;  // over every frame
   long long peak_rss_bytes = 0;
-
-  double source_ms_total() const;
-  double correction_ms_total() const;
 };
 
-// The report as JSON; with_per_frame adds the per_frame table (report.json) — without it, the summary
-// printed by --json.
+// The report as JSON; with_per_frame adds the per_frame key (report.json) — without it, the summary printed
+// by --json.
 std::string ReportJson(const RunReport& r, bool with_per_frame);
 // The human summary on stdout.
 void PrintReport(const RunReport& r);

@@ -355,8 +355,11 @@ std::vector<Polyline> TrajectoryLines(const HtmlReportInput& in, std::string* no
     for (std::vector<Eigen::Vector3d>* est : {&raw, &full}) {
       Eigen::Matrix3Xd a(3, in.gt.size()), b(3, in.gt.size());
       int m = 0;
-      for (const auto& [k, T] : in.gt)
-        if (k < static_cast<int>(est->size())) a.col(m) = (*est)[k], b.col(m) = T.translation(), ++m;
+      for (const auto& [k, T] : in.gt) {
+        const int e = k / in.pose_stride;
+        if (k % in.pose_stride == 0 && e < static_cast<int>(est->size()))
+          a.col(m) = (*est)[e], b.col(m) = T.translation(), ++m;
+      }
       if (m < 3) continue;
       const Eigen::Matrix4d S = Eigen::umeyama(a.leftCols(m), b.leftCols(m), true);
       if (!S.allFinite()) continue;
@@ -388,9 +391,10 @@ std::string TrajectorySection(const HtmlReportInput& in) {
   if (!basis.allFinite()) basis.setIdentity();
   if (basis.determinant() < 0) basis.col(2) = -basis.col(2);
   std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> loop_lines;
+  const size_t stride = static_cast<size_t>(in.pose_stride);
   for (const HtmlLoop& l : in.loops)
-    if (l.accepted && l.i < static_cast<int>(full.size()) && l.j < static_cast<int>(full.size()))
-      loop_lines.emplace_back(full[l.i], full[l.j]);
+    if (l.accepted && l.i / stride < full.size() && l.j / stride < full.size())
+      loop_lines.emplace_back(full[l.i / stride], full[l.j / stride]);
   std::string h = "<h2>Trajectory</h2>\n" + Legend(lines) + "<div class=\"plots\">";
   h += PlotSvg("top view (principal axes 1-2), " + frame_note, lines, loop_lines, basis, centre, 0, 1);
   h += PlotSvg("side view (principal axes 1-3)", lines, loop_lines, basis, centre, 0, 2);

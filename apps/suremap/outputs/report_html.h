@@ -52,8 +52,10 @@ struct HtmlLoop {
 
 struct HtmlReportInput {
   std::string command;  // "demo", "run", "correct"
-  // The run: raw and corrected trajectories, windows, loops, counts and the map.
+  // The run: raw and corrected trajectories (every pose_stride-th frame's pose), windows, loops, counts and
+  // the map.
   std::vector<Eigen::Isometry3d> raw, full;
+  int pose_stride = 1;
   std::vector<HtmlWindow> windows;
   std::vector<HtmlLoop> loops;
   int frames = 0, gn_edges_run = 0, gn_edges_accepted = 0, loops_accepted = 0;
