@@ -31,7 +31,10 @@ foreach(dir IN LISTS SURE_TEST_SUITES)
       endif()
       target_link_libraries(test_${suite} PRIVATE sure_test_main ${libs})
       if(suite STREQUAL "apps")  # the app-side rules tested as units (the rest runs the binaries)
-        target_sources(test_${suite} PRIVATE ${CMAKE_SOURCE_DIR}/apps/suremap/sources/kv_keyframes.cpp)
+        target_sources(test_${suite} PRIVATE ${CMAKE_SOURCE_DIR}/apps/suremap/sources/kv_keyframes.cpp
+                                              ${CMAKE_SOURCE_DIR}/apps/suremap/outputs/outputs.cpp
+                                              ${CMAKE_SOURCE_DIR}/apps/suremap/outputs/stream_files.cpp)
+        target_link_libraries(test_${suite} PRIVATE sure_cli)
         # test_readme.cpp reads README.md and docs/ from the source tree.
         target_compile_definitions(test_${suite} PRIVATE SURE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
       endif()
