@@ -116,6 +116,7 @@ void check_outputs(const fs::path& out, int frames) {
   CHECK(count_lines(slurp(out / "trajectory.tum")) == frames);
   CHECK(count_lines(slurp(out / "trajectory_raw.tum")) == frames);
   CHECK(count_lines(slurp(out / "trajectory.kitti")) == frames);
+  CHECK(count_lines(slurp(out / "frames.jsonl")) == frames);
   CHECK(slurp(out / "trajectory.tum").find("nan") == std::string::npos);
   const std::string ply = slurp(out / "points.ply");
   REQUIRE(ply.rfind("ply\nformat binary_little_endian 1.0\nelement vertex ", 0) == 0);

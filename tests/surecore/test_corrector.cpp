@@ -248,3 +248,37 @@ TEST_CASE("corrector: a window over frames it kept no depth for pairs with the s
   CHECK(with.accepted);
   CHECK(std::abs(with.eta.scale - 2.0) < 2e-3);  // window depths = 2 × stream depths: η = 2
 }
+
+TEST_CASE(
+    "corrector: ForEachPose from a frame is the stage trajectory's tail; a later window keeps the poses "
+    "up to the latest anchor") {
+  const int n = 320;
+  const Stream s = MakeStream(n, 0.002, 1.3);
+  Corrector corr{Config{}};
+  std::vector<std::vector<float>> st;
+  std::vector<Eigen::Isometry3d> before;
+  int settled = 0, checked = 0;
+  for (int i = 0; i < n; ++i) {
+    const FrameReport r = corr.AddFrame({s.raw[i], kK, {s.depth[i].data(), kW, kH, kW}, {}});
+    if (!r.keyframe.window_due) continue;
+    before = corr.CorrectedPoses();
+    REQUIRE(corr.AddWindow(MakeWindow(s, r.keyframe.window, 2.0, &st)).accepted);
+    const std::vector<Eigen::Isometry3d> after = corr.CorrectedPoses();
+    for (int k = 0; k < settled; ++k, ++checked) CHECK(after[k].matrix() == before[k].matrix());
+    settled = static_cast<int>(std::floor(corr.anchors().back().frame)) + 1;
+  }
+  CHECK(checked > 100);
+  for (const Stage stage : {Stage::raw, Stage::gn, Stage::scale, Stage::full}) {
+    const std::vector<Eigen::Isometry3d> all = corr.StageTrajectory(stage);
+    REQUIRE(all.size() == static_cast<size_t>(n));
+    for (const int from : {0, 1, n / 2, n - 1, n}) {
+      CAPTURE(from);
+      int next = from;
+      corr.ForEachPose(stage, from, [&](int frame, const Eigen::Isometry3d& T) {
+        CHECK(frame == next++);
+        CHECK(T.matrix() == all[frame].matrix());
+      });
+      CHECK(next == n);
+    }
+  }
+}
