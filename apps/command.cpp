@@ -114,48 +114,78 @@ int dispatch(const char* program, int argc, char** argv) {
   return 1;
 }
 
+namespace {
+
+bool IsOption(const std::string& t) {
+  return t.rfind("--", 0) == 0;
+}
+
+bool Named(const std::string& t, std::string_view name) {
+  return IsOption(t) && std::string_view(t).substr(2) == name;
+}
+
+}  // namespace
+
 Args::Args(int argc, char** argv) {
   for (int i = 0; i < argc; ++i) tokens_.emplace_back(argv[i]);
   used_.assign(tokens_.size(), false);
   for (size_t i = 0; i < tokens_.size(); ++i)
-    if (tokens_[i].rfind("--", 0) != 0 && (i == 0 || tokens_[i - 1].rfind("--", 0) != 0)) {
-      positional_.push_back(tokens_[i]);
-      used_[i] = true;
-    }
+    if (!IsOption(tokens_[i]) && (i == 0 || !IsOption(tokens_[i - 1]))) positional_.push_back(tokens_[i]);
 }
 
 bool Args::has(std::string_view name) const {
   for (const auto& t : tokens_)
-    if (t.size() > 2 && std::string_view(t).substr(2) == name && t.rfind("--", 0) == 0) return true;
+    if (t.size() > 2 && Named(t, name)) return true;
   return false;
 }
 
 bool Args::flag(std::string_view name) {
+  flags_.emplace_back(name);
   for (size_t i = 0; i < tokens_.size(); ++i)
-    if (tokens_[i].rfind("--", 0) == 0 && std::string_view(tokens_[i]).substr(2) == name) {
+    if (Named(tokens_[i], name)) {
       used_[i] = true;
-      // A bare flag followed by a word: that word was not a value, give it back to the positionals.
-      if (i + 1 < tokens_.size() && tokens_[i + 1].rfind("--", 0) != 0 && !used_[i + 1]) {
-        used_[i + 1] = true;
+      // A bare flag followed by a word: that word was not a value, it is a positional.
+      if (i + 1 < tokens_.size() && !IsOption(tokens_[i + 1]) && !used_[i + 1])
         positional_.push_back(tokens_[i + 1]);
-      }
       return true;
     }
   return false;
 }
 
 std::string Args::get(std::string_view name, std::string_view fallback) {
+  values_.emplace_back(name);
   for (size_t i = 0; i + 1 < tokens_.size(); ++i)
-    if (tokens_[i].rfind("--", 0) == 0 && std::string_view(tokens_[i]).substr(2) == name) {
+    if (Named(tokens_[i], name)) {
       used_[i] = used_[i + 1] = true;
       return tokens_[i + 1];
     }
   return std::string(fallback);
 }
 
+std::vector<std::string> Args::positional() {
+  takes_positional_ = true;
+  return positional_;
+}
+
 std::string Args::leftover() const {
-  for (size_t i = 0; i < tokens_.size(); ++i)
-    if (!used_[i]) return "unknown option '" + tokens_[i] + "'";
+  const auto asked = [](const std::vector<std::string>& names, std::string_view n) {
+    return std::find(names.begin(), names.end(), n) != names.end();
+  };
+  for (size_t i = 0; i < tokens_.size(); ++i) {
+    if (used_[i]) continue;
+    const std::string& t = tokens_[i];
+    if (!IsOption(t)) {  // a positional: after an option only if that was a bare flag
+      if (takes_positional_) continue;
+      return "unexpected argument '" + t + "' (options start with --; --help lists them)";
+    }
+    const std::string n = t.substr(2);
+    const bool repeated =
+        std::count_if(tokens_.begin(), tokens_.end(), [&](const std::string& u) { return Named(u, n); }) > 1;
+    if (repeated && (asked(values_, n) || asked(flags_, n)))
+      return "option '" + t + "' is given more than once";
+    if (asked(values_, n)) return "option '" + t + "' needs a value";
+    return "unknown option '" + t + "'";
+  }
   return "";
 }
 

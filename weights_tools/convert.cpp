@@ -3,10 +3,10 @@
 #include <unistd.h>
 
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <unordered_map>
 
+#include "runtime/format/mapped_file.h"
+#include "runtime/format/surew_format.h"
 #include "weights_tools/checkpoint.h"
 #include "weights_tools/surew_writer.h"
 
@@ -19,18 +19,6 @@ DType stored_dtype(const TensorSpec& spec, DType requested) {
   return spec.role == TensorRole::param ? DType::f32 : requested;
 }
 
-namespace {
-
-Status read_text(const std::string& path, std::string* out) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return Status::Error("cannot open " + path);
-  std::ostringstream ss;
-  ss << f.rdbuf();
-  *out = ss.str();
-  return Status::Ok();
-}
-
-// OUT must be creatable before any work: not a folder, its folder existing and writable.
 Status check_output(const std::string& out) {
   std::error_code ec;
   if (std::filesystem::is_directory(out, ec)) return Status::Error(out + " is a folder, not a file name");
@@ -41,6 +29,8 @@ Status check_output(const std::string& out) {
   if (::access(dir.c_str(), W_OK) != 0) return Status::Error(out + ": folder " + dir + " is not writable");
   return Status::Ok();
 }
+
+namespace {
 
 // Everything read and checked from the inputs before OUT is created.
 struct Prepared {
@@ -75,7 +65,7 @@ Status prepare(const std::string& in, const ConvertOptions& opts, Prepared* p) {
   };
   if (!opts.arch_json_path.empty()) {
     std::string json;
-    SURE_RETURN_IF_ERROR(read_text(opts.arch_json_path, &json));
+    SURE_RETURN_IF_ERROR(read_small_file(opts.arch_json_path, surew::kMaxArchBytes, &json));
     const Status st = arch_from_json(json, &p->arch);
     if (!st.ok()) return Status::Error(opts.arch_json_path + ": " + st.message());
   }

@@ -27,6 +27,9 @@ struct ConvertReport {
   bool input_fault = false;  // a failed conversion: the input was at fault (not the writing)
 };
 
+// OUT can be created before any work: not a folder, its folder existing and writable.
+Status check_output(const std::string& out);
+
 Status convert_checkpoint(const std::string& in, const std::string& out, const ConvertOptions& opts,
                           ConvertReport* report = nullptr);
 

@@ -22,6 +22,10 @@ void append(std::string* s, T v) {
 
 }  // namespace
 
+std::string SurewWriter::temp_path(const std::string& path) {
+  return path + ".tmp." + std::to_string(::getpid());
+}
+
 SurewWriter::~SurewWriter() {
   abandon();
 }
@@ -106,14 +110,17 @@ Status SurewWriter::begin(const std::string& path, const Arch& arch, std::vector
   for (size_t s : crc_slots) crc_slots_.push_back(table_off + s);
   crcs_.assign(entries_.size(), 0);
 
-  // PATH.tmp (docs/cli.md: every output is written as NAME.tmp and renamed); a stale one of an interrupted run is
+  // temp_path(path), created exclusively (docs/cli.md); a stale one of a dead process of the same pid is
   // replaced.
-  tmp_ = path + ".tmp";
-  const int fd = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  tmp_ = temp_path(path);
+  const auto create = [&] { return ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644); };
+  int fd = create();
+  if (fd < 0 && errno == EEXIST && ::unlink(tmp_.c_str()) == 0) fd = create();
   if (fd < 0) {
     const int err = errno;
+    const std::string tmp = tmp_;
     tmp_.clear();
-    return Status::Error(strformat("cannot create %s.tmp: %s", path.c_str(), std::strerror(err)));
+    return Status::Error(strformat("cannot create %s: %s", tmp.c_str(), std::strerror(err)));
   }
   f_ = fdopen(fd, "wb");
   if (!f_) {

@@ -1,8 +1,8 @@
 // Streaming .surew writer (layout: runtime/format/surew_format.h). The header and table are written first,
 // then the tensors in table order, each in one or more write() calls (their CRC-32 computed on the way);
 // finish() pads, writes the checksums into the table and the header, flushes, and renames the temporary file
-// PATH.tmp onto PATH. If finish() is not reached (error, early return), PATH.tmp is removed, so a failed
-// conversion never leaves a partial output.
+// temp_path(PATH) onto PATH. If finish() is not reached (error, early return), the temporary file is removed,
+// so a failed conversion never leaves a partial output.
 #pragma once
 
 #include <cstdint>
@@ -28,6 +28,9 @@ class SurewWriter {
   ~SurewWriter();
   SurewWriter(const SurewWriter&) = delete;
   SurewWriter& operator=(const SurewWriter&) = delete;
+
+  // PATH.tmp.PID: this process's temporary file for PATH (concurrent writers never share one).
+  static std::string temp_path(const std::string& path);
 
   Status begin(const std::string& path, const Arch& arch, std::vector<SurewEntry> entries);
   Status write(const void* data, uint64_t n);  // bytes of the current tensor, in order

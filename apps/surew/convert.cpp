@@ -6,6 +6,7 @@
 
 #include "apps/command.h"
 #include "apps/signals.h"
+#include "weights_tools/surew_writer.h"
 
 namespace {
 
@@ -30,6 +31,7 @@ int run(int argc, char** argv) {
   const std::string dtype = args.get("dtype", "f32");
   opts.arch_json_path = args.get("arch");
   opts.merge_path = args.get("merge");
+  const auto pos = args.positional();
   if (const std::string e = args.leftover(); !e.empty()) {
     std::fprintf(stderr, "surew convert: %s\n", e.c_str());
     return 2;
@@ -44,16 +46,25 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "surew convert: --dtype must be f32, bf16 or q8, not '%s'\n", dtype.c_str());
     return 2;
   }
-  const auto pos = args.positional();
   if (pos.size() != 2) {
     std::fprintf(stderr, "surew convert: expected IN and OUT (see --help)\n");
     return 2;
   }
+  if (const sure::Status c = sure::wt::check_output(pos[1]); !c.ok()) {
+    std::fprintf(stderr, "surew convert: %s\n", c.message().c_str());
+    return 2;
+  }
+  sure::cli::OutputLock lock;  // a second surew writing pos[1] is refused
+  if (const std::string e = lock.Acquire(pos[1]); !e.empty()) {
+    std::fprintf(stderr, "surew convert: %s\n", e.c_str());
+    return 2;
+  }
   const auto t0 = std::chrono::steady_clock::now();
   sure::wt::ConvertReport rep;
-  sure::cli::register_temp(pos[1] + ".tmp");  // the writer's PATH.tmp: removed if a signal ends us
+  const std::string tmp = sure::wt::SurewWriter::temp_path(pos[1]);
+  sure::cli::register_temp(tmp);  // removed if a signal ends us
   const sure::Status st = sure::wt::convert_checkpoint(pos[0], pos[1], opts, &rep);
-  sure::cli::unregister_temp(pos[1] + ".tmp");
+  sure::cli::unregister_temp(tmp);
   if (!st.ok()) {
     std::fprintf(stderr, "surew convert: %s\n", st.message().c_str());
     return rep.input_fault ? 2 : 1;

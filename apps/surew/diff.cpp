@@ -4,9 +4,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 
 #include "apps/command.h"
+#include "runtime/format/mapped_file.h"
 #include "runtime/format/surew_format.h"
 #include "runtime/format/weights_file.h"
 #include "weights_tools/checkpoint.h"
@@ -26,9 +26,10 @@ struct TensorFile {
   std::vector<Entry> entries;
 
   sure::Status open(const std::string& path) {
-    char magic[sizeof sure::surew::kMagic] = {};
-    std::ifstream(path, std::ios::binary).read(magic, sizeof magic);
-    is_surew = std::memcmp(magic, sure::surew::kMagic, sizeof magic) == 0;
+    sure::MappedFile file;  // a regular file, opened without blocking
+    SURE_RETURN_IF_ERROR(sure::MappedFile::open(path, &file));
+    is_surew = file.size() >= sizeof sure::surew::kMagic &&
+               std::memcmp(file.data(), sure::surew::kMagic, sizeof sure::surew::kMagic) == 0;
     if (is_surew) {
       SURE_RETURN_IF_ERROR(sure::WeightsFile::open(path, &surew));
       for (const auto& t : surew.tensors()) entries.push_back({t.name, t.shape, t.dtype});
@@ -86,11 +87,11 @@ int run(int argc, char** argv) {
     return 0;
   }
   const bool all = args.flag("all");
+  const auto pos = args.positional();
   if (const std::string e = args.leftover(); !e.empty()) {
     std::fprintf(stderr, "surew diff: %s\n", e.c_str());
     return 2;
   }
-  const auto pos = args.positional();
   if (pos.size() != 2) {
     std::fprintf(stderr, "surew diff: expected two files A B (see --help)\n");
     return 2;

@@ -19,11 +19,11 @@ int run(int argc, char** argv) {
     return 0;
   }
   const bool json = args.flag("json");
+  const auto pos = args.positional();
   if (const std::string e = args.leftover(); !e.empty()) {
     std::fprintf(stderr, "surew info: %s\n", e.c_str());
     return 2;
   }
-  const auto pos = args.positional();
   if (pos.size() != 1) {
     std::fprintf(stderr, "surew info: expected one FILE (see --help)\n");
     return 2;

@@ -1,12 +1,15 @@
 // surew random [--arch ARCH.json] OUT [--dtype f32|bf16|q8] [--seed N]
 #include <chrono>
 #include <cstdio>
-#include <fstream>
-#include <sstream>
+#include <string>
 
 #include "apps/command.h"
 #include "apps/signals.h"
+#include "runtime/format/mapped_file.h"
+#include "runtime/format/surew_format.h"
+#include "weights_tools/convert.h"
 #include "weights_tools/random_weights.h"
+#include "weights_tools/surew_writer.h"
 
 namespace {
 
@@ -24,11 +27,11 @@ int run(int argc, char** argv) {
   }
   const std::string arch_path = args.get("arch"), dtype = args.get("dtype", "f32"),
                     seed_s = args.get("seed", "1");
+  const auto pos = args.positional();
   if (const std::string e = args.leftover(); !e.empty()) {
     std::fprintf(stderr, "surew random: %s\n", e.c_str());
     return 2;
   }
-  const auto pos = args.positional();
   if (pos.size() != 1) {
     std::fprintf(stderr, "surew random: expected one OUT file (see --help)\n");
     return 2;
@@ -46,22 +49,36 @@ int run(int argc, char** argv) {
   }
   sure::Arch arch;
   if (!arch_path.empty()) {
-    std::ifstream f(arch_path, std::ios::binary);
-    if (!f) {
-      std::fprintf(stderr, "surew random: cannot open %s\n", arch_path.c_str());
+    std::string json;
+    if (const sure::Status st = sure::read_small_file(arch_path, sure::surew::kMaxArchBytes, &json);
+        !st.ok()) {
+      std::fprintf(stderr, "surew random: %s\n", st.message().c_str());
       return 2;
     }
-    std::ostringstream ss;
-    ss << f.rdbuf();
-    if (const sure::Status st = sure::arch_from_json(ss.str(), &arch); !st.ok()) {
+    if (const sure::Status st = sure::arch_from_json(json, &arch); !st.ok()) {
       std::fprintf(stderr, "surew random: %s: %s\n", arch_path.c_str(), st.message().c_str());
       return 2;
     }
   }
+  if (const sure::Status v = sure::validate_arch(arch); !v.ok()) {
+    std::fprintf(stderr, "surew random: %s%s\n", arch_path.empty() ? "" : (arch_path + ": ").c_str(),
+                 v.message().c_str());
+    return 2;
+  }
+  if (const sure::Status c = sure::wt::check_output(pos[0]); !c.ok()) {
+    std::fprintf(stderr, "surew random: %s\n", c.message().c_str());
+    return 2;
+  }
+  sure::cli::OutputLock lock;  // a second surew writing pos[0] is refused
+  if (const std::string e = lock.Acquire(pos[0]); !e.empty()) {
+    std::fprintf(stderr, "surew random: %s\n", e.c_str());
+    return 2;
+  }
   const auto t0 = std::chrono::steady_clock::now();
-  sure::cli::register_temp(pos[0] + ".tmp");  // the writer's PATH.tmp: removed if a signal ends us
+  const std::string tmp = sure::wt::SurewWriter::temp_path(pos[0]);
+  sure::cli::register_temp(tmp);  // removed if a signal ends us
   const sure::Status st = sure::wt::write_random(arch, pos[0], dt, seed);
-  sure::cli::unregister_temp(pos[0] + ".tmp");
+  sure::cli::unregister_temp(tmp);
   if (!st.ok()) {
     std::fprintf(stderr, "surew random: %s\n", st.message().c_str());
     return 1;

@@ -20,11 +20,11 @@ int run(int argc, char** argv) {
         "  and scans every value for NaN/Inf. Exit 0 if valid, 2 if not.\n");
     return 0;
   }
+  const auto pos = args.positional();
   if (const std::string e = args.leftover(); !e.empty()) {
     std::fprintf(stderr, "surew verify: %s\n", e.c_str());
     return 2;
   }
-  const auto pos = args.positional();
   if (pos.size() != 1) {
     std::fprintf(stderr, "surew verify: expected one FILE (see --help)\n");
     return 2;

@@ -1,4 +1,6 @@
 // A read-only memory map of a whole file (movable, not copyable). An empty file maps to size 0, data null.
+// Every input file of the runtime and the weights tools is opened by open_regular(): without blocking (a FIFO
+// never stalls open()) and only if it is a regular file.
 #pragma once
 
 #include <cstdint>
@@ -7,6 +9,11 @@
 #include "runtime/format/status.h"
 
 namespace sure {
+
+// `path` opened read-only; *size receives its size. The caller closes *fd. Errors name the path.
+Status open_regular(const std::string& path, int* fd, uint64_t* size);
+// The whole regular file `path`, refused when it is larger than max_bytes.
+Status read_small_file(const std::string& path, uint64_t max_bytes, std::string* out);
 
 class MappedFile {
  public:

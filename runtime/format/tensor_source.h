@@ -5,6 +5,8 @@
 #include <functional>
 #include <string_view>
 
+#include "runtime/format/status.h"
+
 namespace sure {
 
 class WeightsFile;
@@ -13,9 +15,10 @@ struct TensorView;
 struct TensorSource {
   std::function<const TensorView*(std::string_view name)> find;  // null if absent
   std::function<void(const TensorView&)> release;                // the loader is done with the tensor
+  std::function<Status(const TensorView&)> check;                // its checksum, before the loader reads it
 };
 
-// Over WeightsFile::find and WeightsFile::release. The file must outlive the returned source.
+// Over WeightsFile::find, WeightsFile::release and WeightsFile::check. The file must outlive the returned source.
 TensorSource tensor_source(const WeightsFile& wf);
 
 }  // namespace sure

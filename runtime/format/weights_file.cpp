@@ -171,11 +171,25 @@ std::string WeightsFile::warning() const {
          "convert or surew random";
 }
 
+Status WeightsFile::check(const TensorView& t) const {
+  checked_.resize(tensors_.size(), false);
+  checked_[static_cast<size_t>(&t - tensors_.data())] = true;
+  if (version_ >= 2 && crc32(t.data, static_cast<size_t>(t.nbytes())) != t.crc)
+    return Status::Error(strformat("tensor %s: checksum mismatch: the file is corrupt", t.name.c_str()));
+  return Status::Ok();
+}
+
+Status WeightsFile::check_rest() const {
+  checked_.resize(tensors_.size(), false);
+  for (size_t i = 0; i < tensors_.size(); ++i)
+    if (!checked_[i])
+      if (Status st = check(tensors_[i]); !st.ok()) return Status::Error(path() + ": " + st.message());
+  return Status::Ok();
+}
+
 Status WeightsFile::verify_data() const {
   for (const TensorView& t : tensors_)
-    if (version_ >= 2 && crc32(t.data, static_cast<size_t>(t.nbytes())) != t.crc)
-      return Status::Error(
-          strformat("%s: tensor %s: checksum mismatch: the file is corrupt", path().c_str(), t.name.c_str()));
+    if (Status st = check(t); !st.ok()) return Status::Error(path() + ": " + st.message());
   return Status::Ok();
 }
 

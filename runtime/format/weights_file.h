@@ -2,8 +2,9 @@
 // and docs/weights-format.md). open() validates everything before returning: magic, version, file size, table
 // bounds, alignment, the architecture JSON, and that the tensor list equals the architecture's TensorTable by
 // name and shape (no missing, no extra), then (version 2) the header checksum. Errors name the file and the
-// tensor. The tensors' own checksums are checked by verify_data() (a full read: `surew verify`). Version 1
-// files (no checksums) still open; warning() then says so.
+// tensor. A tensor's own checksum is checked by check() as its reader reads it (the network's loaders, before
+// packing), and every tensor's by verify_data() (`surew verify`). Version 1 files (no checksums) still open;
+// warning() then says so.
 #pragma once
 
 #include <cstdint>
@@ -48,7 +49,12 @@ class WeightsFile {
   uint32_t version() const { return version_; }
   // "" or one line to show the user (a version 1 file: no checksums).
   std::string warning() const;
-  // Every tensor's CRC-32 against the table (version 2; a no-op for version 1). Reads the whole file.
+  // The tensor's CRC-32 against the table (version 2; a no-op for version 1): "tensor NAME: checksum
+  // mismatch ..." without the path. Reads the tensor's bytes.
+  Status check(const TensorView& t) const;
+  // check() of every tensor not checked yet (those a loader never reads), the error prefixed with the path.
+  Status check_rest() const;
+  // check() of every tensor, the error prefixed with the path. Reads the whole file.
   Status verify_data() const;
   // Drops the tensor's (or every) resident page once its contents have been copied; views stay valid.
   void release(const TensorView& t) const { map_.release(t.data, static_cast<uint64_t>(t.nbytes())); }
@@ -62,6 +68,7 @@ class WeightsFile {
   Arch arch_;
   std::vector<TensorView> tensors_;
   std::unordered_map<std::string_view, size_t> index_;  // views into tensors_[i].name
+  mutable std::vector<bool> checked_;                   // by check(), per tensor
 };
 
 // fp32 copy of any dtype (for small tensors and packing sources; q8 dequantised).

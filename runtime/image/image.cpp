@@ -2,10 +2,9 @@
 #include "runtime/image/image.h"
 
 #include <atomic>
-#include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <iterator>
+
+#include "runtime/format/mapped_file.h"
 
 // stb_image's implementation comes from Debian's libstb.a (linked by CMake target sure_stb); never define it
 // here.
@@ -191,11 +190,10 @@ Status decode_image(const uint8_t* data, size_t size, std::string_view name, Ima
 }
 
 Status load_image(const std::string& path, ImageU8* out) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return Status::Error(strformat("image '%s': cannot open (%s)", path.c_str(), std::strerror(errno)));
-  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  if (f.bad()) return Status::Error(strformat("image '%s': read error", path.c_str()));
-  return decode_image(bytes.data(), bytes.size(), path, out);
+  std::string bytes;
+  if (Status st = read_small_file(path, uint64_t{1} << 30, &bytes); !st.ok())
+    return Status::Error("image " + st.message());
+  return decode_image(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), path, out);
 }
 
 }  // namespace sure

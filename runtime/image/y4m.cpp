@@ -73,11 +73,17 @@ Status parse_y4m_header(std::string_view line, Y4mHeader* out) {
   if (line.size() > kY4mMaxLine) return Status::Error("y4m: header line longer than 4096 bytes");
   if (line.substr(0, kMagic.size()) != kMagic || (line.size() > kMagic.size() && line[kMagic.size()] != ' '))
     return Status::Error("y4m: not a YUV4MPEG2 stream (the header must start with \"YUV4MPEG2 \")");
+  if (!line.empty() && line.back() == '\r')
+    return Status::Error("y4m: the header line ends in CR (a CRLF line end; y4m lines end in LF only)");
   Y4mHeader h;
   if (line.size() <= kMagic.size() + 1) return Status::Error("y4m: header has no W and H");
+  std::string seen;  // the tags given so far: each but X at most once
   SURE_RETURN_IF_ERROR(ForEachToken(line.substr(kMagic.size() + 1), [&](std::string_view t) -> Status {
     const char tag = t[0];
     const std::string_view v = t.substr(1);
+    if (tag != 'X' && seen.find(tag) != std::string::npos)
+      return Status::Error(std::string("y4m: the header gives ") + tag + " twice");
+    seen += tag;
     if (tag == 'W' && !ParsePositive(v, kY4mMaxSide, &h.width))
       return Status::Error("y4m: bad width W" + std::string(v) + " (1 to 16384)");
     if (tag == 'H' && !ParsePositive(v, kY4mMaxSide, &h.height))

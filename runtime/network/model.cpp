@@ -88,6 +88,7 @@ Status Model::open(const std::string& path, Precision precision, std::unique_ptr
   m->precision_ = precision;
   Status st = m->load();
   if (!st.ok()) return Status::Error(path + ": " + st.message());
+  SURE_RETURN_IF_ERROR(m->file_.check_rest());  // the tensors the network does not read
   m->file_.release_all();  // everything is copied or packed: the file's pages need not stay resident
   *out = std::move(m);
   return Status::Ok();

@@ -15,6 +15,7 @@ Status TensorLoader::view(const std::string& name, const TensorView** out) const
   if (t->shape != spec->shape)
     return Status::Error(strformat("weights: tensor %s has shape %s, expected %s", name.c_str(),
                                    shape_str(t->shape).c_str(), shape_str(spec->shape).c_str()));
+  if (source_.check) SURE_RETURN_IF_ERROR(source_.check(*t));
   *out = t;
   return Status::Ok();
 }

@@ -64,6 +64,49 @@ ErrorStats ComputeErrorStats(const std::vector<double>& e) {
   return s;
 }
 
+namespace {
+
+// The long side's shifted stamps, sorted (stable: equal stamps keep their order), non-finite ones left out:
+// their distance is never below the initial infinity of the argmin.
+struct SortedStamps {
+  std::vector<double> value;
+  std::vector<size_t> index;
+};
+
+SortedStamps SortStamps(const std::vector<double>& stamps, double offset) {
+  std::vector<std::pair<double, size_t>> v;
+  for (size_t j = 0; j < stamps.size(); ++j)
+    if (const double t = stamps[j] + offset; std::isfinite(t)) v.emplace_back(t, j);
+  std::stable_sort(v.begin(), v.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  SortedStamps s;
+  for (const auto& [t, j] : v) s.value.push_back(t), s.index.push_back(j);
+  return s;
+}
+
+// argmin_j |value_j − t|, the first index on ties (np.argmin over the unsorted stamps): the distance falls
+// towards t on both sides, so the nearest values at or below and above t hold it; values of an equal distance
+// are adjacent, and each run of equal values starts with its first index. SIZE_MAX when there is none.
+size_t Nearest(const SortedStamps& s, double t, double* best_diff) {
+  const std::vector<double>& v = s.value;
+  const size_t p = std::lower_bound(v.begin(), v.end(), t) - v.begin();
+  const auto diff = [&](size_t q) { return std::abs(v[q] - t); };
+  *best_diff = std::numeric_limits<double>::infinity();
+  if (p < v.size()) *best_diff = diff(p);
+  if (p > 0) *best_diff = std::min(*best_diff, diff(p - 1));
+  size_t best = SIZE_MAX;
+  const auto take_run = [&](size_t q) {  // the run of v[q]: its first element has the smallest index
+    const size_t r = std::lower_bound(v.begin(), v.end(), v[q]) - v.begin();
+    best = std::min(best, s.index[r]);
+    return r;
+  };
+  for (size_t q = p; q < v.size() && diff(q) == *best_diff;)
+    q = std::upper_bound(v.begin(), v.end(), v[take_run(q)]) - v.begin();
+  for (size_t q = p; q > 0 && diff(q - 1) == *best_diff;) q = take_run(q - 1);
+  return best;
+}
+
+}  // namespace
+
 Association AssociateTimestamps(const std::vector<double>& ref_stamps, const std::vector<double>& est_stamps,
                                 double max_diff, double est_offset) {
   // evo: associate_trajectories(ref, est): the estimate is "long" only when strictly longer.
@@ -71,15 +114,12 @@ Association AssociateTimestamps(const std::vector<double>& ref_stamps, const std
   const std::vector<double>& shorter = est_longer ? ref_stamps : est_stamps;
   const std::vector<double>& longer = est_longer ? est_stamps : ref_stamps;
   const double offset = est_longer ? est_offset : -est_offset;  // applied to the long side's stamps
+  const SortedStamps sorted = SortStamps(longer, offset);
   Association a;
   for (size_t i = 0; i < shorter.size(); ++i) {
-    size_t best = 0;
-    double best_diff = std::numeric_limits<double>::infinity();
-    for (size_t j = 0; j < longer.size(); ++j) {  // argmin, first index on ties (np.argmin)
-      const double diff = std::abs((longer[j] + offset) - shorter[i]);
-      if (diff < best_diff) best_diff = diff, best = j;
-    }
-    if (!longer.empty() && best_diff <= max_diff) {
+    double best_diff = 0;
+    const size_t best = Nearest(sorted, shorter[i], &best_diff);
+    if (best != SIZE_MAX && best_diff <= max_diff) {
       a.ref_index.push_back(int(est_longer ? i : best));
       a.est_index.push_back(int(est_longer ? best : i));
     }

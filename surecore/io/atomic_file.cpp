@@ -1,5 +1,9 @@
 #include "surecore/io/atomic_file.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
@@ -7,17 +11,45 @@
 
 namespace sure::core {
 
-Status ReadFileToString(const std::string& path, std::string* bytes) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return Status::Error(strformat("cannot open '%s': %s", path.c_str(), std::strerror(errno)));
-  bytes->clear();
-  char buf[1 << 16];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes->append(buf, n);
-  const bool failed = std::ferror(f);
-  std::fclose(f);
-  if (failed) return Status::Error(strformat("error reading '%s'", path.c_str()));
+Status OpenRegularFile(const std::string& path, int* fd, uint64_t* size) {
+  const int f = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (f < 0) return Status::Error(strformat("cannot open '%s': %s", path.c_str(), std::strerror(errno)));
+  struct stat st;
+  if (fstat(f, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(f);
+    return Status::Error(strformat("'%s' is not a regular file", path.c_str()));
+  }
+  *fd = f;
+  *size = static_cast<uint64_t>(st.st_size);
   return Status::Ok();
+}
+
+Status ReadPrefix(int fd, const std::string& path, uint64_t max_bytes, std::string* bytes) {
+  bytes->assign(max_bytes, '\0');
+  uint64_t got = 0;
+  while (got < max_bytes) {
+    const ssize_t n = ::read(fd, bytes->data() + got, max_bytes - got);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return Status::Error(strformat("error reading '%s': %s", path.c_str(), std::strerror(errno)));
+    if (n == 0) break;
+    got += static_cast<uint64_t>(n);
+  }
+  bytes->resize(got);
+  return Status::Ok();
+}
+
+Status ReadFileToString(const std::string& path, std::string* bytes, uint64_t max_bytes) {
+  int fd = -1;
+  uint64_t size = 0;
+  SURE_CORE_RETURN_IF_ERROR(OpenRegularFile(path, &fd, &size));
+  Status st =
+      size > max_bytes
+          ? Status::Error(strformat("'%s': %llu bytes, more than the %llu a file of this kind may have",
+                                    path.c_str(), (unsigned long long)size, (unsigned long long)max_bytes))
+          : ReadPrefix(fd, path, size, bytes);
+  ::close(fd);
+  if (st.ok() && bytes->size() != size) st = Status::Error(strformat("'%s' shrank while read", path.c_str()));
+  return st;
 }
 
 namespace {
@@ -41,10 +73,24 @@ void SetTempFileHook(TempFileHook hook) {
   g_hook.store(hook);
 }
 
+std::string TempPath(const std::string& path) {
+  return path + ".tmp." + std::to_string(::getpid());
+}
+
+std::FILE* CreateTemp(const std::string& tmp) {
+  const auto create = [&] { return ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644); };
+  int fd = create();
+  if (fd < 0 && errno == EEXIST && ::unlink(tmp.c_str()) == 0) fd = create();  // a dead process's, same pid
+  if (fd < 0) return nullptr;
+  std::FILE* f = ::fdopen(fd, "wb");
+  if (!f) ::close(fd);
+  return f;
+}
+
 Status WriteFileAtomic(const std::string& path, const std::string& bytes) {
-  const std::string tmp = path + ".tmp";
+  const std::string tmp = TempPath(path);
   const TempScope scope(tmp);
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  std::FILE* f = CreateTemp(tmp);
   if (!f) return Status::Error(strformat("cannot create '%s': %s", tmp.c_str(), std::strerror(errno)));
   const bool written = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
   const bool closed = std::fclose(f) == 0;

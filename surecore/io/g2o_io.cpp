@@ -190,7 +190,7 @@ Status ParseG2o(const std::string& text, const std::string& name, G2oFile* out) 
 
 Status ReadG2o(const std::string& path, G2oFile* out) {
   std::string bytes;
-  SURE_CORE_RETURN_IF_ERROR(ReadFileToString(path, &bytes));
+  SURE_CORE_RETURN_IF_ERROR(ReadFileToString(path, &bytes, kMaxTextBytes));
   return ParseG2o(bytes, path, out);
 }
 

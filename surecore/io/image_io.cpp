@@ -1,6 +1,7 @@
 #include "surecore/io/image_io.h"
 
 #include <stb_image.h>
+#include <unistd.h>
 
 #include <array>
 #include <atomic>
@@ -232,12 +233,14 @@ Status ReadPfm(const std::string& path, ImageF* out) {
 Status ReadImageInfo(const std::string& path, ImageInfo* info) {
   // The header is at the start: read 256 KiB (JPEG metadata segments may come first), all of it if that was
   // not enough.
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return Status::Error(strformat("cannot open '%s': %s", path.c_str(), std::strerror(errno)));
-  std::string bytes(256 << 10, '\0');
-  bytes.resize(std::fread(bytes.data(), 1, bytes.size(), f));
-  const bool more = std::fgetc(f) != EOF;
-  std::fclose(f);
+  int fd = -1;
+  uint64_t size = 0;
+  SURE_CORE_RETURN_IF_ERROR(OpenRegularFile(path, &fd, &size));
+  std::string bytes;
+  const Status read = ReadPrefix(fd, path, 256 << 10, &bytes);
+  ::close(fd);
+  SURE_CORE_RETURN_IF_ERROR(read);
+  const bool more = size > bytes.size();
   if (bytes.size() >= 2 && bytes[0] == 'P' && (bytes[1] == 'f' || bytes[1] == 'F')) {
     double scale;
     size_t pos;

@@ -38,7 +38,7 @@ bool parse_numbers(const std::string& line, std::vector<double>* values, std::st
 template <class Fn>
 Status for_each_row(const std::string& path, size_t expected, const char* layout, Fn fn) {
   std::string bytes;
-  SURE_CORE_RETURN_IF_ERROR(ReadFileToString(path, &bytes));
+  SURE_CORE_RETURN_IF_ERROR(ReadFileToString(path, &bytes, kMaxTextBytes));
   std::istringstream in(bytes);
   std::string line, bad;
   std::vector<double> v;

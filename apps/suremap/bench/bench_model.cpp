@@ -58,9 +58,10 @@ double rss_mib() {
 }
 
 // Resident and peak resident set at the points of a run: after the model's load, after the session's
-// create(), after the phase-1 step (the n-th frame), at the end.
+// create(), after the phase-1 step (the n-th frame), at the end; and the load's wall seconds.
 struct RssPoints {
   double after_load = 0, after_create = 0, after_phase1 = 0, peak_phase1 = 0;
+  double load_seconds = 0;
 };
 
 // One frame's kernel time by operator; "runtime" is the frame's time outside the timed kernel calls.
@@ -198,13 +199,14 @@ void PrintSummary(const BenchArgs& a, double peak, const Model& model, const Str
         "\"file_bytes\":%lld,\"packed_weights_bytes\":%lld,\"session\":{\"kv_cache\":%lld,"
         "\"kv_cache_in_use\":%lld,\"camera_cache\":%lld,\"camera_cache_in_use\":%lld,"
         "\"block_scratch\":%lld,\"dino\":%lld,\"aggregator\":%lld,\"camera_head\":%lld,\"dpt\":%lld,"
-        "\"sigma\":%lld,\"step\":%lld},\"rss_mib\":{\"after_load\":%.1f,\"after_create\":%.1f,"
+        "\"sigma\":%lld,\"step\":%lld},\"load_seconds\":%.3f,\"rss_mib\":{\"after_load\":%.1f,\"after_"
+        "create\":%.1f,"
         "\"after_phase1\":%.1f,\"peak_after_phase1\":%.1f,\"end\":%.1f}}\n",
         (long long)model.file_bytes(), (long long)model.packed_bytes(), (long long)m.kv_cache,
         (long long)m.kv_cache_in_use, (long long)m.camera_cache, (long long)m.camera_cache_in_use,
         (long long)m.block_scratch, (long long)m.dino, (long long)m.aggregator, (long long)m.camera_head,
-        (long long)m.dpt, (long long)m.sigma, (long long)m.step, rss.after_load, rss.after_create,
-        rss.after_phase1, rss.peak_phase1, rss_mib());
+        (long long)m.dpt, (long long)m.sigma, (long long)m.step, rss.load_seconds, rss.after_load,
+        rss.after_create, rss.after_phase1, rss.peak_phase1, rss_mib());
     return;
   }
   std::printf(
@@ -222,8 +224,10 @@ void PrintSummary(const BenchArgs& a, double peak, const Model& model, const Str
       model.packed_bytes() / mib, model.file_bytes() / mib, m.kv_cache / mib, m.kv_cache_in_use / mib,
       m.camera_cache / mib, m.camera_cache_in_use / mib, m.block_scratch / mib, m.dino / mib,
       m.aggregator / mib, m.camera_head / mib, m.dpt / mib, m.sigma / mib, m.step / mib);
-  std::printf("RSS (MiB): after load %.1f, after create %.1f, after phase 1 %.1f (peak %.1f), end %.1f\n",
-              rss.after_load, rss.after_create, rss.after_phase1, rss.peak_phase1, rss_mib());
+  std::printf(
+      "model loaded in %.2f s; RSS (MiB): after load %.1f, after create %.1f, after phase 1 %.1f "
+      "(peak %.1f), end %.1f\n",
+      rss.load_seconds, rss.after_load, rss.after_create, rss.after_phase1, rss.peak_phase1, rss_mib());
   if (a.profile && med.seconds > 0) print_profile(med.frame, med.seconds, med.ops, peak);
 }
 
@@ -242,9 +246,12 @@ int run(int argc, char** argv) {
         "at\n"
         "  that thread count; then the steady-state summary, the KV-cache bytes, the session's reserved "
         "bytes\n"
-        "  and the peak RSS; then the weights' packed and file bytes, the session's bytes by part and the\n"
-        "  resident set after the load, after create, after phase 1 and at the end (--json: file_bytes,\n"
-        "  packed_weights_bytes, session{...}, rss_mib{...}). Make a full-size random model with\n"
+        "  and the peak RSS; then the weights' packed and file bytes, the session's bytes by part, the "
+        "load's\n"
+        "  seconds (checksums included) and the resident set after the load, after create, after phase 1 "
+        "and\n"
+        "  at the end (--json: file_bytes, packed_weights_bytes, session{...}, load_seconds, rss_mib{...}). "
+        "Make a full-size random model with\n"
         "  `surew random full.surew` (official architecture).\n"
         "  --profile  also time every kernel call and print, for the median steady frame, each operator's\n"
         "             calls, milliseconds, share of the frame, GFLOP and GFLOP/s; the rest of the frame is\n"
@@ -256,14 +263,14 @@ int run(int argc, char** argv) {
   BenchArgs a;
   if (const int rc = ParseBenchArgs(args, &a); rc != 0) return rc;
   const SessionOptions& opt = a.opt;
-  const double peak = kernels::measure_fma_peak_gflops_threads(1.0, opt.threads);  // summed over threads
   std::unique_ptr<Model> model;
-  if (Status st = Model::open(a.model_path, opt.precision, &model); !st.ok()) {
-    std::fprintf(stderr, "suremap bench model: %s\n", st.message().c_str());
-    return 1;
-  }
+  const auto t0 = std::chrono::steady_clock::now();
+  if (Status st = Model::open(a.model_path, opt.precision, &model); !st.ok())
+    return app::BadInput("bench model", st);
   RssPoints rss;
+  rss.load_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   rss.after_load = rss_mib();
+  const double peak = kernels::measure_fma_peak_gflops_threads(1.0, opt.threads);  // summed over threads
   std::unique_ptr<StreamingSession> session;
   if (Status st = StreamingSession::create(*model, a.height, a.width, opt, &session); !st.ok()) {
     std::fprintf(stderr, "suremap bench model: %s\n", st.message().c_str());

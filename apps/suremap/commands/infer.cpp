@@ -20,6 +20,7 @@
 #include "runtime/network/model.h"
 #include "runtime/stream/session.h"
 #include "runtime/stream/window.h"
+#include "surecore/io/atomic_file.h"
 
 namespace sure {
 namespace {
@@ -67,7 +68,7 @@ Status write_safetensors(const std::string& path, const std::vector<Tensor>& ten
   h << "}";
   std::string header = h.str();
   while (header.size() % 8 != 0) header.push_back(' ');
-  const std::string tmp = path + ".tmp";
+  const std::string tmp = core::TempPath(path);
   cli::register_temp(tmp);  // removed if a signal ends us while writing
   struct Unregister {
     const std::string& p;
@@ -156,6 +157,7 @@ int run_infer(int argc, char** argv) {
   if (const std::string left = args.leftover(); !left.empty()) return usage_error(left);
   if (model_path.empty() || dir.empty() || dump.empty())
     return usage_error("--model, --frames and --dump are required");
+  if (Status st = app::CheckOutputFile(dump, "--dump"); !st.ok()) return bad_input(st);
   SessionOptions so;
   int width = 0;
   if (!app::ParseInt(width_s, 14, 1 << 24, &width)) return usage_error("--width must be an integer >= 14");

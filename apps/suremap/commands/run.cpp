@@ -185,9 +185,15 @@ int RunRun(int argc, char** argv) {
   if (Status st = OpenFrameReader(a.images, a.realtime, &reader); !st.ok()) return BadInput("run", st);
   std::vector<std::string> files;
   if (const std::vector<std::string>* list = reader->files()) files = *list;
+  core::ImageInfo first;
   for (const std::string& f : files) {
     core::ImageInfo info;
     if (Status st = core::ReadImageInfo(f, &info); !st.ok()) return BadInput("run", st);
+    if (&f == &files[0]) first = info;
+    if (!a.allow_resize && (info.w != first.w || info.h != first.h))
+      return UsageError("run", strformat("%s is %dx%d, the first frame %dx%d (frames keep one size unless "
+                                         "--allow-resize)",
+                                         f.c_str(), info.w, info.h, first.w, first.h));
   }
   core::Trajectory gt;
   if (!a.gt_path.empty()) {

@@ -1,8 +1,11 @@
 #include "apps/suremap/common/cli_util.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <sstream>
 
 #include "runtime/format/json.h"
@@ -52,6 +55,19 @@ bool ParseDouble(const std::string& s, double lo, double hi, double* out) {
   } catch (...) {
     return false;
   }
+}
+
+Status CheckOutputFile(const std::string& path, const std::string& what) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) return Status::Error(what + " " + path + " is a folder, not a file name");
+  const fs::path parent = fs::path(path).parent_path();
+  const std::string dir = parent.empty() ? "." : parent.string();
+  if (!fs::is_directory(dir, ec))
+    return Status::Error(what + " " + path + ": folder " + dir + " does not exist");
+  if (::access(dir.c_str(), W_OK | X_OK) != 0)
+    return Status::Error(what + " " + path + ": folder " + dir + " is not writable");
+  return Status::Ok();
 }
 
 bool ReadMaxPixels(cli::Args& args) {
@@ -119,12 +135,21 @@ StageAte AteSim3(const std::vector<double>& stamps, const std::vector<Eigen::Iso
     b.push_back(gt.poses[pairs.ref_index[k]].translation());
   }
   StageAte r;
-  if (a.size() < 3) return r;
+  if (a.size() < 3) {
+    r.error = strformat("%zu poses after frame 0 match the frames' stamps, at least 3 are needed", a.size());
+    return r;
+  }
   Eigen::Matrix3Xd x(3, a.size()), y(3, b.size());
   for (size_t k = 0; k < a.size(); ++k) x.col(k) = a[k], y.col(k) = b[k];
   core::AteResult ate;
-  if (!core::ComputeAtePositions(x, y, core::Alignment::kSim3, &ate).ok() || !std::isfinite(ate.stats.rmse))
+  if (const auto st = core::ComputeAtePositions(x, y, core::Alignment::kSim3, &ate); !st.ok()) {
+    r.error = "the Sim(3) alignment failed: " + st.message();
     return r;
+  }
+  if (!std::isfinite(ate.stats.rmse)) {
+    r.error = "the ATE is not finite";
+    return r;
+  }
   r.ok = true;
   r.pairs = ate.pairs;
   r.rmse = ate.stats.rmse;

@@ -22,6 +22,9 @@ bool ParseDouble(const std::string& s, double lo, double hi, double* out);
 // --max-pixels N: the pixel limit of every image reader (runtime/image and surecore/io; default 50 M, checked
 // on the header before decoding). False on a bad value.
 bool ReadMaxPixels(cli::Args& args);
+// `path` can be created before any work: not a folder, its folder existing and writable. `what` names the
+// option in the error ("--dump").
+Status CheckOutputFile(const std::string& path, const std::string& what);
 int UsageError(const char* command, const std::string& message);  // prints "suremap CMD: message", returns 2
 int Fail(const char* command, const Status& st);                  // prints the status, returns 1
 int BadInput(const char* command, const Status& st);              // prints the status, returns 2
@@ -35,6 +38,7 @@ struct StageAte {
   bool ok = false;
   int pairs = 0;
   double rmse = 0.0;  // [m]
+  std::string error;  // why there is none (!ok)
 };
 // Checks, before any work, that `gt` associates (the rule of AteSim3) with at least 3 of `stamps` after the
 // first (frame 0 is excluded from the ATE); the error names `name`.

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "apps/command.h"
+#include "apps/suremap/common/cli_util.h"
 #include "surecore/io/g2o_io.h"
 #include "surecore/pose_graph_se3.h"
 
@@ -77,6 +78,9 @@ int run(int argc, char** argv) {
   if (*end != '\0' || max_iters < 1 || max_iters > 100000)
     return usage_error("--max-iterations expects an integer in [1, 100000]");
   const Se3Objective objective = objective_s == "g2o" ? Se3Objective::kG2o : Se3Objective::kChordal;
+  if (!out_path.empty())
+    if (const auto st = sure::app::CheckOutputFile(out_path, "--out"); !st.ok())
+      return usage_error(st.message());
 
   G2oFile file;
   if (Status st = ReadG2o(path, &file); !st.ok()) {

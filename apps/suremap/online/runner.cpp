@@ -135,7 +135,7 @@ Status OnlineRunner::Run(bool* bad_input) {
     return st;
   }
   progress_.Finish();
-  return Finish(std::chrono::duration<double>(Clock::now() - t0).count(), bad_input);
+  return Finish(std::chrono::duration<double>(Clock::now() - t0).count());
 }
 
 // A stop: the windows not started yet are dropped (loop requests answered as rejected); a running one
@@ -301,7 +301,7 @@ Status OnlineRunner::WriteFrame(const SourceFrame& sf, int k) {
 }
 
 // The final outputs, the per-stage ATE and report.json.
-Status OnlineRunner::Finish(double seconds, bool* bad_input) {
+Status OnlineRunner::Finish(double seconds) {
   SURE_RETURN_IF_ERROR(WriteOutTrajectories());
   if (opt_.pipeline.build_map) SURE_RETURN_IF_ERROR(WritePointCloud(*out_, pipe_.map_points(), MapOf(pipe_)));
   const core::Trajectory* own_gt = source_->ground_truth();
@@ -316,10 +316,13 @@ Status OnlineRunner::Finish(double seconds, bool* bad_input) {
     r.ate_scale = AteSim3(gs, pipe_.Trajectory(core::Stage::scale), *gt, first);
     r.ate_full = AteSim3(gs, pipe_.Trajectory(core::Stage::full), *gt, first);
     r.has_ate = true;
-    if (!r.ate_full.ok) {
-      *bad_input = true;
-      return Status::Error(opt_.gt_name + ": fewer than 3 poses match the frame indices");
-    }
+    // A diagnostic: without it the outputs stand, the ATE keys are null.
+    for (const StageAte* a : {&r.ate_raw, &r.ate_gn, &r.ate_scale, &r.ate_full})
+      if (r.has_ate && !a->ok) {
+        r.has_ate = false;
+        std::fprintf(stderr, "suremap %s: warning: no ATE against %s: %s\n", opt_.command,
+                     opt_.gt ? opt_.gt_name.c_str() : "the scene's exact poses", a->error.c_str());
+      }
   }
   r.command = opt_.command;
   r.input = source_->input();

@@ -91,7 +91,7 @@ class OnlineRunner {
   void ApplyLoopWindow(const WindowRequest& req, const std::pair<Status, WindowPrediction>& r);
   void Release(const core::FrameReport& rep, int index);
   Status WriteFrame(const SourceFrame& sf, int k);
-  Status Finish(double seconds, bool* bad_input);
+  Status Finish(double seconds);
   Status WriteHtml(const core::Trajectory* gt);
   Status WriteOutTrajectories();
   std::vector<double> GtStamps() const;

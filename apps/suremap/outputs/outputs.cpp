@@ -1,6 +1,8 @@
 #include "apps/suremap/outputs/outputs.h"
 
+#include <fcntl.h>
 #include <stb_image_write.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -38,18 +40,24 @@ bool EndsWith(const std::string& s, const std::string& tail) {
   return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
 }
 
+// A temporary file of an interrupted write of `name` (core::TempPath: NAME.tmp.PID).
+bool IsTempOf(const std::string& file, const std::string& name) {
+  return file.rfind(name + ".tmp.", 0) == 0;
+}
+
 // --overwrite: the files an earlier run of these commands left in dir (and their temp files).
 void RemoveOwned(const fs::path& dir) {
   std::error_code ec;
-  for (const std::string& n : OwnedNames()) {
-    fs::remove(dir / n, ec);
-    fs::remove(dir / (n + ".tmp"), ec);
-  }
+  std::vector<fs::path> owned;
+  for (const auto& e : fs::directory_iterator(dir, ec))
+    for (const std::string& n : OwnedNames())
+      if (e.path().filename() == n || IsTempOf(e.path().filename().string(), n)) owned.push_back(e.path());
+  for (const fs::path& p : owned) fs::remove(p, ec);
   for (const char* sub : {"depth", "uncertainty"}) {
     std::vector<fs::path> maps;
     for (const auto& e : fs::directory_iterator(dir / sub, ec)) {
       const std::string name = e.path().filename().string();
-      if (e.is_regular_file() && (EndsWith(name, ".png") || EndsWith(name, ".png.tmp")))
+      if (e.is_regular_file() && (EndsWith(name, ".png") || name.find(".png.tmp.") != std::string::npos))
         maps.push_back(e.path());
     }
     for (const fs::path& p : maps) fs::remove(p, ec);
@@ -59,17 +67,33 @@ void RemoveOwned(const fs::path& dir) {
 
 }  // namespace
 
+OutputDir::~OutputDir() {
+  if (lock_fd_ >= 0) ::close(lock_fd_);
+}
+
+// An exclusive flock on the folder itself, held while this object lives: a second run into the same OUT is
+// refused, whenever it starts (the lock goes with the process, even on SIGKILL).
+Status OutputDir::Lock(const std::string& dir) {
+  lock_fd_ = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (lock_fd_ < 0) return Status::Error("cannot open output folder " + dir + ": " + std::strerror(errno));
+  if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0)
+    return Status::Error("output folder " + dir + " is being written by another run");
+  return Status::Ok();
+}
+
 Status OutputDir::Open(const std::string& dir, bool overwrite) {
   std::error_code ec;
-  if (fs::exists(dir, ec)) {
-    if (!fs::is_directory(dir, ec)) return Status::Error(dir + " exists and is not a folder");
-    if (!overwrite && !fs::is_empty(dir, ec))
-      return Status::Error("output folder " + dir + " is not empty (pass --overwrite to replace its files)");
-  } else if (!fs::create_directories(dir, ec) || ec) {
-    return Status::Error("cannot create output folder " + dir + (ec ? ": " + ec.message() : ""));
-  }
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+    return Status::Error(dir + " exists and is not a folder");
+  fs::create_directories(dir, ec);
+  const std::string why = ec ? ": " + ec.message() : "";
+  if (!fs::is_directory(dir, ec))  // a racing run may have created it: that is no error here
+    return Status::Error("cannot create output folder " + dir + why);
   if (::access(dir.c_str(), W_OK | X_OK) != 0)
     return Status::Error("output folder " + dir + " is not writable");
+  SURE_RETURN_IF_ERROR(Lock(dir));
+  if (!overwrite && !fs::is_empty(dir, ec))
+    return Status::Error("output folder " + dir + " is not empty (pass --overwrite to replace its files)");
   if (overwrite) RemoveOwned(dir);
   dir_ = dir;
   return Status::Ok();
@@ -134,10 +158,10 @@ Status WriteTrajectories(const OutputDir& out, const std::vector<Eigen::Isometry
   return WriteTum(out, "trajectory.tum", stamps, full);
 }
 
-// Streamed into points.ply.tmp, then renamed.
+// Streamed into its temporary file (core::TempPath), then renamed.
 Status WritePointCloud(const OutputDir& out, int64_t points, const MapReader& map) {
-  const std::string path = out.Path("points.ply"), tmp = path + ".tmp";
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(tmp.c_str(), "wb"), &std::fclose);
+  const std::string path = out.Path("points.ply"), tmp = core::TempPath(path);
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(core::CreateTemp(tmp), &std::fclose);
   if (!f) return Status::Error("cannot write " + tmp + ": " + std::strerror(errno));
   cli::register_temp(tmp);
   const std::string header = strformat(

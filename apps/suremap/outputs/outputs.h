@@ -6,7 +6,7 @@
 //   uncertainty/%06d.png               σ_geo colour-mapped (blue 0.5 px … red 20 px, log scale)  with
 //                                      --save-uncertainty
 //   report.json                        timings, stage figures, anchors, accepted edges, versions
-// Every file is written to NAME.tmp and renamed, so a file either is complete or does not exist; the
+// Every file is written to NAME.tmp.PID and renamed, so a file either is complete or does not exist; the
 // trajectories are rewritten while a run streams, so an interrupted run leaves valid (shorter) files.
 #pragma once
 
@@ -28,9 +28,14 @@ namespace sure::app {
 // (online/runner.h).
 class OutputDir {
  public:
+  OutputDir() = default;
+  ~OutputDir();
+  OutputDir(const OutputDir&) = delete;
+  OutputDir& operator=(const OutputDir&) = delete;
   // Creates `dir` (and parents) and checks that it is writable. A non-empty existing folder is an error
-  // unless `overwrite`, which first removes what these commands own there (OwnedNames and their NAME.tmp
-  // files, depth/ and uncertainty/ maps), so no stale output of an earlier run survives.
+  // unless `overwrite`, which first removes what these commands own there (OwnedNames and their
+  // NAME.tmp.PID files, depth/ and uncertainty/ maps), so no stale output of an earlier run survives.
+  // While the object lives, the folder is locked: another run opening it is refused.
   Status Open(const std::string& dir, bool overwrite);
   const std::string& dir() const { return dir_; }
   // dir/rel, its sub-folders created (for surecore's atomic writers); the file counts as written.
@@ -41,7 +46,9 @@ class OutputDir {
   void RemoveWritten() const;
 
  private:
+  Status Lock(const std::string& dir);
   std::string dir_;
+  int lock_fd_ = -1;                       // the folder, flock'ed
   mutable std::set<std::string> written_;  // relative paths
 };
 

@@ -304,7 +304,7 @@ Status ListImages(const std::string& src, std::vector<std::string>* files) {
   if (!fs::is_regular_file(src, ec))
     return Status::Error("--images " + src + " is neither a folder nor a list file");
   std::string text;
-  SURE_RETURN_IF_ERROR(core::ReadFileToString(src, &text));
+  SURE_RETURN_IF_ERROR(core::ReadFileToString(src, &text, core::kMaxTextBytes));
   const fs::path base = fs::path(src).parent_path();
   size_t pos = 0;
   for (int lineno = 1; pos < text.size(); ++lineno) {

@@ -59,7 +59,7 @@ std::string FindIndexed(const std::string& dir, int index, std::initializer_list
 Status ReadMeta(const std::string& path, PredictionsMeta* m) {
   std::string text;
   if (!fs::is_regular_file(path)) return Status::Error("missing " + path);
-  SURE_RETURN_IF_ERROR(core::ReadFileToString(path, &text));
+  SURE_RETURN_IF_ERROR(core::ReadFileToString(path, &text, core::kMaxTextBytes));
   JsonValue v;
   if (Status st = json_parse(text, &v); !st.ok())
     return Status::Error(path + ": invalid JSON: " + st.message());
@@ -135,7 +135,7 @@ Status LoadSigma(const std::string& path, const PredictionsMeta& m, std::vector<
 // intrinsics.txt: one "index fx fy cx cy" line per frame ('#' comments, blank lines).
 Status ReadIntrinsics(const std::string& intr, std::map<int, core::Pinhole>* out) {
   std::string text;
-  SURE_RETURN_IF_ERROR(core::ReadFileToString(intr, &text));
+  SURE_RETURN_IF_ERROR(core::ReadFileToString(intr, &text, core::kMaxTextBytes));
   std::istringstream in(text);
   std::string line;
   for (int lineno = 1; std::getline(in, line); ++lineno) {

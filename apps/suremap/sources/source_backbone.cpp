@@ -118,7 +118,8 @@ Status BackboneSource::Next(std::vector<SourceFrame>* out, bool* done) {
     img = std::move(first_);
   } else if (!end) {
     if (Status st = ReadFrame(&img, &end); !st.ok()) {
-      end_status_ = st;  // the frames before it are streamed and written
+      if (reader_->files()) return st;  // a listed image that fails: a failure (outputs.h), not an end
+      end_status_ = st;                 // a malformed stream: the frames before it are streamed and written
       end = true;
     }
   }

@@ -14,6 +14,10 @@ std::string DemoSource::DescribeJson() const {
 }
 
 Status DemoSource::Next(std::vector<SourceFrame>* out, bool* done) {
+  if (stop_) {
+    *done = true;
+    return Status::Ok();
+  }
   const auto t0 = std::chrono::steady_clock::now();
   SourceFrame sf;
   sf.index = stream_.next_frame();

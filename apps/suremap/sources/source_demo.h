@@ -26,6 +26,7 @@ class DemoSource : public FrameSource {
   std::string input() const override { return "built-in scene"; }
   std::string DescribeJson() const override;
   Status Next(std::vector<SourceFrame>* out, bool* done) override;
+  void RequestStop() override { stop_ = true; }
 
   WindowMode window_mode() const override { return WindowMode::deferred; }
   int window_latency() const override { return latency_; }
@@ -37,6 +38,7 @@ class DemoSource : public FrameSource {
   DemoStream stream_;
   uint32_t seed_;
   int latency_;
+  bool stop_ = false;    // a signal: the next Next reports done
   core::Trajectory gt_;  // the exact poses, stamps = frame indices
 };
 

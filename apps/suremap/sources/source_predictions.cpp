@@ -18,7 +18,7 @@ std::string PredictionsSource::DescribeJson() const {
 
 Status PredictionsSource::Next(std::vector<SourceFrame>* out, bool* done) {
   const int k = next_;
-  if (k >= frames()) {
+  if (stop_ || k >= frames()) {
     *done = true;
     return Status::Ok();
   }

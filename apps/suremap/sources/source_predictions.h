@@ -34,6 +34,7 @@ class PredictionsSource : public FrameSource {
   std::string input() const override { return p_.dir; }
   std::string DescribeJson() const override;
   Status Next(std::vector<SourceFrame>* out, bool* done) override;
+  void RequestStop() override { stop_ = true; }
   Status DeliveredWindows(int k, std::vector<WindowPrediction>* out) override;
 
  private:
@@ -43,6 +44,7 @@ class PredictionsSource : public FrameSource {
   core::ConsistencyStream consistency_;
   int next_ = 0;
   size_t next_window_ = 0;
+  bool stop_ = false;  // a signal: the next Next reports done
 };
 
 }  // namespace sure::app

@@ -1,0 +1,123 @@
+// Round 3 of the hostile-input report at the parser level: the ATE stamp association against its quadratic
+// definition (evo's argmin, first index on ties) on stamps with duplicates, offsets and non-finite values; the
+// readers refusing FIFOs and over-long files without blocking; the y4m header's repeated fields and CRLF end;
+// the CRC-32 paths against the bytewise definition at every length and alignment.
+#include <doctest/doctest.h>
+#include <sys/stat.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "runtime/format/crc32.h"
+#include "runtime/format/mapped_file.h"
+#include "runtime/image/y4m.h"
+#include "surecore/eval/eval_ate.h"
+#include "surecore/io/atomic_file.h"
+#include "surecore/io/g2o_io.h"
+#include "tests/test_support.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// The definition: for each stamp of the shorter side, the argmin over the longer side, first index on ties.
+sure::core::Association Reference(const std::vector<double>& ref, const std::vector<double>& est,
+                                  double max_diff, double offset) {
+  const bool est_longer = est.size() > ref.size();
+  const std::vector<double>& s = est_longer ? ref : est;
+  const std::vector<double>& l = est_longer ? est : ref;
+  const double o = est_longer ? offset : -offset;
+  sure::core::Association a;
+  for (size_t i = 0; i < s.size(); ++i) {
+    size_t best = 0;
+    double d = std::numeric_limits<double>::infinity();
+    for (size_t j = 0; j < l.size(); ++j)
+      if (const double e = std::abs((l[j] + o) - s[i]); e < d) d = e, best = j;
+    if (!l.empty() && d <= max_diff) {
+      a.ref_index.push_back(int(est_longer ? i : best));
+      a.est_index.push_back(int(est_longer ? best : i));
+    }
+  }
+  return a;
+}
+
+}  // namespace
+
+TEST_CASE("round 3: the stamp association equals its quadratic definition") {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0, 10);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int n = 1 + trial % 37, m = 1 + (trial * 7) % 41;
+    std::vector<double> ref(n), est(m);
+    for (double& t : ref) t = std::round(u(rng) * 20) / 20;  // on a grid: duplicates and equal distances
+    for (double& t : est) t = std::round(u(rng) * 40) / 40;
+    if (trial % 5 == 0) ref[0] = std::nan("");
+    if (trial % 7 == 0) est[m - 1] = std::numeric_limits<double>::infinity();
+    const double max_diff = trial % 3 == 0 ? 0.01 : 0.05, offset = trial % 4 == 0 ? 0.025 : 0.0;
+    const sure::core::Association got = sure::core::AssociateTimestamps(ref, est, max_diff, offset);
+    const sure::core::Association want = Reference(ref, est, max_diff, offset);
+    CAPTURE(trial);
+    CHECK(got.ref_index == want.ref_index);
+    CHECK(got.est_index == want.est_index);
+  }
+}
+
+TEST_CASE("round 3: readers refuse FIFOs at once and files above their limit unread") {
+  const fs::path dir = sure::test::tmp_dir("parsers_round3");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path fifo = dir / "f";
+  REQUIRE(mkfifo(fifo.c_str(), 0644) == 0);
+  std::string bytes;
+  const sure::core::Status a = sure::core::ReadFileToString(fifo.string(), &bytes);
+  CHECK(a.message().find("not a regular file") != std::string::npos);
+  const sure::Status b = sure::read_small_file(fifo.string(), 1 << 20, &bytes);
+  CHECK(b.message().find("not a regular file") != std::string::npos);
+  sure::MappedFile m;
+  CHECK(sure::MappedFile::open(fifo.string(), &m).message().find("not a regular file") != std::string::npos);
+  sure::core::G2oFile g;
+  CHECK(sure::core::ReadG2o("/dev/zero", &g).message().find("not a regular file") != std::string::npos);
+  const fs::path big = dir / "big.txt";
+  std::ofstream(big) << "x";
+  fs::resize_file(big, 1001);
+  CHECK(sure::core::ReadFileToString(big.string(), &bytes, 1000).message().find("more than") !=
+        std::string::npos);
+  CHECK(sure::read_small_file(big.string(), 1000, &bytes).message().find("more than") != std::string::npos);
+  REQUIRE(sure::core::ReadFileToString(big.string(), &bytes, 1001).ok());
+  CHECK(bytes.size() == 1001);
+}
+
+TEST_CASE("round 3: a y4m header gives each field once and ends in LF") {
+  sure::Y4mHeader h;
+  CHECK(sure::parse_y4m_header("YUV4MPEG2 W64 W32 H48", &h).message().find("W twice") != std::string::npos);
+  CHECK(sure::parse_y4m_header("YUV4MPEG2 W64 H48 C420jpeg C444", &h).message().find("C twice") !=
+        std::string::npos);
+  CHECK(sure::parse_y4m_header("YUV4MPEG2 W64 H48 C420jpeg\r", &h).message().find("CRLF") !=
+        std::string::npos);
+  CHECK(sure::parse_y4m_header("YUV4MPEG2 W64 H48 XYSCSS=420JPEG XCOLORRANGE=FULL", &h).ok());
+}
+
+TEST_CASE("round 3: CRC-32 of every length and alignment equals the bytewise definition") {
+  std::mt19937 rng(3);
+  std::vector<uint8_t> d(4096 + 64);
+  for (uint8_t& b : d) b = static_cast<uint8_t>(rng());
+  const auto bitwise = [](const uint8_t* p, size_t n, uint32_t c) {
+    c = ~c;
+    while (n--) {
+      c ^= *p++;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+    }
+    return ~c;
+  };
+  CHECK(sure::crc32("123456789", 9) == 0xCBF43926u);
+  for (size_t off = 0; off < 17; ++off)
+    for (size_t n = 0; n <= 4096; n += (n < 600 ? 1 : 61)) {
+      CAPTURE(off);
+      CAPTURE(n);
+      REQUIRE(sure::crc32(d.data() + off, n, 0x1234u) == bitwise(d.data() + off, n, 0x1234u));
+    }
+}
