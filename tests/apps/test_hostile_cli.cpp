@@ -1,7 +1,7 @@
 // Issue 16's reproducers against the command line, each input built here: exit codes as the README says,
 // --version and group --help, one line naming the file; declared sizes checked before allocation (depth-map
 // and PLY bombs: bounded memory and time); TUM lines never cut; a ground truth that matches no frame refused
-// before the work; --overwrite removing what the command owns; no NAME.tmp left by a signal.
+// before the work; --overwrite removing what the command owns; no NAME.tmp.PID left by a signal.
 #include <doctest/doctest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -217,7 +217,7 @@ TEST_CASE("--overwrite removes what the command owns: no stale depth maps or poi
   CHECK(count_lines(slurp(out / "trajectory.tum")) == 4);
 }
 
-TEST_CASE("signals: SIGTERM during surew random leaves no OUT.tmp and exits 128 + 15") {
+TEST_CASE("signals: SIGTERM during surew random leaves no OUT.tmp.PID and exits 128 + 15") {
   const fs::path dir = tmp_dir("apps_hostile") / "signal";
   fs::remove_all(dir);
   fs::create_directories(dir);
@@ -230,9 +230,9 @@ TEST_CASE("signals: SIGTERM during surew random leaves no OUT.tmp and exits 128 
     execl(bin.c_str(), bin.c_str(), "random", out.c_str(), static_cast<char*>(nullptr));
     _exit(127);
   }
-  const fs::path tmp = out.string() + ".tmp";
+  const fs::path tmp = out.string() + ".tmp." + std::to_string(pid);  // the writer's NAME.tmp.PID
   for (int i = 0; i < 400 && !fs::exists(tmp); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  CHECK(fs::exists(tmp));  // the README's NAME.tmp
+  CHECK(fs::exists(tmp));
   kill(pid, SIGTERM);
   int status = 0;
   waitpid(pid, &status, 0);
