@@ -418,3 +418,10 @@ TEST_CASE(
                    crlf.string(), "CRLF");
   CHECK(!fs::exists(dir / "o"));
 }
+
+TEST_CASE("round 3, defect 11: eval pgo on a graph with no free vertex is bad input") {
+  const fs::path dir = fresh("pgo_fixed");
+  write_text(dir / "one.g2o", "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\n");
+  expect_bad_input(guarded("suremap", "eval pgo --g2o " + (dir / "one.g2o").string(), dir / "r"), "one.g2o",
+                   "no vertex is free");
+}

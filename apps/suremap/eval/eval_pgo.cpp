@@ -97,6 +97,15 @@ int run(int argc, char** argv) {
       std::fprintf(stderr, "suremap eval pgo: %s: %s\n", path.c_str(), st.message().c_str());
     return 2;
   }
+  const std::vector<bool>& fixed = file.graph.fixed;
+  const size_t free_nodes = fixed.empty()
+                                ? file.graph.nodes.size() - std::min<size_t>(1, file.graph.nodes.size())
+                                : static_cast<size_t>(std::count(fixed.begin(), fixed.end(), false));
+  if (free_nodes == 0) {
+    std::fprintf(stderr, "suremap eval pgo: %s: no vertex is free to optimise (%zu vertices, all fixed)\n",
+                 path.c_str(), file.graph.nodes.size());
+    return 2;
+  }
   const double file_objective = ObjectiveValue(file.graph, objective);
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
