@@ -58,6 +58,13 @@ inline AppRun run_suremap(const std::string& args, const std::filesystem::path& 
   return run_tool("suremap", args, scratch);
 }
 
+// A temporary output file (NAME.tmp.PID) left in `dir` or below it.
+inline bool has_temp_file(const std::filesystem::path& dir) {
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
+    if (e.path().filename().string().find(".tmp") != std::string::npos) return true;
+  return false;
+}
+
 inline int count_lines(const std::string& s) {
   int n = 0;
   for (char c : s) n += c == '\n';

@@ -73,7 +73,7 @@ TEST_CASE("demo: ATE cut by at least 50 % and every output valid") {
   CHECK(uw == w);
   CHECK(uc == 3);
   // No temporary files left behind.
-  for (const auto& e : fs::recursive_directory_iterator(out)) CHECK(e.path().extension() != ".tmp");
+  CHECK_FALSE(has_temp_file(out));
 }
 
 TEST_CASE("demo: --help and bad options") {

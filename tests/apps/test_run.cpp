@@ -101,7 +101,7 @@ TEST_CASE("run: golden tiny model, every output valid, raw trajectory = suremap 
   CHECK(w == 224);
   CHECK(h == 168);
   CHECK(fs::exists(out / "uncertainty" / "000017.png"));
-  for (const auto& e : fs::recursive_directory_iterator(out)) CHECK(e.path().extension() != ".tmp");
+  CHECK_FALSE(has_temp_file(out));
 
   // The same frames through `suremap infer`: its c2w must be the raw trajectory (TUM keeps 9 decimals).
   const fs::path dump = tmp_dir("apps_run") / "infer.safetensors";
@@ -195,7 +195,7 @@ TEST_CASE("run --loop-closure: golden tiny model, loops retrieved, verified (win
     sure::JsonValue report;
     REQUIRE(sure::json_parse(slurp(out / "report.json"), &report).ok());
     CHECK(json_number(report, "loops") == json_number(v, "loops"));
-    for (const auto& e : fs::recursive_directory_iterator(out)) CHECK(e.path().extension() != ".tmp");
+    CHECK_FALSE(has_temp_file(out));
   }
   // Bad option values are refused before anything is written.
   const fs::path out = tmp_dir("apps_run") / "loop_bad";

@@ -125,7 +125,7 @@ void check_outputs(const fs::path& out, int frames) {
   CHECK(ply.size() - body == static_cast<size_t>(n) * 15);
   CHECK(json_number(report(out), "frames") == frames);
   CHECK(fs::exists(out / "report.html"));
-  for (const auto& e : fs::recursive_directory_iterator(out)) CHECK(e.path().extension() != ".tmp");
+  CHECK_FALSE(has_temp_file(out));
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "apps/command.h"
+#include "apps/suremap/common/cli_util.h"
 #include "surecore/io/g2o_io.h"
 #include "surecore/pose_graph_se3.h"
 
@@ -77,6 +78,9 @@ int run(int argc, char** argv) {
   if (*end != '\0' || max_iters < 1 || max_iters > 100000)
     return usage_error("--max-iterations expects an integer in [1, 100000]");
   const Se3Objective objective = objective_s == "g2o" ? Se3Objective::kG2o : Se3Objective::kChordal;
+  if (!out_path.empty())
+    if (const auto st = sure::app::CheckOutputFile(out_path, "--out"); !st.ok())
+      return usage_error(st.message());
 
   G2oFile file;
   if (Status st = ReadG2o(path, &file); !st.ok()) {
@@ -91,6 +95,15 @@ int run(int argc, char** argv) {
                    st.message().c_str());
     else
       std::fprintf(stderr, "suremap eval pgo: %s: %s\n", path.c_str(), st.message().c_str());
+    return 2;
+  }
+  const std::vector<bool>& fixed = file.graph.fixed;
+  const size_t free_nodes = fixed.empty()
+                                ? file.graph.nodes.size() - std::min<size_t>(1, file.graph.nodes.size())
+                                : static_cast<size_t>(std::count(fixed.begin(), fixed.end(), false));
+  if (free_nodes == 0) {
+    std::fprintf(stderr, "suremap eval pgo: %s: no vertex is free to optimise (%zu vertices, all fixed)\n",
+                 path.c_str(), file.graph.nodes.size());
     return 2;
   }
   const double file_objective = ObjectiveValue(file.graph, objective);

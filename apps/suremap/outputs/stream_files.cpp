@@ -10,6 +10,7 @@
 
 #include "apps/signals.h"
 #include "runtime/format/json.h"
+#include "surecore/io/atomic_file.h"
 #include "surecore/io/trajectory_io.h"
 
 namespace sure::app {
@@ -117,15 +118,16 @@ Status StreamFiles::Checkpoint(int n, int settled, const PoseRange& full, const 
   return Status::Ok();
 }
 
-// trajectory.tum and .kitti from frame 0 into NAME.tmp, renamed over the streamed files.
+// trajectory.tum and .kitti from frame 0 into their temporary files (core::TempPath), renamed over the
+// streamed files.
 Status StreamFiles::WriteWhole(const PoseRange& full, const std::vector<double>& stamps) {
   Sink sinks[2];
   const char* rels[2] = {"trajectory.tum", "trajectory.kitti"};
   Status st;
   for (int k = 0; k < 2 && st.ok(); ++k) {
-    sinks[k].path = out_->Path(rels[k]) + ".tmp";
+    sinks[k].path = core::TempPath(out_->Path(rels[k]));
     cli::register_temp(sinks[k].path);
-    sinks[k].fd = ::open(sinks[k].path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    sinks[k].fd = core::CreateTempFd(sinks[k].path);
     if (sinks[k].fd < 0) st = Status::Error("cannot write " + sinks[k].path + ": " + std::strerror(errno));
   }
   long long at[2];

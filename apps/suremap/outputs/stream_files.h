@@ -7,7 +7,7 @@
 //                                      pwrite, then ftruncate), O(tail) bytes whatever the stream's length
 //
 // At a checkpoint every file holds one line per frame seen so far. Finish writes the corrected trajectory
-// whole once more (a loop or a window may have moved committed frames), to NAME.tmp then renamed.
+// whole once more (a loop or a window may have moved committed frames), to NAME.tmp.PID then renamed.
 #pragma once
 
 #include <Eigen/Geometry>
