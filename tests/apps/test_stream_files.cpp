@@ -86,5 +86,5 @@ TEST_CASE("stream files: checkpoints keep the committed prefix, write the tail, 
     CHECK(raw_tum[i] == TumLine(stamps[i], pose(i, 0)));
   }
   CHECK(lines_of(dir / "trajectory.kitti").size() == static_cast<size_t>(kFrames));
-  CHECK_FALSE(has_temp_file(dir));
+  CHECK_FALSE(sure::test::has_temp_file(dir));
 }

@@ -101,7 +101,7 @@ TEST_CASE("round 3: a y4m header gives each field once and ends in LF") {
   CHECK(sure::parse_y4m_header("YUV4MPEG2 W64 H48 XYSCSS=420JPEG XCOLORRANGE=FULL", &h).ok());
 }
 
-TEST_CASE("round 3: CRC-32 of every length and alignment equals the bytewise definition") {
+TEST_CASE("round 3: CRC-32 of every length and alignment equals the bytewise definition, in every variant") {
   std::mt19937 rng(3);
   std::vector<uint8_t> d(4096 + 64);
   for (uint8_t& b : d) b = static_cast<uint8_t>(rng());
@@ -114,10 +114,17 @@ TEST_CASE("round 3: CRC-32 of every length and alignment equals the bytewise def
     return ~c;
   };
   CHECK(sure::crc32("123456789", 9) == 0xCBF43926u);
-  for (size_t off = 0; off < 17; ++off)
-    for (size_t n = 0; n <= 4096; n += (n < 600 ? 1 : 61)) {
-      CAPTURE(off);
-      CAPTURE(n);
-      REQUIRE(sure::crc32(d.data() + off, n, 0x1234u) == bitwise(d.data() + off, n, 0x1234u));
-    }
+  int ran = 0;
+  for (const auto& v : sure::Crc32Variants()) {
+    if (!sure::kernels::runnable(v.info)) continue;
+    ++ran;
+    CAPTURE(v.info.name);
+    for (size_t off = 0; off < 17; ++off)
+      for (size_t n = 0; n <= 4096; n += (n < 600 ? 1 : 61)) {
+        CAPTURE(off);
+        CAPTURE(n);
+        REQUIRE(~v.fn(d.data() + off, n, ~0x1234u) == bitwise(d.data() + off, n, 0x1234u));
+      }
+  }
+  CHECK(ran >= 1);
 }
