@@ -112,6 +112,22 @@ endfunction()
 
 # The AVX2 flags of every *_avx2.cpp file, in kernels/ and surecore/ alike.
 set(SURE_AVX2_FLAGS -mavx2 -mfma -mf16c)
+
+# For the folders outside kernels/ with registry variants (surecore/, runtime/format/): the *_avx2.cpp files of
+# the list `var` get the AVX2 flags + `extra` on x86-64 builds with SURE_AVX2 and are left out elsewhere.
+function(sure_avx2_variant_sources var extra)
+  set(sources ${${var}})
+  foreach(src IN LISTS sources)
+    if(src MATCHES "_avx2\\.cpp$")
+      if(SURE_ARCH STREQUAL "x86_64" AND SURE_AVX2)
+        set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${SURE_AVX2_FLAGS};${extra}")
+      else()
+        list(REMOVE_ITEM sources ${src})
+      endif()
+    endif()
+  endforeach()
+  set(${var} ${sources} PARENT_SCOPE)
+endfunction()
 add_subdirectory(kernels)
 add_subdirectory(runtime)
 add_subdirectory(weights_tools)

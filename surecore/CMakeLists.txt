@@ -3,14 +3,6 @@
 # (kernels/cpu.h, kernels/registry.h: libc only): one file per variant, *_avx2.cpp built with the AVX2 flags
 # (+ POPCNT, which every AVX2 CPU has) on x86-64 builds with SURE_AVX2, left out elsewhere.
 file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-foreach(src IN LISTS sources)
-  if(src MATCHES "_avx2\\.cpp$")
-    if(SURE_ARCH STREQUAL "x86_64" AND SURE_AVX2)
-      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${SURE_AVX2_FLAGS};-mpopcnt")
-    else()
-      list(REMOVE_ITEM sources ${src})
-    endif()
-  endif()
-endforeach()
+sure_avx2_variant_sources(sources -mpopcnt)
 add_library(sure_core STATIC ${sources})
 target_link_libraries(sure_core PUBLIC sure_flags sure_stb sure_isa Eigen3::Eigen)

@@ -6,6 +6,7 @@
 
 #include "apps/command.h"
 #include "apps/signals.h"
+#include "apps/surew/claim_output.h"
 #include "weights_tools/surew_writer.h"
 
 namespace {
@@ -50,15 +51,8 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "surew convert: expected IN and OUT (see --help)\n");
     return 2;
   }
-  if (const sure::Status c = sure::wt::check_output(pos[1]); !c.ok()) {
-    std::fprintf(stderr, "surew convert: %s\n", c.message().c_str());
-    return 2;
-  }
-  sure::cli::OutputLock lock;  // a second surew writing pos[1] is refused
-  if (const std::string e = lock.Acquire(pos[1]); !e.empty()) {
-    std::fprintf(stderr, "surew convert: %s\n", e.c_str());
-    return 2;
-  }
+  sure::cli::OutputLock lock;
+  if (!sure::cli::claim_output("convert", pos[1], &lock)) return 2;
   const auto t0 = std::chrono::steady_clock::now();
   sure::wt::ConvertReport rep;
   const std::string tmp = sure::wt::SurewWriter::temp_path(pos[1]);

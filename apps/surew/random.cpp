@@ -5,6 +5,7 @@
 
 #include "apps/command.h"
 #include "apps/signals.h"
+#include "apps/surew/claim_output.h"
 #include "runtime/format/mapped_file.h"
 #include "runtime/format/surew_format.h"
 #include "weights_tools/convert.h"
@@ -65,15 +66,8 @@ int run(int argc, char** argv) {
                  v.message().c_str());
     return 2;
   }
-  if (const sure::Status c = sure::wt::check_output(pos[0]); !c.ok()) {
-    std::fprintf(stderr, "surew random: %s\n", c.message().c_str());
-    return 2;
-  }
-  sure::cli::OutputLock lock;  // a second surew writing pos[0] is refused
-  if (const std::string e = lock.Acquire(pos[0]); !e.empty()) {
-    std::fprintf(stderr, "surew random: %s\n", e.c_str());
-    return 2;
-  }
+  sure::cli::OutputLock lock;
+  if (!sure::cli::claim_output("random", pos[0], &lock)) return 2;
   const auto t0 = std::chrono::steady_clock::now();
   const std::string tmp = sure::wt::SurewWriter::temp_path(pos[0]);
   sure::cli::register_temp(tmp);  // removed if a signal ends us
