@@ -159,6 +159,40 @@ BinaryDescriptor Describe(const GrayView& smooth, int x, int y, double angle) {
   return d;
 }
 
+// Bilinear resampling to w × h, pixel centres aligned (x_src = (x + 0.5) · W / w − 0.5, clamped); a
+// shrinking step first box-averages the source over the footprint of one output pixel.
+std::vector<uint8_t> Resize(const GrayView& g, int w, int h) {
+  std::vector<uint8_t> out(static_cast<size_t>(w) * h);
+  if (w == g.w && h == g.h) {
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) out[static_cast<size_t>(y) * w + x] = g.at(x, y);
+    return out;
+  }
+  const double sx = double(g.w) / w, sy = double(g.h) / h;
+  const int rx = std::max(0, int(sx / 2)), ry = std::max(0, int(sy / 2));  // box half-widths when shrinking
+  const auto box = [&](int x, int y) {
+    int sum = 0, n = 0;
+    for (int dy = -ry; dy <= ry; ++dy)
+      for (int dx = -rx; dx <= rx; ++dx, ++n)
+        sum += g.at(std::clamp(x + dx, 0, g.w - 1), std::clamp(y + dy, 0, g.h - 1));
+    return double(sum) / n;
+  };
+  for (int y = 0; y < h; ++y) {
+    const double v = std::clamp((y + 0.5) * sy - 0.5, 0.0, g.h - 1.0);
+    const int y0 = std::min(int(v), std::max(0, g.h - 2)), y1 = std::min(y0 + 1, g.h - 1);
+    const double b = v - y0;
+    for (int x = 0; x < w; ++x) {
+      const double u = std::clamp((x + 0.5) * sx - 0.5, 0.0, g.w - 1.0);
+      const int x0 = std::min(int(u), std::max(0, g.w - 2)), x1 = std::min(x0 + 1, g.w - 1);
+      const double a = u - x0;
+      const double val = (1 - b) * ((1 - a) * box(x0, y0) + a * box(x1, y0)) +
+                         b * ((1 - a) * box(x0, y1) + a * box(x1, y1));
+      out[static_cast<size_t>(y) * w + x] = static_cast<uint8_t>(std::lround(val));
+    }
+  }
+  return out;
+}
+
 // All Hamming distances d(a_i, b_j), row-major |a| × |b|: the registry's variant (features_hamming.h).
 std::vector<uint16_t> HammingMatrix(const Features& a, const Features& b) {
   std::vector<uint16_t> d(a.size() * b.size());
@@ -172,14 +206,25 @@ Features ExtractFeatures(const GrayView& image, const FeatureConfig& cfg) {
   Features f;
   f.w = image.w;
   f.h = image.h;
-  if (image.empty() || image.w <= 2 * kBorder || image.h <= 2 * kBorder || cfg.grid <= 0) return f;
-  const std::vector<Corner> corners =
-      SelectSpread(DetectCorners(image, cfg.fast_threshold), image.w, image.h, cfg);
-  const std::vector<uint8_t> smooth = Smooth(image);
-  const GrayView sv{smooth.data(), image.w, image.h, image.w};
-  for (const Corner& c : corners) {
-    f.xy.emplace_back(float(c.x), float(c.y));
-    f.desc.push_back(Describe(sv, c.x, c.y, Orientation(image, c.x, c.y)));
+  if (image.empty() || cfg.grid <= 0 || cfg.levels <= 0 || !(cfg.scale_factor > 1.0)) return f;
+  const double base = std::max(1.0, double(cfg.min_working_width) / image.w);  // level 0 ÷ image size
+  const double area_ratio = 1.0 / (cfg.scale_factor * cfg.scale_factor);
+  double quota = cfg.max_features * (1.0 - area_ratio) / (1.0 - std::pow(area_ratio, cfg.levels));
+  double scale = base;  // level size ÷ image size
+  for (int level = 0; level < cfg.levels; ++level, scale /= cfg.scale_factor, quota *= area_ratio) {
+    const int w = int(std::lround(image.w * scale)), h = int(std::lround(image.h * scale));
+    if (w <= 2 * kBorder + 8 || h <= 2 * kBorder + 8) break;
+    const std::vector<uint8_t> resized = Resize(image, w, h);
+    const GrayView g{resized.data(), w, h, w};
+    FeatureConfig lc = cfg;
+    lc.max_features = std::max(1, int(std::lround(quota)));
+    const std::vector<Corner> corners = SelectSpread(DetectCorners(g, cfg.fast_threshold), w, h, lc);
+    const std::vector<uint8_t> smooth = Smooth(g);
+    const GrayView sv{smooth.data(), w, h, w};
+    for (const Corner& c : corners) {
+      f.xy.emplace_back(float((c.x + 0.5) / scale - 0.5), float((c.y + 0.5) / scale - 0.5));
+      f.desc.push_back(Describe(sv, c.x, c.y, Orientation(g, c.x, c.y)));
+    }
   }
   return f;
 }

@@ -67,7 +67,7 @@ Surface make_surface(const DepthMap& d, const Pinhole& K, const IcpConfig& cfg) 
 struct Accum {
   Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
   Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
-  int pairs = 0, inliers = 0, valid = 0;
+  int pairs = 0, inliers = 0, valid = 0, samples = 0;
   double sq_inlier = 0.0, depth_sum = 0.0;
 };
 
@@ -81,6 +81,7 @@ Accum accumulate(const Surface& src, const Surface& tgt, const Pinhole& Kt, cons
   for (int y = stride / 2; y < src.h; y += stride)
     for (int x = stride / 2; x < src.w; x += stride) {
       const size_t si = size_t(y) * src.w + x;
+      ++a.samples;
       if (!src.valid(x, y)) continue;
       ++a.valid;
       const Eigen::Vector3f q = R * src.p[si] + t;
@@ -145,6 +146,7 @@ IcpResult PointToPlaneIcp(const DepthMap& source, const Pinhole& Ks, const Depth
   const double final_gate = std::max(gate * 2.0, cfg.min_distance);
   const Accum a = accumulate(src, tgt, Kt, T, stride, final_gate, cfg);
   res.target_T_source = T;
+  res.samples = a.samples;
   res.valid_source = a.valid;
   res.inliers = a.inliers;
   res.inlier_ratio = a.valid > 0 ? double(a.inliers) / a.valid : 0.0;

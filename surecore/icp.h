@@ -25,6 +25,7 @@ struct IcpResult {
   Eigen::Isometry3d target_T_source = Eigen::Isometry3d::Identity();
   int iterations = 0;
   int inliers = 0;
+  int samples = 0;       // source samples at the finest level (valid or not)
   int valid_source = 0;  // valid source samples at the finest level
   double inlier_ratio = 0.0;
   double rmse = 0.0;            // point-to-plane RMSE of the inliers [depth units]

@@ -116,13 +116,19 @@ LoopMeasurement LoopCloser::Measure(const Job& jb, std::string* reject) const {
       *reject = fp.reason;
       return m;
     }
-    const FeatureConfig& fc = lc.features;
+    // j's depth brought to i's scale by the features' Sim(3) scale; ICP refines the rigid rest.
+    const double s = fp.i_T_j.s;
+    std::vector<float> scaled(*dj.data);
+    for (float& z : scaled) z *= static_cast<float>(s);
     IcpConfig ic = lc.icp;
-    ic.levels = std::min(ic.levels, fc.icp_levels);
-    const IcpResult r = icp(fp.i_T_j, ic);
-    if (r.converged && !agree(r, fp.i_T_j, lc.icp_agree_translation, lc.icp_agree_rotation))
+    ic.levels = std::min(ic.levels, lc.features.icp_levels);
+    const Eigen::Isometry3d init = Sim3(fp.i_T_j.R, fp.i_T_j.t).isometry();
+    const IcpResult r = PointToPlaneIcp({scaled.data(), dj.w, dj.h, dj.w}, dj.K, di.view(), di.K, init, ic);
+    if (r.converged && !agree(r, init, lc.icp_agree_translation, lc.icp_agree_rotation))
       *reject = "ICP moved away from the features' relative pose";
-    return MeasurementFromIcp(i, j, r);
+    m = MeasurementFromIcp(i, j, r);
+    m.i_T_j.s = s;  // p_i = R (s p_j) + t
+    return m;
   }
   IcpResult best = icp(jb.estimate.isometry(), lc.icp);
   if (lc.icp_identity_init) {
@@ -157,7 +163,9 @@ LoopRecord LoopCloser::Decide(const LoopMeasurement& m, double similarity, const
     r.reason = "loop must join frames 0 <= i < j < frames fed";
   } else {
     const std::vector<Sim3> poses = corrected();
-    const LoopDecision d = VerifyLoop(m, poses[m.i].inverse() * poses[m.j], cfg_.verify);
+    double path = 0.0;
+    for (int k = m.i + 1; k <= m.j; ++k) path += (poses[k].t - poses[k - 1].t).norm();
+    const LoopDecision d = VerifyLoop(m, poses[m.i].inverse() * poses[m.j], cfg_.verify, path);
     r.accepted = d.accepted;
     r.reason = d.reason;
     if (d.accepted) {

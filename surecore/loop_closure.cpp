@@ -33,21 +33,17 @@ std::vector<LoopCandidate> select(std::vector<LoopCandidate> c, const RetrievalC
   return kept;
 }
 
-// Rigid fit y ≈ R x + t of the columns `idx` of x, y (Kabsch, through Umeyama without scale).
-bool FitRigid(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y, const std::vector<int>& idx,
-              Eigen::Isometry3d* T) {
+// Similarity fit y ≈ s R x + t of the columns `idx` of x, y (Umeyama with scale).
+bool FitSim3(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y, const std::vector<int>& idx, Sim3* T) {
   Eigen::Matrix3Xd a(3, idx.size()), b(3, idx.size());
   for (size_t k = 0; k < idx.size(); ++k) a.col(k) = x.col(idx[k]), b.col(k) = y.col(idx[k]);
   UmeyamaResult u;
-  if (!UmeyamaAlignment(a, b, false, &u).ok()) return false;
-  T->setIdentity();
-  T->linear() = u.R;
-  T->translation() = u.t;
-  return T->matrix().allFinite();
+  if (!UmeyamaAlignment(a, b, true, &u).ok()) return false;
+  *T = Sim3(u.R, u.t, u.scale);
+  return T->IsValid();
 }
 
-std::vector<int> RigidInliers(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y,
-                              const Eigen::Isometry3d& T, double rel) {
+std::vector<int> Sim3Inliers(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y, const Sim3& T, double rel) {
   std::vector<int> in;
   for (int k = 0; k < int(x.cols()); ++k)
     if ((T * Eigen::Vector3d(x.col(k)) - y.col(k)).norm() <= rel * y(2, k)) in.push_back(k);
@@ -93,25 +89,27 @@ FeaturePose RelativePoseFromFeatures(int i, const KeyframeFeatures& fi, int j, c
     state ^= state << 13, state ^= state >> 7, state ^= state << 17;  // xorshift64
     return int(state % m.size());
   };
+  const double smax = cfg.max_scale_ratio;
+  const auto plausible = [smax](const Sim3& T) { return T.s >= 1.0 / smax && T.s <= smax; };
   std::vector<int> best;
   for (int it = 0; it < cfg.ransac_iterations; ++it) {
     const std::vector<int> sample = {draw(), draw(), draw()};
     if (sample[0] == sample[1] || sample[0] == sample[2] || sample[1] == sample[2]) continue;
-    Eigen::Isometry3d T;
-    if (!FitRigid(x, y, sample, &T)) continue;
-    std::vector<int> in = RigidInliers(x, y, T, cfg.inlier_relative);
+    Sim3 T;
+    if (!FitSim3(x, y, sample, &T) || !plausible(T)) continue;
+    std::vector<int> in = Sim3Inliers(x, y, T, cfg.inlier_relative);
     if (in.size() > best.size()) best = std::move(in);
   }
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  if (best.size() >= 3 && FitRigid(x, y, best, &T)) best = RigidInliers(x, y, T, cfg.inlier_relative);
+  Sim3 T;
+  if (best.size() >= 3 && FitSim3(x, y, best, &T)) best = Sim3Inliers(x, y, T, cfg.inlier_relative);
   res.inliers = int(best.size());
   if (res.inliers < cfg.min_inliers || res.inliers < cfg.min_inlier_ratio * res.matches) {
     res.reason =
         strformat("features support no single motion (%d inliers of %d matches)", res.inliers, res.matches);
     return res;
   }
-  res.ok = FitRigid(x, y, best, &res.i_T_j);
-  if (!res.ok) res.reason = "degenerate feature inliers";
+  res.ok = FitSim3(x, y, best, &res.i_T_j) && plausible(res.i_T_j);
+  if (!res.ok) res.reason = "degenerate feature inliers or implausible relative scale";
   return res;
 }
 
@@ -221,6 +219,7 @@ LoopMeasurement MeasurementFromIcp(int i, int j, const IcpResult& icp) {
   m.i = i;
   m.j = j;
   m.i_T_j = Sim3(icp.target_T_source);
+  m.samples = icp.samples;
   m.inliers = icp.converged ? icp.inliers : 0;
   m.inlier_ratio = icp.inlier_ratio;
   m.rmse = icp.rmse;
@@ -254,6 +253,7 @@ WindowLoopResult MeasurementFromWindow(const WindowLoopInput& in, const ScaleCon
   m.j = in.j;
   m.i_T_j = Sim3(i_T_j);
   m.min_eigenvalue = 1.0;
+  m.samples = in.window_j.w * in.window_j.h;
   int valid = 0;
   double sq = 0.0;
   const DepthMap& wj = in.window_j;
@@ -289,14 +289,16 @@ WindowLoopResult MeasurementFromWindow(const WindowLoopInput& in, const ScaleCon
   return res;
 }
 
-LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, const LoopVerifyConfig& cfg) {
+LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, const LoopVerifyConfig& cfg,
+                        double path_length) {
   LoopDecision d;
   const bool finite = m.i_T_j.IsValid();
   const double jump = finite ? so3_log(i_T_j_estimate.R.transpose() * m.i_T_j.R).norm() : 0.0;
   if (!finite)
     d.reason = "non-finite measurement";
-  else if (m.inliers < cfg.min_inliers)
-    d.reason = strformat("too few inliers (%d < %d)", m.inliers, cfg.min_inliers);
+  else if (m.inliers < cfg.min_inlier_fraction * m.samples)
+    d.reason = strformat("too few inliers (%d < %.3f of %d samples)", m.inliers, cfg.min_inlier_fraction,
+                         m.samples);
   else if (m.inlier_ratio < cfg.min_inlier_ratio)
     d.reason = strformat("inlier ratio %.3f < %.3f", m.inlier_ratio, cfg.min_inlier_ratio);
   else if (m.rmse > cfg.max_rmse)
@@ -307,9 +309,10 @@ LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, co
   else if (jump > cfg.max_rotation_jump)
     d.reason =
         strformat("rotation disagrees with the estimate by %.3f rad > %.3f", jump, cfg.max_rotation_jump);
-  else if (const double dt = (m.i_T_j.t - i_T_j_estimate.t).norm(); dt > cfg.max_translation_jump)
-    d.reason =
-        strformat("translation disagrees with the estimate by %.3f > %.3f", dt, cfg.max_translation_jump);
+  else if (const double dt = (m.i_T_j.t - i_T_j_estimate.t).norm(),
+           bound = std::max(cfg.max_translation_jump, cfg.max_translation_drift * path_length);
+           dt > bound)
+    d.reason = strformat("translation disagrees with the estimate by %.3f > %.3f", dt, bound);
   if (!d.reason.empty()) return d;
   d.accepted = true;
   d.reason = "accepted";

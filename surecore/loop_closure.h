@@ -6,10 +6,10 @@
 //                 when a better kept one lies within nms_radius frames); offline, NMS also runs across
 //                 queries (a pair (i, j) is dropped when a better kept pair has |Δi| ≤ r and |Δj| ≤ r).
 //   verification: the measurement (backbone window or ICP between the two frames' depth maps) must be
-//   supported
-//                 by enough inliers, a sufficient inlier ratio, a small RMSE and well-conditioned geometry,
-//                 and must not rotate away from the current estimate by more than max_rotation_jump; weight
-//                 0.01 · sqrt(inliers / 24) (HorizonStream), information w · I.
+//                 supported by enough inliers (a fraction of the source samples), a sufficient inlier ratio,
+//                 a small RMSE and well-conditioned geometry, and must not rotate away from the current
+//                 estimate by more than max_rotation_jump nor move by more than the drift the path between
+//                 the ends allows; weight 0.01 · sqrt(inliers / 24) (HorizonStream), information w · I.
 // Descriptors may come from the backbone (pooled early DINO tokens); ThumbnailDescriptor is a model-free
 // stand-in.
 #pragma once
@@ -68,6 +68,7 @@ Eigen::VectorXf ColorHistogramDescriptor(const uint8_t* rgb, int w, int h, int b
 struct LoopMeasurement {
   int i = 0, j = 0;  // the loop joins frames i (older) and j
   Sim3 i_T_j;        // measured T_i^{-1} T_j
+  int samples = 0;  // source samples the support was counted over (valid or not)
   int inliers = 0;
   double inlier_ratio = 0.0;
   double rmse = 0.0;
@@ -110,13 +111,15 @@ struct KeyframeFeatures {
 KeyframeFeatures BackProjectFeatures(const Features& f, const DepthMap& depth, const Pinhole& K_depth,
                                      double min_depth, double max_depth);
 
-// The relative pose i_T_j of two keyframes from their image content: matched features (MatchFeatures), then a
-// 3-point rigid RANSAC over the matches' points (deterministic: seeded by the pair), refitted on all inliers
-// (Kabsch). Fails with a reason when too few matches or inliers support one motion.
+// The relative Sim(3) i_T_j of two keyframes from their image content: matched features (MatchFeatures), then
+// a 3-point RANSAC over the matches' points, each sample fitted with Umeyama's scale (the two ends' depths
+// may be at different scales when the stream drifts; deterministic: seeded by the pair), refitted on all
+// inliers. Fails with a reason when too few matches or inliers support one motion, or the scale is
+// implausible (max_scale_ratio).
 struct FeaturePose {
   bool ok = false;
   std::string reason;
-  Eigen::Isometry3d i_T_j = Eigen::Isometry3d::Identity();
+  Sim3 i_T_j;
   int matches = 0, inliers = 0;
 };
 FeaturePose RelativePoseFromFeatures(int i, const KeyframeFeatures& fi, int j, const KeyframeFeatures& fj,
@@ -128,6 +131,9 @@ struct LoopDecision {
   PoseGraphEdge edge;  // valid when accepted
 };
 
-LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, const LoopVerifyConfig& config);
+// path_length: of the estimated trajectory from i to j (the translation may disagree by
+// max(max_translation_jump, max_translation_drift · path_length)).
+LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, const LoopVerifyConfig& config,
+                        double path_length = 0.0);
 
 }  // namespace sure::core

@@ -7,7 +7,8 @@
 //   depth:  the sensor depth × a smooth error field (RMS depth_noise) × (1 + N(0, white_noise)); outlier
 //           blocks (× U(0.7, 1.3)) marked uncertain (σ = outlier_sigma px; others σ = 1 px) — the σ head's job;
 //   poses:  relative rotations × exp(N(0, rot_noise) per axis + a rot_drift bias) (exact by default); relative
-//           translations × a segment-wise scale drift + N(0, trans_noise) per axis; a few bad frames whose pose is offset by bad_offset (the next frame is fine again);
+//           translations × a segment-wise scale drift + N(0, trans_noise) per axis (with drift_depth the
+//           depth too); a few bad frames whose pose is offset by bad_offset (the next frame is fine again);
 //   window: for each requested keyframe, the true pose and depth at an unknown global scale g in an arbitrary
 //           world frame, with noise ("locally exact geometry").
 // clang-format on
@@ -74,6 +75,7 @@ struct SimOptions {
   double rot_drift = 0.0;       // rad per edge about a fixed axis (a gyro-like bias; 0: none)
   std::vector<std::pair<int, double>> drift = {
       {0, 1.0}, {175, 1.3}, {350, 0.8}, {525, 1.15}};  // from index: scale
+  bool drift_depth = false;  // the depth follows the scale drift (a streaming model's own scale), else metric
   std::vector<int> bad_frames = {120, 300, 455, 610};
   double bad_offset = 0.03;           // m
   double window_scale = 1.8;          // unknown global scale g of the window model
@@ -155,6 +157,8 @@ class StreamSimulator {
       }
       for (size_t p = 0; p < d.size(); ++p)
         if (!(d[p] > 0)) depth_[i][p] = 0.0f;
+      if (opt.drift_depth)
+        for (float& z : depth_[i]) z *= static_cast<float>(DriftAt(i));
     }
     for (int b : opt.bad_frames)
       if (b > 0 && b < n) raw_[b].translation() += opt.bad_offset * Eigen::Vector3d(1, -1, 1).normalized();

@@ -94,6 +94,7 @@ TEST_CASE("loop: verification rejects weak measurements and weights accepted one
   m.i = 10;
   m.j = 200;
   m.i_T_j = Sim3(so3_exp(Eigen::Vector3d(0, 0.1, 0)), Eigen::Vector3d(0.2, 0, 0));
+  m.samples = 160 * 120;
   m.inliers = 2400;
   m.inlier_ratio = 0.7;
   m.rmse = 0.01;
