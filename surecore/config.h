@@ -84,29 +84,29 @@ struct RetrievalConfig {
 struct LoopVerifyConfig {
   double min_inlier_fraction = 0.025;  // reject a measured loop supported by fewer than this fraction of the
                                        // source depth's samples (the stored map: the same at every size)
-  double min_inlier_ratio = 0.15;     // ... or by a smaller fraction of the valid source pixels
-  double max_rmse = 0.05;             // ... or with a larger inlier point-to-plane RMSE [m] (metric depth)
-  double max_rotation_jump = 0.5;     // ... or disagreeing with the current estimate by more than this [rad]
-  double max_translation_jump = 0.5;  // ... or [depth units] by more than this or ...
+  double min_inlier_ratio = 0.15;      // ... or by a smaller fraction of the valid source pixels
+  double max_rmse = 0.05;              // ... or with a larger inlier point-to-plane RMSE [m] (metric depth)
+  double max_rotation_jump = 0.5;      // ... or disagreeing with the current estimate by more than this [rad]
+  double max_translation_jump = 0.5;   // ... or [depth units] by more than this or ...
   double max_translation_drift = 0.5;  // ... this fraction of the estimated path from i to j (scale drift
                                        // up to 2× over it): bounds the drift a loop may correct
-  double min_eigenvalue = 1e-3;       // ... or with degenerate ICP geometry (smallest normalised eigenvalue)
-  double weight_scale = 0.01;         // information weight 0.01 · sqrt(inliers / 24) (HorizonStream)
-  double weight_inlier_unit = 24.0;   //
-  double sequential_weight = 1.0;     // information weight of the sequential (odometry) edges
+  double min_eigenvalue = 1e-3;        // ... or with degenerate ICP geometry (smallest normalised eigenvalue)
+  double weight_scale = 0.01;          // information weight 0.01 · sqrt(inliers / 24) (HorizonStream)
+  double weight_inlier_unit = 24.0;    //
+  double sequential_weight = 1.0;      // information weight of the sequential (odometry) edges
 };
 
 // Sparse features for loop verification (features.h) and the relative pose they give (loop_closure.h).
 struct FeatureConfig {
-  int max_features = 1000;      // strongest FAST corners kept per keyframe over the pyramid (ORB-SLAM: 1000
-                                // over 8 levels at 640 × 480), per level in proportion to its area, ...
-  int grid = 4;                 // ... spread over grid × grid cells (at most a level's share / grid² per cell)
-  int levels = 8;               // image pyramid: levels 1/scale_factor^k of the working size ...
-  double scale_factor = 1.2;    // ... (ORB-SLAM's 8 levels at 1.2)
-  int min_working_width = 320;  // level 0 is the image, up-sampled to this width when narrower
-  int fast_threshold = 12;      // FAST-9 intensity threshold [grey levels]
-  int max_hamming = 64;         // match: Hamming distance of the 256-bit descriptors at most this ...
-  double ratio = 0.8;           // ... and below ratio × the second best (Lowe), mutual nearest neighbours
+  int max_features = 1000;  // strongest FAST corners kept per keyframe over the pyramid (ORB-SLAM: 1000
+                            // over 8 levels at 640 × 480), per level in proportion to its area, ...
+  int grid = 4;             // ... spread over grid × grid cells (at most a level's share / grid² per cell)
+  int levels = 8;           // image pyramid: levels 1/scale_factor^k of the working size ...
+  double scale_factor = 1.2;      // ... (ORB-SLAM's 8 levels at 1.2)
+  int min_working_width = 320;    // level 0 is the image, up-sampled to this width when narrower
+  int fast_threshold = 12;        // FAST-9 intensity threshold [grey levels]
+  int max_hamming = 64;           // match: Hamming distance of the 256-bit descriptors at most this ...
+  double ratio = 0.8;             // ... and below ratio × the second best (Lowe), mutual nearest neighbours
   int ransac_iterations = 1000;   // 3-point Sim(3) RANSAC (Umeyama with scale) on the matches' points
   double inlier_relative = 0.04;  // a match is an inlier when |s R p + t − q| ≤ this × q.z
   int min_inliers = 20;  // fewer feature inliers: no reliable initial pose, the candidate is rejected (a
@@ -128,6 +128,7 @@ struct IcpConfig {
   double convergence_step = 1e-6;  // stop when |Δξ| < this
   int normal_radius = 2;           // organised normals from central differences ±radius pixels
   int finest_stride = 4;           // pixel stride of the finest level (level k: finest_stride · 2^k)
+  bool estimate_scale = false;     // Sim(3) ICP: also the scale of the source (loop ends at two scales)
 };
 
 struct PgoConfig {
@@ -160,7 +161,8 @@ struct LoopConfig {
   bool icp_identity_init = true;  // ICP also from the identity (a revisit is a nearby view) besides the
                                   // current corrected relative pose; when both converge they must agree ...
   double icp_agree_translation = 0.05;  // ... within this [depth units] ...
-  double icp_agree_rotation = 0.05;     // ... and this [rad], else the candidate is ambiguous (rejected)
+  double icp_agree_rotation = 0.05;     // ... and this [rad], else the candidate is ambiguous (rejected);
+  double icp_agree_scale = 0.05;        // Sim(3) ICP from the features: |log(s_icp / s_features)| ≤ this
   RetrievalConfig retrieval;
   FeatureConfig features;  // with grey images: ICP starts from the features' relative pose (else as above)
   LoopVerifyConfig verify;

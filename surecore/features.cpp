@@ -185,8 +185,8 @@ std::vector<uint8_t> Resize(const GrayView& g, int w, int h) {
       const double u = std::clamp((x + 0.5) * sx - 0.5, 0.0, g.w - 1.0);
       const int x0 = std::min(int(u), std::max(0, g.w - 2)), x1 = std::min(x0 + 1, g.w - 1);
       const double a = u - x0;
-      const double val = (1 - b) * ((1 - a) * box(x0, y0) + a * box(x1, y0)) +
-                         b * ((1 - a) * box(x0, y1) + a * box(x1, y1));
+      const double val =
+          (1 - b) * ((1 - a) * box(x0, y0) + a * box(x1, y0)) + b * ((1 - a) * box(x0, y1) + a * box(x1, y1));
       out[static_cast<size_t>(y) * w + x] = static_cast<uint8_t>(std::lround(val));
     }
   }

@@ -64,18 +64,18 @@ Surface make_surface(const DepthMap& d, const Pinhole& K, const IcpConfig& cfg) 
   return s;
 }
 
-struct Accum {
-  Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
-  Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
+struct Accum {  // normal equations over (ρ, ω, σ); the rigid problem uses the leading 6 × 6 block
+  Matrix7d H = Matrix7d::Zero();
+  Vector7d b = Vector7d::Zero();
   int pairs = 0, inliers = 0, valid = 0, samples = 0;
   double sq_inlier = 0.0, depth_sum = 0.0;
 };
 
-Accum accumulate(const Surface& src, const Surface& tgt, const Pinhole& Kt, const Eigen::Isometry3d& T,
-                 int stride, double gate, const IcpConfig& cfg) {
+Accum accumulate(const Surface& src, const Surface& tgt, const Pinhole& Kt, const Sim3& T, int stride,
+                 double gate, const IcpConfig& cfg) {
   Accum a;
-  const Eigen::Matrix3f R = T.linear().cast<float>();
-  const Eigen::Vector3f t = T.translation().cast<float>();
+  const Eigen::Matrix3f R = T.R.cast<float>(), sR = (T.s * T.R).cast<float>();
+  const Eigen::Vector3f t = T.t.cast<float>();
   const float cos_max = std::cos(float(cfg.max_normal_angle));
   const double delta = cfg.huber_delta;
   for (int y = stride / 2; y < src.h; y += stride)
@@ -84,7 +84,7 @@ Accum accumulate(const Surface& src, const Surface& tgt, const Pinhole& Kt, cons
       ++a.samples;
       if (!src.valid(x, y)) continue;
       ++a.valid;
-      const Eigen::Vector3f q = R * src.p[si] + t;
+      const Eigen::Vector3f q = sR * src.p[si] + t;
       if (q.z() <= 0) continue;
       const Eigen::Vector2d uv = Kt.Project(q.cast<double>());
       const int u = int(std::lround(uv.x())), v = int(std::lround(uv.y()));
@@ -97,9 +97,10 @@ Accum accumulate(const Surface& src, const Surface& tgt, const Pinhole& Kt, cons
       const double r = double(nt.dot(q - pt));
       const double ar = std::abs(r);
       const double w = ar <= delta ? 1.0 : delta / ar;
-      Eigen::Matrix<double, 6, 1> J;
+      Vector7d J;
       J.head<3>() = nt.cast<double>();
-      J.tail<3>() = q.cast<double>().cross(nt.cast<double>());
+      J.segment<3>(3) = q.cast<double>().cross(nt.cast<double>());
+      J[6] = double(nt.dot(q));
       a.H.noalias() += w * J * J.transpose();
       a.b.noalias() += w * r * J;
       ++a.pairs;
@@ -112,7 +113,8 @@ Accum accumulate(const Surface& src, const Surface& tgt, const Pinhole& Kt, cons
 }  // namespace
 
 IcpResult PointToPlaneIcp(const DepthMap& source, const Pinhole& Ks, const DepthMap& target,
-                          const Pinhole& Kt, const Eigen::Isometry3d& init, const IcpConfig& cfg) {
+                          const Pinhole& Kt, const Eigen::Isometry3d& init, const IcpConfig& cfg,
+                          double scale_init) {
   IcpResult res;
   res.target_T_source = init;
   if (source.empty() || target.empty()) {
@@ -124,7 +126,7 @@ IcpResult PointToPlaneIcp(const DepthMap& source, const Pinhole& Ks, const Depth
     return res;
   }
   const Surface src = make_surface(source, Ks, cfg), tgt = make_surface(target, Kt, cfg);
-  Eigen::Isometry3d T = init;
+  Sim3 T(init.linear(), init.translation(), std::isfinite(scale_init) && scale_init > 0 ? scale_init : 1.0);
   double gate = cfg.max_distance;
   const int finest = std::max(1, cfg.finest_stride);
   int stride = finest;
@@ -133,11 +135,19 @@ IcpResult PointToPlaneIcp(const DepthMap& source, const Pinhole& Ks, const Depth
     for (int it = 0; it < cfg.max_iterations; ++it) {
       const Accum a = accumulate(src, tgt, Kt, T, stride, std::max(gate, cfg.min_distance), cfg);
       ++res.iterations;
-      if (a.pairs < 6) break;
-      const Eigen::Matrix<double, 6, 1> d = a.H.ldlt().solve(-a.b);
+      if (a.pairs < (cfg.estimate_scale ? 7 : 6)) break;
+      Vector7d d = Vector7d::Zero();
+      if (cfg.estimate_scale)
+        d = a.H.ldlt().solve(-a.b);
+      else
+        d.head<6>() = a.H.topLeftCorner<6, 6>().ldlt().solve(-a.b.head<6>());
       if (!d.allFinite()) break;
-      Vector6d xi = d;
-      T = se3_exp(xi) * T;
+      if (cfg.estimate_scale) {
+        T = sim3_exp(d) * T;
+      } else {
+        const Eigen::Isometry3d E = se3_exp(Vector6d(d.head<6>()));
+        T = Sim3(E.linear() * T.R, E.linear() * T.t + E.translation(), T.s);
+      }
       if (d.norm() < cfg.convergence_step) break;
     }
     gate *= 0.5;
@@ -145,7 +155,8 @@ IcpResult PointToPlaneIcp(const DepthMap& source, const Pinhole& Ks, const Depth
   // Quality at the final estimate, finest level.
   const double final_gate = std::max(gate * 2.0, cfg.min_distance);
   const Accum a = accumulate(src, tgt, Kt, T, stride, final_gate, cfg);
-  res.target_T_source = T;
+  res.target_T_source = T.isometry();
+  res.scale = T.s;
   res.samples = a.samples;
   res.valid_source = a.valid;
   res.inliers = a.inliers;
@@ -156,11 +167,13 @@ IcpResult PointToPlaneIcp(const DepthMap& source, const Pinhole& Ks, const Depth
     const double z = a.depth_sum / a.pairs;
     Eigen::Matrix<double, 6, 1> sc;
     sc << 1, 1, 1, 1 / z, 1 / z, 1 / z;
-    const Eigen::Matrix<double, 6, 6> Hn = sc.asDiagonal() * a.H * sc.asDiagonal() / double(a.pairs);
+    const Eigen::Matrix<double, 6, 6> Hn =
+        sc.asDiagonal() * a.H.topLeftCorner<6, 6>() * sc.asDiagonal() / double(a.pairs);
     res.min_eigenvalue = Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>>(Hn).eigenvalues()[0];
   }
-  if (!T.matrix().allFinite()) {
+  if (!T.IsValid()) {
     res.target_T_source = init;
+    res.scale = 1.0;
     res.message = "diverged (non-finite pose)";
     return res;
   }

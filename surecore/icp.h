@@ -4,7 +4,8 @@
 //   and
 //                normal compatibility; organised normals from central differences of the back-projected depth
 //   residual:    r = n_t · (T p_s − q_t);  Huber weights with δ = huber_delta
-//   update:      T ← exp(δξ) T, δξ = (ρ, ω) from J = [n_tᵀ, (T p_s × n_t)ᵀ]  (6×6 normal equations)
+//   update:      T ← exp(δξ) T, δξ = (ρ, ω) from J = [n_tᵀ, (T p_s × n_t)ᵀ]  (6×6 normal equations); with
+//                estimate_scale a Sim(3) T, δξ = (ρ, ω, σ), J = [n_tᵀ, (T p_s × n_t)ᵀ, n_t · T p_s] (7×7)
 //   schedule:    coarse to fine over pixel strides finest_stride · 2^k, the association gate halving per
 //   level
 // Quality for verification: inliers (|r| ≤ 2δ at the final estimate, finest level), their fraction of the
@@ -23,6 +24,7 @@ namespace sure::core {
 struct IcpResult {
   bool converged = false;  // a finite estimate with enough support (see message otherwise)
   Eigen::Isometry3d target_T_source = Eigen::Isometry3d::Identity();
+  double scale = 1.0;  // with estimate_scale: target point ≈ R (scale · source point) + t
   int iterations = 0;
   int inliers = 0;
   int samples = 0;       // source samples at the finest level (valid or not)
@@ -35,6 +37,6 @@ struct IcpResult {
 
 IcpResult PointToPlaneIcp(const DepthMap& source, const Pinhole& K_source, const DepthMap& target,
                           const Pinhole& K_target, const Eigen::Isometry3d& target_T_source_init,
-                          const IcpConfig& config);
+                          const IcpConfig& config, double scale_init = 1.0);
 
 }  // namespace sure::core

@@ -116,18 +116,16 @@ LoopMeasurement LoopCloser::Measure(const Job& jb, std::string* reject) const {
       *reject = fp.reason;
       return m;
     }
-    // j's depth brought to i's scale by the features' Sim(3) scale; ICP refines the rigid rest.
-    const double s = fp.i_T_j.s;
-    std::vector<float> scaled(*dj.data);
-    for (float& z : scaled) z *= static_cast<float>(s);
+    // Sim(3) ICP from the features' relative pose and scale (the two ends' depths may differ in scale).
     IcpConfig ic = lc.icp;
     ic.levels = std::min(ic.levels, lc.features.icp_levels);
+    ic.estimate_scale = true;
     const Eigen::Isometry3d init = Sim3(fp.i_T_j.R, fp.i_T_j.t).isometry();
-    const IcpResult r = PointToPlaneIcp({scaled.data(), dj.w, dj.h, dj.w}, dj.K, di.view(), di.K, init, ic);
-    if (r.converged && !agree(r, init, lc.icp_agree_translation, lc.icp_agree_rotation))
+    const IcpResult r = PointToPlaneIcp(dj.view(), dj.K, di.view(), di.K, init, ic, fp.i_T_j.s);
+    const bool scale_agrees = std::abs(std::log(r.scale / fp.i_T_j.s)) <= lc.icp_agree_scale;
+    if (r.converged && (!agree(r, init, lc.icp_agree_translation, lc.icp_agree_rotation) || !scale_agrees))
       *reject = "ICP moved away from the features' relative pose";
     m = MeasurementFromIcp(i, j, r);
-    m.i_T_j.s = s;  // p_i = R (s p_j) + t
     return m;
   }
   IcpResult best = icp(jb.estimate.isometry(), lc.icp);

@@ -43,7 +43,8 @@ bool FitSim3(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y, const std::ve
   return T->IsValid();
 }
 
-std::vector<int> Sim3Inliers(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y, const Sim3& T, double rel) {
+std::vector<int> Sim3Inliers(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y, const Sim3& T,
+                             double rel) {
   std::vector<int> in;
   for (int k = 0; k < int(x.cols()); ++k)
     if ((T * Eigen::Vector3d(x.col(k)) - y.col(k)).norm() <= rel * y(2, k)) in.push_back(k);
@@ -218,7 +219,7 @@ LoopMeasurement MeasurementFromIcp(int i, int j, const IcpResult& icp) {
   LoopMeasurement m;
   m.i = i;
   m.j = j;
-  m.i_T_j = Sim3(icp.target_T_source);
+  m.i_T_j = Sim3(icp.target_T_source.linear(), icp.target_T_source.translation(), icp.scale);
   m.samples = icp.samples;
   m.inliers = icp.converged ? icp.inliers : 0;
   m.inlier_ratio = icp.inlier_ratio;
@@ -297,8 +298,8 @@ LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, co
   if (!finite)
     d.reason = "non-finite measurement";
   else if (m.inliers < cfg.min_inlier_fraction * m.samples)
-    d.reason = strformat("too few inliers (%d < %.3f of %d samples)", m.inliers, cfg.min_inlier_fraction,
-                         m.samples);
+    d.reason =
+        strformat("too few inliers (%d < %.3f of %d samples)", m.inliers, cfg.min_inlier_fraction, m.samples);
   else if (m.inlier_ratio < cfg.min_inlier_ratio)
     d.reason = strformat("inlier ratio %.3f < %.3f", m.inlier_ratio, cfg.min_inlier_ratio);
   else if (m.rmse > cfg.max_rmse)

@@ -68,7 +68,7 @@ Eigen::VectorXf ColorHistogramDescriptor(const uint8_t* rgb, int w, int h, int b
 struct LoopMeasurement {
   int i = 0, j = 0;  // the loop joins frames i (older) and j
   Sim3 i_T_j;        // measured T_i^{-1} T_j
-  int samples = 0;  // source samples the support was counted over (valid or not)
+  int samples = 0;   // source samples the support was counted over (valid or not)
   int inliers = 0;
   double inlier_ratio = 0.0;
   double rmse = 0.0;

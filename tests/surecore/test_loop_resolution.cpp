@@ -45,7 +45,8 @@ const Base& Native() {
     std::string error;
     const std::string dir = (sure::test::shared_dir() / kScenes).string();
     sure::test::SevenScenesData all;
-    REQUIRE_MESSAGE(sure::test::LoadSevenScenes(dir, kFirst + kFrames * kStep, kStep, 1, &all, &error), error);
+    REQUIRE_MESSAGE(sure::test::LoadSevenScenes(dir, kFirst + kFrames * kStep, kStep, 1, &all, &error),
+                    error);
     const int skip = kFirst / kStep;
     r.data = all;
     r.data.frame_ids.assign(all.frame_ids.begin() + skip, all.frame_ids.end());
@@ -83,8 +84,8 @@ Stream Resampled(int w, int h) {
     std::vector<float> o(size_t(w) * h);
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x)
-        o[size_t(y) * w + x] = d[size_t(std::min(H - 1, int((y + 0.5) / sy))) * W +
-                                 std::min(W - 1, int((x + 0.5) / sx))];
+        o[size_t(y) * w + x] =
+            d[size_t(std::min(H - 1, int((y + 0.5) / sy))) * W + std::min(W - 1, int((x + 0.5) / sx))];
     s.data.depth.push_back(std::move(o));
   }
   s.descriptor.resize(kFrames);
@@ -100,7 +101,8 @@ Stream Resampled(int w, int h) {
           int sum = 0;
           for (int yy = y0; yy < y1; ++yy)
             for (int xx = x0; xx < x1; ++xx) sum += c.pixel(xx, yy)[ch];
-          rgb[(size_t(y) * w + x) * 3 + ch] = uint8_t((sum + (x1 - x0) * (y1 - y0) / 2) / ((x1 - x0) * (y1 - y0)));
+          rgb[(size_t(y) * w + x) * 3 + ch] =
+              uint8_t((sum + (x1 - x0) * (y1 - y0) / 2) / ((x1 - x0) * (y1 - y0)));
         }
       }
     s.descriptor[k] = ColorHistogramDescriptor(rgb.data(), w, h);
@@ -140,6 +142,7 @@ std::unique_ptr<Corrector> Run(const Stream& s, const sure::test::StreamSimulato
   Config cfg;
   cfg.gn.pixel_stride = std::max(1, s.data.w / 160);
   cfg.loop.enabled = loops;
+  cfg.loop.retrieval.min_gap = kMinGap;  // a loop joins keyframes as far apart as the true pairs
   auto corr = std::make_unique<Corrector>(cfg);
   sure::test::FeedStream(sim, kFrames, 7, corr.get(), [&](int i, FrameInput* in) {
     in->descriptor = s.descriptor[i];
@@ -184,10 +187,9 @@ Row Score(const Stream& s, const sure::test::SimOptions& opt) {
                  es = std::abs(l.i_T_j.s / (di / dj) - 1.0);
     const bool ok = et < 0.1 && er < 5.0 * M_PI / 180.0 && es < 0.05;
     row.right += ok;
-    if (getenv("DBG")) std::printf("    loop %d <- %d: inl %d rmse %.4f sim %.3f | %.3f m %.1f deg scale %.3f (s %.3f)\n", l.i, l.j, l.inliers, l.rmse, l.similarity, et, er*180/M_PI, es, l.i_T_j.s);
     if (!ok)
-      std::printf("    WRONG loop %d <- %d: %.3f m, %.1f deg, scale %.3f off\n", l.i, l.j, et, er * 180 / M_PI,
-                  es);
+      std::printf("    WRONG loop %d <- %d: %.3f m, %.1f deg, scale %.3f off\n", l.i, l.j, et,
+                  er * 180 / M_PI, es);
   }
   for (int j = 0; j < kFrames; j += kKeyStride) {
     bool partner = false;
@@ -228,10 +230,10 @@ TEST_CASE("loop resolution: the same real revisits at four resolutions under mil
                            {"strong", {{0, 1.0}, {75, 1.4}, {150, 0.7}, {225, 1.25}}}};
   const int sizes[4][2] = {{160, 120}, {320, 240}, {518, 392}, {640, 480}};
   std::printf(
-      "resolution drift  | cand true acc right | prec  recall | R@1   R@5   | ATE off -> on [m]    | ms/frame "
+      "resolution drift  | cand true acc right | prec  recall | R@1   R@5   | ATE off -> on [m]    | "
+      "ms/frame "
       "ms/keyframe(loops)\n");
   for (const auto& sz : sizes) {
-    if (getenv("RES") && atoi(getenv("RES")) != sz[0]) continue;
     const Stream s = Resampled(sz[0], sz[1]);
     for (const Drift& d : drifts) {
       sure::test::SimOptions opt;
@@ -241,10 +243,12 @@ TEST_CASE("loop resolution: the same real revisits at four resolutions under mil
       opt.bad_frames = {};
       const Row r = Score(s, opt);
       std::printf(
-          "%4dx%-4d  %-6s | %4d %4d %3d %5d | %.3f %.3f  | %.3f %.3f | %.4f -> %.4f (%3.0f%%) | %6.1f %6.1f\n",
-          sz[0], sz[1], d.name, r.candidates, r.true_candidates, r.accepted, r.right, r.precision(), r.recall(),
-          r.queries ? double(r.at1) / r.queries : 0.0, r.queries ? double(r.at5) / r.queries : 0.0, r.ate_off,
-          r.ate_on, 100.0 * (1.0 - r.ate_on / r.ate_off), r.ms_frame, r.ms_key);
+          "%4dx%-4d  %-6s | %4d %4d %3d %5d | %.3f %.3f  | %.3f %.3f | %.4f -> %.4f (%3.0f%%) | %6.1f "
+          "%6.1f\n",
+          sz[0], sz[1], d.name, r.candidates, r.true_candidates, r.accepted, r.right, r.precision(),
+          r.recall(), r.queries ? double(r.at1) / r.queries : 0.0,
+          r.queries ? double(r.at5) / r.queries : 0.0, r.ate_off, r.ate_on,
+          100.0 * (1.0 - r.ate_on / r.ate_off), r.ms_frame, r.ms_key);
       std::fflush(stdout);
       CHECK(r.precision() >= 0.95);
       CHECK(r.ate_on <= 0.8 * r.ate_off);
