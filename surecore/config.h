@@ -88,8 +88,8 @@ struct LoopVerifyConfig {
   double max_rmse = 0.05;              // ... or with a larger inlier point-to-plane RMSE [m] (metric depth)
   double max_rotation_jump = 0.5;      // ... or disagreeing with the current estimate by more than this [rad]
   double max_translation_jump = 0.5;   // ... or [depth units] by more than this or ...
-  double max_translation_drift = 0.5;  // ... this fraction of the estimated path from i to j (scale drift
-                                       // up to 2× over it): bounds the drift a loop may correct
+  double max_translation_drift = 0.0;  // ... this fraction of the estimated path from i to j (0: the
+                                       // absolute bound only): bounds the drift a loop may correct
   double min_eigenvalue = 1e-3;        // ... or with degenerate ICP geometry (smallest normalised eigenvalue)
   double weight_scale = 0.01;          // information weight 0.01 · sqrt(inliers / 24) (HorizonStream)
   double weight_inlier_unit = 24.0;    //

@@ -1,7 +1,10 @@
 // Sparse image features for loop verification (§6): the relative pose of two keyframes from their image
-// content, independent of the drifted estimate. ORB (Rublee et al., ICCV 2011), single scale:
+// content, independent of the drifted estimate. ORB (Rublee et al., ICCV 2011) over an image pyramid:
 // clang-format off
-//   detect:    FAST-9 corners (9 contiguous pixels of the radius-3 circle all brighter than c + t or all
+//   pyramid:   level 0 the image (up-sampled to min_working_width when narrower), level k resampled by
+//              1 / scale_factor^k (bilinear after a box pre-filter), each level's share of max_features in
+//              proportion to its area; positions are reported in the image's pixels;
+//   detect:    per level, FAST-9 corners (9 contiguous pixels of the radius-3 circle all brighter than c + t or all
 //              darker than c − t), score = the largest t for which the test still holds; 3 × 3 non-maximum
 //              suppression; the strongest kept per cell of a grid × grid split (spread), then overall;
 //   orient:    θ = atan2(m01, m10), intensity centroid of the radius-15 disc;
