@@ -125,8 +125,7 @@ LoopMeasurement LoopCloser::Measure(const Job& jb, std::string* reject) const {
     const bool scale_agrees = std::abs(std::log(r.scale / fp.i_T_j.s)) <= lc.icp_agree_scale;
     if (r.converged && (!agree(r, init, lc.icp_agree_translation, lc.icp_agree_rotation) || !scale_agrees))
       *reject = "ICP moved away from the features' relative pose";
-    m = MeasurementFromIcp(i, j, r);
-    return m;
+    return MeasurementFromIcp(i, j, r);
   }
   IcpResult best = icp(jb.estimate.isometry(), lc.icp);
   if (lc.icp_identity_init) {

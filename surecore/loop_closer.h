@@ -8,8 +8,8 @@
 // loop.depth_subsample), with the matching Pinhole; bounded memory: no full-resolution depth is kept for
 // loops) and, when the frame brings a grey image, its features (features.h, back-projected with the frame's
 // depth). Each candidate (i older, j) is verified either by point-to-plane ICP of j's stored depth onto i's,
-// initialised from the features' relative pose (RANSAC over the matches; ICP must end near it) when both ends
-// have features, else from the current corrected relative pose T_i^{-1} T_j and, with loop.icp_identity_init,
+// a Sim(3) one initialised from the features' relative pose and scale (RANSAC over the matches; ICP must end
+// near it) when both ends have features, else from the current corrected relative pose T_i^{-1} T_j and, with loop.icp_identity_init,
 // also from the identity (both converged results must agree, else the candidate is rejected as ambiguous; the
 // better-supported one is the measurement), or, with !loop.verify_by_icp, left pending for the runner's
 // measurement. Decide judges against the current corrected estimate; accepted loops become Sim(3) pose-graph
