@@ -116,11 +116,14 @@ LoopMeasurement LoopCloser::Measure(const Job& jb, std::string* reject) const {
       *reject = fp.reason;
       return m;
     }
-    const FeatureConfig& fc = lc.features;
+    // Sim(3) ICP from the features' relative pose and scale (the two ends' depths may differ in scale).
     IcpConfig ic = lc.icp;
-    ic.levels = std::min(ic.levels, fc.icp_levels);
-    const IcpResult r = icp(fp.i_T_j, ic);
-    if (r.converged && !agree(r, fp.i_T_j, lc.icp_agree_translation, lc.icp_agree_rotation))
+    ic.levels = std::min(ic.levels, lc.features.icp_levels);
+    ic.estimate_scale = true;
+    const Eigen::Isometry3d init = Sim3(fp.i_T_j.R, fp.i_T_j.t).isometry();
+    const IcpResult r = PointToPlaneIcp(dj.view(), dj.K, di.view(), di.K, init, ic, fp.i_T_j.s);
+    const bool scale_agrees = std::abs(std::log(r.scale / fp.i_T_j.s)) <= lc.icp_agree_scale;
+    if (r.converged && (!agree(r, init, lc.icp_agree_translation, lc.icp_agree_rotation) || !scale_agrees))
       *reject = "ICP moved away from the features' relative pose";
     return MeasurementFromIcp(i, j, r);
   }
@@ -157,7 +160,9 @@ LoopRecord LoopCloser::Decide(const LoopMeasurement& m, double similarity, const
     r.reason = "loop must join frames 0 <= i < j < frames fed";
   } else {
     const std::vector<Sim3> poses = corrected();
-    const LoopDecision d = VerifyLoop(m, poses[m.i].inverse() * poses[m.j], cfg_.verify);
+    double path = 0.0;
+    for (int k = m.i + 1; k <= m.j; ++k) path += (poses[k].t - poses[k - 1].t).norm();
+    const LoopDecision d = VerifyLoop(m, poses[m.i].inverse() * poses[m.j], cfg_.verify, path);
     r.accepted = d.accepted;
     r.reason = d.reason;
     if (d.accepted) {
