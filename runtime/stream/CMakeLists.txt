@@ -1,1 +1,1 @@
-sure_folder_library(sure_runtime sure_runtime_network sure_runtime_image sure_flags)
+sure_folder_library(sure_runtime sure_runtime_network sure_runtime_image sure_flags Eigen3::Eigen)

@@ -230,6 +230,7 @@ Status StreamingSession::run_step(int S, bool keep, std::vector<FrameOutput>* ou
     f.pose_enc_iters.assign(iters_.begin() + static_cast<int64_t>(s) * I * 9,
                             iters_.begin() + static_cast<int64_t>(s + 1) * I * 9);
     decode_pose(f.pose_enc.data(), h_, w_, f.c2w.data(), f.K.data());
+    std::copy(f.c2w.begin(), f.c2w.end(), f.world_c2w.begin());
     const float* layers[4];
     for (int j = 0; j < 4; ++j) layers[j] = collected_[j].data() + s * fstride;
     f.depth.resize(static_cast<size_t>(h_) * w_);

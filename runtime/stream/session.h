@@ -78,6 +78,7 @@ struct FrameOutput {
   std::array<float, 9> pose_enc{};       // [t, q xyzw, fov_h, fov_w]
   std::vector<float> pose_enc_iters;     // [iterations, 9]
   std::array<float, 12> c2w{};           // [3, 4] camera-to-world (pose.h)
+  std::array<double, 12> world_c2w{};    // c2w in double; in a WindowedStream, in the stream's world
   std::array<float, 9> K{};              // [3, 3] intrinsics in model-input pixels
   std::vector<float> depth, depth_conf;  // [H, W]
   std::vector<float> sigma_logvar;       // [2, H, W] log σ_u², log σ_v² (empty without a sigma head)

@@ -1,7 +1,7 @@
-// suremap infer: stream a folder of images through the LingBot-Map runtime and dump the per-frame outputs as
-// a safetensors file of float32 tensors named as in the golden cases
+// suremap infer: stream images (a folder, a list, a y4m file or stdin) through the LingBot-Map runtime's
+// stream (runtime/stream/windowed_stream.h: windowed restarts past --kv-max-frames kept frames) and dump the
+// per-frame outputs as a safetensors file of float32 tensors named as in the golden cases
 // (../shared/golden/*/expected.safetensors).
-#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -14,30 +14,34 @@
 #include "apps/command.h"
 #include "apps/signals.h"
 #include "apps/suremap/common/cli_util.h"
-#include "apps/suremap/sources/source_backbone.h"
+#include "apps/suremap/sources/frame_reader.h"
+#include "apps/suremap/sources/kv_keyframes.h"
 #include "kernels/parallel.h"
 #include "runtime/image/preprocess.h"
 #include "runtime/network/model.h"
-#include "runtime/stream/session.h"
 #include "runtime/stream/window.h"
+#include "runtime/stream/windowed_stream.h"
 
 namespace sure {
 namespace {
 
 constexpr const char* kHelp =
-    "usage: suremap infer --model M.surew --frames DIR --dump OUT.safetensors [options]\n"
-    "  Streams the .jpg/.jpeg/.png images of DIR (sorted by name; or a list file as for run) and writes "
-    "float32 tensors pose_enc [S,9], depth [S,H,W],\n"
+    "usage: suremap infer --model M.surew --frames DIR|LIST|FILE.y4m|- --dump OUT.safetensors [options]\n"
+    "  Streams the frames (as run takes them: the .jpg/.jpeg/.png images of DIR sorted by name, a list\n"
+    "  file, a y4m file or a y4m stream on stdin) and writes float32 tensors pose_enc [S,9], depth [S,H,W],\n"
     "  depth_conf [S,H,W], c2w [S,3,4], intrinsics [S,3,3] (+ sigma_logvar [S,2,H,W] with an uncertainty "
     "head,\n"
-    "  + window_* with --full-window).\n"
+    "  + window_* with --full-window). Past a windowed restart c2w and depth are aligned to the stream,\n"
+    "  pose_enc is the new session's own.\n"
     "  --width W               model input width (crop mode, default 518)\n"
     "  --scale-frames n        scale frames (the KV cache's first frames, kept; run jointly in phase 1;\n"
     "                          default 8)\n"
     "  --kv-window k           KV window: cached frames kept whole besides the scale frames (default 64;\n"
     "                          old spelling --window still accepted)\n"
-    "  --kv-keyframe-interval N  every N-th streamed frame is cached (default 1; old spelling\n"
-    "                          --keyframe-interval still accepted)\n"
+    "  --kv-keyframe-interval auto|N  which streamed frames are cached (default 1; old spelling\n"
+    "                          --keyframe-interval still accepted): N = every N-th; auto = as for run\n"
+    "  --kv-max-frames M       kept frames per session (default 1024); past it a windowed restart, as for\n"
+    "                          run\n"
     "  --full-window i,j,...   also run a full-attention window over these 0-based frame positions\n"
     "  --precision fp32|bf16|q8  weights and KV cache (default fp32; bf16: matrices bf16, camera head\n"
     "                          fp32; q8: int8 linear layers and KV caches, camera head bf16 but its\n"
@@ -139,100 +143,152 @@ int usage_error(const std::string& msg) {
   return 2;
 }
 
+struct InferArgs {
+  std::string model_path, frames, dump;
+  int width = 0;
+  int kf_interval = 1;  // 0: auto (kv_keyframes.h)
+  SessionOptions so;
+  std::vector<int> window;
+};
+
+// The options; 0 when they are good, else the exit code of the usage error already printed.
+int parse_infer_args(cli::Args& args, InferArgs* a) {
+  a->model_path = args.get("model");
+  a->frames = args.get("frames");
+  a->dump = args.get("dump");
+  const std::string width_s = args.get("width", "518"), n_s = args.get("scale-frames", "8"),
+                    k_s = app::GetRenamed(args, "kv-window", "window", "64"),
+                    kf_s = app::GetRenamed(args, "kv-keyframe-interval", "keyframe-interval", "1"),
+                    max_s = args.get("kv-max-frames", "1024"), win_s = args.get("full-window"),
+                    prec_s = args.get("precision", "fp32"), kv_s = args.get("kv-dtype"),
+                    thr_s = args.get("threads", std::to_string(kernels::max_threads()));
+  if (!app::ReadMaxPixels(args)) return usage_error("--max-pixels must be a positive integer");
+  if (const std::string left = args.leftover(); !left.empty()) return usage_error(left);
+  if (a->model_path.empty() || a->frames.empty() || a->dump.empty())
+    return usage_error("--model, --frames and --dump are required");
+  SessionOptions& so = a->so;
+  if (!app::ParseInt(width_s, 14, 1 << 24, &a->width)) return usage_error("--width must be an integer >= 14");
+  if (!app::ParseInt(n_s, 1, 1 << 24, &so.scale_frames))
+    return usage_error("--scale-frames must be an integer >= 1");
+  if (!app::ParseInt(k_s, 1, 1 << 24, &so.window)) return usage_error("--kv-window must be an integer >= 1");
+  if (kf_s == "auto")
+    a->kf_interval = 0;
+  else if (!app::ParseInt(kf_s, 1, 1 << 24, &a->kf_interval))
+    return usage_error("--kv-keyframe-interval must be auto or an integer >= 1");
+  if (!app::ParseInt(max_s, 2, 1024, &so.max_frames) || so.max_frames <= so.scale_frames)
+    return usage_error("--kv-max-frames must be an integer in [scale frames + 1, 1024]");
+  if (!app::ParseInt(thr_s, 1, 1 << 24, &so.threads)) return usage_error("--threads must be an integer >= 1");
+  if (!parse_precision(prec_s, &so.precision)) return usage_error("--precision must be fp32, bf16 or q8");
+  if (!kv_s.empty() && !parse_kv_type(kv_s, &so.kv_type.emplace()))
+    return usage_error("--kv-dtype must be f32, bf16 or q8");
+  if (!win_s.empty() && !app::ParseIntList(win_s, 0, 1 << 24, &a->window))
+    return usage_error("--full-window takes 0-based frame positions i,j,...");
+  return 0;
+}
+
+// A --full-window position the input does not reach: bad input (checked before streaming when the length is
+// known, after it otherwise).
+Status check_window(const InferArgs& a, int frames) {
+  for (int v : a.window)
+    if (v >= frames)
+      return Status::Error(
+          strformat("--full-window position %d, but %s holds %d frames", v, a.frames.c_str(), frames));
+  return Status::Ok();
+}
+
+struct Streamed {
+  std::unique_ptr<WindowedStream> stream;
+  std::vector<FrameOutput> outputs;
+  std::vector<ImageU8> window_images;
+  bool input_fault = false;  // a failed status is the input's (or the model file's) fault
+};
+
+// Every frame of `reader` through a WindowedStream, the KV keyframes chosen by `keyframer`.
+Status stream_frames(const Model& model, const InferArgs& a, app::FrameReader* reader,
+                     app::KvKeyframer* keyframer, Streamed* s) {
+  PreprocessOptions po;
+  po.width = a.width;
+  po.patch_size = model.arch().patch_size;
+  StreamPreprocessor pre(po);
+  s->window_images.resize(a.window.size());
+  for (int pos = 0;; ++pos) {
+    ImageU8 raw, img;
+    int number = 0;
+    std::string name;
+    bool end = false;
+    s->input_fault = true;
+    SURE_RETURN_IF_ERROR(reader->Next(&raw, &number, &name, &end));
+    if (end && !s->stream) return Status::Error("no frames in " + a.frames);
+    if (end) break;
+    SURE_RETURN_IF_ERROR(pre.process(raw, name, &img));
+    s->input_fault = false;
+    if (!s->stream)
+      SURE_RETURN_IF_ERROR(WindowedStream::create(model, img.height, img.width, a.so, &s->stream));
+    for (size_t w = 0; w < a.window.size(); ++w)
+      if (a.window[w] == pos) s->window_images[w] = img;
+    const size_t before = s->outputs.size();
+    Status st = s->stream->push(img, &s->outputs, keyframer->Next(pos));
+    s->input_fault = s->stream->model_fault();
+    SURE_RETURN_IF_ERROR(st);
+    for (size_t i = before; i < s->outputs.size(); ++i)
+      keyframer->Observe(s->outputs[i], img.width, img.height);
+  }
+  Status st = s->stream->finish(&s->outputs);
+  s->input_fault = s->stream->model_fault();
+  return st;
+}
+
 int run_infer(int argc, char** argv) {
   cli::Args args(argc, argv);
   if (args.flag("help")) {
     std::fputs(kHelp, stdout);
     return 0;
   }
-  const std::string model_path = args.get("model"), dir = args.get("frames"), dump = args.get("dump");
-  const std::string width_s = args.get("width", "518"), n_s = args.get("scale-frames", "8"),
-                    k_s = app::GetRenamed(args, "kv-window", "window", "64"),
-                    kf_s = app::GetRenamed(args, "kv-keyframe-interval", "keyframe-interval", "1"),
-                    win_s = args.get("full-window"), prec_s = args.get("precision", "fp32"),
-                    kv_s = args.get("kv-dtype"),
-                    thr_s = args.get("threads", std::to_string(kernels::max_threads()));
-  if (!app::ReadMaxPixels(args)) return usage_error("--max-pixels must be a positive integer");
-  if (const std::string left = args.leftover(); !left.empty()) return usage_error(left);
-  if (model_path.empty() || dir.empty() || dump.empty())
-    return usage_error("--model, --frames and --dump are required");
-  SessionOptions so;
-  int width = 0;
-  if (!app::ParseInt(width_s, 14, 1 << 24, &width)) return usage_error("--width must be an integer >= 14");
-  if (!app::ParseInt(n_s, 1, 1 << 24, &so.scale_frames))
-    return usage_error("--scale-frames must be an integer >= 1");
-  if (!app::ParseInt(k_s, 1, 1 << 24, &so.window)) return usage_error("--kv-window must be an integer >= 1");
-  if (!app::ParseInt(kf_s, 1, 1 << 24, &so.keyframe_interval))
-    return usage_error("--kv-keyframe-interval must be an integer >= 1");
-  if (!app::ParseInt(thr_s, 1, 1 << 24, &so.threads)) return usage_error("--threads must be an integer >= 1");
-  if (!parse_precision(prec_s, &so.precision)) return usage_error("--precision must be fp32, bf16 or q8");
-  if (!kv_s.empty() && !parse_kv_type(kv_s, &so.kv_type.emplace()))
-    return usage_error("--kv-dtype must be f32, bf16 or q8");
-  std::vector<int> window;
-  if (!win_s.empty() && !app::ParseIntList(win_s, 0, 1 << 24, &window))
-    return usage_error("--full-window takes 0-based frame positions i,j,...");
-
-  // The frames: as `run` takes them (the .jpg/.jpeg/.png files of DIR sorted by name, or a list file).
-  std::vector<std::string> files;
-  if (Status st = app::ListImages(dir, &files); !st.ok()) return bad_input(st);
-  for (int v : window)
-    if (v >= static_cast<int>(files.size()))
-      return bad_input(Status::Error(
-          strformat("--full-window position %d, but %s holds %zu frames", v, dir.c_str(), files.size())));
-
+  InferArgs a;
+  if (const int rc = parse_infer_args(args, &a); rc != 0) return rc;
+  std::unique_ptr<app::FrameReader> reader;
+  if (Status st = app::OpenFrameReader(a.frames, false, &reader); !st.ok()) return bad_input(st);
+  if (reader->frames() >= 0)
+    if (Status st = check_window(a, reader->frames()); !st.ok()) return bad_input(st);
   std::unique_ptr<Model> model;
-  if (Status st = Model::open(model_path, so.precision, &model); !st.ok()) return bad_input(st);
+  if (Status st = Model::open(a.model_path, a.so.precision, &model); !st.ok()) return bad_input(st);
   if (const std::string warn = model->weights().warning(); !warn.empty())
     std::fprintf(stderr, "suremap infer: warning: %s\n", warn.c_str());
-  PreprocessOptions po;
-  po.width = width;
-  po.patch_size = model->arch().patch_size;
-  StreamPreprocessor pre(po);
-  std::unique_ptr<StreamingSession> session;
-  std::vector<FrameOutput> outputs;
-  std::vector<ImageU8> window_images(window.size());
+  app::KvKeyframer keyframer(a.kf_interval, reader->frames());
+  a.so.keyframe_interval = keyframer.session_interval();
+  Streamed s;
   const auto t0 = std::chrono::steady_clock::now();
-  for (size_t i = 0; i < files.size(); ++i) {
-    ImageU8 img;
-    if (Status st = pre.load_and_process(files[i], &img); !st.ok()) return bad_input(st);
-    if (!session)
-      if (Status st = StreamingSession::create(*model, img.height, img.width, so, &session); !st.ok())
-        return fail(st);
-    for (size_t w = 0; w < window.size(); ++w)
-      if (window[w] == static_cast<int>(i)) window_images[w] = img;
-    if (Status st = session->push(img, &outputs); !st.ok()) return fail(st);
-  }
-  if (Status st = session->finish(&outputs); !st.ok()) return fail(st);
+  if (Status st = stream_frames(*model, a, reader.get(), &keyframer, &s); !st.ok())
+    return s.input_fault ? bad_input(st) : fail(st);
+  if (Status st = check_window(a, static_cast<int>(s.outputs.size())); !st.ok()) return bad_input(st);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::sort(outputs.begin(), outputs.end(),
-            [](const FrameOutput& a, const FrameOutput& b) { return a.index < b.index; });
+  const WindowedStream& ws = *s.stream;
   std::printf(
-      "streamed %zu frames (%dx%d, n=%d k=%d N=%d, %s, %d threads) in %.2f s; session memory %.1f MB "
-      "(KV cache %.1f MB reserved)\n",
-      outputs.size(), session->width(), session->height(), so.scale_frames, so.window, so.keyframe_interval,
-      precision_name(so.precision), so.threads, secs, session->memory_bytes() / 1e6,
-      session->kv_cache_bytes() / 1e6);
+      "streamed %zu frames (%dx%d, n=%d k=%d N=%d (%s), %s, %d threads) in %.2f s; %zu restarts; session "
+      "memory %.1f MB (KV cache %.1f MB reserved)\n",
+      s.outputs.size(), ws.width(), ws.height(), a.so.scale_frames, a.so.window, a.so.keyframe_interval,
+      keyframer.rule().c_str(), precision_name(a.so.precision), a.so.threads, secs, ws.restarts().size(),
+      ws.memory_bytes() / 1e6, ws.kv_cache_bytes() / 1e6);
 
   const bool sigma = model->sigma_head() != nullptr;
   std::vector<Tensor> tensors;
-  add_outputs("", outputs, session->height(), session->width(), sigma, &tensors);
-  if (!window.empty()) {
+  add_outputs("", s.outputs, ws.height(), ws.width(), sigma, &tensors);
+  if (!a.window.empty()) {
     std::vector<const ImageU8*> frames;
-    for (const ImageU8& im : window_images) frames.push_back(&im);
+    for (const ImageU8& im : s.window_images) frames.push_back(&im);
     WindowOptions wo;
-    wo.threads = so.threads;
-    wo.precision = so.precision;
+    wo.threads = a.so.threads;
+    wo.precision = a.so.precision;
     std::vector<FrameOutput> wout;
     if (Status st = run_window(*model, frames, wo, &wout); !st.ok()) return fail(st);
-    add_outputs("window_", wout, session->height(), session->width(), false, &tensors);
+    add_outputs("window_", wout, ws.height(), ws.width(), false, &tensors);
   }
-  if (Status st = write_safetensors(dump, tensors); !st.ok()) return fail(st);
-  std::printf("wrote %s\n", dump.c_str());
+  if (Status st = write_safetensors(a.dump, tensors); !st.ok()) return fail(st);
+  std::printf("wrote %s\n", a.dump.c_str());
   return 0;
 }
 
-const cli::Command kCmd{"infer", "stream a folder of images through LingBot-Map and dump the outputs",
-                        run_infer};
+const cli::Command kCmd{"infer", "stream images through LingBot-Map and dump the outputs", run_infer};
 
 }  // namespace
 }  // namespace sure

@@ -43,4 +43,13 @@ void KvKeyframer::Observe(int pos, const Eigen::Isometry3d& world_T_cam, const c
   last_flow_ = f.ok && std::isfinite(f.mean_flow) ? f.mean_flow : 0.0;
 }
 
+void KvKeyframer::Observe(const FrameOutput& fo, int w, int h) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) T.linear()(r, c) = fo.world_c2w[4 * r + c];
+    T.translation()[r] = fo.world_c2w[4 * r + 3];
+  }
+  Observe(fo.index, T, {fo.K[0], fo.K[4], fo.K[2], fo.K[5]}, w, h, fo.depth, fo.keyframe);
+}
+
 }  // namespace sure::app

@@ -8,7 +8,7 @@
 //                          have passed since the last kept one. The session decides a frame's caching before
 //                          running it, so the flow is the previous frame's (one frame late, no rollback):
 //                          at most every 2nd frame is kept on flow, at least every kMaxGap-th on the gap.
-// Past the session's kept-frame budget the stream continues in a new session (source_backbone.h).
+// Past the session's kept-frame budget the stream continues in a new session (runtime/stream/windowed_stream.h).
 #pragma once
 
 #include <Eigen/Geometry>
@@ -39,6 +39,8 @@ class KvKeyframer {
   // A frame's output (stream position, raw pose, intrinsics, depth), in stream order; kept: cached.
   void Observe(int pos, const Eigen::Isometry3d& world_T_cam, const core::Pinhole& K, int w, int h,
                const std::vector<float>& depth, bool kept);
+  // The same from a stream's output (world_c2w, K, depth, keyframe) of a w × h frame.
+  void Observe(const FrameOutput& fo, int w, int h);
 
  private:
   int interval_ = 1;

@@ -1,5 +1,5 @@
 // The frame source of `suremap run`: images (frame_reader.h: a folder, a list, a y4m file or stdin) through
-// the LingBot-Map streaming session (runtime/stream/session.h), σ from the model's uncertainty head, the
+// the LingBot-Map stream (runtime/stream/windowed_stream.h), σ from the model's uncertainty head, the
 // depth-consistency proxy or none; keyframe windows and loop-verification windows by full-attention window
 // inference (runtime/stream/window.h) on the shared, immutable Model, run on the runner's worker thread.
 // Scale windows use the preprocessed images retained for the keyframes; loop windows re-read their (old)
@@ -7,17 +7,10 @@
 // Which frames enter the KV cache: kv_keyframes.h.
 //
 // Past the kept-frame budget (SessionOptions::max_frames, the 3D-RoPE table: 1024), the stream continues in
-// a new session, as LingBot-Map's windowed mode does (gct_stream_window.py, --mode windowed): the new
-// session is re-anchored on the last n kept frames (its phase 1 runs them again as its scale frames), and
-// its segment is aligned to the stream by the Sim(3) of the official window alignment over that overlap:
-// R = R_a R_bᵀ and t = c_a − s R c_b at the latest overlap frame (a: the stream's pose, b: the new
-// session's), s = median(depth_a / depth_b) over every overlap pixel (clamped to [1e-3, 1e3]). The new
-// session's outputs are then mapped by (s, R, t) (c2w rotation R·R_b, centre s·R·c + t, depth s·depth);
-// its outputs for the overlap frames only serve the alignment (the stream already has them). Each restart
-// is in report.json (source.restarts). Within the first max_frames kept frames nothing changes.
+// a new session re-anchored on the last n kept frames and aligned by the official window alignment
+// (runtime/stream/windowed_stream.h); each restart is in report.json (source.restarts).
 #pragma once
 
-#include <deque>
 #include <map>
 #include <memory>
 #include <string>
@@ -30,6 +23,7 @@
 #include "runtime/network/model.h"
 #include "runtime/stream/session.h"
 #include "runtime/stream/window.h"
+#include "runtime/stream/windowed_stream.h"
 #include "surecore/camera.h"
 #include "surecore/consistency_uncertainty.h"
 
@@ -47,8 +41,8 @@ class BackboneSource : public FrameSource {
 
   int frames() const override { return reader_->frames(); }
   int consumed() const override { return next_; }
-  int width() const override { return session_->width(); }
-  int height() const override { return session_->height(); }
+  int width() const override { return stream_->width(); }
+  int height() const override { return stream_->height(); }
   std::string uncertainty_source() const override;
   std::string input() const override { return model_path_; }
   std::string DescribeJson() const override;
@@ -64,20 +58,7 @@ class BackboneSource : public FrameSource {
 
  private:
   BackboneSource(const Model& model, const PreprocessOptions& pre) : model_(model), pre_(pre) {}
-  struct Anchor {  // a kept frame: a restart's overlap candidate (pose and depth as streamed)
-    int pos = 0;
-    ImageU8 img;
-    Eigen::Isometry3d world_T_cam;
-    std::vector<float> depth;
-  };
-  struct Restart {
-    int at = 0, kept_before = 0;  // the first stream position of the new session; kept frames before it
-    std::vector<int> overlap;     // the overlap frames (stream positions)
-    double scale = 1.0;
-  };
   Status ReadFrame(ImageU8* img, bool* end);
-  Status StartSegment(std::vector<FrameOutput>* outs);
-  void AddOverlap(const FrameOutput& fo);
   std::string RestartsJson() const;
   SourceFrame Convert(FrameOutput& fo, double ms);
 
@@ -88,7 +69,7 @@ class BackboneSource : public FrameSource {
   SessionOptions so_;
   SigmaSource sigma_ = SigmaSource::none;
   KvKeyframer keyframer_{1, 0};
-  std::unique_ptr<StreamingSession> session_;
+  std::unique_ptr<WindowedStream> stream_;
   ImageU8 first_;
   int first_number_ = 0;
   int next_ = 0;  // stream position of the next frame read
@@ -96,15 +77,7 @@ class BackboneSource : public FrameSource {
   bool stopping_ = false;
   Status end_status_;         // the input ended with this error (the frames before it were streamed)
   std::vector<int> numbers_;  // input number of every stream position (they differ once frames are dropped)
-  std::map<int, ImageU8> held_;  // preprocessed frames still needed (keyframes for windows)
-  // Windowed restarts: the last n kept frames, the current segment (its first stream position, its overlap
-  // frame count, the overlap outputs of the new session, its alignment), every restart.
-  std::deque<Anchor> anchors_;
-  int seg_base_ = 0, seg_overlap_ = 0;
-  std::vector<std::pair<Eigen::Isometry3d, std::vector<float>>> overlap_out_;
-  double seg_s_ = 1.0;
-  Eigen::Isometry3d seg_T_ = Eigen::Isometry3d::Identity();  // rotation R and translation t of the Sim(3)
-  std::vector<Restart> restarts_;
+  std::map<int, ImageU8> held_;          // preprocessed frames still needed (keyframes for windows)
   core::ConsistencyStream consistency_;  // SigmaSource::consistency: the previous frame
 };
 
