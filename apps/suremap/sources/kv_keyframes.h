@@ -1,5 +1,6 @@
-// Which streamed frames enter the LingBot-Map KV cache in `suremap run` (--kv-keyframe-interval auto|N):
-//   N            every N-th frame after the scale frames (the session's interval rule; today's behaviour)
+// Which streamed frames enter the LingBot-Map KV cache in `suremap run` and `suremap infer`
+// (--kv-keyframe-interval auto|N):
+//   N            every N-th frame after the scale frames (the session's interval rule)
 //   auto, known length L   the official demo's rule: every ceil(L / 320)-th frame when L > 320, else every
 //                          frame (RoPE was trained on 320 views; spec §2.4)
 //   auto, live (unknown length)   adaptive, after the flow keyframing of LingBot-Map's gct_stream_window.py:
@@ -8,7 +9,8 @@
 //                          have passed since the last kept one. The session decides a frame's caching before
 //                          running it, so the flow is the previous frame's (one frame late, no rollback):
 //                          at most every 2nd frame is kept on flow, at least every kMaxGap-th on the gap.
-// Past the session's kept-frame budget the stream continues in a new session (runtime/stream/windowed_stream.h).
+// Past the session's kept-frame budget the stream continues in a new session
+// (runtime/stream/windowed_stream.h).
 #pragma once
 
 #include <Eigen/Geometry>
