@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -103,29 +104,41 @@ Status write_safetensors(const std::string& path, const std::vector<Tensor>& ten
   return Status::Ok();
 }
 
-// Appends pose_enc, depth, depth_conf, c2w, intrinsics (and sigma_logvar) of `frames` under `prefix`.
-void add_outputs(const std::string& prefix, const std::vector<FrameOutput>& frames, int h, int w, bool sigma,
-                 std::vector<Tensor>* out) {
-  const int64_t S = static_cast<int64_t>(frames.size()), hw = static_cast<int64_t>(h) * w;
-  Tensor pose{prefix + "pose_enc", {S, 9}, {}}, depth{prefix + "depth", {S, h, w}, {}},
-      conf{prefix + "depth_conf", {S, h, w}, {}}, c2w{prefix + "c2w", {S, 3, 4}, {}},
-      K{prefix + "intrinsics", {S, 3, 3}, {}}, sig{prefix + "sigma_logvar", {S, 2, h, w}, {}};
-  for (const FrameOutput& f : frames) {
-    pose.data.insert(pose.data.end(), f.pose_enc.begin(), f.pose_enc.end());
-    depth.data.insert(depth.data.end(), f.depth.begin(), f.depth.end());
-    conf.data.insert(conf.data.end(), f.depth_conf.begin(), f.depth_conf.end());
-    c2w.data.insert(c2w.data.end(), f.c2w.begin(), f.c2w.end());
-    K.data.insert(K.data.end(), f.K.begin(), f.K.end());
-    if (sigma) {
+// pose_enc, depth, depth_conf, c2w, intrinsics (and sigma_logvar) under `prefix`, one frame appended at a time
+// (the stream's outputs are not kept besides).
+class FrameTensors {
+ public:
+  FrameTensors(const std::string& prefix, int h, int w, bool sigma) : hw_(static_cast<int64_t>(h) * w) {
+    t_ = {{prefix + "pose_enc", {0, 9}, {}},
+          {prefix + "depth", {0, h, w}, {}},
+          {prefix + "depth_conf", {0, h, w}, {}},
+          {prefix + "c2w", {0, 3, 4}, {}},
+          {prefix + "intrinsics", {0, 3, 3}, {}}};
+    if (sigma) t_.push_back({prefix + "sigma_logvar", {0, 2, h, w}, {}});
+  }
+  void append(const FrameOutput& f) {
+    const auto add = [](Tensor& t, const auto& v) { t.data.insert(t.data.end(), v.begin(), v.end()); };
+    add(t_[0], f.pose_enc), add(t_[1], f.depth), add(t_[2], f.depth_conf), add(t_[3], f.c2w), add(t_[4], f.K);
+    if (t_.size() > 5) {
       if (f.sigma_logvar.empty())
-        sig.data.insert(sig.data.end(), 2 * hw, 0.0f);
+        t_[5].data.insert(t_[5].data.end(), 2 * hw_, 0.0f);
       else
-        sig.data.insert(sig.data.end(), f.sigma_logvar.begin(), f.sigma_logvar.end());
+        add(t_[5], f.sigma_logvar);
+    }
+    ++frames_;
+  }
+  int64_t frames() const { return frames_; }
+  void move_to(std::vector<Tensor>* out) {
+    for (Tensor& t : t_) {
+      t.shape[0] = frames_;
+      out->push_back(std::move(t));
     }
   }
-  for (Tensor* t : {&pose, &depth, &conf, &c2w, &K}) out->push_back(std::move(*t));
-  if (sigma) out->push_back(std::move(sig));
-}
+
+ private:
+  int64_t hw_, frames_ = 0;
+  std::vector<Tensor> t_;
+};
 
 int fail(const Status& st) {
   std::fprintf(stderr, "suremap infer: %s\n", st.message().c_str());
@@ -198,7 +211,7 @@ Status check_window(const InferArgs& a, int frames) {
 
 struct Streamed {
   std::unique_ptr<WindowedStream> stream;
-  std::vector<FrameOutput> outputs;
+  std::optional<FrameTensors> dump;
   std::vector<ImageU8> window_images;
   bool input_fault = false;  // a failed status is the input's (or the model file's) fault
 };
@@ -222,19 +235,25 @@ Status stream_frames(const Model& model, const InferArgs& a, app::FrameReader* r
     if (end) break;
     SURE_RETURN_IF_ERROR(pre.process(raw, name, &img));
     s->input_fault = false;
-    if (!s->stream)
+    if (!s->stream) {
       SURE_RETURN_IF_ERROR(WindowedStream::create(model, img.height, img.width, a.so, &s->stream));
+      s->dump.emplace("", img.height, img.width, model.sigma_head() != nullptr);
+    }
     for (size_t w = 0; w < a.window.size(); ++w)
       if (a.window[w] == pos) s->window_images[w] = img;
-    const size_t before = s->outputs.size();
-    Status st = s->stream->push(img, &s->outputs, keyframer->Next(pos));
+    std::vector<FrameOutput> outs;
+    Status st = s->stream->push(img, &outs, keyframer->Next(pos));
     s->input_fault = s->stream->model_fault();
     SURE_RETURN_IF_ERROR(st);
-    for (size_t i = before; i < s->outputs.size(); ++i)
-      keyframer->Observe(s->outputs[i], img.width, img.height);
+    for (const FrameOutput& f : outs) {
+      keyframer->Observe(f, img.width, img.height);
+      s->dump->append(f);
+    }
   }
-  Status st = s->stream->finish(&s->outputs);
+  std::vector<FrameOutput> outs;
+  Status st = s->stream->finish(&outs);
   s->input_fault = s->stream->model_fault();
+  for (const FrameOutput& f : outs) s->dump->append(f);
   return st;
 }
 
@@ -260,19 +279,18 @@ int run_infer(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   if (Status st = stream_frames(*model, a, reader.get(), &keyframer, &s); !st.ok())
     return s.input_fault ? bad_input(st) : fail(st);
-  if (Status st = check_window(a, static_cast<int>(s.outputs.size())); !st.ok()) return bad_input(st);
+  if (Status st = check_window(a, static_cast<int>(s.dump->frames())); !st.ok()) return bad_input(st);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const WindowedStream& ws = *s.stream;
   std::printf(
-      "streamed %zu frames (%dx%d, n=%d k=%d N=%d (%s), %s, %d threads) in %.2f s; %zu restarts; session "
+      "streamed %lld frames (%dx%d, n=%d k=%d N=%d (%s), %s, %d threads) in %.2f s; %zu restarts; session "
       "memory %.1f MB (KV cache %.1f MB reserved)\n",
-      s.outputs.size(), ws.width(), ws.height(), a.so.scale_frames, a.so.window, a.so.keyframe_interval,
-      keyframer.rule().c_str(), precision_name(a.so.precision), a.so.threads, secs, ws.restarts().size(),
-      ws.memory_bytes() / 1e6, ws.kv_cache_bytes() / 1e6);
+      static_cast<long long>(s.dump->frames()), ws.width(), ws.height(), a.so.scale_frames, a.so.window,
+      a.so.keyframe_interval, keyframer.rule().c_str(), precision_name(a.so.precision), a.so.threads, secs,
+      ws.restarts().size(), ws.memory_bytes() / 1e6, ws.kv_cache_bytes() / 1e6);
 
-  const bool sigma = model->sigma_head() != nullptr;
   std::vector<Tensor> tensors;
-  add_outputs("", s.outputs, ws.height(), ws.width(), sigma, &tensors);
+  s.dump->move_to(&tensors);
   if (!a.window.empty()) {
     std::vector<const ImageU8*> frames;
     for (const ImageU8& im : s.window_images) frames.push_back(&im);
@@ -281,7 +299,9 @@ int run_infer(int argc, char** argv) {
     wo.precision = a.so.precision;
     std::vector<FrameOutput> wout;
     if (Status st = run_window(*model, frames, wo, &wout); !st.ok()) return fail(st);
-    add_outputs("window_", wout, ws.height(), ws.width(), false, &tensors);
+    FrameTensors wt("window_", ws.height(), ws.width(), false);
+    for (const FrameOutput& f : wout) wt.append(f);
+    wt.move_to(&tensors);
   }
   if (Status st = write_safetensors(a.dump, tensors); !st.ok()) return fail(st);
   std::printf("wrote %s\n", a.dump.c_str());
