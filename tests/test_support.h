@@ -34,4 +34,12 @@ inline std::filesystem::path bin_dir() {
   return SURE_BIN_DIR;
 }
 
+// bin_dir()/name, or "" after printing a SKIP line when it is not built.
+inline std::filesystem::path built_tool(const char* name) {
+  const std::filesystem::path exe = bin_dir() / name;
+  if (std::filesystem::exists(exe)) return exe;
+  std::printf("SKIP: %s not built\n", exe.string().c_str());
+  return {};
+}
+
 }  // namespace sure::test

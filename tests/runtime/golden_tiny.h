@@ -232,15 +232,22 @@ inline double sigma_stream_error(const std::vector<FrameOutput>& out) {
   return e;
 }
 
-// Streams every frame of the case with its (n, k, N); outputs sorted by frame index.
-inline Status run_tiny_stream(const Model& m, int threads, bool intermediates, std::vector<FrameOutput>* out,
-                              int64_t* memory = nullptr, std::optional<kernels::KvType> kv_type = {}) {
+// The case's (n, k, N) at `threads`.
+inline SessionOptions tiny_session_options(int threads) {
   const TinyCase& c = tiny_case();
   SessionOptions o;
   o.scale_frames = c.n;
   o.window = c.k;
   o.keyframe_interval = c.N;
   o.threads = threads;
+  return o;
+}
+
+// Streams every frame of the case with its (n, k, N); outputs sorted by frame index.
+inline Status run_tiny_stream(const Model& m, int threads, bool intermediates, std::vector<FrameOutput>* out,
+                              int64_t* memory = nullptr, std::optional<kernels::KvType> kv_type = {}) {
+  const TinyCase& c = tiny_case();
+  SessionOptions o = tiny_session_options(threads);
   o.precision = m.precision();
   o.kv_type = kv_type;
   o.keep_intermediates = intermediates;

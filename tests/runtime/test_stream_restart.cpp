@@ -21,12 +21,7 @@ constexpr double kOutputTol = 1e-4;  // max|Δ| / max|ref| against the official 
 constexpr double kSameTol = 1e-6;    // the same computation in another order (float rounding)
 
 SessionOptions restart_options(int threads) {
-  const TinyCase& c = tiny_case();
-  SessionOptions o;
-  o.scale_frames = c.n;
-  o.window = c.k;
-  o.keyframe_interval = c.N;
-  o.threads = threads;
+  SessionOptions o = tiny_session_options(threads);
   o.max_frames = kMaxFrames;
   return o;
 }
@@ -202,11 +197,8 @@ TEST_CASE("suremap infer: dumps over windowed restarts match the windowed behavi
   if (!have_shared(kTinyCase)) return;
   const TinyCase& c = tiny_case();
   REQUIRE_MESSAGE(c.error.empty(), c.error);
-  const auto exe = bin_dir() / "suremap";
-  if (!std::filesystem::exists(exe)) {
-    std::printf("SKIP: %s not built\n", exe.string().c_str());
-    return;
-  }
+  const auto exe = built_tool("suremap");
+  if (exe.empty()) return;
   const Model* m = tiny_model(Precision::fp32);
   REQUIRE(m);
   const auto dir = tmp_dir("runtime-restart");

@@ -94,11 +94,8 @@ TEST_CASE(
   if (!have_shared(kTinyCase)) return;
   const TinyCase& c = tiny_case();
   REQUIRE_MESSAGE(c.error.empty(), c.error);
-  const auto exe = bin_dir() / "suremap";
-  if (!std::filesystem::exists(exe)) {
-    std::printf("SKIP: %s not built\n", exe.string().c_str());
-    return;
-  }
+  const auto exe = built_tool("suremap");
+  if (exe.empty()) return;
   const auto out = tmp_dir("runtime-net") / "infer-dump.safetensors";
   std::filesystem::remove(out);
   std::string window;
