@@ -11,7 +11,9 @@ using Kind = PyObject::Kind;
 
 class Parser {
  public:
-  Parser(const uint8_t* d, uint64_t n, Pickle* out) : d_(d), n_(n), out_(out) {}
+  Parser(const uint8_t* d, uint64_t n, Pickle* out) : d_(d), n_(n), out_(out) {
+    charge(out->objects.capacity() * sizeof(PyObject));
+  }
 
   Status run() {
     for (;;) {
@@ -21,6 +23,9 @@ class Parser {
       Status st = step(op);
       if (st.ok() && too_many_)
         st = fail(strformat("more than %u objects: not a state dict", kMaxPickleObjects));
+      if (st.ok() && bytes_ > kMaxPickleMemory)
+        st = fail(strformat("more than %llu MiB of objects: not a state dict",
+                            static_cast<unsigned long long>(kMaxPickleMemory >> 20)));
       if (!st.ok())
         return Status::Error(strformat("pickle: %s (opcode 0x%02x at byte %llu)", st.message().c_str(), op,
                                        static_cast<unsigned long long>(at)));
@@ -45,13 +50,24 @@ class Parser {
     return true;
   }
 
+  // Counts the bytes the parse holds (arena, payloads, stack, marks, memo), so a flood of small objects is
+  // refused by what it costs, whatever the objects are.
+  void charge(uint64_t bytes) { bytes_ += bytes; }
+  template <class T>
+  void append(std::vector<T>* v, const T* b, const T* e) {
+    const size_t cap = v->capacity();
+    v->insert(v->end(), b, e);
+    charge((v->capacity() - cap) * sizeof(T));
+  }
   uint32_t make(PyObject o) {
     if (out_->objects.size() >= kMaxPickleObjects) too_many_ = true;
-    out_->objects.push_back(std::move(o));
+    charge(o.s.size() + o.items.size() * sizeof(uint32_t) +
+           (o.sizes.size() + o.strides.size()) * sizeof(int64_t));
+    append(&out_->objects, &o, &o + 1);
     return static_cast<uint32_t>(out_->objects.size() - 1);
   }
   PyObject& obj(uint32_t i) { return out_->objects[i]; }
-  void push(uint32_t i) { stack_.push_back(i); }
+  void push(uint32_t i) { append(&stack_, &i, &i + 1); }
   void push_new(PyObject o) { push(make(std::move(o))); }
   Status pop(uint32_t* i) {
     if (stack_.size() <= floor()) return fail("stack underflow");
@@ -240,22 +256,20 @@ class Parser {
   Status setitems(uint32_t dict, const std::vector<uint32_t>& kv) {
     if (!is(dict, Kind::dict)) return fail("SETITEM(S) target is not a dict");
     if (kv.size() % 2) return fail("SETITEMS with an odd number of items");
-    auto& items = obj(dict).items;
-    items.insert(items.end(), kv.begin(), kv.end());
+    append(&obj(dict).items, kv.data(), kv.data() + kv.size());
     return Status::Ok();
   }
 
   Status appends(uint32_t list, const std::vector<uint32_t>& v) {
     if (!is(list, Kind::list)) return fail("APPEND(S) target is not a list");
-    auto& items = obj(list).items;
-    items.insert(items.end(), v.begin(), v.end());
+    append(&obj(list).items, v.data(), v.data() + v.size());
     return Status::Ok();
   }
 
   Status memo_put(uint64_t key) {
     uint32_t t;
     SURE_RETURN_IF_ERROR(top(&t));
-    memo_[key] = t;
+    if (memo_.insert_or_assign(key, t).second) charge(kMemoEntryBytes);
     return Status::Ok();
   }
   Status memo_get(uint64_t key) {
@@ -286,8 +300,10 @@ class Parser {
         stopped_ = true;
         return Status::Ok();
       }
-      case '(':
-        marks_.push_back(stack_.size());
+      case '(': {
+        const size_t m = stack_.size();
+        append(&marks_, &m, &m + 1);
+      }
         return Status::Ok();  // MARK
       case '0': {             // POP
         uint32_t x;
@@ -492,6 +508,9 @@ class Parser {
   std::unordered_map<uint64_t, uint32_t> memo_;
   bool stopped_ = false;
   bool too_many_ = false;
+  uint64_t bytes_ = 0;
+  // A node of memo_ with its bucket and the allocator's overhead.
+  static constexpr uint64_t kMemoEntryBytes = 64;
 };
 
 }  // namespace

@@ -13,7 +13,7 @@
 // give opaque objects too, as does a tensor of a storage type other than Float/BFloat16/Half. They may sit
 // anywhere except in the state dict itself (read_torch_zip names such an entry). Anything else is an error
 // naming the opcode. Objects live in one arena indexed by position, so cycles and deep nesting cannot exhaust
-// the stack, and memory stays proportional to the input (which is capped).
+// the stack, and memory is capped in bytes (kMaxPickleMemory), whatever the input's objects are.
 #pragma once
 
 #include <cstdint>
@@ -64,6 +64,7 @@ struct Pickle {
 
 constexpr uint64_t kMaxPickleBytes = 16ull << 20;  // a full state dict pickle is ~0.3 MB
 constexpr uint32_t kMaxPickleObjects = 1u << 21;
+constexpr uint64_t kMaxPickleMemory = 64ull << 20;  // bytes the parse may hold: objects, stack, memo
 
 Status parse_pickle(const uint8_t* data, uint64_t size, Pickle* out);
 

@@ -3,7 +3,10 @@
 // readers refusing FIFOs and over-long files without blocking; the y4m header's repeated fields and CRLF end;
 // the CRC-32 paths against the bytewise definition at every length and alignment.
 #include <doctest/doctest.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -19,6 +22,7 @@
 #include "surecore/io/atomic_file.h"
 #include "surecore/io/g2o_io.h"
 #include "tests/test_support.h"
+#include "weights_tools/pickle_reader.h"
 
 namespace fs = std::filesystem;
 
@@ -45,7 +49,41 @@ sure::core::Association Reference(const std::vector<double>& ref, const std::vec
   return a;
 }
 
+// Parses `pickle` in a child process; returns the child's peak RSS in MiB, and whether the parse was refused
+// with a message containing `want`.
+long PickleChildPeakMiB(const std::string& pickle, const char* want, bool* refused) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    sure::wt::Pickle p;
+    const sure::Status s =
+        sure::wt::parse_pickle(reinterpret_cast<const uint8_t*>(pickle.data()), pickle.size(), &p);
+    _exit(!s.ok() && s.message().find(want) != std::string::npos ? 0 : 1);
+  }
+  int status = 0;
+  rusage ru{};
+  REQUIRE(wait4(pid, &status, 0, &ru) == pid);
+  *refused = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+  return ru.ru_maxrss / 1024;
+}
+
 }  // namespace
+
+TEST_CASE("round 3: a flood of small pickle objects is refused within the parser's memory cap") {
+  const std::string proto = "\x80\x02";
+  std::string tuples = proto;  // EMPTY_TUPLE MEMOIZE POP, 2^21 times
+  for (int i = 0; i < (1 << 21); ++i) tuples += std::string(")\x94") + '0';
+  const std::vector<std::string> floods = {
+      proto + std::string(1u << 21, ']'),          // 2^21 empty lists on the stack
+      tuples, proto + std::string(8u << 20, '('),  // MARKs only: no object at all
+  };
+  for (const std::string& flood : floods) {
+    bool refused = false;
+    const long peak = PickleChildPeakMiB(flood, "MiB of objects: not a state dict", &refused);
+    CAPTURE(flood.size());
+    CHECK(refused);
+    CHECK(peak <= 200);
+  }
+}
 
 TEST_CASE("round 3: the stamp association equals its quadratic definition") {
   std::mt19937 rng(7);
