@@ -102,10 +102,14 @@ int dispatch(const char* program, int argc, char** argv) {
     return 2;
   }
   install_signal_handlers();
-  // Last line of defence: an exception escaping a command (out of memory, above all) is one line and exit 1,
-  // not an abort.
+  // Last line of defence: an exception escaping a command is one line, not an abort. A filesystem error (a
+  // symlink loop, a name too long, a folder that cannot be read) names its path and is the input's fault:
+  // exit 2. Anything else (out of memory, above all) is exit 1.
   try {
     return best->fn(argc - 1 - best_words, argv + 1 + best_words);
+  } catch (const std::filesystem::filesystem_error& e) {
+    std::fprintf(stderr, "%s %s: %s\n", program, best->name.c_str(), e.what());
+    return 2;
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "%s %s: out of memory\n", program, best->name.c_str());
   } catch (const std::exception& e) {

@@ -12,8 +12,10 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <string>
 #include <thread>
 #include <vector>
@@ -24,6 +26,7 @@
 #include "tests/apps/app_runner.h"
 #include "tests/apps/predictions_writer.h"
 #include "tests/apps/tiny_model.h"
+#include "weights_tools/convert.h"
 
 namespace fs = std::filesystem;
 using namespace sure::test;
@@ -424,4 +427,54 @@ TEST_CASE("round 3, defect 11: eval pgo on a graph with no free vertex is bad in
   write_text(dir / "one.g2o", "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\n");
   expect_bad_input(guarded("suremap", "eval pgo --g2o " + (dir / "one.g2o").string(), dir / "r"), "one.g2o",
                    "no vertex is free");
+}
+
+TEST_CASE("round 3, defect 11: a symlink loop among the frames and a too-long OUT component are bad input") {
+  if (!have_shared("golden/lingbot-tiny-a")) return;
+  const fs::path dir = fresh("fs_errors"), frames = fresh("fs_errors_frames");
+  write_png(frames / "000.png", 64, 48, 0);
+  fs::create_symlink("loop", frames / "loop");
+  const std::string model = tiny_model().string();
+  expect_bad_input(guarded("suremap",
+                           "run --quiet --model " + model + " --images " + frames.string() + " --out " +
+                               (dir / "o").string() + " --width 56",
+                           dir / "loop"),
+                   (frames / "loop").string());
+  CHECK(!fs::exists(dir / "o"));
+  const fs::path clip = write_y4m(dir / "ok2.y4m", 2), long_out = dir / std::string(300, 'x') / "o";
+  expect_bad_input(guarded("suremap",
+                           "run --quiet --model " + model + " --images " + clip.string() + " --out " +
+                               long_out.string() + " --width 56",
+                           dir / "long"),
+                   std::string(300, 'x'));
+  CHECK(count_regular(dir) == 1 + 4);  // the clip and the two runs' captured stdout/stderr
+}
+
+TEST_CASE("round 3, defect 11: infer with weights whose outputs are not finite is bad input (exit 2)") {
+  if (!have_shared("golden/lingbot-tiny-a/weights.safetensors")) return;
+  const fs::path dir = fresh("infer_nan"), frames = fresh("infer_nan_frames");
+  // The first output row of a linear layer set to the largest float: every value it produces overflows.
+  std::string st = slurp(shared_dir() / "golden/lingbot-tiny-a/weights.safetensors");
+  uint64_t hlen;
+  std::memcpy(&hlen, st.data(), 8);
+  const size_t at = st.find("data_offsets", st.find("\"aggregator.frame_blocks.0.attn.proj.weight\""));
+  REQUIRE(at < 8 + hlen);
+  const uint64_t begin = std::strtoull(st.c_str() + st.find('[', at) + 1, nullptr, 10);
+  const std::vector<float> row(128, std::numeric_limits<float>::max());
+  std::memcpy(st.data() + 8 + hlen + begin, row.data(), row.size() * 4);
+  write_text(dir / "overflow.safetensors", st);
+  sure::wt::ConvertOptions o;
+  o.arch_json_path =
+      (fs::path(__FILE__).parent_path().parent_path() / "weights/lingbot-tiny-a.arch.json").string();
+  const fs::path model = dir / "overflow.surew";
+  const sure::Status cs =
+      sure::wt::convert_checkpoint((dir / "overflow.safetensors").string(), model.string(), o);
+  REQUIRE_MESSAGE(cs.ok(), cs.message());
+  write_png(frames / "000.png", 64, 48, 0);
+  expect_bad_input(guarded("suremap",
+                           "infer --model " + model.string() + " --frames " + frames.string() + " --dump " +
+                               (dir / "d.safetensors").string() + " --width 56",
+                           dir / "infer"),
+                   model.string(), "is not finite");
+  CHECK(!fs::exists(dir / "d.safetensors"));
 }

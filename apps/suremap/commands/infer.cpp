@@ -202,9 +202,11 @@ int run_infer(int argc, char** argv) {
         return fail(st);
     for (size_t w = 0; w < window.size(); ++w)
       if (window[w] == static_cast<int>(i)) window_images[w] = img;
-    if (Status st = session->push(img, &outputs); !st.ok()) return fail(st);
+    if (Status st = session->push(img, &outputs); !st.ok())
+      return session->model_fault() ? bad_input(st) : fail(st);  // non-finite outputs: a corrupt model
   }
-  if (Status st = session->finish(&outputs); !st.ok()) return fail(st);
+  if (Status st = session->finish(&outputs); !st.ok())
+    return session->model_fault() ? bad_input(st) : fail(st);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::sort(outputs.begin(), outputs.end(),
             [](const FrameOutput& a, const FrameOutput& b) { return a.index < b.index; });
