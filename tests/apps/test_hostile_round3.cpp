@@ -478,3 +478,21 @@ TEST_CASE("round 3, defect 11: infer with weights whose outputs are not finite i
                    model.string(), "is not finite");
   CHECK(!fs::exists(dir / "d.safetensors"));
 }
+
+TEST_CASE("round 3, defects 9 and 12: a y4m without frames is named; --threads states its range") {
+  if (!have_shared("golden/lingbot-tiny-a")) return;
+  const fs::path dir = fresh("no_frames"), clip = write_y4m(dir / "empty.y4m", 0);
+  const std::string model = tiny_model().string();
+  expect_bad_input(guarded("suremap",
+                           "run --quiet --model " + model + " --images " + clip.string() + " --out " +
+                               (dir / "o").string() + " --width 56",
+                           dir / "run"),
+                   clip.string(), "no frame after the header");
+  CHECK(!fs::exists(dir / "o"));
+  const AppRun t = guarded("suremap",
+                           "run --quiet --model " + model + " --images " + clip.string() + " --out " +
+                               (dir / "o").string() + " --threads 100000",
+                           dir / "threads");
+  CHECK(t.exit_code == 2);
+  CHECK(t.err.find("[1, 1024]") != std::string::npos);
+}

@@ -166,7 +166,8 @@ int run_infer(int argc, char** argv) {
   if (!app::ParseInt(k_s, 1, 1 << 24, &so.window)) return usage_error("--kv-window must be an integer >= 1");
   if (!app::ParseInt(kf_s, 1, 1 << 24, &so.keyframe_interval))
     return usage_error("--kv-keyframe-interval must be an integer >= 1");
-  if (!app::ParseInt(thr_s, 1, 1 << 24, &so.threads)) return usage_error("--threads must be an integer >= 1");
+  if (!app::ParseInt(thr_s, 1, 1024, &so.threads))
+    return usage_error("--threads must be an integer in [1, 1024]");
   if (!parse_precision(prec_s, &so.precision)) return usage_error("--precision must be fp32, bf16 or q8");
   if (!kv_s.empty() && !parse_kv_type(kv_s, &so.kv_type.emplace()))
     return usage_error("--kv-dtype must be f32, bf16 or q8");

@@ -118,7 +118,7 @@ int ParseRunArgs(cli::Args& args, RunArgs* a) {
       so.max_frames <= so.scale_frames)
     return UsageError("run", "--kv-max-frames must be an integer in [scale frames + 1, 1024]");
   if (!ParseInt(args.get("threads", std::to_string(kernels::max_threads())), 1, 1024, &so.threads))
-    return UsageError("run", "--threads must be >= 1");
+    return UsageError("run", "--threads must be an integer in [1, 1024]");
   if (!parse_precision(prec_s, &so.precision))
     return UsageError("run", "--precision must be fp32, bf16 or q8");
   if (const std::string kv = args.get("kv-dtype"); !kv.empty() && !parse_kv_type(kv, &so.kv_type.emplace()))

@@ -251,6 +251,8 @@ void Y4mReader::Loop() {
   for (int number = 0; !stop_; ++number) {
     planes.clear();
     st = ReadFrame(number, &planes);
+    if (st.ok() && planes.empty() && number == 0)
+      st = Status::Error(path_ + ": y4m: no frame after the header");
     if (!st.ok() || planes.empty()) break;
     Item it;
     it.number = number;
