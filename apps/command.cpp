@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "apps/signals.h"
+#include "kernels/cpu.h"
 #include "kernels/tuning.h"
 
 namespace sure::cli {
@@ -18,6 +19,15 @@ namespace {
 std::vector<const Command*>& registry() {
   static std::vector<const Command*> commands;
   return commands;
+}
+
+// SURE_ISA (kernels/cpu.h) names a level: "" when unset or known, else the one-line error. A known level this
+// CPU lacks falls back to the best one, with a warning.
+std::string check_isa_env() {
+  const char* env = std::getenv("SURE_ISA");
+  kernels::Isa isa;
+  if (!env || !*env || kernels::parse_isa(env, &isa)) return "";
+  return std::string("SURE_ISA=") + env + ": unknown level (expected scalar, avx2, avx512 or neon)";
 }
 
 // SURE_TUNING=FILE (kernels/tuning.h): applied before any command runs; "" when unset or applied, else the
@@ -97,7 +107,9 @@ int dispatch(const char* program, int argc, char** argv) {
     if (ok && words > best_words) best = c, best_words = words;
   }
   if (!best) return no_command(program, argc, argv);
-  if (std::string err = apply_tuning_env(); !err.empty()) {
+  std::string err = check_isa_env();
+  if (err.empty()) err = apply_tuning_env();
+  if (!err.empty()) {
     std::fprintf(stderr, "%s: %s\n", program, err.c_str());
     return 2;
   }

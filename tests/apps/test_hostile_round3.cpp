@@ -42,9 +42,11 @@ fs::path fresh(const std::string& name) {
 }
 
 // `timeout 10 TOOL ARGS`: a regression that blocks (a FIFO in open()) fails the test instead of hanging it.
-AppRun guarded(const std::string& tool, const std::string& args, const fs::path& scratch) {
+AppRun guarded(const std::string& tool, const std::string& args, const fs::path& scratch,
+               const std::string& env = "") {
   const auto o = scratch.string() + ".stdout", e = scratch.string() + ".stderr";
-  const std::string cmd = "timeout 10 " + (bin_dir() / tool).string() + " " + args + " > " + o + " 2> " + e;
+  const std::string cmd = env + (env.empty() ? "" : " ") + "timeout 10 " + (bin_dir() / tool).string() + " " +
+                          args + " > " + o + " 2> " + e;
   const int st = std::system(cmd.c_str());
   AppRun r;
   r.exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
@@ -495,4 +497,13 @@ TEST_CASE("round 3, defects 9 and 12: a y4m without frames is named; --threads s
                            dir / "threads");
   CHECK(t.exit_code == 2);
   CHECK(t.err.find("[1, 1024]") != std::string::npos);
+}
+
+TEST_CASE("round 3, defect 15: an unknown SURE_ISA stops the command, as a bad SURE_TUNING does") {
+  const fs::path dir = fresh("isa");
+  const AppRun r = guarded("suremap", "eval ate --est x --ref x", dir / "r", "SURE_ISA=avx3");
+  CAPTURE(r.err);
+  CHECK(r.exit_code == 2);
+  CHECK(count_lines(r.err) == 1);
+  CHECK(r.err.find("SURE_ISA=avx3: unknown level") != std::string::npos);
 }
