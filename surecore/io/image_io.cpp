@@ -207,8 +207,9 @@ Status ReadPfm(const std::string& path, ImageF* out) {
   const long w = info.w, h = info.h;
   const int channels = info.channels;
   const size_t row = size_t(w) * channels, need = row * size_t(h) * sizeof(float);
-  if (bytes.size() < pos + need)
-    return Status::Error(strformat("'%s': truncated PFM (%zu data bytes, expected %zu)", path.c_str(),
+  if (bytes.size() != pos + need)
+    return Status::Error(strformat("'%s': %s PFM (%zu data bytes, expected %zu)", path.c_str(),
+                                   bytes.size() < pos + need ? "truncated" : "trailing bytes after the",
                                    bytes.size() - std::min(bytes.size(), pos), need));
   out->w = int(w);
   out->h = int(h);

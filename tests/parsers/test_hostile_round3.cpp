@@ -21,6 +21,7 @@
 #include "surecore/eval/eval_ate.h"
 #include "surecore/io/atomic_file.h"
 #include "surecore/io/g2o_io.h"
+#include "surecore/io/image_io.h"
 #include "tests/test_support.h"
 #include "weights_tools/pickle_reader.h"
 
@@ -165,4 +166,18 @@ TEST_CASE("round 3: CRC-32 of every length and alignment equals the bytewise def
       }
   }
   CHECK(ran >= 1);
+}
+
+TEST_CASE("round 3, defect 15: a PFM with bytes after its data is refused, naming the file") {
+  const fs::path dir = sure::test::tmp_dir("parsers_round3_pfm");
+  const std::vector<float> px(6, 1.5f);
+  const std::string path = (dir / "d.pfm").string();
+  REQUIRE(sure::core::WritePfm(path, px.data(), 3, 2, 1).ok());
+  sure::core::ImageF img;
+  REQUIRE(sure::core::ReadPfm(path, &img).ok());
+  std::ofstream(path, std::ios::app) << "x";
+  const sure::core::Status st = sure::core::ReadPfm(path, &img);
+  CHECK(!st.ok());
+  CHECK(st.message().find(path) != std::string::npos);
+  CHECK(st.message().find("trailing bytes") != std::string::npos);
 }
