@@ -71,11 +71,12 @@ long PickleChildPeakMiB(const std::string& pickle, const char* want, bool* refus
 
 TEST_CASE("round 3: a flood of small pickle objects is refused within the parser's memory cap") {
   const std::string proto = "\x80\x02";
-  std::string tuples = proto;  // EMPTY_TUPLE MEMOIZE POP, 2^21 times
+  std::string tuples = proto;
   for (int i = 0; i < (1 << 21); ++i) tuples += std::string(")\x94") + '0';
   const std::vector<std::string> floods = {
-      proto + std::string(1u << 21, ']'),          // 2^21 empty lists on the stack
-      tuples, proto + std::string(8u << 20, '('),  // MARKs only: no object at all
+      proto + std::string(1u << 21, ']'),  // 2^21 empty lists on the stack
+      tuples,                              // EMPTY_TUPLE MEMOIZE POP, 2^21 times
+      proto + std::string(8u << 20, '('),  // MARKs only: no object at all
   };
   for (const std::string& flood : floods) {
     bool refused = false;
