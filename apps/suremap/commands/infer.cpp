@@ -191,7 +191,8 @@ int parse_infer_args(cli::Args& args, InferArgs* a) {
     return usage_error("--kv-keyframe-interval must be auto or an integer >= 1");
   if (!app::ParseInt(max_s, 2, 1024, &so.max_frames) || so.max_frames <= so.scale_frames)
     return usage_error("--kv-max-frames must be an integer in [scale frames + 1, 1024]");
-  if (!app::ParseInt(thr_s, 1, 1 << 24, &so.threads)) return usage_error("--threads must be an integer >= 1");
+  if (!app::ParseInt(thr_s, 1, 1024, &so.threads))
+    return usage_error("--threads must be an integer in [1, 1024]");
   if (!parse_precision(prec_s, &so.precision)) return usage_error("--precision must be fp32, bf16 or q8");
   if (!kv_s.empty() && !parse_kv_type(kv_s, &so.kv_type.emplace()))
     return usage_error("--kv-dtype must be f32, bf16 or q8");
