@@ -2,6 +2,7 @@
 // stderr.
 #pragma once
 
+#include <doctest/doctest.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -60,15 +61,33 @@ inline AppRun run_suremap(const std::string& args, const std::filesystem::path& 
 
 // A temporary output file (NAME.tmp.PID) left in `dir` or below it.
 inline bool has_temp_file(const std::filesystem::path& dir) {
-  for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
+  std::error_code ec;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir, ec))
     if (e.path().filename().string().find(".tmp") != std::string::npos) return true;
   return false;
+}
+
+// The regular files in `dir` and below it.
+inline int count_regular(const std::filesystem::path& dir) {
+  int n = 0;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir, ec)) n += e.is_regular_file();
+  return n;
 }
 
 inline int count_lines(const std::string& s) {
   int n = 0;
   for (char c : s) n += c == '\n';
   return n;
+}
+
+// Bad input: exit code 2, one line on stderr that names `file` (and holds `word` when given).
+inline void expect_bad_input(const AppRun& r, const std::string& file, const std::string& word = "") {
+  CAPTURE(r.err);
+  CHECK(r.exit_code == 2);
+  CHECK(count_lines(r.err) == 1);
+  CHECK(r.err.find(file) != std::string::npos);
+  if (!word.empty()) CHECK(r.err.find(word) != std::string::npos);
 }
 
 }  // namespace sure::test

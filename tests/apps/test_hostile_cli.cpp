@@ -25,29 +25,6 @@ using namespace sure::test;
 
 namespace {
 
-// Bad input: exit code 2, one line on stderr that names `file`.
-void expect_bad_input(const AppRun& r, const std::string& file, const std::string& word = "") {
-  CAPTURE(r.err);
-  CHECK(r.exit_code == 2);
-  CHECK(count_lines(r.err) == 1);
-  CHECK(r.err.find(file) != std::string::npos);
-  if (!word.empty()) CHECK(r.err.find(word) != std::string::npos);
-}
-
-int count_regular(const fs::path& dir) {
-  int n = 0;
-  std::error_code ec;
-  for (const auto& e : fs::recursive_directory_iterator(dir, ec)) n += e.is_regular_file();
-  return n;
-}
-
-bool any_tmp(const fs::path& dir) {
-  std::error_code ec;
-  for (const auto& e : fs::recursive_directory_iterator(dir, ec))
-    if (e.path().string().find(".tmp") != std::string::npos) return true;
-  return false;
-}
-
 // The wall predictions of predictions_writer.h with `n` frames at translations x0 + 0.02 k.
 fs::path wall(const std::string& name, int n, double x0 = 0.0) {
   const fs::path dir = tmp_dir("apps_hostile") / name;
@@ -240,7 +217,7 @@ TEST_CASE("signals: SIGTERM during surew random leaves no OUT.tmp.PID and exits 
   CHECK(WEXITSTATUS(status) == 128 + SIGTERM);
   CHECK(!fs::exists(tmp));
   CHECK(!fs::exists(out));
-  CHECK(!any_tmp(dir));
+  CHECK(!has_temp_file(dir));
 }
 
 TEST_CASE("progress on a 40-column terminal: each redraw stays on its row (no line added per redraw)") {

@@ -55,28 +55,12 @@ AppRun guarded(const std::string& tool, const std::string& args, const fs::path&
   return r;
 }
 
-void expect_bad_input(const AppRun& r, const std::string& file, const std::string& word = "") {
-  CAPTURE(r.err);
-  CHECK(r.exit_code == 2);
-  CHECK(count_lines(r.err) == 1);
-  CHECK(r.err.find(file) != std::string::npos);
-  if (!word.empty()) CHECK(r.err.find(word) != std::string::npos);
-}
-
+// A temporary file or an OUT.lock left behind.
 bool any_tmp(const fs::path& dir) {
   std::error_code ec;
-  for (const auto& e : fs::recursive_directory_iterator(dir, ec)) {
-    const std::string n = e.path().filename().string();
-    if (n.find(".tmp") != std::string::npos || n.find(".lock") != std::string::npos) return true;
-  }
-  return false;
-}
-
-int count_regular(const fs::path& dir) {
-  int n = 0;
-  std::error_code ec;
-  for (const auto& e : fs::recursive_directory_iterator(dir, ec)) n += e.is_regular_file();
-  return n;
+  for (const auto& e : fs::recursive_directory_iterator(dir, ec))
+    if (e.path().filename().string().find(".lock") != std::string::npos) return true;
+  return has_temp_file(dir);
 }
 
 // n frames of 64x48 4:2:0, a gradient moving by frame.
