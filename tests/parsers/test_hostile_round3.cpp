@@ -83,7 +83,13 @@ TEST_CASE("round 3: a flood of small pickle objects is refused within the parser
     const long peak = PickleChildPeakMiB(flood, "MiB of objects: not a state dict", &refused);
     CAPTURE(flood.size());
     CHECK(refused);
+#if defined(__SANITIZE_ADDRESS__)
+    MESSAGE("peak " << peak
+                    << " MiB under ASan (shadow memory and quarantine): the 200 MiB bound is the "
+                       "release build's");
+#else
     CHECK(peak <= 200);
+#endif
   }
 }
 
