@@ -439,23 +439,7 @@ TEST_CASE("round 3, defect 11: a symlink loop among the frames and a too-long OU
 TEST_CASE("round 3, defect 11: infer with weights whose outputs are not finite is bad input (exit 2)") {
   if (!have_shared("golden/lingbot-tiny-a/weights.safetensors")) return;
   const fs::path dir = fresh("infer_nan"), frames = fresh("infer_nan_frames");
-  // The first output row of a linear layer set to the largest float: every value it produces overflows.
-  std::string st = slurp(shared_dir() / "golden/lingbot-tiny-a/weights.safetensors");
-  uint64_t hlen;
-  std::memcpy(&hlen, st.data(), 8);
-  const size_t at = st.find("data_offsets", st.find("\"aggregator.frame_blocks.0.attn.proj.weight\""));
-  REQUIRE(at < 8 + hlen);
-  const uint64_t begin = std::strtoull(st.c_str() + st.find('[', at) + 1, nullptr, 10);
-  const std::vector<float> row(128, std::numeric_limits<float>::max());
-  std::memcpy(st.data() + 8 + hlen + begin, row.data(), row.size() * 4);
-  write_text(dir / "overflow.safetensors", st);
-  sure::wt::ConvertOptions o;
-  o.arch_json_path =
-      (fs::path(__FILE__).parent_path().parent_path() / "weights/lingbot-tiny-a.arch.json").string();
-  const fs::path model = dir / "overflow.surew";
-  const sure::Status cs =
-      sure::wt::convert_checkpoint((dir / "overflow.safetensors").string(), model.string(), o);
-  REQUIRE_MESSAGE(cs.ok(), cs.message());
+  const fs::path model = overflow_model(dir);
   write_png(frames / "000.png", 64, 48, 0);
   expect_bad_input(guarded("suremap",
                            "infer --model " + model.string() + " --frames " + frames.string() + " --dump " +

@@ -385,25 +385,8 @@ TEST_CASE(
     "run: a model whose outputs overflow (finite weights, NaN/Inf outputs) stops at the frame, exit 2") {
   if (!have_shared("golden/lingbot-tiny-a/weights.safetensors")) return;
   const fs::path base = tmp_dir("apps_run_overflow");
-  // The first output row of a linear layer set to the largest float: every value it produces overflows.
-  std::string st = slurp(shared_dir() / "golden/lingbot-tiny-a/weights.safetensors");
-  uint64_t hlen;
-  std::memcpy(&hlen, st.data(), 8);
-  const size_t at = st.find("data_offsets", st.find("\"aggregator.frame_blocks.0.attn.proj.weight\""));
-  REQUIRE(at < 8 + hlen);
-  const uint64_t begin = std::strtoull(st.c_str() + st.find('[', at) + 1, nullptr, 10);
-  const std::vector<float> row(128, std::numeric_limits<float>::max());
-  std::memcpy(st.data() + 8 + hlen + begin, row.data(), row.size() * 4);
-  write_text(base / "overflow.safetensors", st);
-  sure::wt::ConvertOptions o;
-  o.arch_json_path =
-      (fs::path(__FILE__).parent_path().parent_path() / "weights/lingbot-tiny-a.arch.json").string();
-  const fs::path model = base / "overflow.surew";
-  fs::remove(model);
+  const fs::path model = overflow_model(base);
   fs::remove_all(base / "out");
-  const sure::Status cs =
-      sure::wt::convert_checkpoint((base / "overflow.safetensors").string(), model.string(), o);
-  REQUIRE_MESSAGE(cs.ok(), cs.message());  // finite weights: convert and verify accept them
   const AppRun r = run_suremap("run --quiet --model " + model.string() + " --images " +
                                    frames_dir().string() + kStreamOpts + " --out " + (base / "out").string(),
                                base / "run");
