@@ -23,6 +23,27 @@
 
 namespace sure::kernels {
 namespace gd = gemm_detail;
+
+namespace gemm_detail {
+
+int q8_a_bytes(const GemmVariant& v) {
+  return v.q8_row_sums ? kQ8Block + 8 : kQ8Block + 4;
+}
+
+void q8_add_row_sums(int mr, int kc, int8_t* a) {
+  check(mr <= kMaxQ8Rows, "gemm", "q8 row sums: micro-panel taller than kMaxQ8Rows");
+  for (int kb = 0; kb < kc / kQ8Block; ++kb, a += (kQ8Block + 8) * mr) {
+    int32_t s[kMaxQ8Rows] = {};
+    for (int g = 0; g < kQ8Block / 4; ++g)
+      for (int r = 0; r < mr; ++r)
+        for (int i = 0; i < 4; ++i) s[r] += a[4 * (g * mr + r) + i];
+    int32_t* sums = reinterpret_cast<int32_t*>(a + (kQ8Block + 4) * mr);
+    for (int r = 0; r < mr; ++r) sums[r] = -128 * s[r];
+  }
+}
+
+}  // namespace gemm_detail
+
 namespace {
 
 template <class T>
@@ -65,11 +86,12 @@ constexpr GemmVariant kVariants[] = {
      nullptr, nullptr, nullptr, {512, 32, 256}},
     // q8: every variant reads a 16- or 32-wide panel of 4-k groups and its own A micro-panels (gemm.h).
     SURE_IF_AVX512({.info = {"q8_gemm_8x32__avx512vnni", Isa::avx512, Feature::avx512_vnni}, .type = WType::q8,
-                    .mr = 8, .nr = 32, .panel = 32, .blocking = {1024, 200, 256}, .q8 = gd::q8_gemm_8x32__avx512vnni,
-                    .pack_q8 = gd::q8_pack_a_8__avx512vnni})
+                    .mr = 8, .nr = 32, .panel = 32, .blocking = {1024, 200, 256},
+                    .q8 = gd::q8_gemm_8x32__avx512vnni, .pack_q8 = gd::q8_pack_a_8__avx512vnni,
+                    .q8_row_sums = true})
     SURE_IF_AVX2({.info = {"q8_gemm_4x16__avx2vnni", Isa::avx2, Feature::avx_vnni}, .type = WType::q8, .mr = 4,
                   .nr = 16, .panel = 16, .blocking = {1024, 200, 256}, .q8 = gd::q8_gemm_4x16__avx2vnni,
-                  .pack_q8 = gd::q8_pack_a_4__avx2})
+                  .pack_q8 = gd::q8_pack_a_4__avx2vnni, .q8_row_sums = true})
     SURE_IF_NEON({.info = {"q8_gemm_4x16__neoni8mm", Isa::neon, Feature::arm_i8mm}, .type = WType::q8, .mr = 4,
                   .nr = 16, .panel = 16, .blocking = {256, 96, 192}, .q8 = gd::q8_gemm_4x16__neoni8mm})
     SURE_IF_NEON({.info = {"q8_gemm_4x16__neondot", Isa::neon, Feature::arm_dotprod}, .type = WType::q8, .mr = 4,
@@ -150,15 +172,16 @@ void pack_a_bf16(const GemmVariant& v, const float* x, int64_t ldx, int rows, in
 // (gemm_kernels.h); rows past `rows` and columns past kvalid are zero. The variant's packer when it has one,
 // else row by row. Quantising here is the only pass over the activations.
 void pack_a_q8(const GemmVariant& v, const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* out) {
-  const int mr = v.mr;
+  const int mr = v.mr, stride = gd::q8_a_bytes(v) * mr;
   int8_t q[kQ8Block];
   for (int r0 = 0; r0 < rows; r0 += mr) {
     if (v.pack_q8) {
       v.pack_q8(x + r0 * ldx, ldx, std::min(mr, rows - r0), kvalid, kc, out);
-      out += int64_t(kc / kQ8Block) * (kQ8Block + 4) * mr;
+      if (v.q8_row_sums) gd::q8_add_row_sums(mr, kc, out);
+      out += int64_t(kc / kQ8Block) * stride;
       continue;
     }
-    for (int kb = 0; kb < kc; kb += kQ8Block, out += (kQ8Block + 4) * mr) {
+    for (int kb = 0; kb < kc; kb += kQ8Block, out += stride) {
       float* scales = reinterpret_cast<float*>(out + kQ8Block * mr);
       for (int r = 0; r < mr; ++r) {
         const int n = r0 + r < rows ? std::clamp(kvalid - kb, 0, kQ8Block) : 0;
@@ -204,8 +227,11 @@ struct Call {
   const ARows* src;  // A given by rows (x unused), or null
   bool bf16() const { return w.type() == WType::bf16; }
   bool q8() const { return w.type() == WType::q8; }
-  // floats (bf16 pairs, or 4-byte words of q8 values and scales: 36 bytes per 32) per packed K block
-  size_t a_block() const { return q8() ? size_t(b.mc) * b.kc / kQ8Block * 9 : size_t(b.mc) * b.kc; }
+  // floats (bf16 pairs, or 4-byte words of q8 values, scales and row sums: 36 or 40 bytes per 32) per packed
+  // K block
+  size_t a_block() const {
+    return q8() ? size_t(b.mc) * b.kc / kQ8Block * (gd::q8_a_bytes(v) / 4) : size_t(b.mc) * b.kc;
+  }
 };
 
 // Packs rows of X (kvalid real columns, row stride ldx) as one K block of kc columns at dst, in the weight
@@ -222,7 +248,9 @@ void pack_k_block(const Call& c, const float* x, int64_t ldx, int rows, int kval
 // 4-byte words of one packed micro-panel in a K block of kc (the stride run_k_block reads them at).
 int64_t a_panel_words(const Call& c, int kc) {
   const int64_t mr = c.v.mr;
-  return c.q8() ? mr * kc / kQ8Block * 9 : c.bf16() ? mr * (kc / 2) * c.v.a_words : mr * kc;
+  return c.q8()     ? mr * kc / kQ8Block * (gd::q8_a_bytes(c.v) / 4)
+         : c.bf16() ? mr * (kc / 2) * c.v.a_words
+                    : mr * kc;
 }
 
 // The K block [pc, pc + kc) of rows [m0, m0 + rows) of an A given by rows: each micro-panel's rows (kvalid
@@ -268,7 +296,8 @@ void run_k_block(const Call& c, int pc, int kc, int rows, int p0, int p1, const 
         if (c.q8()) {
           // Block stride 36·L bytes: the panel's blocks, then this slice's columns (values and scales alike).
           const int8_t* b = static_cast<const int8_t*>(c.w.data()) + b_off / kQ8Block * 36 + 4 * s * v.nr;
-          const int8_t* a = reinterpret_cast<const int8_t*>(a_pc) + int64_t(r0) * kc / kQ8Block * 36;
+          const int8_t* a =
+              reinterpret_cast<const int8_t*>(a_pc) + int64_t(r0) * kc / kQ8Block * gd::q8_a_bytes(v);
           v.q8(kc / kQ8Block, a, b, L, tile + r0 * ldt, ldt, pc > 0);
         } else if (!c.bf16()) {
           const float* b = static_cast<const float*>(c.w.data()) + b_off + s * v.nr;

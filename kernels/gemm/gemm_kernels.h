@@ -23,7 +23,9 @@
 // offset 32L bytes on, blocks 36·L bytes apart. Per block the kernel forms the exact int32 dot d[r][j] (a in
 // [-128, 127], b in [-127, 127]: no intermediate can saturate) and accumulates acc[r][j] += float(d) ·
 // (sa[r] · sb[j]) in fp32 with separate rounding of each operation (no FMA), acc starting at 0, so every
-// variant's result is bit-identical to the scalar one.
+// variant's result is bit-identical to the scalar one. A variant with q8_row_sums reads, after the scales,
+// MR int32 −128 · Σa (the block's row sums, written by the driver after its packer: 40·MR bytes per block),
+// the correction of vpdpbusd's unsigned operand when the weights are made unsigned by b + 128.
 //
 // Blocking (per variant, tunable at run time, kernels/tuning.h): the driver cuts M into blocks of MC rows and
 // N into blocks of NC columns; one (M block × N block) pair is one task, tasks are split statically over the
@@ -74,7 +76,8 @@ void q8_gemm_4x16__avx2(int64_t kblocks, const int8_t* a, const int8_t* b, int64
                         int64_t ldt, bool accumulate);  // vpmaddubsw on |a| and sign(b, a), vpmaddwd
 void q8_pack_a_4__avx2(const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* a);
 void q8_gemm_4x16__avx2vnni(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
-                            int64_t ldt, bool accumulate);  // AVX-VNNI vpdpbusd (ymm); A: q8_pack_a_4__avx2
+                            int64_t ldt, bool accumulate);  // AVX-VNNI vpdpbusd (ymm), row sums
+void q8_pack_a_4__avx2vnni(const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* a);
 #endif
 #if defined(SURE_KERNELS_NEON)
 void f32_gemm_8x12__neon(int64_t k, const float* a, const float* b, int64_t ldb, float* tile, int64_t ldt,
@@ -97,7 +100,7 @@ void bf16_gemm_14x32__avx512bf16(int64_t kpairs, const uint32_t* a, const uint16
 void bf16_pack_a_14__avx512bf16(const float* x, int64_t ldx, int rows, int kvalid, int64_t kpairs,
                                 uint32_t* a);
 void q8_gemm_8x32__avx512vnni(int64_t kblocks, const int8_t* a, const int8_t* b, int64_t ldb, float* tile,
-                              int64_t ldt, bool accumulate);  // AVX512-VNNI vpdpbusd (zmm)
+                              int64_t ldt, bool accumulate);  // AVX512-VNNI vpdpbusd (zmm), row sums
 void q8_pack_a_8__avx512vnni(const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* a);
 #endif
 
@@ -127,6 +130,7 @@ struct GemmVariant {
   int a_words = 1;  // bf16: 32-bit words per (pair, row) of the packed A (2: pre-widened by its packer)
   gemm_detail::Q8Kernel q8 = nullptr;      // type == q8 (A: 36·mr bytes per block)
   gemm_detail::Q8PackA pack_q8 = nullptr;  // null: the generic q8 packer
+  bool q8_row_sums = false;  // A blocks carry −128 · Σa of each row after the scales (40·mr bytes a block)
 };
 
 // Every GEMM variant, best first per weight type; the scalar ones (any panel width) last.
@@ -144,3 +148,14 @@ void gemm_with(const GemmVariant& v, GemmBlocking b, int m, const ARows& x, cons
                int64_t ldy, const Epilogue& ep, int threads);
 
 }  // namespace sure::kernels
+
+namespace sure::kernels::gemm_detail {
+
+// Bytes per row and block of v's packed q8 A: the 32 values and the scale, then −128 · Σa with q8_row_sums.
+int q8_a_bytes(const GemmVariant& v);
+// Writes −128 · Σa of each row and block of one packed micro-panel (kc / 32 blocks of 40·mr bytes, values
+// and scales already packed) after the block's scales.
+inline constexpr int kMaxQ8Rows = 16;  // the tallest micro-panel q8_add_row_sums takes
+void q8_add_row_sums(int mr, int kc, int8_t* a);
+
+}  // namespace sure::kernels::gemm_detail

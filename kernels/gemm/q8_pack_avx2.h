@@ -39,10 +39,11 @@ inline float q8_quantize_block_avx2(const float* xr, int8_t* q) {
   return amax / 127.f;
 }
 
-template <int MR>
+// kRowBytes: bytes per row and block, 36, or 40 for a variant with row sums (written after it by the driver).
+template <int MR, int kRowBytes = kQ8Block + 4>
 void q8_pack_a_avx2(const float* x, int64_t ldx, int rows, int kvalid, int kc, int8_t* out) {
   alignas(32) int8_t q[kQ8Block];
-  for (int kb = 0; kb < kc; kb += kQ8Block, out += 36 * MR) {
+  for (int kb = 0; kb < kc; kb += kQ8Block, out += kRowBytes * MR) {
     float* scales = reinterpret_cast<float*>(out + kQ8Block * MR);
     for (int r = 0; r < MR; ++r) {
       const int n = r < rows ? std::clamp(kvalid - kb, 0, kQ8Block) : 0;

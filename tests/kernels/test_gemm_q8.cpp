@@ -76,8 +76,8 @@ TEST_CASE("gemm q8: every micro-kernel's int32 dot is exact on extreme values") 
         CAPTURE(v->info.name);
         CAPTURE(ldb);
         CAPTURE(pattern);
-        const int mr = v->mr, nr = v->nr;
-        std::vector<int8_t> a(size_t(kblocks) * 36 * mr), b(size_t(kblocks) * 36 * ldb);
+        const int mr = v->mr, nr = v->nr, arow = gemm_detail::q8_a_bytes(*v);
+        std::vector<int8_t> a(size_t(kblocks) * arow * mr), b(size_t(kblocks) * 36 * ldb);
         std::vector<int> av(size_t(mr) * 32 * kblocks), bv(size_t(ldb) * 32 * kblocks);  // [row][k], [col][k]
         std::uniform_int_distribution<int> any(-128, 127), wgt(-127, 127), coin(0, 1);
         for (int r = 0; r < mr; ++r)
@@ -93,7 +93,7 @@ TEST_CASE("gemm q8: every micro-kernel's int32 dot is exact on extreme values") 
                                        : pattern == 2 ? -127
                                                       : wgt(rng);
         for (int kb = 0; kb < kblocks; ++kb) {
-          int8_t* ab = a.data() + kb * 36 * mr;
+          int8_t* ab = a.data() + kb * arow * mr;
           int8_t* bb = b.data() + kb * 36 * ldb;
           for (int k = 0; k < 32; ++k) {
             for (int r = 0; r < mr; ++r)
@@ -105,6 +105,7 @@ TEST_CASE("gemm q8: every micro-kernel's int32 dot is exact on extreme values") 
           for (int r = 0; r < mr; ++r) std::memcpy(ab + 32 * mr + 4 * r, &one, 4);
           for (int j = 0; j < ldb; ++j) std::memcpy(bb + 32 * ldb + 4 * j, &one, 4);
         }
+        if (v->q8_row_sums) gemm_detail::q8_add_row_sums(mr, 32 * kblocks, a.data());
         const int col0 = ldb - nr;  // the last slice of the panel
         const int64_t ldt = 48;
         for (bool accumulate : {false, true}) {
@@ -162,7 +163,7 @@ TEST_CASE("gemm q8: every variant's A packer writes the bytes of quantize_q8_blo
   for (const GemmVariant* v : q8_variants()) {
     if (!v->pack_q8) continue;
     CAPTURE(v->info.name);
-    const int mr = v->mr, kc = 96, ldx = 101;
+    const int mr = v->mr, kc = 96, ldx = 101, arow = gemm_detail::q8_a_bytes(*v);
     for (int rows = 1; rows <= mr; ++rows)
       for (int kvalid : {96, 70, 32, 5}) {
         CAPTURE(rows);
@@ -172,19 +173,42 @@ TEST_CASE("gemm q8: every variant's A packer writes the bytes of quantize_q8_blo
         for (int k = 1; k < 32; ++k) x[k] = float(2 * (k % 7) + 1) * (k % 2 ? 1.f : -1.f);
         if (mr > 1)
           for (int k = 0; k < ldx; ++k) x[ldx + k] = 0.f;
-        std::vector<int8_t> got(size_t(kc / 32) * 36 * mr, 99), want(got.size(), 0);
+        std::vector<int8_t> got(size_t(kc / 32) * arow * mr, 99), want(got.size(), 0);
         v->pack_q8(x.data(), ldx, rows, kvalid, kc, got.data());
         int8_t q[32];
         for (int kb = 0; kb < kc / 32; ++kb)
           for (int r = 0; r < mr; ++r) {
             const int n = r < rows ? std::clamp(kvalid - 32 * kb, 0, 32) : 0;
             const float s = quantize_q8_block(x.data() + r * ldx + 32 * kb, n, q);
-            int8_t* blk = want.data() + kb * 36 * mr;
+            int8_t* blk = want.data() + kb * arow * mr;
             std::memcpy(blk + 32 * mr + 4 * r, &s, 4);
             for (int k = 0; k < 32; ++k) blk[4 * ((k / 4) * mr + r) + k % 4] = q[k];
           }
+        if (v->q8_row_sums)  // the driver writes the row sums after the packer
+          for (std::vector<int8_t>* p : {&got, &want}) gemm_detail::q8_add_row_sums(mr, kc, p->data());
         for (size_t i = 0; i < got.size(); ++i) REQUIRE(int(got[i]) == int(want[i]));
       }
+  }
+}
+
+// The row sums of the VNNI variants' A (gemm_kernels.h): −128 · Σa of each row and block, after the scales.
+TEST_CASE("gemm q8: q8_add_row_sums writes -128 times each row's block sum after the scales") {
+  const int mr = 3, kc = 64;
+  std::vector<int8_t> a(size_t(kc / 32) * 40 * mr, 5);
+  for (int kb = 0; kb < kc / 32; ++kb)
+    for (int k = 0; k < 32; ++k)
+      for (int r = 0; r < mr; ++r)
+        a[kb * 40 * mr + 4 * ((k / 4) * mr + r) + k % 4] = int8_t(r == 1 ? -128 : k - kb);
+  const std::vector<int8_t> before = a;
+  gemm_detail::q8_add_row_sums(mr, kc, a.data());
+  for (int kb = 0; kb < kc / 32; ++kb) {
+    const int8_t* blk = a.data() + kb * 40 * mr;
+    for (int r = 0; r < mr; ++r) {
+      int32_t sum;
+      std::memcpy(&sum, blk + 36 * mr + 4 * r, 4);
+      CHECK(sum == -128 * (r == 1 ? -128 * 32 : 496 - 32 * kb));  // Σ_k (k − kb) = 496 − 32 kb
+    }
+    for (int i = 0; i < 36 * mr; ++i) REQUIRE(blk[i] == before[kb * 40 * mr + i]);  // values, scales kept
   }
 }
 
