@@ -33,12 +33,11 @@ int q8_a_bytes(const GemmVariant& v) {
 void q8_add_row_sums(int mr, int kc, int8_t* a) {
   check(mr <= kMaxQ8Rows, "gemm", "q8 row sums: micro-panel taller than kMaxQ8Rows");
   for (int kb = 0; kb < kc / kQ8Block; ++kb, a += (kQ8Block + 8) * mr) {
-    int32_t s[kMaxQ8Rows] = {};
+    int16_t s[4 * kMaxQ8Rows] = {};  // byte i of row r's groups at 4r + i: contiguous, so it vectorises
     for (int g = 0; g < kQ8Block / 4; ++g)
-      for (int r = 0; r < mr; ++r)
-        for (int i = 0; i < 4; ++i) s[r] += a[4 * (g * mr + r) + i];
+      for (int j = 0; j < 4 * mr; ++j) s[j] = int16_t(s[j] + a[4 * g * mr + j]);
     int32_t* sums = reinterpret_cast<int32_t*>(a + (kQ8Block + 4) * mr);
-    for (int r = 0; r < mr; ++r) sums[r] = -128 * s[r];
+    for (int r = 0; r < mr; ++r) sums[r] = -128 * (s[4 * r] + s[4 * r + 1] + s[4 * r + 2] + s[4 * r + 3]);
   }
 }
 
