@@ -7,7 +7,8 @@ if(NOT SURE_BENCH)
 endif()
 file(GLOB SURE_SUREW_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/surew/*.cpp)
 add_library(sure_cli STATIC command.cpp signals.cpp)
-target_link_libraries(sure_cli PUBLIC sure_flags sure_kernels)
+# sure_runtime_format and sure_core for their registry tables (the SURE_KERNELS check, command.cpp).
+target_link_libraries(sure_cli PUBLIC sure_flags sure_kernels sure_runtime_format sure_core)
 
 add_executable(suremap ${SURE_SUREMAP_SOURCES})
 target_link_libraries(suremap PRIVATE sure_cli sure_runtime sure_core sure_kernels)

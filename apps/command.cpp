@@ -7,11 +7,23 @@
 #include <filesystem>
 #include <fstream>
 #include <new>
+#include <span>
 #include <sstream>
+#include <string_view>
 
 #include "apps/signals.h"
+#include "kernels/activation/activation_kernels.h"
+#include "kernels/attention/attention_kernels.h"
 #include "kernels/cpu.h"
+#include "kernels/gemm/gemm_kernels.h"
+#include "kernels/math/vmath_arrays.h"
+#include "kernels/norm/norm_kernels.h"
+#include "kernels/resample/resample_kernels.h"
+#include "kernels/rope/rope_kernels.h"
 #include "kernels/tuning.h"
+#include "runtime/format/crc32.h"
+#include "surecore/block_lm.h"
+#include "surecore/features_hamming.h"
 
 namespace sure::cli {
 namespace {
@@ -28,6 +40,51 @@ std::string check_isa_env() {
   kernels::Isa isa;
   if (!env || !*env || kernels::parse_isa(env, &isa)) return "";
   return std::string("SURE_ISA=") + env + ": unknown level (expected scalar, avx2, avx512 or neon)";
+}
+
+template <class V>
+void add_names(std::span<const V> table, std::vector<std::string_view>* names) {
+  for (const V& v : table) names->push_back(v.info.name);
+}
+
+// Every variant of every registry table this build has (kernels/registry.h): the kernels', surecore's and
+// the CRC-32's.
+std::vector<std::string_view> variant_names() {
+  std::vector<std::string_view> n;
+  add_names(kernels::gemm_variants(), &n);
+  add_names(kernels::attention_variants(), &n);
+  add_names(kernels::layernorm_variants(), &n);
+  add_names(kernels::softmax_variants(), &n);
+  add_names(kernels::activation_variants(), &n);
+  add_names(kernels::rope_rotate_half_2d_variants(), &n);
+  add_names(kernels::rope_interleaved_variants(), &n);
+  add_names(kernels::bilinear_row_variants(), &n);
+  add_names(kernels::vmath_map_variants(), &n);
+  add_names(Crc32Variants(), &n);
+  add_names(core::HammingMatrixVariants(), &n);
+  add_names(core::SubtractABtVariants<1>(), &n);
+  add_names(core::SubtractABtVariants<3>(), &n);
+  add_names(core::SubtractABtVariants<6>(), &n);
+  add_names(core::SubtractABtVariants<7>(), &n);
+  return n;
+}
+
+// SURE_KERNELS=NAME,... (kernels/registry.h) names variants of this build: "" when unset or every name is
+// known, else the one-line error naming the first unknown one.
+std::string check_kernels_env() {
+  const char* env = std::getenv("SURE_KERNELS");
+  if (!env || !*env) return "";
+  const std::vector<std::string_view> known = variant_names();
+  const std::string_view list = env;
+  for (size_t start = 0; start <= list.size();) {
+    const size_t comma = std::min(list.find(',', start), list.size());
+    const std::string_view name = list.substr(start, comma - start);
+    if (!name.empty() && std::find(known.begin(), known.end(), name) == known.end())
+      return std::string("SURE_KERNELS=") + env + ": no variant '" + std::string(name) +
+             "' in this build (suremap bench kernels lists them)";
+    start = comma + 1;
+  }
+  return "";
 }
 
 // SURE_TUNING=FILE (kernels/tuning.h): applied before any command runs; "" when unset or applied, else the
@@ -108,6 +165,7 @@ int dispatch(const char* program, int argc, char** argv) {
   }
   if (!best) return no_command(program, argc, argv);
   std::string err = check_isa_env();
+  if (err.empty()) err = check_kernels_env();
   if (err.empty()) err = apply_tuning_env();
   if (!err.empty()) {
     std::fprintf(stderr, "%s: %s\n", program, err.c_str());

@@ -47,7 +47,11 @@ Status read_safetensors(const uint8_t* data, uint64_t size, std::vector<SourceTe
   if (size < 8) return bad("file is shorter than its 8-byte header length");
   uint64_t hlen;
   std::memcpy(&hlen, data, 8);
-  if (hlen > kMaxHeaderBytes || hlen > size - 8)
+  if (hlen > kMaxHeaderBytes)
+    return bad(strformat("header length %llu exceeds the %llu-byte (16 MiB) header limit",
+                         static_cast<unsigned long long>(hlen),
+                         static_cast<unsigned long long>(kMaxHeaderBytes)));
+  if (hlen > size - 8)
     return bad(strformat("header length %llu does not fit the %llu-byte file",
                          static_cast<unsigned long long>(hlen), static_cast<unsigned long long>(size)));
   JsonValue root;
@@ -81,8 +85,8 @@ Status read_safetensors(const uint8_t* data, uint64_t size, std::vector<SourceTe
     else if (dt->as_string() == "F16")
       t.dtype = DType::f16;
     else
-      return bad(
-          strformat("tensor %s: dtype %s is not supported (F32, BF16, F16)", n, dt->as_string().c_str()));
+      return bad(strformat("tensor %s: dtype \"%s\" is not supported (F32, BF16, F16)",
+                           printable(name).c_str(), printable(dt->as_string()).c_str()));
     if (shape->items().size() > 8) return bad(strformat("tensor %s: rank too large", n));
     int64_t count = 1;
     for (const auto& d : shape->items()) {

@@ -16,4 +16,16 @@ std::string strformat(const char* fmt, ...) {
   return out;
 }
 
+std::string printable(std::string_view bytes) {
+  std::string out;
+  for (const char ch : bytes) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c >= 0x20 && c < 0x7f && c != '\\')
+      out.push_back(ch);
+    else
+      out += strformat("\\x%02x", c);
+  }
+  return out;
+}
+
 }  // namespace sure

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <string_view>
 #include <type_traits>
 #include <utility>
 
@@ -43,6 +44,9 @@ class [[nodiscard]] Status {
 
 // printf-style message builder for Status::Error.
 std::string strformat(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
+
+// Bytes from a file, quoted in a message: printable ASCII as is, a backslash and every other byte as \xHH.
+std::string printable(std::string_view bytes);
 
 }  // namespace sure
 

@@ -142,14 +142,33 @@ void apply_exif_orientation(int o, ImageU8* img) {
   img->rgb = std::move(out);
 }
 
+// Why stbi_info refused data: it tries every format, so its own reason is the last format's ("unknown image
+// type"). Bytes that claim PNG or JPEG are loaded as that format, which fails on the same header check with
+// its own reason (a 20000x20000 PNG: "too large"). "" when the bytes claim neither.
+std::string header_failure(const uint8_t* data, size_t size) {
+  const bool png = size >= 8 && std::memcmp(data, "\x89PNG\r\n\x1a\n", 8) == 0;
+  const bool jpeg = size >= 2 && data[0] == 0xFF && data[1] == 0xD8;
+  if (!png && !jpeg) return "";
+  int w = 0, h = 0, n = 0;
+  if (stbi_uc* px = stbi_load_from_memory(data, int(size), &w, &h, &n, 0)) {
+    stbi_image_free(px);
+    return "";
+  }
+  return strformat("%s header refused by the decoder: %s", png ? "PNG" : "JPEG",
+                   printable(stbi_failure_reason()).c_str());
+}
+
 Status decode_image(const uint8_t* data, size_t size, std::string_view name, ImageU8* out) {
   if (size == 0) return Status::Error(strformat("image '%.*s': empty file", int(name.size()), name.data()));
   if (size > size_t(INT32_MAX))
     return Status::Error(strformat("image '%.*s': file too large", int(name.size()), name.data()));
   int w = 0, h = 0, n = 0;
-  if (!stbi_info_from_memory(data, int(size), &w, &h, &n))
-    return Status::Error(strformat("image '%.*s': not a JPEG or PNG image (%s)", int(name.size()),
-                                   name.data(), stbi_failure_reason()));
+  if (!stbi_info_from_memory(data, int(size), &w, &h, &n)) {
+    const std::string why = header_failure(data, size);
+    if (!why.empty())
+      return Status::Error(strformat("image '%.*s': %s", int(name.size()), name.data(), why.c_str()));
+    return Status::Error(strformat("image '%.*s': not a JPEG or PNG image", int(name.size()), name.data()));
+  }
   if (int64_t(w) * h > max_image_pixels())
     return Status::Error(strformat("image '%.*s': %dx%d is more than %lld pixels (--max-pixels)",
                                    int(name.size()), name.data(), w, h,
@@ -157,7 +176,7 @@ Status decode_image(const uint8_t* data, size_t size, std::string_view name, Ima
   stbi_uc* px = stbi_load_from_memory(data, int(size), &w, &h, &n, 0);
   if (!px) {
     return Status::Error(strformat("image '%.*s': cannot decode as JPEG or PNG (%s)", int(name.size()),
-                                   name.data(), stbi_failure_reason()));
+                                   name.data(), printable(stbi_failure_reason()).c_str()));
   }
   ImageU8 img;
   img.width = w;

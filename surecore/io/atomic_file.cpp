@@ -73,6 +73,18 @@ void SetTempFileHook(TempFileHook hook) {
   g_hook.store(hook);
 }
 
+std::string Printable(std::string_view bytes) {
+  std::string out;
+  for (const char ch : bytes) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c >= 0x20 && c < 0x7f && c != '\\')
+      out.push_back(ch);
+    else
+      out += strformat("\\x%02x", c);
+  }
+  return out;
+}
+
 std::string TempPath(const std::string& path) {
   return path + ".tmp." + std::to_string(::getpid());
 }

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <string>
+#include <string_view>
 
 #include "surecore/status.h"
 
@@ -13,6 +14,9 @@ namespace sure::core {
 // Size limits of the readers' whole-file reads [bytes].
 constexpr uint64_t kMaxFileBytes = uint64_t{1} << 30;  // binary inputs: images, PLY, PFM
 constexpr uint64_t kMaxTextBytes = uint64_t{1} << 26;  // text inputs: g2o, TUM / KITTI, lists, JSON
+
+// Bytes from a file, quoted in a message: printable ASCII as is, a backslash and every other byte as \xHH.
+std::string Printable(std::string_view bytes);
 
 // Every input file is opened by OpenRegularFile: without blocking (a FIFO never stalls open()) and only if it
 // is a regular file; *size receives its size, the caller closes *fd. Errors name the path.

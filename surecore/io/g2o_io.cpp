@@ -1,11 +1,11 @@
 #include "surecore/io/g2o_io.h"
 
-#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <unordered_map>
 
 #include "surecore/io/atomic_file.h"
+#include "surecore/io/trajectory_io.h"
 
 namespace sure::core {
 namespace {
@@ -28,9 +28,8 @@ std::vector<std::string> split(const std::string& line) {
 
 bool parse_double(const std::string& tok, double* v) {
   char* end = nullptr;
-  errno = 0;
   *v = std::strtod(tok.c_str(), &end);
-  return end == tok.c_str() + tok.size() && errno != ERANGE && std::isfinite(*v);
+  return end == tok.c_str() + tok.size() && std::isfinite(*v);  // an ERANGE underflow (a denormal) is finite
 }
 
 bool parse_id(const std::string& tok, long* v) {
@@ -60,6 +59,11 @@ bool parse_pose(const std::vector<std::string>& t, size_t first, Eigen::Isometry
   q.coeffs() /= norm;
   T->linear() = q.toRotationMatrix();
   T->translation() = Eigen::Vector3d(v[0], v[1], v[2]);
+  if (T->translation().lpNorm<Eigen::Infinity>() > kMaxPoseMetres) {
+    *why = strformat("translation %g beyond %g m (not a pose of a scene)",
+                     T->translation().lpNorm<Eigen::Infinity>(), kMaxPoseMetres);
+    return false;
+  }
   return true;
 }
 

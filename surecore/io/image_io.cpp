@@ -61,13 +61,30 @@ Status CheckPixels(const std::string& path, int w, int h) {
   return Status::Ok();
 }
 
+// Why stbi_info refused bytes: it tries every format, so its reason is the last format's ("unknown image
+// type"). Bytes that claim PNG or JPEG are loaded as that format, which fails on the same header check with
+// its own reason (a 20000x20000 RGB PNG: "too large"); runtime/image does the same for the model's frames.
+std::string HeaderFailure(const std::string& bytes) {
+  const auto* p = reinterpret_cast<const stbi_uc*>(bytes.data());
+  const bool png = bytes.rfind("\x89PNG\r\n\x1a\n", 0) == 0, jpeg = bytes.rfind("\xFF\xD8", 0) == 0;
+  if (!png && !jpeg) return "unknown image type";
+  int w = 0, h = 0, n = 0;
+  if (stbi_uc* px = stbi_load_from_memory(p, int(bytes.size()), &w, &h, &n, 0)) {
+    stbi_image_free(px);
+    return "unknown image type";
+  }
+  return strformat("%s header refused by the decoder: %s", png ? "PNG" : "JPEG",
+                   Printable(stbi_failure_reason()).c_str());
+}
+
 // The header of an in-memory PNG / JPEG, its pixel limit checked.
 Status StbInfo(const std::string& path, const std::string& bytes, ImageInfo* info) {
   const auto* p = reinterpret_cast<const stbi_uc*>(bytes.data());
   if (bytes.size() > size_t(INT32_MAX)) return Status::Error(strformat("'%s': file too large", path.c_str()));
   const int n = int(bytes.size());
   if (!stbi_info_from_memory(p, n, &info->w, &info->h, &info->channels))
-    return Status::Error(strformat("'%s' is not a readable image: %s", path.c_str(), stbi_failure_reason()));
+    return Status::Error(
+        strformat("'%s' is not a readable image: %s", path.c_str(), HeaderFailure(bytes).c_str()));
   info->bits16 = stbi_is_16_bit_from_memory(p, n);
   return CheckPixels(path, info->w, info->h);
 }
@@ -144,7 +161,9 @@ Status ReadPng16(const std::string& path, Image16* out, int want_w, int want_h) 
   const int n = int(bytes.size());
   std::unique_ptr<stbi_us, void (*)(void*)> pix(stbi_load_16_from_memory(p, n, &w, &h, &c, 1),
                                                 stbi_image_free);
-  if (!pix) return Status::Error(strformat("cannot decode '%s': %s", path.c_str(), stbi_failure_reason()));
+  if (!pix)
+    return Status::Error(
+        strformat("cannot decode '%s': %s", path.c_str(), Printable(stbi_failure_reason()).c_str()));
   out->w = w;
   out->h = h;
   out->data.assign(pix.get(), pix.get() + size_t(w) * h);

@@ -48,9 +48,52 @@ struct PlyHeader {
   size_t data = 0;
 };
 
+// One header line after "ply": `format F 1.0` first and once, then comments, elements and their properties.
+Status ParsePlyLine(const std::string& path, const std::string& line, bool* in_vertex, PlyHeader* h) {
+  std::istringstream ls(line);
+  std::string kw;
+  ls >> kw;
+  const auto bad = [&](const std::string& what) {
+    return Status::Error(strformat("'%s': %s", path.c_str(), what.c_str()));
+  };
+  const std::string quoted = "'" + Printable(line) + "'";
+  if (kw.empty() || kw == "comment" || kw == "obj_info") return Status::Ok();
+  if (kw == "format") {
+    std::string version, rest;
+    if (!h->format.empty()) return bad("'format' given twice");
+    if (!(ls >> h->format >> version) || (ls >> rest) || version != "1.0")
+      return bad("PLY format line " + quoted +
+                 " (expected 'format ascii|binary_little_endian|"
+                 "binary_big_endian 1.0')");
+    return Status::Ok();
+  }
+  if (h->format.empty()) return bad("'" + Printable(kw) + "' line before the PLY 'format' line");
+  if (kw == "element") {
+    std::string name;
+    long count = -1;
+    if (!(ls >> name >> count) || count < 0) return bad("malformed element line " + quoted);
+    *in_vertex = name == "vertex";
+    if (name == "vertex" && h->nvert >= 0) return bad("two 'vertex' elements");
+    if (name == "vertex") h->nvert = count;
+    if (name != "vertex" && h->nvert < 0 && count > 0)
+      return bad("element '" + Printable(name) + "' before the vertices is not supported");
+    return Status::Ok();
+  }
+  if (kw != "property") return bad("unknown PLY header line " + quoted);
+  if (!*in_vertex) return Status::Ok();
+  std::string type, name;
+  ls >> type >> name;
+  if (type == "list") return bad("list property in the vertex element");
+  if (type_size(type) == 0) return bad("unknown property type '" + Printable(type) + "'");
+  for (const auto& p : h->props)
+    if (p.second == name) return bad("vertex property '" + Printable(name) + "' declared twice");
+  h->props.emplace_back(type, name);
+  return Status::Ok();
+}
+
 Status ParsePlyHeader(const std::string& path, const std::string& bytes, PlyHeader* h) {
   const size_t end = bytes.find("end_header");
-  if (bytes.rfind("ply", 0) != 0 || end == std::string::npos)
+  if ((bytes.rfind("ply\n", 0) != 0 && bytes.rfind("ply\r\n", 0) != 0) || end == std::string::npos)
     return Status::Error(strformat("'%s' is not a PLY file (no 'ply' magic or no end_header)", path.c_str()));
   h->data = bytes.find('\n', end);
   if (h->data == std::string::npos)
@@ -58,38 +101,14 @@ Status ParsePlyHeader(const std::string& path, const std::string& bytes, PlyHead
   ++h->data;
   std::istringstream hdr(bytes.substr(0, end));
   std::string line;
-  bool in_vertex = false, vertex_seen = false;
+  std::getline(hdr, line);  // "ply"
+  bool in_vertex = false;
   while (std::getline(hdr, line)) {
-    std::istringstream ls(line);
-    std::string kw;
-    ls >> kw;
-    if (kw == "format") {
-      ls >> h->format;
-    } else if (kw == "element") {
-      std::string name;
-      long count;
-      ls >> name >> count;
-      if (vertex_seen && name != "vertex") in_vertex = false;
-      if (name == "vertex") {
-        h->nvert = count;
-        in_vertex = vertex_seen = true;
-      } else if (!vertex_seen && count > 0) {
-        return Status::Error(
-            strformat("'%s': element '%s' before the vertices is not supported", path.c_str(), name.c_str()));
-      } else {
-        in_vertex = false;
-      }
-    } else if (kw == "property" && in_vertex) {
-      std::string type, name;
-      ls >> type >> name;
-      if (type == "list")
-        return Status::Error(strformat("'%s': list property in the vertex element", path.c_str()));
-      if (type_size(type) == 0)
-        return Status::Error(strformat("'%s': unknown property type '%s'", path.c_str(), type.c_str()));
-      h->props.emplace_back(type, name);
-    }
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    SURE_CORE_RETURN_IF_ERROR(ParsePlyLine(path, line, &in_vertex, h));
   }
   const std::string& format = h->format;
+  if (format.empty()) return Status::Error(strformat("'%s': no PLY 'format' line", path.c_str()));
   if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
     return Status::Error(strformat("'%s': unsupported PLY format '%s'", path.c_str(), format.c_str()));
   if (h->nvert < 0) return Status::Error(strformat("'%s': no vertex element", path.c_str()));

@@ -24,7 +24,7 @@ bool parse_numbers(const std::string& line, std::vector<double>* values, std::st
     char* end = nullptr;
     errno = 0;
     const double v = std::strtod(tok.c_str(), &end);
-    if (end != tok.c_str() + tok.size() || errno == ERANGE) {
+    if (end != tok.c_str() + tok.size() || (errno == ERANGE && !std::isfinite(v))) {  // a denormal is finite
       *bad_token = tok;
       return false;
     }
@@ -60,6 +60,13 @@ Status for_each_row(const std::string& path, size_t expected, const char* layout
   return Status::Ok();
 }
 
+Status CheckTranslation(const std::string& path, int line_no, const Eigen::Vector3d& t) {
+  if (t.lpNorm<Eigen::Infinity>() > kMaxPoseMetres)
+    return Status::Error(strformat("%s:%d: translation %g beyond %g m (not a pose of a scene)", path.c_str(),
+                                   line_no, t.lpNorm<Eigen::Infinity>(), kMaxPoseMetres));
+  return Status::Ok();
+}
+
 }  // namespace
 
 Status ParseTrajectoryFormat(const std::string& name, TrajectoryFormat* format) {
@@ -82,6 +89,7 @@ Status ReadTumTrajectory(const std::string& path, Trajectory* out) {
         Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
         T.linear() = q.normalized().toRotationMatrix();
         T.translation() = Eigen::Vector3d(v[1], v[2], v[3]);
+        SURE_CORE_RETURN_IF_ERROR(CheckTranslation(path, line_no, T.translation()));
         t.stamps.push_back(v[0]);
         t.poses.push_back(T);
         return Status::Ok();
@@ -94,10 +102,11 @@ Status ReadTumTrajectory(const std::string& path, Trajectory* out) {
 Status ReadKittiTrajectory(const std::string& path, Trajectory* out) {
   Trajectory t;
   SURE_CORE_RETURN_IF_ERROR(
-      for_each_row(path, 12, "row-major 3x4 pose", [&](int, const std::vector<double>& v) {
+      for_each_row(path, 12, "row-major 3x4 pose", [&](int line_no, const std::vector<double>& v) {
         Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
         for (int r = 0; r < 3; ++r)
           for (int c = 0; c < 4; ++c) T.matrix()(r, c) = v[4 * r + c];
+        SURE_CORE_RETURN_IF_ERROR(CheckTranslation(path, line_no, T.translation()));
         t.poses.push_back(T);
         return Status::Ok();
       }));

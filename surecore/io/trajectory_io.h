@@ -1,8 +1,8 @@
 // Trajectory files (camera-to-world poses).
 //   TUM:   "timestamp tx ty tz qx qy qz qw" per line (Hamilton quaternion stored x y z w); '#' comments.
 //   KITTI: 12 numbers per line, the row-major top 3×4 of the pose; no timestamps.
-// Readers reject malformed lines, non-finite numbers and zero quaternions with the file and line in the
-// message. Writers print 17 significant digits (exact round trip) and write atomically.
+// Readers reject malformed lines, non-finite numbers, zero quaternions and translations beyond
+// kMaxPoseMetres with the file and line in the message. Writers print 17 significant digits (exact round trip) and write atomically.
 #pragma once
 
 #include <Eigen/Geometry>
@@ -12,6 +12,10 @@
 #include "surecore/status.h"
 
 namespace sure::core {
+
+// The largest |translation component| a pose file may hold [m] (TUM, KITTI, g2o): far beyond any scene,
+// and small enough that squares, float maps and sums of many poses stay finite.
+constexpr double kMaxPoseMetres = 1e6;
 
 enum class TrajectoryFormat { kTum, kKitti };
 

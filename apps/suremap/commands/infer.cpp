@@ -196,8 +196,8 @@ int parse_infer_args(cli::Args& args, InferArgs* a) {
   if (!parse_precision(prec_s, &so.precision)) return usage_error("--precision must be fp32, bf16 or q8");
   if (!kv_s.empty() && !parse_kv_type(kv_s, &so.kv_type.emplace()))
     return usage_error("--kv-dtype must be f32, bf16 or q8");
-  if (!win_s.empty() && !app::ParseIntList(win_s, 0, 1 << 24, &a->window))
-    return usage_error("--full-window takes 0-based frame positions i,j,...");
+  if (args.has("full-window") && !app::ParseIntList(win_s, 0, 1 << 24, &a->window))
+    return usage_error("--full-window takes distinct 0-based frame positions i,j,...");
   return 0;
 }
 

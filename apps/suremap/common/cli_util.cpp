@@ -36,10 +36,11 @@ bool ParseInt(const std::string& s, long lo, long hi, int* out) {
 
 bool ParseIntList(const std::string& s, long lo, long hi, std::vector<int>* out) {
   out->clear();
+  if (s.empty() || s.back() == ',') return false;
   std::stringstream ss(s);
   for (std::string item; std::getline(ss, item, ',');) {
     int v = 0;
-    if (!ParseInt(item, lo, hi, &v)) return false;
+    if (!ParseInt(item, lo, hi, &v) || std::find(out->begin(), out->end(), v) != out->end()) return false;
     out->push_back(v);
   }
   return true;

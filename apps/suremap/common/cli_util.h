@@ -16,7 +16,8 @@ bool ParseInt(const std::string& s, long lo, long hi, int* out);
 // The value of --name, else of its old spelling --old_name (kept working as an alias), else `fallback`.
 std::string GetRenamed(cli::Args& args, std::string_view name, std::string_view old_name,
                        std::string_view fallback);
-// A comma-separated list of integers in [lo, hi] ("1,2"); false on an empty item or any bad one.
+// A comma-separated list of distinct integers in [lo, hi] ("1,2"); false on an empty list, an empty item, a
+// repeated value or any bad one.
 bool ParseIntList(const std::string& s, long lo, long hi, std::vector<int>* out);
 bool ParseDouble(const std::string& s, double lo, double hi, double* out);
 // --max-pixels N: the pixel limit of every image reader (runtime/image and surecore/io; default 50 M, checked

@@ -160,7 +160,9 @@ std::string PipelineJson(const Pipeline& p) {
 bool Pipeline::ForEachMapPoint(const MapVisitor& visit, std::string* error) const {
   if (spill_failed_) return (*error = "cannot write the map's spill file (disk full?)"), false;
   if (!spill_) return true;
-  if (std::fflush(spill_.get()) != 0 || std::fseek(spill_.get(), 0, SEEK_SET) != 0)
+  if (std::fflush(spill_.get()) != 0)
+    return (*error = "cannot write the map's spill file (disk full?)"), false;
+  if (std::fseek(spill_.get(), 0, SEEK_SET) != 0)
     return (*error = "cannot read the map's spill file back"), false;
   std::vector<uint8_t> buf;
   bool short_read = false;

@@ -43,9 +43,10 @@ Status ListFolder(const std::string& src, std::vector<std::string>* files) {
 // Image files, decoded when asked for.
 class FileReader : public FrameReader {
  public:
-  explicit FileReader(std::vector<std::string> files, bool folder)
-      : files_(std::move(files)), folder_(folder) {}
+  FileReader(std::string input, std::vector<std::string> files, bool folder)
+      : input_(std::move(input)), files_(std::move(files)), folder_(folder) {}
   int frames() const override { return static_cast<int>(files_.size()); }
+  std::string input() const override { return input_; }
   const std::vector<std::string>* files() const override { return &files_; }
   std::string describe() const override { return folder_ ? "image folder" : "image list"; }
   Status Next(ImageU8* img, int* number, std::string* name, bool* end) override {
@@ -62,6 +63,7 @@ class FileReader : public FrameReader {
   void Stop() override { stop_ = true; }
 
  private:
+  std::string input_;
   std::vector<std::string> files_;
   bool folder_;
   int next_ = 0;
@@ -144,6 +146,7 @@ class Y4mReader : public FrameReader {
   }
   Status Open(const std::string& path, bool realtime);
   int frames() const override { return frames_; }
+  std::string input() const override { return path_; }
   std::string describe() const override {
     return strformat("y4m %dx%d %s %s range, %d/%d fps", h_.width, h_.height, ChromaName(h_.chroma),
                      h_.full_range ? "full" : "limited", h_.fps_num, h_.fps_den);
@@ -304,7 +307,7 @@ Status ListImages(const std::string& src, std::vector<std::string>* files) {
   files->clear();
   if (fs::is_directory(src, ec)) return ListFolder(src, files);
   if (!fs::is_regular_file(src, ec))
-    return Status::Error("--images " + src + " is neither a folder nor a list file");
+    return Status::Error(src + " is neither a folder, a list file nor a .y4m");
   std::string text;
   SURE_RETURN_IF_ERROR(core::ReadFileToString(src, &text, core::kMaxTextBytes));
   const fs::path base = fs::path(src).parent_path();
@@ -316,6 +319,8 @@ Status ListImages(const std::string& src, std::vector<std::string>* files) {
     pos = end + 1;
     while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
     if (line.empty() || line[0] == '#') continue;
+    if (line.find('\0') != std::string::npos)
+      return Status::Error(strformat("%s:%d: a NUL byte in the line", src.c_str(), lineno));
     fs::path p(line);
     if (p.is_relative()) p = base / p;
     if (!fs::is_regular_file(p, ec))
@@ -338,7 +343,7 @@ Status OpenFrameReader(const std::string& images, bool realtime, std::unique_ptr
   std::vector<std::string> files;
   SURE_RETURN_IF_ERROR(ListImages(images, &files));
   std::error_code ec;
-  *out = std::make_unique<FileReader>(std::move(files), fs::is_directory(images, ec));
+  *out = std::make_unique<FileReader>(images, std::move(files), fs::is_directory(images, ec));
   return Status::Ok();
 }
 

@@ -20,7 +20,8 @@ class FrameReader {
   static constexpr int kQueueFrames = 4;  // y4m: decoded frames waiting at most
 
   virtual ~FrameReader() = default;
-  virtual int frames() const = 0;  // the input's length; -1 when unknown (a live stream)
+  virtual int frames() const = 0;         // the input's length; -1 when unknown (a live stream)
+  virtual std::string input() const = 0;  // for messages: the folder, list or y4m path, or "stdin"
   virtual std::string describe()
       const = 0;  // report.json: "folder", "y4m 640x480 4:2:0 limited 30/1 fps", ...
   // The next frame (8-bit RGB at the source size) and its input number (its position in the input, counting

@@ -46,14 +46,18 @@ std::string Indexed(const std::string& dir, int index, const char* suffix) {
   return (fs::path(dir) / name).string();
 }
 
-// First existing of dir/%06d.ext for the given extensions, or "".
-std::string FindIndexed(const std::string& dir, int index, std::initializer_list<const char*> exts) {
+// The one existing dir/%06d.ext among the given extensions ("" when none); two of them are ambiguous.
+Status FindIndexed(const std::string& dir, int index, std::initializer_list<const char*> exts,
+                   std::string* out) {
   std::error_code ec;
+  out->clear();
   for (const char* e : exts) {
     const std::string p = Indexed(dir, index, e);
-    if (fs::is_regular_file(p, ec)) return p;
+    if (!fs::is_regular_file(p, ec)) continue;
+    if (!out->empty()) return Status::Error("both " + *out + " and " + p + " exist: which one is meant?");
+    *out = p;
   }
-  return "";
+  return Status::Ok();
 }
 
 Status ReadMeta(const std::string& path, PredictionsMeta* m) {
@@ -132,8 +136,9 @@ Status LoadSigma(const std::string& path, const PredictionsMeta& m, std::vector<
   return Status::Ok();
 }
 
-// intrinsics.txt: one "index fx fy cx cy" line per frame ('#' comments, blank lines).
-Status ReadIntrinsics(const std::string& intr, std::map<int, core::Pinhole>* out) {
+// intrinsics.txt: one "index fx fy cx cy" line for each frame of `frames` ('#' comments, blank lines).
+Status ReadIntrinsics(const std::string& intr, const std::vector<int>& frames,
+                      std::map<int, core::Pinhole>* out) {
   std::string text;
   SURE_RETURN_IF_ERROR(core::ReadFileToString(intr, &text, core::kMaxTextBytes));
   std::istringstream in(text);
@@ -144,12 +149,21 @@ Status ReadIntrinsics(const std::string& intr, std::map<int, core::Pinhole>* out
     std::istringstream ls(line);
     double idx, fx, fy, cx, cy;
     std::string rest;
-    if (!(ls >> idx >> fx >> fy >> cx >> cy) || (ls >> rest) || idx < 0 || idx != std::floor(idx) ||
-        !(fx > 0) || !(fy > 0) || !std::isfinite(cx) || !std::isfinite(cy))
+    if (!(ls >> idx >> fx >> fy >> cx >> cy) || (ls >> rest) || idx < 0 || idx > 1e8 ||
+        idx != std::floor(idx) || !(fx > 0) || !(fy > 0) || !std::isfinite(fx) || !std::isfinite(fy) ||
+        !std::isfinite(cx) || !std::isfinite(cy))
       return Status::Error(
           strformat("%s:%d: expected \"index fx fy cx cy\" with positive fx, fy", intr.c_str(), lineno));
-    (*out)[static_cast<int>(idx)] = {fx, fy, cx, cy};
+    const int f = static_cast<int>(idx);
+    if (!std::binary_search(frames.begin(), frames.end(), f))
+      return Status::Error(strformat("%s:%d: frame %d is not in poses.tum", intr.c_str(), lineno, f));
+    if (!out->emplace(f, core::Pinhole{fx, fy, cx, cy}).second)
+      return Status::Error(strformat("%s:%d: a second line for frame %d", intr.c_str(), lineno, f));
   }
+  for (int f : frames)
+    if (!out->count(f))
+      return Status::Error(strformat(
+          "%s: no line for frame %d (it gives every frame of poses.tum or is absent)", intr.c_str(), f));
   return Status::Ok();
 }
 
@@ -174,7 +188,8 @@ Status ListWindows(const std::string& win_dir, const std::vector<int>& frames, s
     for (int f : w.frames) {
       if (!std::binary_search(frames.begin(), frames.end(), f))
         return Status::Error(strformat("%s: frame %d is not in poses.tum", wp.c_str(), f));
-      const std::string d = FindIndexed((wd / "depth").string(), f, {".png", ".pfm"});
+      std::string d;
+      SURE_RETURN_IF_ERROR(FindIndexed((wd / "depth").string(), f, {".png", ".pfm"}, &d));
       if (d.empty())
         return Status::Error(strformat("missing window depth for frame %d in %s/depth", f, w.dir.c_str()));
       w.depth_files.push_back(d);
@@ -210,7 +225,8 @@ Status OpenPredictions(const std::string& dir, PredictionsDir* out) {
   const std::string depth_dir = (fs::path(dir) / "depth").string();
   if (!fs::is_directory(depth_dir, ec)) return Status::Error("missing folder " + depth_dir);
   for (int f : p.frames) {
-    const std::string d = FindIndexed(depth_dir, f, {".png", ".pfm"});
+    std::string d;
+    SURE_RETURN_IF_ERROR(FindIndexed(depth_dir, f, {".png", ".pfm"}, &d));
     if (d.empty())
       return Status::Error(
           strformat("missing depth for frame %d: %s (or .pfm)", f, Indexed(depth_dir, f, ".png").c_str()));
@@ -219,7 +235,8 @@ Status OpenPredictions(const std::string& dir, PredictionsDir* out) {
   const std::string img_dir = (fs::path(dir) / "images").string();
   if (fs::is_directory(img_dir, ec)) {
     for (int f : p.frames) {
-      const std::string im = FindIndexed(img_dir, f, {".jpg", ".png", ".jpeg"});
+      std::string im;
+      SURE_RETURN_IF_ERROR(FindIndexed(img_dir, f, {".jpg", ".png", ".jpeg"}, &im));
       if (im.empty())
         return Status::Error(
             strformat("%s exists but holds no image for frame %d (%06d.jpg|png)", img_dir.c_str(), f, f));
@@ -246,7 +263,7 @@ Status OpenPredictions(const std::string& dir, PredictionsDir* out) {
     }
 
   const std::string intr = (fs::path(dir) / "intrinsics.txt").string();
-  if (fs::is_regular_file(intr, ec)) SURE_RETURN_IF_ERROR(ReadIntrinsics(intr, &p.intrinsics));
+  if (fs::is_regular_file(intr, ec)) SURE_RETURN_IF_ERROR(ReadIntrinsics(intr, p.frames, &p.intrinsics));
   const std::string win_dir = (fs::path(dir) / "windows").string();
   if (fs::is_directory(win_dir, ec)) SURE_RETURN_IF_ERROR(ListWindows(win_dir, p.frames, &p.windows));
   *out = std::move(p);

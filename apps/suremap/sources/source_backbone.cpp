@@ -55,7 +55,7 @@ Status BackboneSource::Open(const Model& model, const std::string& model_path,
   s->so_.keyframe_interval = s->keyframer_.session_interval();
   bool end = false;
   SURE_RETURN_IF_ERROR(s->ReadFrame(&s->first_, &end));
-  if (end) return Status::Error("no frames in the input");
+  if (end) return Status::Error(s->reader_->input() + ": no frames in the input");
   SURE_RETURN_IF_ERROR(WindowedStream::create(model, s->first_.height, s->first_.width, s->so_, &s->stream_));
   *out = std::move(s);
   return Status::Ok();
