@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -17,12 +18,16 @@
 
 #include "runtime/format/crc32.h"
 #include "runtime/format/mapped_file.h"
+#include "runtime/image/image.h"
 #include "runtime/image/y4m.h"
 #include "surecore/eval/eval_ate.h"
 #include "surecore/io/atomic_file.h"
 #include "surecore/io/g2o_io.h"
 #include "surecore/io/image_io.h"
+#include "surecore/io/ply_io.h"
+#include "surecore/io/trajectory_io.h"
 #include "tests/test_support.h"
+#include "weights_tools/checkpoint.h"
 #include "weights_tools/pickle_reader.h"
 
 namespace fs = std::filesystem;
@@ -187,4 +192,140 @@ TEST_CASE("round 3, defect 15: a PFM with bytes after its data is refused, namin
   CHECK(!st.ok());
   CHECK(st.message().find(path) != std::string::npos);
   CHECK(st.message().find("trailing bytes") != std::string::npos);
+}
+
+namespace {
+
+// The message of reading `text` as a PLY file ("" when it reads).
+std::string PlyError(const fs::path& dir, const std::string& text) {
+  const fs::path p = dir / "x.ply";
+  std::ofstream(p, std::ios::binary) << text;
+  sure::core::PointCloud pc;
+  return sure::core::ReadPly(p.string(), &pc).message();
+}
+
+// A PNG of the given chunks (each CRC computed), after the signature.
+std::string Png(const std::vector<std::pair<std::string, std::string>>& chunks) {
+  std::string out = "\x89PNG\r\n\x1a\n";
+  const auto be32 = [](uint32_t v) {
+    return std::string{char(v >> 24), char(v >> 16), char(v >> 8), char(v)};
+  };
+  for (const auto& [type, data] : chunks) {
+    const std::string td = type + data;
+    out += be32(uint32_t(data.size())) + td + be32(sure::crc32(td.data(), td.size()));
+  }
+  return out;
+}
+
+std::string Ihdr(uint32_t w, uint32_t h) {
+  std::string d(13, '\0');
+  for (int k = 0; k < 4; ++k) d[k] = char(w >> (24 - 8 * k)), d[4 + k] = char(h >> (24 - 8 * k));
+  d[8] = 8;  // bit depth
+  d[9] = 2;  // RGB
+  return d;
+}
+
+}  // namespace
+
+TEST_CASE("round 3, defects 14 and 15: a PLY header: format first and 1.0, each property and element once") {
+  const fs::path dir = sure::test::tmp_dir("parsers_round3_ply");
+  const std::string props = "property float x\nproperty float y\nproperty float z\n";
+  const std::string ok =
+      "ply\nformat ascii 1.0\ncomment c\nelement vertex 1\n" + props + "end_header\n1 2 3\n";
+  CHECK(PlyError(dir, ok).empty());
+  CHECK(PlyError(dir, "ply\r\nformat ascii 1.0\r\nelement vertex 1\r\n" + props + "end_header\n1 2 3\n")
+            .empty());
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"ply\nformat ascii 2.0\nelement vertex 1\n" + props, "'format ascii 2.0'"},
+      {"ply\nformat ascii\nelement vertex 1\n" + props, "'format ascii'"},
+      {"ply\nformat ascii 1.0 x\nelement vertex 1\n" + props, "'format ascii 1.0 x'"},
+      {"ply\nelement vertex 1\nformat ascii 1.0\n" + props, "'element' line before the PLY 'format' line"},
+      {"ply\ncomment c\nelement vertex 1\n" + props, "before the PLY 'format' line"},
+      {"ply\nformat ascii 1.0\nformat ascii 1.0\nelement vertex 1\n" + props, "'format' given twice"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\n" + props + "property float x\n", "'x' declared twice"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\n" + props + "element vertex 1\n", "two 'vertex' elements"},
+      {"ply\nformat ascii 1.0\nelement vertex\n" + props, "malformed element line"},
+      {"ply\nformat ascii 1.0\nelement vertex -1\n" + props, "malformed element line"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\n" + props + "vertex_count 3\n", "unknown PLY header line"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\n" + props + "prop\xff\x01 float q\n",
+       "'prop\\xff\\x01 float q'"},
+      {"plyx\nformat ascii 1.0\nelement vertex 1\n" + props, "not a PLY file"},
+  };
+  for (const auto& [header, want] : bad) {
+    const std::string msg = PlyError(dir, header + "end_header\n1 2 3\n");
+    CAPTURE(header);
+    CAPTURE(msg);
+    CHECK(msg.find((dir / "x.ply").string()) != std::string::npos);
+    CHECK(msg.find(want) != std::string::npos);
+  }
+}
+
+TEST_CASE("round 3, defects 10 and 14: pose files refuse translations beyond 1e6 m; a denormal is a number") {
+  const fs::path dir = sure::test::tmp_dir("parsers_round3_poses");
+  const auto write = [&](const char* name, const std::string& text) {
+    std::ofstream(dir / name) << text;
+    return (dir / name).string();
+  };
+  sure::core::Trajectory t;
+  const std::string far = write("far.tum", "0 0 0 0 0 0 0 1\n1 1e200 0 0 0 0 0 1\n");
+  const sure::core::Status a = sure::core::ReadTumTrajectory(far, &t);
+  CHECK(a.message().find(far + ":2: translation 1e+200 beyond 1e+06 m") != std::string::npos);
+  const std::string edge = write("edge.tum", "0 0 0 -1e6 0 0 0 1\n1 1e-320 0 0 0 0 0 1\n");
+  REQUIRE(sure::core::ReadTumTrajectory(edge, &t).ok());
+  CHECK(t.poses[1].translation().x() > 0);  // the denormal kept
+  const std::string kitti = write("far.kitti", "1 0 0 0 0 1 0 0 0 0 1 -2e6\n");
+  CHECK(sure::core::ReadKittiTrajectory(kitti, &t).message().find(kitti + ":1: translation") !=
+        std::string::npos);
+  CHECK(sure::core::ReadTumTrajectory(write("huge.tum", "0 1e999 0 0 0 0 0 1\n"), &t)
+            .message()
+            .find("is not a number") != std::string::npos);
+  sure::core::G2oFile g;
+  const std::string v = "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 ";
+  const std::string e = "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 1 0 0 0 0 0 1 0 0 0 0 1 0 0 0 1 0 0 1 0 1\n";
+  CHECK(sure::core::ReadG2o(write("d.g2o", v + "1e-320 0 0 0 0 0 1\n" + e), &g).ok());
+  const sure::core::Status far_g = sure::core::ReadG2o(write("f.g2o", v + "0 3e300 0 0 0 0 1\n" + e), &g);
+  CHECK(far_g.message().find("translation 3e+300 beyond") != std::string::npos);
+  CHECK(
+      sure::core::ReadG2o(write("i.g2o", v + "1e400 0 0 0 0 0 1\n" + e), &g).message().find("not a finite") !=
+      std::string::npos);
+}
+
+TEST_CASE(
+    "round 3, defect 14: safetensors and image messages name the limit, escape bytes, keep stb's reason") {
+  std::string st(8, '\0');
+  const uint64_t hlen = (uint64_t{16} << 20) + 1;
+  std::memcpy(st.data(), &hlen, 8);
+  st.resize(8 + hlen + 8, ' ');
+  std::vector<sure::wt::SourceTensor> ts;
+  const auto read = [&](const std::string& bytes) {
+    return sure::wt::read_safetensors(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), &ts)
+        .message();
+  };
+  CHECK(read(st).find("exceeds the 16777216-byte (16 MiB) header limit") != std::string::npos);
+  const std::string json = R"({"w":{"dtype":"F32\u0000x","shape":[1],"data_offsets":[0,4]}})";
+  std::string dt(8, '\0');
+  const uint64_t jl = json.size();
+  std::memcpy(dt.data(), &jl, 8);
+  dt += json + std::string(4, '\0');
+  CHECK(read(dt).find("dtype \"F32\\x00x\" is not supported") != std::string::npos);
+
+  sure::ImageU8 img;
+  const auto decode = [&](const std::string& bytes) {
+    return sure::decode_image(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), "f.png", &img)
+        .message();
+  };
+  const std::string bomb = Png({{"IHDR", Ihdr(20000, 20000)}, {"IEND", ""}});
+  CHECK(decode(bomb).find("PNG header refused by the decoder: too large") != std::string::npos);
+  const fs::path dir = sure::test::tmp_dir("parsers_round3_png");
+  std::ofstream(dir / "bomb.png", std::ios::binary) << bomb;
+  sure::core::ImageInfo info;
+  CHECK(sure::core::ReadImageInfo((dir / "bomb.png").string(), &info).message().find("too large") !=
+        std::string::npos);
+  const std::string chunk = Png({{"IHDR", Ihdr(4, 4)}, {std::string("ID\xff\x01", 4), "x"}, {"IEND", ""}});
+  const std::string m = decode(chunk);
+  CAPTURE(m);
+  CHECK(m.find("ID\\xff\\x01 PNG chunk not known") != std::string::npos);
+  CHECK(m.find('\xff') == std::string::npos);
+  CHECK(sure::printable(std::string("a\\b\n\0", 5)) == "a\\x5cb\\x0a\\x00");
+  CHECK(sure::core::Printable(std::string("a\\b\n\0", 5)) == "a\\x5cb\\x0a\\x00");
 }

@@ -11,10 +11,52 @@
 #include "apps/command.h"
 #include "apps/suremap/common/cli_util.h"
 #include "apps/suremap/online/runner.h"
+#include "apps/suremap/outputs/outputs.h"
 #include "apps/suremap/sources/source_demo.h"
+#include "surecore/io/atomic_file.h"
 
 namespace sure::app {
 namespace {
+
+namespace fs = std::filesystem;
+
+// Every entry of dir is one the online commands own (outputs.h: OwnedNames, their NAME.tmp.PID, the depth/
+// and uncertainty/ folders).
+bool OnlyOwnedEntries(const fs::path& dir) {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    bool owned = n == "depth" || n == "uncertainty";
+    for (const std::string& o : OwnedNames()) owned = owned || n == o || n.rfind(o + ".tmp.", 0) == 0;
+    if (!owned) return false;
+  }
+  return !ec;
+}
+
+// The first line of the demo's raw trajectory: frame 0 of the simulated stream, the same for every seed and
+// length.
+std::string DemoFirstRawLine() {
+  const DemoScene scene{DemoSceneOptions{}};
+  DemoStream stream(scene, DemoErrors{}, 0);
+  StreamFrame f;
+  DemoView view;
+  stream.Next(&f, &view);
+  return TumLine(0, f.world_T_cam);
+}
+
+// A demo's output folder, replaced without --overwrite: finished (report.json says "demo"), or interrupted
+// by a second signal or a kill (no report.json, only owned entries, and trajectory_raw.tum empty or starting
+// with the demo's frame 0, which a run or correct never writes).
+bool PreviousDemo(const std::string& out_dir) {
+  const fs::path dir(out_dir);
+  std::error_code ec;
+  if (fs::exists(dir / "report.json", ec)) return ReportCommand((dir / "report.json").string()) == "demo";
+  if (!fs::is_regular_file(dir / "trajectory_raw.tum", ec) || !OnlyOwnedEntries(dir)) return false;
+  std::string raw;
+  if (!core::ReadFileToString((dir / "trajectory_raw.tum").string(), &raw, core::kMaxTextBytes).ok())
+    return false;
+  return raw.empty() || raw.substr(0, raw.find('\n') + 1) == DemoFirstRawLine();
+}
 
 constexpr const char* kHelp =
     "usage: suremap demo [--out DIR] [options]\n"
@@ -56,11 +98,8 @@ int RunDemo(int argc, char** argv) {
     return UsageError("demo", "--window-latency must be an integer >= 0");
   if (const std::string left = args.leftover(); !left.empty()) return UsageError("demo", left);
 
-  // A previous demo's output may be replaced without --overwrite.
-  const bool previous_demo = std::filesystem::exists(std::filesystem::path(out_dir) / "report.json") &&
-                             ReportCommand(out_dir + "/report.json") == "demo";
   OutputDir out;
-  if (Status st = out.Open(out_dir, overwrite || previous_demo); !st.ok())
+  if (Status st = out.Open(out_dir, overwrite || PreviousDemo(out_dir)); !st.ok())
     return UsageError("demo", st.message());
 
   DemoSource source(so, DemoErrors{}, static_cast<uint32_t>(seed), latency);
