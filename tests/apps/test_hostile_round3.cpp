@@ -475,3 +475,131 @@ TEST_CASE("round 3, defect 15: an unknown SURE_ISA stops the command, as a bad S
   CHECK(count_lines(r.err) == 1);
   CHECK(r.err.find("SURE_ISA=avx3: unknown level") != std::string::npos);
 }
+
+TEST_CASE("round 3, defect 15: unknown SURE_KERNELS names stop the command; known ones of any table run") {
+  const fs::path dir = fresh("kernels_env"), tum = dir / "a.tum";
+  write_text(tum, "0 0 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n2 2 1 0 0 0 0 1\n3 0 1 1 0 0 0 1\n");
+  const std::string ate = "eval ate --est " + tum.string() + " --ref " + tum.string();
+  const AppRun r = guarded("suremap", ate, dir / "r", "SURE_KERNELS=u32_crc32__scalar,f32_gemm_typo");
+  CAPTURE(r.err);
+  CHECK(r.exit_code == 2);
+  CHECK(count_lines(r.err) == 1);
+  CHECK(r.err.find("no variant 'f32_gemm_typo' in this build") != std::string::npos);
+  const std::string known =
+      "SURE_KERNELS=u32_crc32__scalar,,f64_subtract_abt_3x3__scalar,u16_hamming256_matrix__scalar";
+  CHECK(guarded("suremap", ate, dir / "k", known).exit_code == 0);
+  CHECK(
+      guarded("surew", "info " + (dir / "none.surew").string(), dir / "w", known).err.find("SURE_KERNELS") ==
+      std::string::npos);
+}
+
+TEST_CASE(
+    "round 3, defect 15: a predictions folder that is ambiguous or partial is refused, naming the file") {
+  const auto run = [](const fs::path& pred, const std::string& name) {
+    const fs::path out = fresh(name + "_out") / "o";
+    const AppRun r =
+        guarded("suremap", "correct --quiet --predictions " + pred.string() + " --out " + out.string(),
+                out.parent_path() / "r");
+    CHECK(!fs::exists(out));
+    return r;
+  };
+  const auto walk = [](int k) { return at_x(0.05 * k); };
+  fs::path p = predictions("both_depths", 6, walk);
+  write_png(p / "depth" / frame_name(3, ".png"), 32, 24, 1);
+  expect_bad_input(run(p, "both_depths"), (p / "depth" / frame_name(3, ".pfm")).string(),
+                   "which one is meant");
+  p = predictions("both_images", 6, walk);
+  fs::create_directories(p / "images");
+  for (int k = 0; k < 6; ++k) write_png(p / "images" / frame_name(k, ".png"), 32, 24, k);
+  fs::copy_file(p / "images" / frame_name(2, ".png"), p / "images" / frame_name(2, ".jpg"));
+  expect_bad_input(run(p, "both_images"), (p / "images" / frame_name(2, ".jpg")).string(), "both");
+  p = predictions("short_intrinsics", 12, walk);
+  std::string intr;
+  for (int k = 0; k < 5; ++k) intr += std::to_string(k) + " 30 30 16 12\n";
+  write_text(p / "intrinsics.txt", intr);
+  expect_bad_input(run(p, "short_intrinsics"), (p / "intrinsics.txt").string(), "no line for frame 5");
+  write_text(p / "intrinsics.txt", intr + intr);
+  expect_bad_input(run(p, "short_intrinsics"), (p / "intrinsics.txt").string() + ":6",
+                   "a second line for frame 0");
+  write_text(p / "intrinsics.txt", intr + "99 30 30 16 12\n");
+  expect_bad_input(run(p, "short_intrinsics"), (p / "intrinsics.txt").string() + ":6", "not in poses.tum");
+  write_text(p / "intrinsics.txt", "1e300 30 30 16 12\n");
+  expect_bad_input(run(p, "short_intrinsics"), (p / "intrinsics.txt").string() + ":1", "index fx fy cx cy");
+}
+
+TEST_CASE("round 3, defect 10: poses of 1e200 m are refused by correct and eval ate, nothing written") {
+  const fs::path pred = predictions("far", 12, [](int k) { return at_x(0.05 * k); });
+  std::string far_tum;
+  for (int k = 0; k < 12; ++k) far_tum += std::to_string(k) + (k < 6 ? " 0.1" : " 1e200") + " 0 0 0 0 0 1\n";
+  write_text(pred / "poses.tum", far_tum);
+  const fs::path dir = fresh("far_out"), out = dir / "o";
+  expect_bad_input(
+      guarded("suremap", "correct --quiet --predictions " + pred.string() + " --out " + out.string(),
+              dir / "r"),
+      (pred / "poses.tum").string() + ":7", "beyond 1e+06 m");
+  CHECK(!fs::exists(out));
+  write_text(dir / "far.tum", slurp(pred / "poses.tum"));
+  const std::string far = (dir / "far.tum").string();
+  expect_bad_input(guarded("suremap", "eval ate --est " + far + " --ref " + far, dir / "a"), far, "beyond");
+  // Just inside the limit: finite figures.
+  std::string edge;
+  for (int k = 0; k < 12; ++k)
+    edge += std::to_string(k) + " " + std::to_string(9e5 - 1e4 * k) + " " + std::to_string(k * k) + " " +
+            std::to_string(k % 3) + " 0 0 0 1\n";
+  write_text(dir / "edge.tum", edge);
+  const std::string e = (dir / "edge.tum").string();
+  const AppRun r = guarded("suremap", "eval ate --json --est " + e + " --ref " + e, dir / "e");
+  CAPTURE(r.err);
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("inf") == std::string::npos);
+  CHECK(r.out.find("nan") == std::string::npos);
+}
+
+TEST_CASE("round 3, defect 15: a NUL in a list line and an empty or repeated --full-window are refused") {
+  const fs::path dir = fresh("nul_list");
+  write_png(dir / "0.png", 64, 48, 0);
+  write_text(dir / "list.txt", std::string("0.png\n0.png") + '\0' + ".jpg\n");
+  expect_bad_input(guarded("suremap",
+                           "run --quiet --model " + (dir / "m.surew").string() + " --images " +
+                               (dir / "list.txt").string() + " --out " + (dir / "o").string(),
+                           dir / "r"),
+                   (dir / "list.txt").string() + ":2", "a NUL byte");
+  CHECK(!fs::exists(dir / "o"));
+  const std::string infer = "infer --model m.surew --frames " + dir.string() + " --dump " +
+                            (dir / "d.safetensors").string() + " --full-window ";
+  for (const char* w : {"\"\"", "1,1", "0,2,0", "1,"}) {
+    const AppRun r = guarded("suremap", infer + w, dir / "w");
+    CAPTURE(w);
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("--full-window takes distinct") != std::string::npos);
+  }
+  const std::string none = (dir / "none").string();
+  const AppRun r = guarded(
+      "suremap", "infer --model m.surew --frames " + none + " --dump " + (dir / "d.safetensors").string(),
+      dir / "f");
+  expect_bad_input(r, none, "neither a folder");
+  CHECK(r.err.find("--images") == std::string::npos);
+}
+
+TEST_CASE("round 3, defect 16: demo reuses its own interrupted folder, never another's") {
+  const fs::path dir = fresh("demo_reuse"), d = dir / "D";
+  const std::string demo = "demo --quiet --no-map --frames 30 --out " + d.string();
+  REQUIRE(guarded("suremap", demo, dir / "first").exit_code == 0);
+  // What a kill after the first checkpoint leaves: the stream files only (and a temp file).
+  for (const char* f : {"report.json", "report.html", "trajectory_gt.tum"}) fs::remove(d / f);
+  write_text(d / "trajectory.tum.tmp.99999", "");
+  const AppRun again = guarded("suremap", demo, dir / "again");
+  CAPTURE(again.err);
+  CHECK(again.exit_code == 0);
+  CHECK(fs::exists(d / "report.json"));
+  CHECK(!fs::exists(d / "trajectory.tum.tmp.99999"));
+  // An interrupted run's folder (its raw trajectory starts at the origin), or one with a file of the user's.
+  for (const char* f : {"report.json", "report.html", "trajectory_gt.tum"}) fs::remove(d / f);
+  const std::string raw = slurp(d / "trajectory_raw.tum");
+  write_text(d / "trajectory_raw.tum", "0.000000 0 0 0 0 0 0 1\n" + raw.substr(raw.find('\n') + 1));
+  expect_bad_input(guarded("suremap", demo, dir / "run"), d.string(), "not empty");
+  write_text(d / "trajectory_raw.tum", raw);
+  write_text(d / "notes.txt", "mine");
+  expect_bad_input(guarded("suremap", demo, dir / "user"), d.string(), "not empty");
+  CHECK(slurp(d / "notes.txt") == "mine");
+}
