@@ -130,11 +130,16 @@ TEST_CASE("bombs: a PLY declaring 2e8 vertices and a 20000x20000 depth PNG cost 
   CHECK(png_mib < 200);  // ... and 1 GB
 }
 
-TEST_CASE("TUM output: poses with large translations keep one line each; eval ate reads our own file") {
+TEST_CASE("TUM output: poses at the readers' 1e6 m limit keep one line each; eval ate reads our own file") {
   const fs::path s = tmp_dir("apps_hostile") / "tum";
-  const fs::path dir = wall("far", 12, 1e60);  // "%.9f" of 1e60 is 71 characters
   const fs::path out = tmp_dir("apps_hostile") / "far_out";
   fs::remove_all(out);
+  const fs::path beyond = wall("farther", 12, 1e60);  // beyond the limit (trajectory_io.h): refused
+  expect_bad_input(
+      run_suremap("correct --quiet --no-map --predictions " + beyond.string() + " --out " + out.string(), s),
+      (beyond / "poses.tum").string(), "beyond");
+  CHECK(!fs::exists(out));
+  const fs::path dir = wall("far", 12, -1e6);
   const AppRun r =
       run_suremap("correct --quiet --no-map --predictions " + dir.string() + " --out " + out.string(), s);
   CAPTURE(r.err);

@@ -167,7 +167,7 @@ TEST_CASE("bad safetensors") {
   expect_refused("truncated", st.substr(0, st.size() - 100), "outside the");
   expect_refused("unsupported dtype",
                  st_with(R"("dtype":"F32","shape":[512,128])", R"("dtype":"I64","shape":[512,128])"),
-                 "dtype I64 is not supported");
+                 "dtype \"I64\" is not supported");
   expect_refused("shape/bytes mismatch",
                  st_with(R"("aggregator.frame_blocks.3.mlp.fc1.weight":{"dtype":"F32","shape":[512,128])",
                          R"("aggregator.frame_blocks.3.mlp.fc1.weight":{"dtype":"F32","shape":[512,127])"),
