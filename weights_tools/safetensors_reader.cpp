@@ -65,11 +65,12 @@ Status read_safetensors(const uint8_t* data, uint64_t size, std::vector<SourceTe
       if (!v.is_object()) return bad("__metadata__ is not an object");
       continue;
     }
-    const char* n = name.c_str();
+    const std::string quoted = printable(name);  // names and fields in messages: their bytes escaped
+    const char* n = quoted.c_str();
     if (!v.is_object()) return bad(strformat("entry %s is not an object", n));
     for (const auto& [k, x] : v.members())
       if (k != "dtype" && k != "shape" && k != "data_offsets")
-        return bad(strformat("tensor %s: unknown field %s", n, k.c_str()));
+        return bad(strformat("tensor %s: unknown field %s", n, printable(k).c_str()));
     const JsonValue* dt = v.find("dtype");
     const JsonValue* shape = v.find("shape");
     const JsonValue* offs = v.find("data_offsets");
@@ -85,8 +86,8 @@ Status read_safetensors(const uint8_t* data, uint64_t size, std::vector<SourceTe
     else if (dt->as_string() == "F16")
       t.dtype = DType::f16;
     else
-      return bad(strformat("tensor %s: dtype \"%s\" is not supported (F32, BF16, F16)",
-                           printable(name).c_str(), printable(dt->as_string()).c_str()));
+      return bad(strformat("tensor %s: dtype \"%s\" is not supported (F32, BF16, F16)", n,
+                           printable(dt->as_string()).c_str()));
     if (shape->items().size() > 8) return bad(strformat("tensor %s: rank too large", n));
     int64_t count = 1;
     for (const auto& d : shape->items()) {

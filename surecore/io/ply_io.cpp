@@ -69,9 +69,9 @@ Status ParsePlyLine(const std::string& path, const std::string& line, bool* in_v
   }
   if (h->format.empty()) return bad("'" + Printable(kw) + "' line before the PLY 'format' line");
   if (kw == "element") {
-    std::string name;
+    std::string name, rest;
     long count = -1;
-    if (!(ls >> name >> count) || count < 0) return bad("malformed element line " + quoted);
+    if (!(ls >> name >> count) || count < 0 || (ls >> rest)) return bad("malformed element line " + quoted);
     *in_vertex = name == "vertex";
     if (name == "vertex" && h->nvert >= 0) return bad("two 'vertex' elements");
     if (name == "vertex") h->nvert = count;
@@ -81,10 +81,11 @@ Status ParsePlyLine(const std::string& path, const std::string& line, bool* in_v
   }
   if (kw != "property") return bad("unknown PLY header line " + quoted);
   if (!*in_vertex) return Status::Ok();
-  std::string type, name;
-  ls >> type >> name;
+  std::string type, name, rest;
+  ls >> type;
   if (type == "list") return bad("list property in the vertex element");
   if (type_size(type) == 0) return bad("unknown property type '" + Printable(type) + "'");
+  if (!(ls >> name) || (ls >> rest)) return bad("malformed property line " + quoted);
   for (const auto& p : h->props)
     if (p.second == name) return bad("vertex property '" + Printable(name) + "' declared twice");
   h->props.emplace_back(type, name);

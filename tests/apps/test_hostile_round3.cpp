@@ -603,3 +603,17 @@ TEST_CASE("round 3, defect 16: demo reuses its own interrupted folder, never ano
   expect_bad_input(guarded("suremap", demo, dir / "user"), d.string(), "not empty");
   CHECK(slurp(d / "notes.txt") == "mine");
 }
+
+TEST_CASE("round 3, defect 14: a file-size limit hit by correct's map is called a full disk, OUT emptied") {
+  const fs::path pred = predictions("spill_full", 200, [](int k) { return at_x(0.05 * k); });
+  const fs::path dir = fresh("spill_full_out"), out = dir / "o";
+  // 48 blocks (24 or 48 KiB by the shell's unit): the trajectories fit, the map's spill file does not.
+  const AppRun r =
+      guarded("suremap", "correct --quiet --predictions " + pred.string() + " --out " + out.string(),
+              dir / "r", "trap '' XFSZ; ulimit -f 48;");
+  CAPTURE(r.err);
+  CHECK(r.exit_code == 1);
+  CHECK(count_lines(r.err) == 1);
+  CHECK(r.err.find("cannot write the map's spill file (disk full?)") != std::string::npos);
+  CHECK(count_regular(out) == 0);
+}
