@@ -525,6 +525,9 @@ TEST_CASE(
   expect_bad_input(run(p, "short_intrinsics"), (p / "intrinsics.txt").string() + ":6", "not in poses.tum");
   write_text(p / "intrinsics.txt", "1e300 30 30 16 12\n");
   expect_bad_input(run(p, "short_intrinsics"), (p / "intrinsics.txt").string() + ":1", "index fx fy cx cy");
+  fs::remove(p / "intrinsics.txt");
+  REQUIRE(mkfifo((p / "intrinsics.txt").c_str(), 0644) == 0);
+  expect_bad_input(run(p, "short_intrinsics"), (p / "intrinsics.txt").string(), "not a regular file");
 }
 
 TEST_CASE("round 3, defect 10: poses of 1e200 m are refused by correct and eval ate, nothing written") {

@@ -263,7 +263,8 @@ Status OpenPredictions(const std::string& dir, PredictionsDir* out) {
     }
 
   const std::string intr = (fs::path(dir) / "intrinsics.txt").string();
-  if (fs::is_regular_file(intr, ec)) SURE_RETURN_IF_ERROR(ReadIntrinsics(intr, p.frames, &p.intrinsics));
+  if (fs::exists(fs::symlink_status(intr, ec)))  // a FIFO or a folder is refused by the reader, not skipped
+    SURE_RETURN_IF_ERROR(ReadIntrinsics(intr, p.frames, &p.intrinsics));
   const std::string win_dir = (fs::path(dir) / "windows").string();
   if (fs::is_directory(win_dir, ec)) SURE_RETURN_IF_ERROR(ListWindows(win_dir, p.frames, &p.windows));
   *out = std::move(p);
