@@ -1,9 +1,10 @@
 // Reader of the predictions folder of `suremap correct` (issue 5; docs/io.md):
 //   DIR/meta.json      {"width": W, "height": H, "fx": .., "fy": .., "cx": .., "cy": .., "depth_scale": 1000}
 //                      (depth PNG value / depth_scale = metres; depth_scale defaults to 1000)
-//   DIR/intrinsics.txt optional per-frame intrinsics, one line "index fx fy cx cy" per frame
+//   DIR/intrinsics.txt optional per-frame intrinsics, one line "index fx fy cx cy" for every frame
 //   DIR/poses.tum      camera-to-world poses, TUM format, the timestamp being the frame index
 //   DIR/depth/%06d.png (16-bit; 0 and 65535 invalid) or DIR/depth/%06d.pfm (float32 metres), one per index
+//                      (both present is ambiguous, an error; likewise an image in two formats)
 //   DIR/images/%06d.jpg|png         optional colour for the point cloud (W × H)
 //   DIR/sigma/%06d_u.pfm, %06d_v.pfm optional log-variance maps (W × H)
 //   DIR/windows/<name>/poses.tum    optional keyframe-window predictions: timestamps = global frame indices,
