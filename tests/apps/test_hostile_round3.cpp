@@ -620,3 +620,16 @@ TEST_CASE("round 3, defect 14: a file-size limit hit by correct's map is called 
   CHECK(r.err.find("cannot write the map's spill file (disk full?)") != std::string::npos);
   CHECK(count_regular(out) == 0);
 }
+
+TEST_CASE("round 3, beyond the report: a constant far depth map (100 km) makes a report, not a crash") {
+  // The thumbnail's colour range of a constant map was lo + 1 mm, which a float at 1e5 m cannot hold: a
+  // 0/0 colour index.
+  const fs::path pred = predictions("far_depth", 12, [](int k) { return at_x(0.05 * k); });
+  write_pfm(pred / "depth" / frame_name(0, ".pfm"), 32, 24, std::vector<float>(32 * 24, 1e5f));
+  const fs::path dir = fresh("far_depth_out"), out = dir / "o";
+  const AppRun r = guarded(
+      "suremap", "correct --quiet --predictions " + pred.string() + " --out " + out.string(), dir / "r");
+  CAPTURE(r.err);
+  CHECK(r.exit_code == 0);
+  CHECK(fs::exists(out / "report.html"));
+}

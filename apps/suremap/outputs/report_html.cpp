@@ -77,7 +77,8 @@ std::string DepthPng(const std::vector<float>& depth, int w, int h, float* lo, f
   if (!valid.empty()) {
     std::sort(valid.begin(), valid.end());
     *lo = valid[valid.size() * 2 / 100], *hi = valid[valid.size() * 98 / 100];
-    if (!(*hi > *lo)) *hi = *lo + 1e-3f;
+    // A constant map: a range of 1 mm, or of one float step where 1 mm is below it (a far depth).
+    if (!(*hi > *lo)) *hi = std::max(*lo + 1e-3f, std::nextafter(*lo, INFINITY));
   }
   static const float kRamp[5][3] = {
       {253, 231, 37}, {94, 201, 98}, {33, 145, 140}, {59, 82, 139}, {68, 1, 84}};
