@@ -528,6 +528,16 @@ TEST_CASE(
   fs::remove(p / "intrinsics.txt");
   REQUIRE(mkfifo((p / "intrinsics.txt").c_str(), 0644) == 0);
   expect_bad_input(run(p, "short_intrinsics"), (p / "intrinsics.txt").string(), "not a regular file");
+  fs::remove(p / "intrinsics.txt");
+  // A focal length of 1e-300 px: rays of 1e301, a PLY of inf.
+  const auto meta = [](const char* fx, const char* cy) {
+    return std::string(R"({"width": 32, "height": 24, "fx": )") + fx + R"(, "fy": 30, "cx": 16, "cy": )" +
+           cy + "}";
+  };
+  write_text(p / "meta.json", meta("1e-300", "12"));
+  expect_bad_input(run(p, "short_intrinsics"), (p / "meta.json").string(), "[0.01, 1e7] px");
+  write_text(p / "meta.json", meta("30", "1e300"));
+  expect_bad_input(run(p, "short_intrinsics"), (p / "meta.json").string(), "1e6 px");
 }
 
 TEST_CASE("round 3, defect 10: poses of 1e200 m are refused by correct and eval ate, nothing written") {

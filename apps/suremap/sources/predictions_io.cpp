@@ -60,6 +60,12 @@ Status FindIndexed(const std::string& dir, int index, std::initializer_list<cons
   return Status::Ok();
 }
 
+// Intrinsics whose rays and points stay finite in float: fx, fy in [0.01, 1e7] px, |cx|, |cy| <= 1e6 px.
+bool SanePinhole(double fx, double fy, double cx, double cy) {
+  const auto focal = [](double f) { return f >= 0.01 && f <= 1e7; };
+  return focal(fx) && focal(fy) && std::abs(cx) <= 1e6 && std::abs(cy) <= 1e6;
+}
+
 Status ReadMeta(const std::string& path, PredictionsMeta* m) {
   std::string text;
   if (!fs::is_regular_file(path)) return Status::Error("missing " + path);
@@ -86,7 +92,8 @@ Status ReadMeta(const std::string& path, PredictionsMeta* m) {
   SURE_RETURN_IF_ERROR(number("depth_scale", false, &m->depth_scale));
   if (w < 1 || h < 1 || w > 16384 || h > 16384 || w != std::floor(w) || h != std::floor(h))
     return Status::Error(path + ": width and height must be positive integers");
-  if (m->fx <= 0 || m->fy <= 0) return Status::Error(path + ": fx and fy must be positive");
+  if (!SanePinhole(m->fx, m->fy, m->cx, m->cy))
+    return Status::Error(path + ": fx and fy must be in [0.01, 1e7] px, |cx| and |cy| at most 1e6 px");
   if (m->depth_scale <= 0) return Status::Error(path + ": depth_scale must be positive");
   m->width = static_cast<int>(w);
   m->height = static_cast<int>(h);
@@ -150,10 +157,11 @@ Status ReadIntrinsics(const std::string& intr, const std::vector<int>& frames,
     double idx, fx, fy, cx, cy;
     std::string rest;
     if (!(ls >> idx >> fx >> fy >> cx >> cy) || (ls >> rest) || idx < 0 || idx > 1e8 ||
-        idx != std::floor(idx) || !(fx > 0) || !(fy > 0) || !std::isfinite(fx) || !std::isfinite(fy) ||
-        !std::isfinite(cx) || !std::isfinite(cy))
+        idx != std::floor(idx) || !SanePinhole(fx, fy, cx, cy))
       return Status::Error(
-          strformat("%s:%d: expected \"index fx fy cx cy\" with positive fx, fy", intr.c_str(), lineno));
+          strformat("%s:%d: expected \"index fx fy cx cy\" with fx, fy in [0.01, 1e7] px, "
+                    "|cx|, |cy| <= 1e6 px",
+                    intr.c_str(), lineno));
     const int f = static_cast<int>(idx);
     if (!std::binary_search(frames.begin(), frames.end(), f))
       return Status::Error(strformat("%s:%d: frame %d is not in poses.tum", intr.c_str(), lineno, f));
