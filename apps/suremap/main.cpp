@@ -12,6 +12,9 @@ int main(int argc, char** argv) {
   // again each time. Blocks above 32 MiB (model activations) are still mapped and unmapped directly.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  // One heap for every thread: each keyframe window runs on a new worker thread, whose own arena would keep
+  // its freed buffers apart from the others' (the peak then depends on the arena a window lands in).
+  mallopt(M_ARENA_MAX, 1);
   // Every output file is written as NAME.tmp and renamed; a signal in between removes NAME.tmp.
   sure::core::SetTempFileHook([](const std::string& tmp, bool created) {
     created ? sure::cli::register_temp(tmp) : sure::cli::unregister_temp(tmp);

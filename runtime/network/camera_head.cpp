@@ -34,6 +34,12 @@ CameraHead::CameraHead(const Model& model, int max_step_frames, int max_cached, 
   s_.reserve(S, dim_, c.camera_head.mlp_hidden);
 }
 
+void CameraHead::make_resident() {
+  const size_t cache = static_cast<size_t>(cache_bytes() / 2);
+  std::memset(k_.get(), 0, cache);
+  std::memset(v_.get(), 0, cache);
+}
+
 int64_t CameraHead::cache_bytes() const {
   return 2 * static_cast<int64_t>(iters_) * depth_ * rows_ * row_;
 }

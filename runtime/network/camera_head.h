@@ -32,6 +32,7 @@ class CameraHead {
                  int threads);
 
   void reset() { cached_ = 0; }
+  void make_resident();  // writes every page of the caches (KvCache::make_resident)
   int cached() const { return cached_; }
   int64_t cache_bytes() const;      // the K/V caches, reserved (pages touched only when written)
   int64_t bytes_in_use() const;     // of the caches, held by the cached frames

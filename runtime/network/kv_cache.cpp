@@ -27,6 +27,12 @@ Status KvCache::init(const KvCacheLimits& l) {
   return Status::Ok();
 }
 
+void KvCache::make_resident() {
+  const int64_t frames = (2 * static_cast<int64_t>(stored_layers()) * slots() + 2) * frame_bytes();
+  std::memset(frames_.get(), 0, static_cast<size_t>(frames));
+  std::memset(memory_.get(), 0, static_cast<size_t>(2 * stored_layers() * memory_bytes_per_layer()));
+}
+
 void KvCache::reset() {
   scale_frames_ = 0;
   memory_frames_ = 0;

@@ -11,7 +11,7 @@
 //
 // Everything is allocated once by init() from (n, k, max_frames): per layer n + k frame slots of P tokens
 // and (max_frames − n − k + 1) × 6 trajectory tokens, plus the one transient slot, for K and V. Pages are
-// only touched when written: the frame slots of all layers are one buffer on 2 MiB pages, the trajectory
+// only touched when written (unless make_resident()): the frame slots of all layers are one buffer on 2 MiB pages, the trajectory
 // (6 tokens a frame and layer, growing slowly) is on 4 KiB pages so that its first frame does not make a
 // 2 MiB page resident per layer. Slot bookkeeping is shared by all layers: begin_step() once per step,
 // then evict / store / segments per layer.
@@ -53,6 +53,9 @@ class KvCache {
   };
 
   Status init(const KvCacheLimits& limits);
+  // Writes every reserved page, so that what the cache will hold at max_frames is resident (and an
+  // out-of-memory happens) now rather than after max_frames kept frames.
+  void make_resident();
   void reset();  // forget every frame (allocation kept)
 
   // Plans one step: `frames` new frames, kept (phase 1, keyframe) or not (non-keyframe; then frames == 1).

@@ -104,6 +104,10 @@ Status StreamingSession::create(const Model& model, int height, int width, const
   l.type = kv_type_for(o);
   l.share_layers = o.single_step;
   SURE_RETURN_IF_ERROR(s->cache_.init(l));
+  if (o.resident) {
+    s->cache_.make_resident();
+    s->cam_.make_resident();
+  }
   *out = std::move(s);
   return Status::Ok();
 }

@@ -38,7 +38,10 @@ struct SessionOptions {
   Precision precision = Precision::fp32;  // must equal the model's; sets the KV cache's type (kv_type_for)
   // The KV cache's storage if not the precision's (the accuracy report's q8 weights alone / q8 KV alone).
   std::optional<kernels::KvType> kv_type;
-  int max_frames = 1024;            // kept frames over the whole stream (the official 3D-RoPE table size)
+  int max_frames = 1024;  // kept frames over the whole stream (the official 3D-RoPE table size)
+  // Every page of the caches written at create(): the memory the session holds once max_frames frames are
+  // kept is resident from the start (for a stream expected to fill the session: a live camera).
+  bool resident = false;
   bool keep_intermediates = false;  // fill the FrameOutput fields marked "intermediates" (tests, debugging)
   bool single_step =
       false;  // the session runs phase 1 only (run_window): one layer's KV storage for all layers

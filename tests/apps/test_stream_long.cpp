@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 #include <stb_image.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -28,6 +29,14 @@ TEST_CASE("kv keyframes: auto = every ceil(L/320)-th frame for a known length, a
   CHECK(KvKeyframer(0, 641).session_interval() == 3);
   CHECK(KvKeyframer(0, 4541).session_interval() == 15);  // KITTI 00: 8 + 4533 / 15 ≈ 311 kept frames
   CHECK(KvKeyframer(3, 10000).session_interval() == 3);  // an explicit N is kept as is
+  // run's default session (n + kKeptTarget kept frames) holds every input of known length: no restart.
+  for (const int n : {1, 8, 64})
+    for (int L = 1; L <= 20000; L += (L < 2000 ? 1 : 37)) {
+      const int N = KvKeyframer(0, L).session_interval();
+      const int kept = std::min(L, n) + std::max(0, (L - n + N - 1) / N);
+      if (kept > n + KvKeyframer::kKeptTarget)
+        FAIL_CHECK("n " << n << ", " << L << " frames: " << kept << " kept");
+    }
   CHECK(!KvKeyframer(0, 4541).adaptive());
   CHECK(!KvKeyframer(1, -1).adaptive());
   REQUIRE(KvKeyframer(0, -1).adaptive());

@@ -3,6 +3,8 @@
 // official model, at every ISA level the host runs and at 1 and 2 threads (bit-identical across thread
 // counts); the bf16 deviation is reported against a looser tolerance.
 #include <doctest/doctest.h>
+#include <malloc.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -286,6 +288,52 @@ TEST_CASE("session: bad sizes and options are clear errors") {
   const Status st = s->push(small, &out);
   CHECK(!st.ok());
   MESSAGE(st.message());
+}
+
+// The resident set of this process (/proc/self/statm), 0 where there is no /proc.
+int64_t resident_bytes() {
+  long pages = 0, resident = 0;
+  FILE* f = std::fopen("/proc/self/statm", "r");
+  if (!f) return 0;
+  if (std::fscanf(f, "%ld %ld", &pages, &resident) != 2) resident = 0;
+  std::fclose(f);
+  return static_cast<int64_t>(resident) * sysconf(_SC_PAGESIZE);
+}
+
+TEST_CASE("session: a resident session holds its caches' memory from create(), with the same outputs") {
+  if (!have_shared(kTinyCase)) return;
+  const TinyCase& c = tiny_case();
+  REQUIRE_MESSAGE(c.error.empty(), c.error);
+  const Model* m = tiny_model(Precision::fp32);
+  REQUIRE(m);
+  const int H = c.frames[0].height, W = c.frames[0].width;
+  // Blocks of 1 MiB and more as fresh mappings (not memory an earlier test freed and left resident), so
+  // that the resident set measures what create() wrote.
+  mallopt(M_MMAP_THRESHOLD, 1 << 20);
+  std::vector<FrameOutput> out[2];
+  for (int resident = 0; resident < 2; ++resident) {
+    SessionOptions o = tiny_session_options(2);
+    o.resident = resident == 1;
+    const int64_t before = resident_bytes();
+    std::unique_ptr<StreamingSession> s;
+    REQUIRE(StreamingSession::create(*m, H, W, o, &s).ok());
+    const int64_t grown = resident_bytes() - before;
+    const SessionMemory mem = s->memory();
+    const int64_t caches = mem.kv_cache + mem.camera_cache;
+    CAPTURE(resident);
+    CAPTURE(grown);
+    CAPTURE(caches);
+    if (before > 0) {
+      // Resident: every page of both caches is written at create(); lazy: they are only reserved.
+      if (o.resident)
+        CHECK(grown >= caches);
+      else
+        CHECK(grown < caches / 4);
+    }
+    for (const ImageU8& f : c.frames) REQUIRE(s->push(f, &out[resident]).ok());
+    REQUIRE(s->finish(&out[resident]).ok());
+  }
+  CHECK(same_bits(out[0], out[1]));
 }
 
 TEST_CASE("session: memory is bounded by (n + k) frames, the trajectory specials and the camera cache") {

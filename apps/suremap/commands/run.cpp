@@ -1,6 +1,7 @@
 // suremap run: the online SURE-Map loop with the LingBot-Map runtime. The front end parses the options,
 // opens the model and the images and hands a BackboneSource (source_backbone.h: streaming session, σ head or
 // proxy, window inference on the worker thread) to the OnlineRunner (online/runner.h), which does the rest.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -12,6 +13,7 @@
 #include "apps/command.h"
 #include "apps/suremap/common/cli_util.h"
 #include "apps/suremap/online/runner.h"
+#include "apps/suremap/sources/kv_keyframes.h"
 #include "apps/suremap/sources/source_backbone.h"
 #include "kernels/parallel.h"
 #include "surecore/io/image_io.h"
@@ -39,10 +41,10 @@ constexpr const char* kHelp =
     "for\n"
     "                          a live stream an adaptive rule (flow to the last kept frame, at most 30 "
     "apart)\n"
-    "  --kv-max-frames M       kept frames per session (default 1024, the 3D-RoPE table); past it the\n"
-    "                          stream continues in a new session re-anchored on the last n kept frames and\n"
-    "                          aligned by Sim(3) over them (LingBot-Map's windowed mode; report.json\n"
-    "                          source.restarts)\n"
+    "  --kv-max-frames M       kept frames per session (default n + 320: LingBot-Map was trained on 320\n"
+    "                          views; at most 1024, the 3D-RoPE table); past it the stream continues in a\n"
+    "                          new session re-anchored on the last n kept frames and aligned by Sim(3) over\n"
+    "                          them (LingBot-Map's windowed mode; report.json source.restarts)\n"
     "  --precision fp32|bf16|q8  weights and KV cache, as for infer (default fp32)\n"
     "  --kv-dtype f32|bf16|q8  the KV cache's storage instead of the precision's (accuracy studies)\n"
     "  --threads T             worker threads (default: all)\n"
@@ -114,7 +116,8 @@ int ParseRunArgs(cli::Args& args, RunArgs* a) {
   so.keyframe_interval = 0;  // auto (kv_keyframes.h)
   if (kf_s != "auto" && !ParseInt(kf_s, 1, 1 << 20, &so.keyframe_interval))
     return UsageError("run", "--kv-keyframe-interval must be auto or an integer >= 1");
-  if (!ParseInt(args.get("kv-max-frames", "1024"), 2, 1024, &so.max_frames) ||
+  const int max_frames = std::min(1024, so.scale_frames + KvKeyframer::kKeptTarget);
+  if (!ParseInt(args.get("kv-max-frames", std::to_string(max_frames)), 2, 1024, &so.max_frames) ||
       so.max_frames <= so.scale_frames)
     return UsageError("run", "--kv-max-frames must be an integer in [scale frames + 1, 1024]");
   if (!ParseInt(args.get("threads", std::to_string(kernels::max_threads())), 1, 1024, &so.threads))

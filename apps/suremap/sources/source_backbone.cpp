@@ -53,6 +53,8 @@ Status BackboneSource::Open(const Model& model, const std::string& model_path,
   s->sigma_ = sigma;
   s->keyframer_ = KvKeyframer(so.keyframe_interval, s->reader_->frames());
   s->so_.keyframe_interval = s->keyframer_.session_interval();
+  s->so_.resident =
+      s->reader_->frames() <= 0;  // a live stream fills its sessions: their memory from the start
   bool end = false;
   SURE_RETURN_IF_ERROR(s->ReadFrame(&s->first_, &end));
   if (end) return Status::Error("no frames in the input");

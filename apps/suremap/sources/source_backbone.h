@@ -4,10 +4,11 @@
 // inference (runtime/stream/window.h) on the shared, immutable Model, run on the runner's worker thread.
 // Scale windows use the preprocessed images retained for the keyframes; loop windows re-read their (old)
 // frames from the input (not possible for stdin: those loops are rejected), so no image is kept for loops.
-// Which frames enter the KV cache: kv_keyframes.h.
+// Which frames enter the KV cache: kv_keyframes.h. A live input (no known length) makes its sessions resident
+// (SessionOptions::resident): the memory a full session holds is taken at its start.
 //
-// Past the kept-frame budget (SessionOptions::max_frames, the 3D-RoPE table: 1024), the stream continues in
-// a new session re-anchored on the last n kept frames and aligned by the official window alignment
+// Past the kept-frame budget (SessionOptions::max_frames: run's --kv-max-frames, n + 320 by default, at most
+// the 3D-RoPE table's 1024), the stream continues in a new session re-anchored on the last n kept frames and aligned by the official window alignment
 // (runtime/stream/windowed_stream.h); each restart is in report.json (source.restarts).
 #pragma once
 
