@@ -168,7 +168,9 @@ Status StreamingSession::push_normalized(const float* chw, std::vector<FrameOutp
     if (buffered_ < n) return Status::Ok();
     buffered_ = 0;
     SURE_RETURN_IF_ERROR(run_step(n, true, out));
-    if (!opt_.single_step && n > 1) shrink_to_streaming();  // streaming from here: one frame per step
+    // Streaming from here: one frame per step. A resident session keeps its phase-1 buffers (its memory
+    // stays what create() took, and a restart's phase 1 finds the same again).
+    if (!opt_.single_step && !opt_.resident && n > 1) shrink_to_streaming();
     return Status::Ok();
   }
   return run_step(1, keep, out);

@@ -9,8 +9,8 @@
 // and bidirectionally (phase 1; their outputs come when the n-th arrives), then one frame per push; frame i ≥
 // n is a keyframe iff (i − n) mod N == 0. Memory is planned at create() and bounded: the KV cache
 // (kv_cache.h), the camera-head caches and the activation buffers; memory_bytes() reports it. The step
-// buffers are sized for the n frames of phase 1 and cut to one frame once phase 1 ran, so memory_bytes()
-// drops then and never grows.
+// buffers are sized for the n frames of phase 1 and cut to one frame once phase 1 ran (unless resident), so
+// memory_bytes() drops then and never grows.
 #pragma once
 
 #include <array>
@@ -39,8 +39,9 @@ struct SessionOptions {
   // The KV cache's storage if not the precision's (the accuracy report's q8 weights alone / q8 KV alone).
   std::optional<kernels::KvType> kv_type;
   int max_frames = 1024;  // kept frames over the whole stream (the official 3D-RoPE table size)
-  // Every page of the caches written at create(): the memory the session holds once max_frames frames are
-  // kept is resident from the start (for a stream expected to fill the session: a live camera).
+  // Every page of the caches written at create(), and the phase-1 step buffers kept after phase 1: the
+  // memory the session holds once max_frames frames are kept is resident from the start and never changes
+  // (for a stream expected to fill its sessions: a live camera).
   bool resident = false;
   bool keep_intermediates = false;  // fill the FrameOutput fields marked "intermediates" (tests, debugging)
   bool single_step =

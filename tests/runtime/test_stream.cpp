@@ -300,7 +300,7 @@ int64_t resident_bytes() {
   return static_cast<int64_t>(resident) * sysconf(_SC_PAGESIZE);
 }
 
-TEST_CASE("session: a resident session holds its caches' memory from create(), with the same outputs") {
+TEST_CASE("session: a resident session holds its memory from create() to the end, with the same outputs") {
   if (!have_shared(kTinyCase)) return;
   const TinyCase& c = tiny_case();
   REQUIRE_MESSAGE(c.error.empty(), c.error);
@@ -330,8 +330,14 @@ TEST_CASE("session: a resident session holds its caches' memory from create(), w
       else
         CHECK(grown < caches / 4);
     }
+    const int64_t reserved = s->memory_bytes();
     for (const ImageU8& f : c.frames) REQUIRE(s->push(f, &out[resident]).ok());
     REQUIRE(s->finish(&out[resident]).ok());
+    // Resident: the phase-1 buffers stay, what create() reserved is what the session holds to the end.
+    if (o.resident)
+      CHECK(s->memory_bytes() == reserved);
+    else
+      CHECK(s->memory_bytes() < reserved);
   }
   CHECK(same_bits(out[0], out[1]));
 }
