@@ -104,6 +104,10 @@ Status StreamingSession::create(const Model& model, int height, int width, const
   l.type = kv_type_for(o);
   l.share_layers = o.single_step;
   SURE_RETURN_IF_ERROR(s->cache_.init(l));
+  if (o.resident) {
+    s->cache_.make_resident();
+    s->cam_.make_resident();
+  }
   *out = std::move(s);
   return Status::Ok();
 }
@@ -164,7 +168,9 @@ Status StreamingSession::push_normalized(const float* chw, std::vector<FrameOutp
     if (buffered_ < n) return Status::Ok();
     buffered_ = 0;
     SURE_RETURN_IF_ERROR(run_step(n, true, out));
-    if (!opt_.single_step && n > 1) shrink_to_streaming();  // streaming from here: one frame per step
+    // Streaming from here: one frame per step. A resident session keeps its phase-1 buffers (its memory
+    // stays what create() took, and a restart's phase 1 finds the same again).
+    if (!opt_.single_step && !opt_.resident && n > 1) shrink_to_streaming();
     return Status::Ok();
   }
   return run_step(1, keep, out);
