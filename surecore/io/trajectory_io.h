@@ -13,9 +13,10 @@
 
 namespace sure::core {
 
-// The largest |translation component| a pose file may hold [m] (TUM, KITTI, g2o): far beyond any scene,
-// and small enough that squares, float maps and sums of many poses stay finite.
-constexpr double kMaxPoseMetres = 1e6;
+// The largest |translation component| a pose file may hold [m] (TUM, KITTI, g2o): beyond any georeferenced
+// coordinate (UTM northings reach 1e7 m, Earth-centred ones 6.4e6 m), and small enough that squares, float
+// maps and sums of many poses stay finite.
+constexpr double kMaxPoseMetres = 1e8;
 
 enum class TrajectoryFormat { kTum, kKitti };
 

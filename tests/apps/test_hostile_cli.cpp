@@ -130,7 +130,7 @@ TEST_CASE("bombs: a PLY declaring 2e8 vertices and a 20000x20000 depth PNG cost 
   CHECK(png_mib < 200);  // ... and 1 GB
 }
 
-TEST_CASE("TUM output: poses at the readers' 1e6 m limit keep one line each; eval ate reads our own file") {
+TEST_CASE("TUM output: poses 1e6 m away keep one line each; eval ate reads our own file") {
   const fs::path s = tmp_dir("apps_hostile") / "tum";
   const fs::path out = tmp_dir("apps_hostile") / "far_out";
   fs::remove_all(out);

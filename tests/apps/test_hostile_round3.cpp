@@ -549,7 +549,7 @@ TEST_CASE("round 3, defect 10: poses of 1e200 m are refused by correct and eval 
   expect_bad_input(
       guarded("suremap", "correct --quiet --predictions " + pred.string() + " --out " + out.string(),
               dir / "r"),
-      (pred / "poses.tum").string() + ":7", "beyond 1e+06 m");
+      (pred / "poses.tum").string() + ":7", "beyond 1e+08 m");
   CHECK(!fs::exists(out));
   write_text(dir / "far.tum", slurp(pred / "poses.tum"));
   const std::string far = (dir / "far.tum").string();

@@ -264,7 +264,7 @@ TEST_CASE("round 3, defects 14 and 15: a PLY header: format first and 1.0, each 
   }
 }
 
-TEST_CASE("round 3, defects 10 and 14: pose files refuse translations beyond 1e6 m; a denormal is a number") {
+TEST_CASE("round 3, defects 10 and 14: pose files refuse translations beyond 1e8 m; a denormal is a number") {
   const fs::path dir = sure::test::tmp_dir("parsers_round3_poses");
   const auto write = [&](const char* name, const std::string& text) {
     std::ofstream(dir / name) << text;
@@ -273,11 +273,13 @@ TEST_CASE("round 3, defects 10 and 14: pose files refuse translations beyond 1e6
   sure::core::Trajectory t;
   const std::string far = write("far.tum", "0 0 0 0 0 0 0 1\n1 1e200 0 0 0 0 0 1\n");
   const sure::core::Status a = sure::core::ReadTumTrajectory(far, &t);
-  CHECK(a.message().find(far + ":2: translation 1e+200 beyond 1e+06 m") != std::string::npos);
-  const std::string edge = write("edge.tum", "0 0 0 -1e6 0 0 0 1\n1 1e-320 0 0 0 0 0 1\n");
+  CHECK(a.message().find(far + ":2: translation 1e+200 beyond 1e+08 m") != std::string::npos);
+  const std::string edge =
+      write("edge.tum", "0 0 0 -1e8 0 0 0 1\n1 1e-320 0 0 0 0 0 1\n2 5.4e6 4.5e5 30 0 0 0 1\n");
   REQUIRE(sure::core::ReadTumTrajectory(edge, &t).ok());
-  CHECK(t.poses[1].translation().x() > 0);  // the denormal kept
-  const std::string kitti = write("far.kitti", "1 0 0 0 0 1 0 0 0 0 1 -2e6\n");
+  CHECK(t.poses[1].translation().x() > 0);       // the denormal kept
+  CHECK(t.poses[2].translation().x() == 5.4e6);  // UTM-style coordinates are poses too
+  const std::string kitti = write("far.kitti", "1 0 0 0 0 1 0 0 0 0 1 -2e8\n");
   CHECK(sure::core::ReadKittiTrajectory(kitti, &t).message().find(kitti + ":1: translation") !=
         std::string::npos);
   CHECK(sure::core::ReadTumTrajectory(write("huge.tum", "0 1e999 0 0 0 0 0 1\n"), &t)
