@@ -76,7 +76,9 @@ struct ScaleConfig {
 // and HorizonStream, where they publish one). Owned by the loop-closure helper (cB).
 struct RetrievalConfig {
   double min_similarity = 0.85;  // cosine similarity threshold (VGGT-Long 0.85)
-  int min_gap = 30;     // temporal exclusion |i − j| > min_gap frames (HorizonStream min separation 30)
+  int min_gap = 0;  // temporal exclusion |i − j| > min_gap frames; 0: one window stride of the keyframe
+                    // schedule (keyframes.window_every × regular_interval): nearer keyframes share a scale
+                    // anchor, so a loop between them corrects less drift than its own error
   int nms_radius = 25;  // suppress candidates within ±25 frames of a better one (both peers)
   int top_k = 5;        // at most k candidates per query (HorizonStream top-k 5)
 };
@@ -88,12 +90,13 @@ struct LoopVerifyConfig {
   double max_rmse = 0.05;              // ... or with a larger inlier point-to-plane RMSE [m] (metric depth)
   double max_rotation_jump = 0.5;      // ... or disagreeing with the current estimate by more than this [rad]
   double max_translation_jump = 0.5;   // ... or [depth units] by more than this or ...
-  double max_translation_drift = 0.0;  // ... this fraction of the estimated path from i to j (0: the
-                                       // absolute bound only): bounds the drift a loop may correct
-  double min_eigenvalue = 1e-3;        // ... or with degenerate ICP geometry (smallest normalised eigenvalue)
-  double weight_scale = 0.01;          // information weight 0.01 · sqrt(inliers / 24) (HorizonStream)
-  double weight_inlier_unit = 24.0;    //
-  double sequential_weight = 1.0;      // information weight of the sequential (odometry) edges
+      // the loop's scale disagreement with the estimate (ρ = s_loop / s_estimate,
+      // max(ρ, 1/ρ) − 1) times the estimated path from i to j: the drift a
+      // scale error of that size accumulates along the path
+  double min_eigenvalue = 1e-3;      // ... or with degenerate ICP geometry (smallest normalised eigenvalue)
+  double weight_scale = 0.01;        // information weight 0.01 · sqrt(inliers / 24) (HorizonStream)
+  double weight_inlier_unit = 24.0;  //
+  double sequential_weight = 1.0;    // information weight of the sequential (odometry) edges
 };
 
 // Sparse features for loop verification (features.h) and the relative pose they give (loop_closure.h).

@@ -18,9 +18,17 @@ std::shared_ptr<const std::vector<float>> CopyDepth(const DepthMap& d) {
 bool FinitePose(const Eigen::Isometry3d& T) {
   return T.matrix().allFinite();
 }
+// The loop options with the retrieval gap resolved (min_gap 0: one window stride of the keyframe schedule).
+LoopConfig ResolvedLoopConfig(const Config& cfg) {
+  LoopConfig loop = cfg.loop;
+  if (loop.retrieval.min_gap <= 0)
+    loop.retrieval.min_gap = cfg.keyframes.window_every * cfg.keyframes.regular_interval;
+  return loop;
+}
 }  // namespace
 
-Corrector::Corrector(const Config& cfg) : cfg_(cfg), selector_(cfg.keyframes), loop_(cfg.loop) {}
+Corrector::Corrector(const Config& cfg)
+    : cfg_(cfg), selector_(cfg.keyframes), loop_(ResolvedLoopConfig(cfg)) {}
 
 // One streamed frame: edge, refine (§4), keyframe (§5), store, loop (§6).
 FrameReport Corrector::AddFrame(const FrameInput& in) {

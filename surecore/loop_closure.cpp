@@ -51,6 +51,12 @@ std::vector<int> Sim3Inliers(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& 
   return in;
 }
 
+// max(ρ, 1/ρ) − 1 for ρ = the measured relative scale over the estimated one.
+double ScaleDisagreement(const Sim3& measured, const Sim3& estimate) {
+  const double rho = measured.s / estimate.s;
+  return std::max(rho, 1.0 / rho) - 1.0;
+}
+
 }  // namespace
 
 KeyframeFeatures BackProjectFeatures(const Features& f, const DepthMap& depth, const Pinhole& K,
@@ -311,7 +317,8 @@ LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, co
     d.reason =
         strformat("rotation disagrees with the estimate by %.3f rad > %.3f", jump, cfg.max_rotation_jump);
   else if (const double dt = (m.i_T_j.t - i_T_j_estimate.t).norm(),
-           bound = std::max(cfg.max_translation_jump, cfg.max_translation_drift * path_length);
+           bound =
+               std::max(cfg.max_translation_jump, ScaleDisagreement(m.i_T_j, i_T_j_estimate) * path_length);
            dt > bound)
     d.reason = strformat("translation disagrees with the estimate by %.3f > %.3f", dt, bound);
   if (!d.reason.empty()) return d;

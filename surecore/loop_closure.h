@@ -9,7 +9,7 @@
 //                 supported by enough inliers (a fraction of the source samples), a sufficient inlier ratio,
 //                 a small RMSE and well-conditioned geometry, and must not rotate away from the current
 //                 estimate by more than max_rotation_jump nor move by more than the drift the path between
-//                 the ends allows; weight 0.01 · sqrt(inliers / 24) (HorizonStream), information w · I.
+//                 the ends allows at the scale error the loop measures; weight 0.01 · sqrt(inliers / 24) (HorizonStream), information w · I.
 // Descriptors may come from the backbone (pooled early DINO tokens); ThumbnailDescriptor is a model-free
 // stand-in.
 #pragma once
@@ -132,7 +132,8 @@ struct LoopDecision {
 };
 
 // path_length: of the estimated trajectory from i to j (the translation may disagree by
-// max(max_translation_jump, max_translation_drift · path_length)).
+// max(max_translation_jump, (max(ρ, 1/ρ) − 1) · path_length), ρ = the measured relative scale over the
+// estimate's: the drift that a scale error as large as the one the loop measures accumulates on the path).
 LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, const LoopVerifyConfig& config,
                         double path_length = 0.0);
 

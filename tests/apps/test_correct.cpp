@@ -229,7 +229,7 @@ TEST_CASE(
   for (const sure::JsonValue& l : list->items()) {
     const double i = json_number(l, "i"), j = json_number(l, "j");
     CHECK(i < j);
-    CHECK(j - i > 30);  // the default --loop-min-gap
+    CHECK(j - i > 50);  // the default --loop-min-gap: one window stride (10 keyframes of 5 frames)
     const sure::JsonValue* acc = l.find("accepted");
     REQUIRE(acc != nullptr);
     accepted += acc->as_bool();

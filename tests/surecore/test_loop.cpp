@@ -50,7 +50,8 @@ TEST_CASE("loop: retrieval finds the revisit pairs on synthetic descriptors, wit
   std::mt19937 rng(1);
   std::vector<Eigen::VectorXf> desc;
   for (const auto& p : pos) desc.push_back(place_descriptor(p, rng, 0.05));
-  RetrievalConfig cfg;  // threshold 0.85, gap 30, NMS 25, top-5
+  RetrievalConfig cfg;  // threshold 0.85, NMS 25, top-5
+  cfg.min_gap = 30;
   const std::vector<LoopCandidate> loops = RetrieveLoops(desc, cfg);
   REQUIRE(!loops.empty());
   // Every retrieved pair is a true revisit: queries 400–419 matching frames 40–59 (same x, ±0.1 m).

@@ -142,8 +142,6 @@ std::unique_ptr<Corrector> Run(const Stream& s, const sure::test::StreamSimulato
   Config cfg;
   cfg.gn.pixel_stride = std::max(1, s.data.w / 160);
   cfg.loop.enabled = loops;
-  cfg.loop.retrieval.min_gap = kMinGap;         // a loop joins keyframes as far apart as the true pairs
-  cfg.loop.verify.max_translation_drift = 0.5;  // up to 2× scale drift over a loop's path
   auto corr = std::make_unique<Corrector>(cfg);
   sure::test::FeedStream(sim, kFrames, 7, corr.get(), [&](int i, FrameInput* in) {
     in->descriptor = s.descriptor[i];

@@ -59,8 +59,8 @@ void ReadOutputFlags(cli::Args& args, RunnerOptions* ro) {
 std::string ReadLoopRetrievalFlags(cli::Args& args, core::RetrievalConfig* retrieval) {
   if (!ParseDouble(args.get("loop-min-similarity", "0.85"), -1.0, 1.0, &retrieval->min_similarity))
     return "--loop-min-similarity must be a number in [-1, 1]";
-  if (!ParseInt(args.get("loop-min-gap", "30"), 1, 1 << 20, &retrieval->min_gap))
-    return "--loop-min-gap must be an integer >= 1";
+  if (!ParseInt(args.get("loop-min-gap", "0"), 0, 1 << 20, &retrieval->min_gap))
+    return "--loop-min-gap must be an integer >= 0";
   return "";
 }
 
