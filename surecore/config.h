@@ -81,6 +81,14 @@ struct RetrievalConfig {
                     // anchor, so a loop between them corrects less drift than its own error
   int nms_radius = 25;  // suppress candidates within ±25 frames of a better one (both peers)
   int top_k = 5;        // at most k candidates per query (HorizonStream top-k 5)
+  // Keyframes with features (a grey image) are retrieved by a bag of binary words (vocabulary.h) instead of
+  // their descriptor:
+  bool bag_of_words = true;
+  int vocabulary_keyframes = 20;  // the vocabulary: the ORB descriptors of the first 20 such keyframes ...
+  int vocabulary_words = 1000;    // ... clustered into this many words (k-majority) ...
+  int vocabulary_iterations = 5;  // ... in this many iterations
+  double min_bow_score = 0.3;  // candidate: score ≥ this × the query's score with its predecessor (DBoW2's α)
+  double bow_retain = 0.75;  // ... and ≥ this × the best candidate's score of the query (ORB-SLAM's 0.75)
 };
 
 struct LoopVerifyConfig {

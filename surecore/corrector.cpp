@@ -154,7 +154,7 @@ void Corrector::Store(const Edge& e, const StoredDepth& cur, const FrameReport& 
 
 // §6 online: retrieval at fixed keyframes, verification by ICP (or a request for the runner).
 void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
-  if (in.descriptor.size() == 0 || !selector_.IsFixed(frame)) return;
+  if ((in.descriptor.size() == 0 && in.gray.empty()) || !selector_.IsFixed(frame)) return;
   LoopCloser::End cur;
   const std::vector<LoopCandidate> cands =
       loop_.Retrieve(frame, in.descriptor, in.depth, in.K, in.gray, &cur);

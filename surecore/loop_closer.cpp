@@ -13,7 +13,7 @@ std::vector<float> SubsampleInto(const DepthMap& d, int step, int w, int h) {
   return out;
 }
 
-LoopCloser::LoopCloser(const LoopConfig& cfg) : cfg_(cfg), retriever_(cfg.retrieval) {}
+LoopCloser::LoopCloser(const LoopConfig& cfg) : cfg_(cfg), retriever_(cfg.retrieval), bow_(cfg.retrieval) {}
 
 long long LoopCloser::End::bytes() const {
   const long long d = depth.data ? static_cast<long long>(depth.data->size()) * 4 : 0;
@@ -24,8 +24,6 @@ long long LoopCloser::End::bytes() const {
 std::vector<LoopCandidate> LoopCloser::Retrieve(int frame, const Eigen::VectorXf& descriptor,
                                                 const DepthMap& depth, const Pinhole& K, const GrayView& gray,
                                                 End* end) {
-  std::vector<LoopCandidate> cands = retriever_.Query(frame, descriptor);
-  retriever_.Add(frame, descriptor);
   const int step = DepthStep(depth.w);
   if (!depth.empty()) {
     end->depth.w = (depth.w + step - 1) / step;
@@ -37,6 +35,10 @@ std::vector<LoopCandidate> LoopCloser::Retrieve(int frame, const Eigen::VectorXf
   if (!gray.empty() && !depth.empty())
     end->features = std::make_shared<const KeyframeFeatures>(BackProjectFeatures(
         ExtractFeatures(gray, cfg_.features), depth, K, cfg_.icp.min_depth, cfg_.icp.max_depth));
+  if (end->features && cfg_.retrieval.bag_of_words)
+    return bow_.QueryAndAdd(frame, end->features->features.desc);
+  std::vector<LoopCandidate> cands = retriever_.Query(frame, descriptor);
+  retriever_.Add(frame, descriptor);
   return cands;
 }
 
@@ -51,7 +53,7 @@ void LoopCloser::Keep(int frame, const End& end, const std::function<Eigen::Vect
 // forgotten (depth and descriptor), until the budget holds; the newest is kept.
 void LoopCloser::Thin(const std::function<Eigen::Vector3d(int)>& centre) {
   const long long budget = cfg_.memory_bytes;
-  while (budget > 0 && ends_.size() > 2 && memory_bytes_ + retriever_.bytes() > budget) {
+  while (budget > 0 && ends_.size() > 2 && memory_bytes_ + retriever_.bytes() + bow_.bytes() > budget) {
     auto victim = ends_.end();
     double best = std::numeric_limits<double>::infinity();
     auto prev = ends_.begin();
@@ -61,6 +63,7 @@ void LoopCloser::Thin(const std::function<Eigen::Vector3d(int)>& centre) {
     }
     memory_bytes_ -= victim->second.bytes();
     retriever_.Remove(victim->first);
+    bow_.Remove(victim->first);
     ends_.erase(victim);
     ++forgotten_;
   }

@@ -35,6 +35,7 @@
 #include "surecore/lie.h"
 #include "surecore/loop_closure.h"
 #include "surecore/pose_graph.h"
+#include "surecore/vocabulary.h"
 
 namespace sure::core {
 
@@ -122,7 +123,8 @@ class LoopCloser {
   void Thin(const std::function<Eigen::Vector3d(int)>& centre);
 
   LoopConfig cfg_;
-  LoopRetriever retriever_;
+  LoopRetriever retriever_;     // keyframes without features
+  BowRetriever bow_;            // keyframes with features (retrieval.bag_of_words)
   std::map<int, End> ends_;     // the retrievable keyframes
   long long memory_bytes_ = 0;  // their storage
   int forgotten_ = 0;

@@ -17,22 +17,6 @@ Eigen::VectorXf normalized_or_empty(const Eigen::VectorXf& d) {
   return d / n;
 }
 
-// Per-query selection: sort by similarity, NMS over the match index, keep top_k.
-std::vector<LoopCandidate> select(std::vector<LoopCandidate> c, const RetrievalConfig& cfg) {
-  std::sort(c.begin(), c.end(), [](const LoopCandidate& a, const LoopCandidate& b) {
-    return a.similarity != b.similarity ? a.similarity > b.similarity : a.match < b.match;
-  });
-  std::vector<LoopCandidate> kept;
-  for (const LoopCandidate& x : c) {
-    if (int(kept.size()) >= cfg.top_k) break;
-    bool suppressed = false;
-    for (const LoopCandidate& k : kept)
-      suppressed = suppressed || std::abs(k.match - x.match) <= cfg.nms_radius;
-    if (!suppressed) kept.push_back(x);
-  }
-  return kept;
-}
-
 // Similarity fit y ≈ s R x + t of the columns `idx` of x, y (Umeyama with scale).
 bool FitSim3(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y, const std::vector<int>& idx, Sim3* T) {
   Eigen::Matrix3Xd a(3, idx.size()), b(3, idx.size());
@@ -58,6 +42,21 @@ double ScaleDisagreement(const Sim3& measured, const Sim3& estimate) {
 }
 
 }  // namespace
+
+std::vector<LoopCandidate> SelectCandidates(std::vector<LoopCandidate> c, const RetrievalConfig& cfg) {
+  std::sort(c.begin(), c.end(), [](const LoopCandidate& a, const LoopCandidate& b) {
+    return a.similarity != b.similarity ? a.similarity > b.similarity : a.match < b.match;
+  });
+  std::vector<LoopCandidate> kept;
+  for (const LoopCandidate& x : c) {
+    if (int(kept.size()) >= cfg.top_k) break;
+    bool suppressed = false;
+    for (const LoopCandidate& k : kept)
+      suppressed = suppressed || std::abs(k.match - x.match) <= cfg.nms_radius;
+    if (!suppressed) kept.push_back(x);
+  }
+  return kept;
+}
 
 KeyframeFeatures BackProjectFeatures(const Features& f, const DepthMap& depth, const Pinhole& K,
                                      double min_depth, double max_depth) {
@@ -136,7 +135,7 @@ std::vector<LoopCandidate> LoopRetriever::Query(int frame, const Eigen::VectorXf
     const double s = double(q.dot(descriptors_[k]));
     if (s >= cfg_.min_similarity) c.push_back({frame, frames_[k], s});
   }
-  return select(std::move(c), cfg_);
+  return SelectCandidates(std::move(c), cfg_);
 }
 
 void LoopRetriever::Add(int frame, const Eigen::VectorXf& descriptor) {

@@ -32,6 +32,10 @@ struct LoopCandidate {
   double similarity = 0.0;
 };
 
+// Per-query selection: by similarity (best first), NMS over the match index (nms_radius), at most top_k.
+std::vector<LoopCandidate> SelectCandidates(std::vector<LoopCandidate> candidates,
+                                            const RetrievalConfig& config);
+
 // Online retrieval: keeps the normalised descriptors of all frames added so far.
 class LoopRetriever {
  public:
