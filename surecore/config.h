@@ -84,7 +84,8 @@ struct RetrievalConfig {
   // Keyframes with features (a grey image) are retrieved by a bag of binary words (vocabulary.h) instead of
   // their descriptor:
   bool bag_of_words = true;
-  int vocabulary_keyframes = 20;  // the vocabulary: the ORB descriptors of the first 20 such keyframes ...
+  int vocabulary_keyframes = 0;   // the vocabulary: the ORB descriptors of the first such keyframes (0: as
+                                  // many as a keyframe window holds, keyframes.window_size) ...
   int vocabulary_words = 1000;    // ... clustered into this many words (k-majority) ...
   int vocabulary_iterations = 5;  // ... in this many iterations
   double min_bow_score = 0.3;  // candidate: score ≥ this × the query's score with its predecessor (DBoW2's α)

@@ -18,11 +18,14 @@ std::shared_ptr<const std::vector<float>> CopyDepth(const DepthMap& d) {
 bool FinitePose(const Eigen::Isometry3d& T) {
   return T.matrix().allFinite();
 }
-// The loop options with the retrieval gap resolved (min_gap 0: one window stride of the keyframe schedule).
+// The loop options with the retrieval gap (0: one window stride of the keyframe schedule) and the
+// vocabulary's keyframes (0: one keyframe window) resolved.
 LoopConfig ResolvedLoopConfig(const Config& cfg) {
   LoopConfig loop = cfg.loop;
   if (loop.retrieval.min_gap <= 0)
     loop.retrieval.min_gap = cfg.keyframes.window_every * cfg.keyframes.regular_interval;
+  if (loop.retrieval.vocabulary_keyframes <= 0)
+    loop.retrieval.vocabulary_keyframes = cfg.keyframes.window_size;
   return loop;
 }
 }  // namespace
@@ -203,6 +206,14 @@ LoopRecord Corrector::AddWindowLoop(const LoopWindow& lw) {
   in.stream_j = {sj.data(), wj, hj, wj};
   const WindowLoopResult m = MeasurementFromWindow(in, cfg_.scale);
   if (!m.ok) return RejectLoop(i, j, m.reason);
+  std::shared_ptr<const KeyframeFeatures> fi, fj;
+  {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    fi = loop_.Features(i);
+    fj = loop_.Features(j);
+  }
+  if (const std::string why = loop_.CheckAgainstFeatures(m.measurement, fi.get(), fj.get()); !why.empty())
+    return RejectLoop(i, j, why);
   return AddLoopMeasurement(m.measurement);
 }
 

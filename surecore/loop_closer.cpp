@@ -1,7 +1,10 @@
 #include "surecore/loop_closer.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
+
+#include "surecore/status.h"
 
 namespace sure::core {
 
@@ -143,6 +146,24 @@ LoopMeasurement LoopCloser::Measure(const Job& jb, std::string* reject) const {
     }
   }
   return MeasurementFromIcp(i, j, best);
+}
+
+std::shared_ptr<const KeyframeFeatures> LoopCloser::Features(int frame) const {
+  const auto it = ends_.find(frame);
+  return it == ends_.end() ? nullptr : it->second.features;
+}
+
+std::string LoopCloser::CheckAgainstFeatures(const LoopMeasurement& m, const KeyframeFeatures* fi,
+                                             const KeyframeFeatures* fj) const {
+  if (!fi || !fj) return "";
+  const FeaturePose fp = RelativePoseFromFeatures(m.i, *fi, m.j, *fj, cfg_.features);
+  if (!fp.ok) return fp.reason;
+  const double rot = so3_log(fp.i_T_j.R.transpose() * m.i_T_j.R).norm();
+  const double dt = (fp.i_T_j.t - m.i_T_j.t).norm(),
+               tol = cfg_.icp_agree_translation + std::abs(std::log(fp.i_T_j.s)) * fp.i_T_j.t.norm();
+  if (rot <= cfg_.icp_agree_rotation && dt <= tol) return "";
+  return strformat("the measurement disagrees with the features' relative pose (%.3f rad, %.3f > %.3f)", rot,
+                   dt, tol);
 }
 
 LoopRecord LoopCloser::Decide(const LoopMeasurement& m, double similarity, const char* reject, int frames,

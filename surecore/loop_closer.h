@@ -12,7 +12,7 @@
 // near it) when both ends have features, else from the current corrected relative pose T_i^{-1} T_j and, with loop.icp_identity_init,
 // also from the identity (both converged results must agree, else the candidate is rejected as ambiguous; the
 // better-supported one is the measurement), or, with !loop.verify_by_icp, left pending for the runner's
-// measurement. Decide judges against the current corrected estimate; accepted loops become Sim(3) pose-graph
+// measurement (a backbone window's is checked against the two ends' features: CheckAgainstFeatures). Decide judges against the current corrected estimate; accepted loops become Sim(3) pose-graph
 // edges, and Optimised() is then the PGO of the corrected chain (sequential edges = the corrected relative
 // edges, weight loop.verify.sequential_weight) with the loop edges. The PGO result is cached and re-run only
 // after an accepted loop or ChainChanged(); frames streamed since are chained from the last optimised node.
@@ -101,6 +101,14 @@ class LoopCloser {
   std::vector<Job> Jobs(const std::vector<LoopCandidate>& candidates, const End& end_j,
                         const std::vector<Sim3>& poses) const;
   LoopMeasurement Measure(const Job& job, std::string* reject) const;
+  // The stored features of keyframe `frame` (null when it has none).
+  std::shared_ptr<const KeyframeFeatures> Features(int frame) const;
+  // Why the two ends' features contradict measurement m (e.g. a backbone window's): they support no single
+  // motion, or their relative pose's rotation differs by more than icp_agree_rotation or its translation by
+  // more than icp_agree_translation plus the translation's share of their scale (|log s| |t|). "" when they
+  // agree or an end has no features.
+  std::string CheckAgainstFeatures(const LoopMeasurement& m, const KeyframeFeatures* fi,
+                                   const KeyframeFeatures* fj) const;
   // Decides measurement m (reject: already rejected, with this reason) over `frames` fed frames against the
   // corrected poses; an accepted loop becomes a pose-graph edge. A pending request of the pair is answered in
   // place.
