@@ -35,7 +35,7 @@ constexpr const char* kHelp =
     "  --scale-damping D     applied scale phi^D (default 0.8; 0.5 for VBR-like data)\n"
     "  --drop-fraction F     map: drop the least confident fraction of valid pixels (default 0.10)\n"
     "  --loop-closure        online loop closure: retrieval at every fixed keyframe over DIR/descriptors\n"
-    "                        (float32 .bin) or, without them, colour histograms of DIR/images; candidates\n"
+    "                        (float32 .bin) or, without them, binary words of DIR/images (ORB); candidates\n"
     "                        verified by ICP on the stored keyframe depths; accepted loops -> Sim(3) PGO\n"
     "  --loop-min-similarity S  retrieval threshold (cosine, default 0.85)\n"
     "  --loop-min-gap N      a loop joins frames more than N stream positions apart (default 0: one\n"
@@ -87,7 +87,8 @@ int RunCorrect(int argc, char** argv) {
                                      "/images/ (retrieval descriptors)");
   ro.loop_closure = !cfg.loop.enabled        ? "off"
                     : pred.has_descriptors() ? "descriptors (DIR/descriptors), ICP verification"
-                                             : "colour histograms of DIR/images, ICP verification";
+                                             : "bag of binary words over DIR/images, ICP verification";
+  cfg.loop.retrieval.bag_of_words = !pred.has_descriptors();  // the model's descriptors when it gives them
   if (ro.save_uncertainty && !pred.has_sigma() && !consistency)
     return UsageError("correct", "--save-uncertainty needs " + dir + "/sigma (log-variance maps)");
   core::Trajectory gt;
