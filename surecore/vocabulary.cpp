@@ -140,9 +140,10 @@ void BowRetriever::Remove(int frame) {
 }
 
 long long BowRetriever::bytes() const {
-  long long b = (long long)(words_.size()) * (sizeof(BinaryDescriptor) + sizeof(float));
-  for (const auto& [f, v] : vectors_) b += (long long)(v.size()) * (sizeof(v[0]) + sizeof(Posting));
-  for (const auto& [f, d] : waiting_) b += (long long)(d.size()) * sizeof(BinaryDescriptor);
+  long long b = static_cast<long long>(words_.size()) * (sizeof(BinaryDescriptor) + sizeof(float));
+  for (const auto& [f, v] : vectors_)
+    b += static_cast<long long>(v.size()) * (sizeof(v[0]) + sizeof(Posting));
+  for (const auto& [f, d] : waiting_) b += static_cast<long long>(d.size()) * sizeof(BinaryDescriptor);
   return b;
 }
 

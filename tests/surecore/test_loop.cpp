@@ -7,12 +7,14 @@
 #include <cstdio>
 #include <ctime>
 #include <fstream>
+#include <map>
 #include <random>
 
 #include "surecore/eval/eval_ate.h"
 #include "surecore/io/image_io.h"
 #include "surecore/loop_closure.h"
 #include "surecore/pose_graph.h"
+#include "surecore/vocabulary.h"
 #include "tests/seven_scenes.h"
 #include "tests/test_support.h"
 
@@ -256,4 +258,39 @@ TEST_CASE("loop: 7-Scenes revisit — thumbnail/histogram retrieval, ICP verific
   CHECK(t_err.back() < 0.1);  // ... and no false loop (those are ~1 m off) got through
   CHECK(s.ok());
   CHECK(ate_after < 0.8 * ate_before);
+}
+
+TEST_CASE("loop: bag of binary words ranks the revisited keyframe first once two queries agree") {
+  // Keyframes every 5 frames along a path: each keeps half of its predecessor's 300 descriptors (a moving
+  // camera's overlap) and sees 150 new random ones; keyframes 30–32 revisit keyframes 3–5: 80 % of their
+  // descriptors with 8 of 256 bits flipped, 20 % new.
+  std::mt19937_64 rng(3);
+  const auto random_descriptor = [&] { return BinaryDescriptor{rng(), rng(), rng(), rng()}; };
+  std::vector<std::vector<BinaryDescriptor>> places(30);
+  for (size_t p = 0; p < places.size(); ++p)
+    for (int k = 0; k < 300; ++k)
+      places[p].push_back(p > 0 && k < 150 ? places[p - 1][150 + k] : random_descriptor());
+  RetrievalConfig cfg;
+  cfg.min_gap = 50;
+  cfg.vocabulary_keyframes = 10;
+  cfg.vocabulary_words = 200;
+  BowRetriever bow(cfg);
+  std::map<int, std::vector<LoopCandidate>> found;
+  for (int k = 0; k < 33; ++k) {
+    std::vector<BinaryDescriptor> d = places[k < 30 ? k : k - 27];
+    if (k >= 30)
+      for (BinaryDescriptor& x : d) {
+        if (rng() % 5 == 0) x = random_descriptor();
+        for (int b = 0; b < 8; ++b) x[rng() % 4] ^= uint64_t(1) << (rng() % 64);
+      }
+    found[5 * k] = bow.QueryAndAdd(5 * k, d);
+    CHECK(bow.ready() == (k >= 9));
+    for (const LoopCandidate& c : found[5 * k]) CHECK(c.query - c.match > cfg.min_gap);
+  }
+  for (int k = 31; k < 33; ++k) {  // the second and third revisiting keyframes: consistent with the first
+    REQUIRE(!found[5 * k].empty());
+    CHECK(found[5 * k][0].match == 5 * (k - 27));
+  }
+  bow.Remove(20);
+  CHECK(bow.bytes() > 0);
 }
