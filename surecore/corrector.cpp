@@ -18,9 +18,20 @@ std::shared_ptr<const std::vector<float>> CopyDepth(const DepthMap& d) {
 bool FinitePose(const Eigen::Isometry3d& T) {
   return T.matrix().allFinite();
 }
+// The loop options with the retrieval gap (0: one window stride of the keyframe schedule) and the
+// vocabulary's keyframes (0: one keyframe window) resolved.
+LoopConfig ResolvedLoopConfig(const Config& cfg) {
+  LoopConfig loop = cfg.loop;
+  if (loop.retrieval.min_gap <= 0)
+    loop.retrieval.min_gap = cfg.keyframes.window_every * cfg.keyframes.regular_interval;
+  if (loop.retrieval.vocabulary_keyframes <= 0)
+    loop.retrieval.vocabulary_keyframes = cfg.keyframes.window_size;
+  return loop;
+}
 }  // namespace
 
-Corrector::Corrector(const Config& cfg) : cfg_(cfg), selector_(cfg.keyframes), loop_(cfg.loop) {}
+Corrector::Corrector(const Config& cfg)
+    : cfg_(cfg), selector_(cfg.keyframes), loop_(ResolvedLoopConfig(cfg)) {}
 
 // One streamed frame: edge, refine (§4), keyframe (§5), store, loop (§6).
 FrameReport Corrector::AddFrame(const FrameInput& in) {
@@ -146,7 +157,7 @@ void Corrector::Store(const Edge& e, const StoredDepth& cur, const FrameReport& 
 
 // §6 online: retrieval at fixed keyframes, verification by ICP (or a request for the runner).
 void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
-  if (in.descriptor.size() == 0 || !selector_.IsFixed(frame)) return;
+  if ((in.descriptor.size() == 0 && in.gray.empty()) || !selector_.IsFixed(frame)) return;
   LoopCloser::End cur;
   const std::vector<LoopCandidate> cands =
       loop_.Retrieve(frame, in.descriptor, in.depth, in.K, in.gray, &cur);
@@ -195,6 +206,14 @@ LoopRecord Corrector::AddWindowLoop(const LoopWindow& lw) {
   in.stream_j = {sj.data(), wj, hj, wj};
   const WindowLoopResult m = MeasurementFromWindow(in, cfg_.scale);
   if (!m.ok) return RejectLoop(i, j, m.reason);
+  std::shared_ptr<const KeyframeFeatures> fi, fj;
+  {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    fi = loop_.Features(i);
+    fj = loop_.Features(j);
+  }
+  if (const std::string why = loop_.CheckAgainstFeatures(m.measurement, fi.get(), fj.get()); !why.empty())
+    return RejectLoop(i, j, why);
   return AddLoopMeasurement(m.measurement);
 }
 

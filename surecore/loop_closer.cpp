@@ -1,7 +1,10 @@
 #include "surecore/loop_closer.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
+
+#include "surecore/status.h"
 
 namespace sure::core {
 
@@ -13,7 +16,7 @@ std::vector<float> SubsampleInto(const DepthMap& d, int step, int w, int h) {
   return out;
 }
 
-LoopCloser::LoopCloser(const LoopConfig& cfg) : cfg_(cfg), retriever_(cfg.retrieval) {}
+LoopCloser::LoopCloser(const LoopConfig& cfg) : cfg_(cfg), retriever_(cfg.retrieval), bow_(cfg.retrieval) {}
 
 long long LoopCloser::End::bytes() const {
   const long long d = depth.data ? static_cast<long long>(depth.data->size()) * 4 : 0;
@@ -24,8 +27,6 @@ long long LoopCloser::End::bytes() const {
 std::vector<LoopCandidate> LoopCloser::Retrieve(int frame, const Eigen::VectorXf& descriptor,
                                                 const DepthMap& depth, const Pinhole& K, const GrayView& gray,
                                                 End* end) {
-  std::vector<LoopCandidate> cands = retriever_.Query(frame, descriptor);
-  retriever_.Add(frame, descriptor);
   const int step = DepthStep(depth.w);
   if (!depth.empty()) {
     end->depth.w = (depth.w + step - 1) / step;
@@ -37,6 +38,10 @@ std::vector<LoopCandidate> LoopCloser::Retrieve(int frame, const Eigen::VectorXf
   if (!gray.empty() && !depth.empty())
     end->features = std::make_shared<const KeyframeFeatures>(BackProjectFeatures(
         ExtractFeatures(gray, cfg_.features), depth, K, cfg_.icp.min_depth, cfg_.icp.max_depth));
+  if (end->features && cfg_.retrieval.bag_of_words)
+    return bow_.QueryAndAdd(frame, end->features->features.desc);
+  std::vector<LoopCandidate> cands = retriever_.Query(frame, descriptor);
+  retriever_.Add(frame, descriptor);
   return cands;
 }
 
@@ -51,7 +56,7 @@ void LoopCloser::Keep(int frame, const End& end, const std::function<Eigen::Vect
 // forgotten (depth and descriptor), until the budget holds; the newest is kept.
 void LoopCloser::Thin(const std::function<Eigen::Vector3d(int)>& centre) {
   const long long budget = cfg_.memory_bytes;
-  while (budget > 0 && ends_.size() > 2 && memory_bytes_ + retriever_.bytes() > budget) {
+  while (budget > 0 && ends_.size() > 2 && memory_bytes_ + retriever_.bytes() + bow_.bytes() > budget) {
     auto victim = ends_.end();
     double best = std::numeric_limits<double>::infinity();
     auto prev = ends_.begin();
@@ -61,6 +66,7 @@ void LoopCloser::Thin(const std::function<Eigen::Vector3d(int)>& centre) {
     }
     memory_bytes_ -= victim->second.bytes();
     retriever_.Remove(victim->first);
+    bow_.Remove(victim->first);
     ends_.erase(victim);
     ++forgotten_;
   }
@@ -140,6 +146,24 @@ LoopMeasurement LoopCloser::Measure(const Job& jb, std::string* reject) const {
     }
   }
   return MeasurementFromIcp(i, j, best);
+}
+
+std::shared_ptr<const KeyframeFeatures> LoopCloser::Features(int frame) const {
+  const auto it = ends_.find(frame);
+  return it == ends_.end() ? nullptr : it->second.features;
+}
+
+std::string LoopCloser::CheckAgainstFeatures(const LoopMeasurement& m, const KeyframeFeatures* fi,
+                                             const KeyframeFeatures* fj) const {
+  if (!fi || !fj) return "";
+  const FeaturePose fp = RelativePoseFromFeatures(m.i, *fi, m.j, *fj, cfg_.features);
+  if (!fp.ok) return fp.reason;
+  const double rot = so3_log(fp.i_T_j.R.transpose() * m.i_T_j.R).norm();
+  const double dt = (fp.i_T_j.t - m.i_T_j.t).norm(),
+               tol = cfg_.icp_agree_translation + std::abs(std::log(fp.i_T_j.s)) * fp.i_T_j.t.norm();
+  if (rot <= cfg_.icp_agree_rotation && dt <= tol) return "";
+  return strformat("the measurement disagrees with the features' relative pose (%.3f rad, %.3f > %.3f)", rot,
+                   dt, tol);
 }
 
 LoopRecord LoopCloser::Decide(const LoopMeasurement& m, double similarity, const char* reject, int frames,

@@ -17,22 +17,6 @@ Eigen::VectorXf normalized_or_empty(const Eigen::VectorXf& d) {
   return d / n;
 }
 
-// Per-query selection: sort by similarity, NMS over the match index, keep top_k.
-std::vector<LoopCandidate> select(std::vector<LoopCandidate> c, const RetrievalConfig& cfg) {
-  std::sort(c.begin(), c.end(), [](const LoopCandidate& a, const LoopCandidate& b) {
-    return a.similarity != b.similarity ? a.similarity > b.similarity : a.match < b.match;
-  });
-  std::vector<LoopCandidate> kept;
-  for (const LoopCandidate& x : c) {
-    if (int(kept.size()) >= cfg.top_k) break;
-    bool suppressed = false;
-    for (const LoopCandidate& k : kept)
-      suppressed = suppressed || std::abs(k.match - x.match) <= cfg.nms_radius;
-    if (!suppressed) kept.push_back(x);
-  }
-  return kept;
-}
-
 // Similarity fit y ≈ s R x + t of the columns `idx` of x, y (Umeyama with scale).
 bool FitSim3(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y, const std::vector<int>& idx, Sim3* T) {
   Eigen::Matrix3Xd a(3, idx.size()), b(3, idx.size());
@@ -51,7 +35,28 @@ std::vector<int> Sim3Inliers(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& 
   return in;
 }
 
+// max(ρ, 1/ρ) − 1 for ρ = the measured relative scale over the estimated one.
+double ScaleDisagreement(const Sim3& measured, const Sim3& estimate) {
+  const double rho = measured.s / estimate.s;
+  return std::max(rho, 1.0 / rho) - 1.0;
+}
+
 }  // namespace
+
+std::vector<LoopCandidate> SelectCandidates(std::vector<LoopCandidate> c, const RetrievalConfig& cfg) {
+  std::sort(c.begin(), c.end(), [](const LoopCandidate& a, const LoopCandidate& b) {
+    return a.similarity != b.similarity ? a.similarity > b.similarity : a.match < b.match;
+  });
+  std::vector<LoopCandidate> kept;
+  for (const LoopCandidate& x : c) {
+    if (int(kept.size()) >= cfg.top_k) break;
+    bool suppressed = false;
+    for (const LoopCandidate& k : kept)
+      suppressed = suppressed || std::abs(k.match - x.match) <= cfg.nms_radius;
+    if (!suppressed) kept.push_back(x);
+  }
+  return kept;
+}
 
 KeyframeFeatures BackProjectFeatures(const Features& f, const DepthMap& depth, const Pinhole& K,
                                      double min_depth, double max_depth) {
@@ -130,7 +135,7 @@ std::vector<LoopCandidate> LoopRetriever::Query(int frame, const Eigen::VectorXf
     const double s = double(q.dot(descriptors_[k]));
     if (s >= cfg_.min_similarity) c.push_back({frame, frames_[k], s});
   }
-  return select(std::move(c), cfg_);
+  return SelectCandidates(std::move(c), cfg_);
 }
 
 void LoopRetriever::Add(int frame, const Eigen::VectorXf& descriptor) {
@@ -311,7 +316,8 @@ LoopDecision VerifyLoop(const LoopMeasurement& m, const Sim3& i_T_j_estimate, co
     d.reason =
         strformat("rotation disagrees with the estimate by %.3f rad > %.3f", jump, cfg.max_rotation_jump);
   else if (const double dt = (m.i_T_j.t - i_T_j_estimate.t).norm(),
-           bound = std::max(cfg.max_translation_jump, cfg.max_translation_drift * path_length);
+           bound =
+               std::max(cfg.max_translation_jump, ScaleDisagreement(m.i_T_j, i_T_j_estimate) * path_length);
            dt > bound)
     d.reason = strformat("translation disagrees with the estimate by %.3f > %.3f", dt, bound);
   if (!d.reason.empty()) return d;
