@@ -324,9 +324,10 @@ TEST_CASE("session: a resident session holds its memory from create() to the end
     CAPTURE(grown);
     CAPTURE(caches);
     if (before > 0) {
-      // Resident: every page of both caches is written at create(); lazy: they are only reserved.
+      // Resident: every page of both caches is written at create(); lazy: they are only reserved. (A
+      // block the heap already held resident may serve a small part: hence 90 %.)
       if (o.resident)
-        CHECK(grown >= caches);
+        CHECK(grown >= caches * 9 / 10);
       else
         CHECK(grown < caches / 4);
     }
