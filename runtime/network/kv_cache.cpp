@@ -15,8 +15,7 @@ Status KvCache::init(const KvCacheLimits& l) {
                                    l.tokens_per_frame, l.scale_frames, l.window, l.max_frames));
   limits_ = l;
   memory_capacity_ = std::max(0, l.max_frames - l.scale_frames - l.window) + 1;
-  const int64_t frames = (2 * static_cast<int64_t>(stored_layers()) * slots() + 2) * frame_bytes();
-  const int64_t memory = 2 * static_cast<int64_t>(stored_layers()) * memory_bytes_per_layer();
+  const int64_t frames = frame_buffer_bytes(), memory = memory_buffer_bytes();
   // Uninitialised: the pages are only touched when a frame is written.
   frames_ = kernels::make_huge_buffer<uint8_t>(frames);
   memory_.reset(new (std::nothrow) uint8_t[memory]);
@@ -28,9 +27,8 @@ Status KvCache::init(const KvCacheLimits& l) {
 }
 
 void KvCache::make_resident() {
-  const int64_t frames = (2 * static_cast<int64_t>(stored_layers()) * slots() + 2) * frame_bytes();
-  std::memset(frames_.get(), 0, static_cast<size_t>(frames));
-  std::memset(memory_.get(), 0, static_cast<size_t>(2 * stored_layers() * memory_bytes_per_layer()));
+  std::memset(frames_.get(), 0, static_cast<size_t>(frame_buffer_bytes()));
+  std::memset(memory_.get(), 0, static_cast<size_t>(memory_buffer_bytes()));
 }
 
 void KvCache::reset() {
@@ -56,8 +54,7 @@ uint8_t* KvCache::memory_ptr(int layer, int v) const {
 }
 
 int64_t KvCache::bytes() const {
-  return 2 * static_cast<int64_t>(stored_layers()) * (slots() * frame_bytes() + memory_bytes_per_layer()) +
-         2 * frame_bytes();
+  return frame_buffer_bytes() + memory_buffer_bytes();
 }
 
 int64_t KvCache::bytes_in_use() const {

@@ -88,6 +88,13 @@ class KvCache {
     return static_cast<int64_t>(memory_capacity_) * limits_.special * row_bytes();
   }
   int slots() const { return limits_.scale_frames + limits_.window; }
+  // The two buffers: every layer's K and V frame slots plus the transient K | V, and the trajectory memory.
+  int64_t frame_buffer_bytes() const {
+    return (2 * static_cast<int64_t>(stored_layers()) * slots() + 2) * frame_bytes();
+  }
+  int64_t memory_buffer_bytes() const {
+    return 2 * static_cast<int64_t>(stored_layers()) * memory_bytes_per_layer();
+  }
   int stored_layers() const { return limits_.share_layers ? 1 : limits_.layers; }
 
   KvCacheLimits limits_;
