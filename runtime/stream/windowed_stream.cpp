@@ -1,31 +1,11 @@
 #include "runtime/stream/windowed_stream.h"
 
-#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 
+#include "runtime/stream/c2w.h"
+
 namespace sure {
-namespace {
-
-Eigen::Isometry3d to_isometry(const std::array<double, 12>& c2w) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) T.linear()(r, c) = c2w[4 * r + c];
-    T.translation()[r] = c2w[4 * r + 3];
-  }
-  return T;
-}
-
-std::array<double, 12> to_pose(const Eigen::Isometry3d& T) {
-  std::array<double, 12> p{};
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) p[4 * r + c] = T.linear()(r, c);
-    p[4 * r + 3] = T.translation()[r];
-  }
-  return p;
-}
-
-}  // namespace
 
 Status WindowedStream::create(const Model& model, int height, int width, const SessionOptions& options,
                               std::unique_ptr<WindowedStream>* out) {
@@ -106,8 +86,8 @@ void WindowedStream::collect(std::vector<FrameOutput>* outs, std::vector<FrameOu
 void WindowedStream::add_overlap(FrameOutput&& fo) {
   overlap_out_.push_back(std::move(fo));
   if (static_cast<int>(overlap_out_.size()) < seg_overlap_) return;
-  const Eigen::Isometry3d Ta = to_isometry(anchors_.back().c2w);
-  const Eigen::Isometry3d Tb = to_isometry(overlap_out_.back().world_c2w);
+  const Eigen::Isometry3d Ta = c2w_isometry(anchors_.back().c2w);
+  const Eigen::Isometry3d Tb = c2w_isometry(overlap_out_.back().world_c2w);
   std::vector<float> ratio;
   for (int k = 0; k < seg_overlap_; ++k) {
     const std::vector<float>& da = anchors_[k].depth;
@@ -137,11 +117,11 @@ void WindowedStream::map_to_stream(FrameOutput* fo) const {
   Eigen::Matrix3d R;
   for (int i = 0; i < 9; ++i) R(i / 3, i % 3) = seg_.R[i];
   const Eigen::Vector3d t(seg_.t[0], seg_.t[1], seg_.t[2]);
-  const Eigen::Isometry3d Tb = to_isometry(fo->world_c2w);
+  const Eigen::Isometry3d Tb = c2w_isometry(fo->world_c2w);
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = R * Tb.linear();
   T.translation() = seg_.s * (R * Tb.translation()) + t;
-  fo->world_c2w = to_pose(T);
+  fo->world_c2w = isometry_c2w(T);
   for (int i = 0; i < 12; ++i) fo->c2w[i] = static_cast<float>(fo->world_c2w[i]);
   if (seg_.s != 1.0)
     for (float& d : fo->depth) d = static_cast<float>(d * seg_.s);

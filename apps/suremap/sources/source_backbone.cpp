@@ -4,22 +4,13 @@
 
 #include "apps/suremap/common/cli_util.h"
 #include "apps/suremap/common/json_builder.h"
+#include "runtime/stream/c2w.h"
 #include "surecore/io/atomic_file.h"
 
 namespace sure::app {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-template <class Real>
-Eigen::Isometry3d ToIsometry(const std::array<Real, 12>& c2w) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) T.linear()(r, c) = c2w[4 * r + c];
-    T.translation()[r] = c2w[4 * r + 3];
-  }
-  return T;
-}
 
 core::Pinhole ToPinhole(const std::array<float, 9>& K) {
   return {K[0], K[4], K[2], K[5]};
@@ -148,7 +139,7 @@ SourceFrame BackboneSource::Convert(FrameOutput& fo, double ms) {
   sf.index = numbers_[pos];
   sf.source_ms = ms;
   StreamFrame& f = sf.frame;
-  f.world_T_cam = ToIsometry(fo.world_c2w);
+  f.world_T_cam = c2w_isometry(fo.world_c2w);
   f.K = ToPinhole(fo.K);
   f.w = stream_->width();
   f.h = stream_->height();
@@ -194,7 +185,7 @@ WindowTask BackboneSource::PrepareWindow(const WindowRequest& r) {
     w->w = frames[0].width;
     w->h = frames[0].height;
     for (const FrameOutput& f : wout) {
-      w->world_T_cam.push_back(ToIsometry(f.c2w));
+      w->world_T_cam.push_back(c2w_isometry(f.c2w));
       w->depth.push_back(f.depth);
     }
     return Status::Ok();
