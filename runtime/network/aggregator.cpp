@@ -17,8 +17,9 @@ void special_tokens(const Model& model, int g, int scale_frames, float* out) {
   std::memcpy(out + static_cast<int64_t>(1 + R) * C, w.scale_token.data() + scale * C, sizeof(float) * C);
 }
 
-Aggregator::Aggregator(const Model& model, int ph, int pw, int max_step_frames, BlockScratch* scratch)
-    : m_(model), ph_(ph), pw_(pw), s_(scratch) {
+Aggregator::Aggregator(const Model& model, int ph, int pw, int max_step_frames, BlockScratch* scratch,
+                       kernels::KvType self_kv)
+    : m_(model), ph_(ph), pw_(pw), s_(scratch), self_kv_(self_kv) {
   const Arch& c = m_.arch();
   P_ = c.special_tokens() + ph * pw;
   const int half = c.head_dim() / 2;
@@ -35,6 +36,7 @@ void Aggregator::set_max_step(int max_step_frames) {
   cos3_ = std::vector<float>(rope);  // fresh vectors: the old buffers are freed, not kept as capacity
   sin3_ = std::vector<float>(rope);
   s_->reserve(static_cast<int64_t>(max_frames_) * P_, c.embed_dim, c.mlp_hidden);
+  if (self_kv_ == kernels::KvType::q8) s_->reserve_kv8(P_, c.embed_dim, c.num_heads);
 }
 
 int64_t Aggregator::bytes() const {
@@ -49,20 +51,7 @@ void Aggregator::frame_block(const BlockW& b, int frames, float* x, int threads)
     float* q = s_->qkv.data() + static_cast<int64_t>(i) * P_ * 3 * C;
     kernels::rope_rotate_half_2d(q, P_, b.heads, b.head_dim, 3 * C, cos2_.data(), sin2_.data());
     kernels::rope_rotate_half_2d(q + C, P_, b.heads, b.head_dim, 3 * C, cos2_.data(), sin2_.data());
-    kernels::KvSegment seg{q + C, q + 2 * C, P_, 3 * C};
-    kernels::AttentionArgs a{};
-    a.q = q;
-    a.q_ld = 3 * C;
-    a.nq = P_;
-    a.heads = b.heads;
-    a.head_dim = b.head_dim;
-    a.segments = &seg;
-    a.nseg = 1;
-    a.kv_type = kernels::KvType::f32;
-    a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
-    a.out = s_->attn.data() + static_cast<int64_t>(i) * P_ * C;
-    a.out_ld = C;
-    kernels::attention(a, threads);
+    self_attention(b, P_, q, self_kv_, s_->attn.data() + static_cast<int64_t>(i) * P_ * C, *s_, threads);
   }
   block_finish(b, T, x, *s_, threads);
 }

@@ -27,7 +27,9 @@ void special_tokens(const Model& model, int g, int scale_frames, float* out);
 
 class Aggregator {
  public:
-  Aggregator(const Model& model, int ph, int pw, int max_step_frames, BlockScratch* scratch);
+  // self_kv: the frame blocks' K/V type in self_attention (f32, or q8 in the q8 mode).
+  Aggregator(const Model& model, int ph, int pw, int max_step_frames, BlockScratch* scratch,
+             kernels::KvType self_kv);
 
   // tokens [S·P, dim]: embedded tokens in, last block's output out. Plans the step in `cache` (kept frames
   // are appended; keep = false only for a single non-keyframe), runs every block, closes the step.
@@ -52,6 +54,7 @@ class Aggregator {
   std::vector<float> cos2_, sin2_;  // [P, head_dim/2] frame-block RoPE (fixed per grid)
   std::vector<float> cos3_, sin3_;  // [max_frames·P, head_dim/2] global-block RoPE of the current step
   BlockScratch* s_;
+  kernels::KvType self_kv_;
   std::vector<kernels::KvSegment> segs_;
 };
 

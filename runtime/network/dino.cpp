@@ -4,13 +4,12 @@
 #include <cmath>
 #include <cstring>
 
-#include "kernels/attention/attention.h"
 #include "kernels/resample/resample.h"
 
 namespace sure {
 
-Dino::Dino(const Model& model, int height, int width, BlockScratch* scratch)
-    : m_(model), h_(height), w_(width), s_(scratch) {
+Dino::Dino(const Model& model, int height, int width, BlockScratch* scratch, kernels::KvType self_kv)
+    : m_(model), h_(height), w_(width), s_(scratch), self_kv_(self_kv) {
   const Arch& c = m_.arch();
   ph_ = h_ / c.patch_size;
   pw_ = w_ / c.patch_size;
@@ -29,7 +28,9 @@ Dino::Dino(const Model& model, int height, int width, BlockScratch* scratch)
 }
 
 void Dino::reserve_scratch() const {
-  s_->reserve(tokens_, m_.arch().dino.embed_dim, m_.arch().dino.mlp_hidden);
+  const auto& d = m_.arch().dino;
+  s_->reserve(tokens_, d.embed_dim, d.mlp_hidden);
+  if (self_kv_ == kernels::KvType::q8) s_->reserve_kv8(tokens_, d.embed_dim, d.num_heads);
 }
 
 int64_t Dino::bytes() const {
@@ -64,21 +65,7 @@ void Dino::forward(const float* chw, float* patch_tokens, int64_t ld, float* des
   for (int b = 0; b < c.dino.depth; ++b) {
     const BlockW& blk = w.blocks[b];
     block_qkv(blk, tokens_, x, s, threads);
-    kernels::KvSegment seg{s.qkv.data() + C, s.qkv.data() + 2 * C, tokens_, 3 * C};
-    kernels::AttentionArgs a{};
-    a.q = s.qkv.data();
-    a.q_ld = 3 * C;
-    a.nq = tokens_;
-    a.heads = blk.heads;
-    a.head_dim = blk.head_dim;
-    a.segments = &seg;
-    a.nseg = 1;
-    a.kv_type = kernels::KvType::f32;
-    a.scale = 1.0f / std::sqrt(static_cast<float>(blk.head_dim));
-    a.mask = nullptr;
-    a.out = s.attn.data();
-    a.out_ld = C;
-    kernels::attention(a, threads);
+    self_attention(blk, tokens_, s.qkv.data(), self_kv_, s.attn.data(), s, threads);
     block_finish(blk, tokens_, x, s, threads);
 
     if (descriptor && b == c.descriptor_block()) {

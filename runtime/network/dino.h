@@ -18,8 +18,9 @@ namespace sure {
 
 class Dino {
  public:
-  // height, width multiples of the patch size; `scratch` grown to one frame's tokens, used by forward().
-  Dino(const Model& model, int height, int width, BlockScratch* scratch);
+  // height, width multiples of the patch size; `scratch` grown to one frame's tokens, used by forward();
+  // self_kv: the blocks' K/V type in self_attention (f32, or q8 in the q8 mode).
+  Dino(const Model& model, int height, int width, BlockScratch* scratch, kernels::KvType self_kv);
   void reserve_scratch() const;  // grows the scratch to one frame's tokens again (after it was re-made)
 
   // chw [3, H, W] ImageNet-normalised (to_model_input). patch_tokens [ph*pw, dim] with row stride ld.
@@ -37,6 +38,7 @@ class Dino {
   std::vector<float> patches_;  // [ph*pw, 3*patch*patch] normalised pixels, (c, ky, kx) per row
   std::vector<float> x_;        // [tokens, dim]
   BlockScratch* s_;
+  kernels::KvType self_kv_;
 };
 
 }  // namespace sure

@@ -1,9 +1,12 @@
 #include "runtime/network/transformer_block.h"
 
 #include <algorithm>
+#include <cmath>
 
+#include "kernels/check.h"
 #include "kernels/norm/norm.h"
 #include "kernels/parallel.h"
+#include "runtime/network/kv_cache.h"
 
 namespace sure {
 
@@ -18,8 +21,14 @@ void BlockScratch::reserve(int64_t t, int dim, int hid) {
   grow(hidden, std::min<int64_t>(t, kMlpChunk) * hid);
 }
 
+void BlockScratch::reserve_kv8(int64_t frame_tokens, int dim, int heads) {
+  const int64_t n = 2 * frame_tokens * kernels::kv_row_bytes(kernels::KvType::q8, heads, dim / heads);
+  if (static_cast<int64_t>(kv8.size()) < n) kv8.resize(n);
+}
+
 int64_t BlockScratch::bytes() const {
-  return static_cast<int64_t>(xn.size() + qkv.size() + attn.size() + hidden.size()) * 4;
+  return static_cast<int64_t>(xn.size() + qkv.size() + attn.size() + hidden.size()) * 4 +
+         static_cast<int64_t>(kv8.size());
 }
 
 void layer_norm(const LayerNormW& n, int64_t rows, int dim, const float* x, int64_t ldx, float* y,
@@ -56,6 +65,40 @@ void block_qkv(const BlockW& b, int64_t tokens, const float* x, BlockScratch& s,
       layer_norm(b.k_norm, b.heads, b.head_dim, q + c, b.head_dim, q + c, b.head_dim, 1);
     }
   });
+}
+
+void self_attention(const BlockW& b, int64_t tokens, const float* qkv, kernels::KvType kv, float* out,
+                    BlockScratch& s, int threads) {
+  const int C = b.dim;
+  kernels::KvSegment seg{qkv + C, qkv + 2 * C, tokens, 3 * C};
+  if (kv == kernels::KvType::q8) {
+    const int64_t row = kernels::kv_row_bytes(kv, b.heads, b.head_dim);
+    if (static_cast<int64_t>(s.kv8.size()) < 2 * tokens * row)
+      kernels::precondition_failed("self_attention", "q8 K/V scratch not reserved for this many tokens");
+    uint8_t* k8 = s.kv8.data();
+    uint8_t* v8 = k8 + tokens * row;
+    constexpr int64_t kRows = 64;  // rows per task (each row is quantised on its own: any split is exact)
+    kernels::parallel_for((tokens + kRows - 1) / kRows, threads, [&](int64_t t) {
+      const int64_t r0 = t * kRows, n = std::min(kRows, tokens - r0);
+      const float* x = qkv + r0 * 3 * C;
+      put_kv_rows(x + C, 3 * C, static_cast<int>(n), C, b.heads, kv, k8 + r0 * row);
+      put_kv_rows(x + 2 * C, 3 * C, static_cast<int>(n), C, b.heads, kv, v8 + r0 * row);
+    });
+    seg = {k8, v8, tokens, row};
+  }
+  kernels::AttentionArgs a{};
+  a.q = qkv;
+  a.q_ld = 3 * C;
+  a.nq = tokens;
+  a.heads = b.heads;
+  a.head_dim = b.head_dim;
+  a.segments = &seg;
+  a.nseg = 1;
+  a.kv_type = kv;
+  a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
+  a.out = out;
+  a.out_ld = C;
+  kernels::attention(a, threads);
 }
 
 void block_finish(const BlockW& b, int64_t tokens, float* x, BlockScratch& s, int threads) {

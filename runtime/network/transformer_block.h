@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "kernels/attention/attention.h"
 #include "kernels/gemm/gemm.h"
 
 namespace sure {
@@ -42,8 +43,10 @@ struct BlockScratch {
   std::vector<float> qkv;     // [T, 3*dim]    q | k | v per token
   std::vector<float> attn;    // [T, dim]      attention output (heads concatenated)
   std::vector<float> hidden;  // [chunk, hidden] MLP hidden, processed in token chunks
+  std::vector<uint8_t> kv8;   // [2, frame tokens, q8 row] one frame's K and V in q8 (self_attention)
   int64_t tokens = 0;
   void reserve(int64_t tokens, int dim, int hidden);
+  void reserve_kv8(int64_t frame_tokens, int dim, int heads);  // for self_attention with q8 K/V
   int64_t bytes() const;
 };
 
@@ -60,6 +63,13 @@ void linear(const LinearW& l, int64_t rows, const float* x, int64_t ldx, float* 
 
 // s.xn = norm1(x); s.qkv = qkv(s.xn); per-head q_norm / k_norm in place when present.
 void block_qkv(const BlockW& b, int64_t tokens, const float* x, BlockScratch& s, int threads);
+
+// out = attention of the `tokens` queries of qkv (rows q | k | v, b's heads) over the same tokens' keys and
+// values: DINO's blocks and the aggregator's frame blocks. kv = f32 reads K and V as they are; kv = q8 (the
+// q8 mode) first rounds them per token and head as the q8 KV cache does (into s.kv8, reserve_kv8), so that
+// every attention of that mode runs on int8 K/V.
+void self_attention(const BlockW& b, int64_t tokens, const float* qkv, kernels::KvType kv, float* out,
+                    BlockScratch& s, int threads);
 
 // x += ls1 ⊙ proj(s.attn); x += ls2 ⊙ fc2(gelu(fc1(norm2(x)))).
 void block_finish(const BlockW& b, int64_t tokens, float* x, BlockScratch& s, int threads);

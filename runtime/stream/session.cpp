@@ -11,6 +11,21 @@
 #include "runtime/network/pose.h"
 
 namespace sure {
+namespace {
+
+// The camera head's cache is q8 beside a q8 KV cache (the small-memory mode: about a quarter of the fp32
+// cache's bytes; sizes in docs/precision.md), fp32 otherwise (the head runs fp32 in fp32 and bf16 modes).
+kernels::KvType camera_kv(const SessionOptions& o) {
+  return kv_type_for(o) == kernels::KvType::q8 ? kernels::KvType::q8 : kernels::KvType::f32;
+}
+
+// The K/V of DINO's and the frame blocks' own attention (never stored, so only a matter of speed): q8 in the
+// q8 mode with its q8 cache, where every attention then runs on int8 K/V; fp32 otherwise.
+kernels::KvType self_kv(const SessionOptions& o) {
+  return o.precision == Precision::q8 ? camera_kv(o) : kernels::KvType::f32;
+}
+
+}  // namespace
 
 StreamingSession::StreamingSession(const Model& model, int height, int width, const SessionOptions& o)
     : m_(model),
@@ -21,12 +36,9 @@ StreamingSession::StreamingSession(const Model& model, int height, int width, co
       pw_(width / model.arch().patch_size),
       P_(model.arch().special_tokens() + ph_ * pw_),
       step_max_(o.scale_frames),
-      dino_(model, height, width, &scratch_),
-      agg_(model, ph_, pw_, o.scale_frames, &scratch_),
-      // The camera head's cache q8 beside a q8 KV cache (the small-memory mode: about a quarter of the fp32 cache's
-      // bytes; sizes in docs/precision.md), fp32 otherwise (the head runs fp32 in fp32 and bf16 modes).
-      cam_(model, o.scale_frames, o.max_frames,
-           kv_type_for(o) == kernels::KvType::q8 ? kernels::KvType::q8 : kernels::KvType::f32) {
+      dino_(model, height, width, &scratch_, self_kv(o)),
+      agg_(model, ph_, pw_, o.scale_frames, &scratch_, self_kv(o)),
+      cam_(model, o.scale_frames, o.max_frames, camera_kv(o)) {
   const Arch& c = m_.arch();
   input_.resize(static_cast<size_t>(3) * h_ * w_);
   size_step_buffers(step_max_);
