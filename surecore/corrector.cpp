@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <limits>
 
 #include "surecore/lie.h"
 
@@ -18,6 +20,17 @@ std::shared_ptr<const std::vector<float>> CopyDepth(const DepthMap& d) {
 bool FinitePose(const Eigen::Isometry3d& T) {
   return T.matrix().allFinite();
 }
+// The frame a window's anchor refers to: its centre.
+double AnchorFrame(const std::vector<int>& frame_ids) {
+  return 0.5 * (frame_ids.front() + frame_ids.back());
+}
+// The first anchor at or after `frame`.
+std::vector<ScaleAnchor>::const_iterator FirstAnchorFrom(const std::vector<ScaleAnchor>& anchors,
+                                                         double frame) {
+  return std::lower_bound(anchors.begin(), anchors.end(), frame,
+                          [](const ScaleAnchor& a, double f) { return a.frame < f; });
+}
+constexpr int kSpillBatch = 64;  // settled frames go to the spill file this many at a time
 // The loop options with the retrieval gap (0: one window stride of the keyframe schedule) and the
 // vocabulary's keyframes (0: one keyframe window) resolved.
 LoopConfig ResolvedLoopConfig(const Config& cfg) {
@@ -54,7 +67,7 @@ Corrector::Edge Corrector::MakeEdge(const FrameInput& in, FrameReport* rep) cons
   int frame;
   {
     std::lock_guard<std::mutex> lock(state_mutex_);
-    frame = static_cast<int>(edges_.size());
+    frame = FramesLocked();
     if (frame > 0) prev_raw = edges_.back().raw_world_T_cam;
   }
   rep->frame = frame;
@@ -116,7 +129,7 @@ KeyframeDecision Corrector::SelectKeyframe(const FrameInput& in, const Edge& e, 
     std::lock_guard<std::mutex> lock(state_mutex_);
     auto it = keyframe_depths_.find(last);
     if (it != keyframe_depths_.end() && last < frame) {
-      const Eigen::Isometry3d ref_T_cur = edges_[last].raw_world_T_cam.inverse() * e.raw_world_T_cam;
+      const Eigen::Isometry3d ref_T_cur = EdgeAt(last).raw_world_T_cam.inverse() * e.raw_world_T_cam;
       const KeyframeConfig& k = cfg_.keyframes;
       flow = MeanInducedFlow(in.depth, in.K, it->second.K, it->second.w, it->second.h, ref_T_cur,
                              k.flow_sample_stride, k.min_depth, k.max_depth, k.min_flow_samples);
@@ -128,7 +141,8 @@ KeyframeDecision Corrector::SelectKeyframe(const FrameInput& in, const Edge& e, 
 
 // Stores the edge and the depths later steps need: keyframe depths (for windows, bounded by
 // keyframe_depth_cache), the pinned depths of a requested window, and the frames since the last keyframe
-// (midpoint candidates; at least the current one, the next GN's prev).
+// (midpoint candidates; at least the current one, the next GN's prev); then the frames settled so far may go
+// to the spill file.
 void Corrector::Store(const Edge& e, const StoredDepth& cur, const FrameReport& rep) {
   const int frame = rep.frame;
   std::lock_guard<std::mutex> lock(state_mutex_);
@@ -153,6 +167,7 @@ void Corrector::Store(const Edge& e, const StoredDepth& cur, const FrameReport& 
   const int last_kf = selector_.last_keyframe();
   const int keep_from = cfg_.corrector.recalibrate_scale && last_kf >= 0 ? std::min(last_kf, frame) : frame;
   while (recent_.size() > 1 && recent_.front().first < keep_from) recent_.pop_front();
+  SpillLocked();
 }
 
 // §6 online: retrieval at fixed keyframes, verification by ICP (or a request for the runner).
@@ -164,7 +179,7 @@ void Corrector::LoopStage(int frame, const FrameInput& in, FrameReport* rep) {
   std::vector<LoopCloser::Job> jobs;
   {
     std::lock_guard<std::mutex> lock(state_mutex_);
-    loop_.Keep(frame, cur, [&](int id) { return Eigen::Vector3d(edges_[id].raw_world_T_cam.translation()); });
+    loop_.Keep(frame, cur, [&](int id) { return Eigen::Vector3d(EdgeAt(id).raw_world_T_cam.translation()); });
     if (!cfg_.loop.verify_by_icp) {
       loop_.AddPending(cands);
       rep->loop_requests = cands;
@@ -226,8 +241,7 @@ LoopRecord Corrector::RejectLoop(int i, int j, const std::string& reason) {
 }
 
 LoopRecord Corrector::DecideLocked(const LoopMeasurement& m, double similarity, const char* reject) {
-  return loop_.Decide(m, similarity, reject, static_cast<int>(edges_.size()),
-                      [&] { return CorrectedLocked(); });
+  return loop_.Decide(m, similarity, reject, FramesLocked(), [&] { return CorrectedLocked(); });
 }
 
 int Corrector::loop_keyframes_kept() const {
@@ -292,11 +306,16 @@ WindowReport Corrector::AddWindow(const WindowInput& in) {
     std::lock_guard<std::mutex> lock(state_mutex_);
     for (int k = 0; k < n; ++k) {
       const int id = in.frame_ids[k];
-      if (id < 0 || id >= static_cast<int>(edges_.size())) {
+      Eigen::Isometry3d raw;
+      if (id < 0 || id >= FramesLocked()) {
         rep.reason = "window refers to a frame not fed yet";
         return rep;
       }
-      stream_c[k] = edges_[id].raw_world_T_cam.translation();
+      if (!RawPoseLocked(id, &raw)) {
+        rep.reason = "a window frame's raw pose cannot be read back (spill_status)";
+        return rep;
+      }
+      stream_c[k] = raw.translation();
       auto it = keyframe_depths_.find(id);
       if (it != keyframe_depths_.end()) stream[k] = it->second;
     }
@@ -327,10 +346,15 @@ WindowReport Corrector::AddWindow(const WindowInput& in) {
     rep.reason = rep.cue.reason;
     return rep;
   }
-  rep.anchor.frame = 0.5 * (in.frame_ids.front() + in.frame_ids.back());
+  rep.anchor.frame = AnchorFrame(in.frame_ids);
   rep.anchor.log_scale = cfg_.scale.damping * std::log(rep.cue.phi);
   {
     std::lock_guard<std::mutex> lock(state_mutex_);
+    if (!KeepsSpilledLocked(rep.anchor.frame)) {
+      rep.reason = "the window's anchor would move frames already spilled";
+      return rep;
+    }
+    ++anchors_accepted_;
     auto pos = std::upper_bound(anchors_.begin(), anchors_.end(), rep.anchor.frame,
                                 [](double f, const ScaleAnchor& a) { return f < a.frame; });
     anchors_.insert(pos, rep.anchor);
@@ -343,7 +367,7 @@ WindowReport Corrector::AddWindow(const WindowInput& in) {
 
 int Corrector::num_frames() const {
   std::lock_guard<std::mutex> lock(state_mutex_);
-  return static_cast<int>(edges_.size());
+  return FramesLocked();
 }
 
 std::vector<Eigen::Isometry3d> Corrector::RawPoses() const {
@@ -353,7 +377,7 @@ std::vector<Eigen::Isometry3d> Corrector::RawPoses() const {
 std::vector<double> Corrector::EdgeFactors() const {
   std::lock_guard<std::mutex> lock(state_mutex_);
   std::vector<double> f;
-  EdgeScaleFactors(anchors_, static_cast<int>(edges_.size()), &f);
+  EdgeScaleFactors(anchors_, FramesLocked(), &f, spilled_);
   return f;
 }
 
@@ -362,8 +386,13 @@ std::vector<ScaleAnchor> Corrector::anchors() const {
   return anchors_;
 }
 
-Eigen::Isometry3d Corrector::StageEdgeLocked(Stage s, size_t i, double factor, double mu) const {
-  const Edge& e = edges_[i];
+int Corrector::anchors_accepted() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return anchors_accepted_;
+}
+
+Eigen::Isometry3d Corrector::StageEdgeLocked(Stage s, int i, double factor, double mu) const {
+  const Edge& e = EdgeAt(i);
   Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
   if (s == Stage::full) {
     const double f = std::isfinite(factor) ? factor : 1.0;
@@ -373,43 +402,146 @@ Eigen::Isometry3d Corrector::StageEdgeLocked(Stage s, size_t i, double factor, d
     out.translation() = t;
     return out;
   }
-  out = edges_[i - 1].raw_world_T_cam.inverse() * e.raw_world_T_cam;
+  out = EdgeAt(i - 1).raw_world_T_cam.inverse() * e.raw_world_T_cam;
   if (s == Stage::gn && e.gn_accepted)
     out.translation() = FuseTranslation(out.translation(), e.t_gn, true, 1.0, mu);  // Eq. (12), s = 1
   if (s == Stage::scale && std::isfinite(factor)) out.translation() *= factor;
   return out;
 }
 
+// Every frame's full-stage edge (frame 0: its pose), for the loop PGO (loops keep the chain resident).
 std::vector<Eigen::Isometry3d> Corrector::EdgesLocked() const {
-  std::vector<double> factors;
-  EdgeScaleFactors(anchors_, static_cast<int>(edges_.size()), &factors);
-  const double mu = cfg_.gn.mu();
-  std::vector<Eigen::Isometry3d> out(edges_.size(), Eigen::Isometry3d::Identity());
-  if (!edges_.empty()) out[0] = edges_[0].raw_world_T_cam;
-  for (size_t i = 1; i < edges_.size(); ++i) out[i] = StageEdgeLocked(Stage::full, i, factors[i], mu);
-  return out;
-}
-
-void Corrector::ForEachPose(Stage s, int from, const PoseVisitor& visit) const {
-  std::lock_guard<std::mutex> lock(state_mutex_);
-  const int n = static_cast<int>(edges_.size());
-  if (s == Stage::full && loop_.accepted() > 0) {
-    const std::vector<Sim3> poses = CorrectedLocked();
-    for (int i = std::max(0, from); i < n; ++i) visit(i, poses[i].isometry());
-    return;
-  }
-  if (s == Stage::raw) {
-    for (int i = std::max(0, from); i < n; ++i) visit(i, edges_[i].raw_world_T_cam);
-    return;
-  }
+  const int n = FramesLocked();
   std::vector<double> factors;
   EdgeScaleFactors(anchors_, n, &factors);
   const double mu = cfg_.gn.mu();
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  for (int i = 0; i < n; ++i) {
-    T = i == 0 ? edges_[0].raw_world_T_cam : T * StageEdgeLocked(s, i, factors[i], mu);
+  std::vector<Eigen::Isometry3d> out(n, Eigen::Isometry3d::Identity());
+  if (n > 0) out[0] = EdgeAt(0).raw_world_T_cam;
+  for (int i = 1; i < n; ++i) out[i] = StageEdgeLocked(Stage::full, i, factors[i], mu);
+  return out;
+}
+
+Eigen::Isometry3d Corrector::NextPoseLocked(Stage s, int i, const Eigen::Isometry3d& prev, double factor,
+                                            double mu) const {
+  if (s == Stage::raw || i == 0) return EdgeAt(i).raw_world_T_cam;
+  return prev * StageEdgeLocked(s, i, factor, mu);
+}
+
+// The spilled frames from the file, then the tail chained on from the last spilled frame's pose.
+void Corrector::ForEachPose(Stage s, int from, const PoseVisitor& visit) const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  const int n = FramesLocked();
+  from = std::max(0, from);
+  if (s == Stage::full && loop_.accepted() > 0) {
+    const std::vector<Sim3> poses = CorrectedLocked();
+    for (int i = from; i < n; ++i) visit(i, poses[i].isometry());
+    return;
+  }
+  if (from < spilled_) {
+    if (Status st = spill_.Read(static_cast<int>(s), from, spilled_, visit); !st.ok()) {
+      if (spill_status_.ok()) spill_status_ = st;
+      return;
+    }
+  }
+  std::vector<double> factors;
+  EdgeScaleFactors(anchors_, n, &factors, spilled_);
+  const double mu = cfg_.gn.mu();
+  Eigen::Isometry3d T = boundary_[static_cast<int>(s)];
+  for (int i = spilled_; i < n; ++i) {
+    T = NextPoseLocked(s, i, T, factors[i - spilled_], mu);
     if (i >= from) visit(i, T);
   }
+}
+
+void Corrector::SpillSettled(const std::string& dir) {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  if (cfg_.loop.enabled || spill_.is_open()) return;
+  spill_status_ = spill_.Open(dir);
+}
+
+Status Corrector::spill_status() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return spill_status_;
+}
+
+int Corrector::SettledFrames() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return SettledLocked();
+}
+
+// A frame's factor depends on the last anchor before it and those after it (EdgeScaleFactors), so an anchor
+// at x changes only the frames after the latest anchor before x: the frames up to the latest anchor stay,
+// unless a requested window's centre comes before that anchor.
+int Corrector::SettledLocked() const {
+  const int n = FramesLocked();
+  if (loop_.accepted() > 0) return 0;
+  if (!cfg_.corrector.recalibrate_scale) return n;
+  const auto kept_by = [&](double x) {  // frames an anchor at x leaves as they are
+    const auto it = FirstAnchorFrom(anchors_, x);
+    return it == anchors_.begin() ? 0 : static_cast<int>(std::floor(std::prev(it)->frame)) + 1;
+  };
+  int settled = kept_by(std::numeric_limits<double>::infinity());
+  for (const auto& [ids, depths] : pinned_) settled = std::min(settled, kept_by(AnchorFrame(ids)));
+  return std::clamp(std::max(settled, spilled_), 0, n);
+}
+
+bool Corrector::KeepsSpilledLocked(double frame) const {
+  if (spilled_ == 0) return true;
+  const auto it = FirstAnchorFrom(anchors_, frame);
+  return it != anchors_.begin() && std::prev(it)->frame >= spilled_ - 1;
+}
+
+bool Corrector::RawPoseLocked(int frame, Eigen::Isometry3d* T) const {
+  if (frame >= offset_) return (*T = EdgeAt(frame).raw_world_T_cam), true;
+  const Status st = spill_.Read(static_cast<int>(Stage::raw), frame, frame + 1,
+                                [&](int, const Eigen::Isometry3d& pose) { *T = pose; });
+  if (!st.ok() && spill_status_.ok()) spill_status_ = st;
+  return st.ok();
+}
+
+// Frames [spilled_, target) to the file, once at least kSpillBatch have settled; the edges before the last
+// of them and the anchors no later frame's factor depends on are dropped. The last keyframe stays resident
+// (the motion check reads its raw pose).
+void Corrector::SpillLocked() {
+  if (!spill_.is_open() || !spill_status_.ok()) return;
+  int target = SettledLocked();
+  if (cfg_.corrector.recalibrate_scale) target = std::min(target, selector_.last_keyframe() + 1);
+  if (target - spilled_ < kSpillBatch) return;
+  std::vector<double> factors;
+  EdgeScaleFactors(anchors_, target, &factors, spilled_);
+  const double mu = cfg_.gn.mu();
+  std::vector<ChainSpill::Record> records(target - spilled_);
+  ChainSpill::Record T = boundary_;
+  for (int i = spilled_; i < target; ++i) {
+    for (int st = 0; st < ChainSpill::kStages; ++st)
+      T[st] = NextPoseLocked(static_cast<Stage>(st), i, T[st], factors[i - spilled_], mu);
+    records[i - spilled_] = T;
+  }
+  if (Status st = spill_.Append(records); !st.ok()) return (void)(spill_status_ = st);
+  boundary_ = T;
+  edges_.erase(edges_.begin(), edges_.begin() + (target - 1 - offset_));
+  offset_ = target - 1;
+  spilled_ = target;
+  const auto first = FirstAnchorFrom(anchors_, spilled_);
+  if (first != anchors_.begin()) anchors_.erase(anchors_.begin(), std::prev(first));
+}
+
+int Corrector::spilled_frames() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return spilled_;
+}
+
+int Corrector::resident_frames() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  return FramesLocked() - spilled_;
+}
+
+size_t Corrector::chain_bytes() const {
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  size_t bytes = edges_.capacity() * sizeof(Edge) + anchors_.capacity() * sizeof(ScaleAnchor);
+  for (const auto& [ids, depths] : pinned_)
+    bytes += ids.capacity() * sizeof(int) + depths.capacity() * sizeof(StoredDepth);
+  return bytes;
 }
 
 std::vector<Eigen::Isometry3d> Corrector::StageTrajectory(Stage s) const {

@@ -20,6 +20,12 @@
 // AddLoopMeasurement or AddWindowLoop when !loop.verify_by_icp; with accepted loops CorrectedPoses() is the
 // PGO of the corrected chain.
 //
+// Settled frames (SettledFrames: nothing can change their stage poses any more) go, with SpillSettled, to an
+// append-only file (chain_spill.h); the corrector then holds only the unsettled tail of its chain, the poses
+// of the last settled frame and the anchors the tail's factors depend on, so its memory does not grow with
+// the stream. Poses read back are bit for bit those of the corrector without a spill. With loop closure the
+// chain stays resident (a loop's PGO moves every pose).
+//
 // The corrector copies what it needs (the previous depth, keyframe depths for late windows); input views are
 // only read during the call. Degenerate input never produces a non-finite pose: a non-finite input pose is
 // replaced by the previous raw pose and the report says so.
@@ -36,6 +42,7 @@
 #include <vector>
 
 #include "surecore/camera.h"
+#include "surecore/chain_spill.h"
 #include "surecore/config.h"
 #include "surecore/keyframes.h"
 #include "surecore/lie.h"
@@ -43,6 +50,7 @@
 #include "surecore/loop_closure.h"
 #include "surecore/pose_graph.h"
 #include "surecore/scale_recalibration.h"
+#include "surecore/status.h"
 #include "surecore/translation_gn.h"
 
 namespace sure::core {
@@ -104,6 +112,22 @@ class Corrector {
  public:
   explicit Corrector(const Config& cfg = Config{});
 
+  // From now on settled frames go to an unnamed file in `dir` (else the system's temporary folder) as they
+  // settle; call before the first frame. Does nothing with cfg.loop.enabled (the chain stays resident). A
+  // failed write keeps the frames resident and a failed read ends ForEachPose early: both are in
+  // spill_status(), the first error, naming the file.
+  void SpillSettled(const std::string& dir);
+  Status spill_status() const;
+  // Frames [0, SettledFrames()) whose stage poses no later window can change: those up to the latest scale
+  // anchor, unless a requested window's anchor would come before it; every frame without scale
+  // recalibration; none once a loop is accepted (the PGO moves every pose). With a spill, at least the
+  // frames spilled: a window whose anchor would move them is rejected.
+  int SettledFrames() const;
+  int spilled_frames() const;   // frames on disk (SpillSettled)
+  int resident_frames() const;  // frames whose edge is in memory
+  // Bytes held by the chain (edges, their capacity included), the anchors and the requested windows' records.
+  size_t chain_bytes() const;
+
   FrameReport AddFrame(const FrameInput& in);
   WindowReport AddWindow(const WindowInput& in);  // callable from any thread
   // A measured loop i_T_j (i < j, both fed already), e.g. from backbone window inference around both ends;
@@ -130,8 +154,12 @@ class Corrector {
   // the corrector.
   using PoseVisitor = std::function<void(int frame, const Eigen::Isometry3d& world_T_cam)>;
   void ForEachPose(Stage s, int from, const PoseVisitor& visit) const;
+  // The factors s_i of frames [num_frames() − resident_frames(), num_frames()) (every frame without a spill).
   std::vector<double> EdgeFactors() const;
+  // The anchors the resident frames' factors depend on (every anchor without a spill), and how many windows
+  // placed one.
   std::vector<ScaleAnchor> anchors() const;
+  int anchors_accepted() const;
   std::vector<LoopRecord> loops() const;  // every candidate / measurement so far, in arrival order
   int loops_accepted() const;
   PgoSummary last_pgo() const;  // of the cached pose-graph optimisation (status kNoFreeNodes before any)
@@ -149,8 +177,19 @@ class Corrector {
     bool gn_accepted = false;
   };
   std::vector<Eigen::Isometry3d> EdgesLocked() const;
+  int FramesLocked() const { return offset_ + static_cast<int>(edges_.size()); }
+  const Edge& EdgeAt(int frame) const { return edges_[frame - offset_]; }
   // Edge i ≥ 1 of stage s (prev_T_cur) given its scale factor; the full stage's is Eq. (12).
-  Eigen::Isometry3d StageEdgeLocked(Stage s, size_t i, double factor, double mu) const;
+  Eigen::Isometry3d StageEdgeLocked(Stage s, int i, double factor, double mu) const;
+  // Frame i's stage-s pose after frame i − 1's (`prev`; frame 0: its raw pose).
+  Eigen::Isometry3d NextPoseLocked(Stage s, int i, const Eigen::Isometry3d& prev, double factor,
+                                   double mu) const;
+  int SettledLocked() const;
+  // Frame `frame`'s raw pose, from the resident edges or the spill file; false when it cannot be read.
+  bool RawPoseLocked(int frame, Eigen::Isometry3d* T) const;
+  // Whether an anchor at `frame` leaves the spilled frames' factors as they are.
+  bool KeepsSpilledLocked(double frame) const;
+  void SpillLocked();                         // the frames settled since the last spill, when enough have
   std::vector<Sim3> CorrectedLocked() const;  // PGO'd (when loops exist) corrected poses, Sim(3)
   LoopRecord DecideLocked(const LoopMeasurement& m, double similarity, const char* reject = nullptr);
   // The steps of AddFrame.
@@ -172,7 +211,15 @@ class Corrector {
   std::map<std::vector<int>, std::vector<StoredDepth>>
       pinned_;                        // stream depths of requested, unanswered windows
   std::vector<ScaleAnchor> anchors_;  // sorted by frame
+  int anchors_accepted_ = 0;
   LoopCloser loop_;
+  // The spill (SpillSettled): frames [0, spilled_) are on disk; edges_ holds frames [offset_, n), offset_ =
+  // spilled_ − 1 once there is a spill (the last settled frame's raw pose starts the tail's edges);
+  // boundary_ holds that frame's pose in every stage.
+  ChainSpill spill_;
+  int spilled_ = 0, offset_ = 0;
+  ChainSpill::Record boundary_;
+  mutable Status spill_status_;
 };
 
 }  // namespace sure::core

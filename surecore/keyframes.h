@@ -32,9 +32,11 @@ class KeyframeSelector {
   // last_keyframe() (nullptr when not evaluated); a failed check (!ok) adds nothing.
   KeyframeDecision Update(int frame, const FlowStats* flow_to_last);
 
+  // The latest keyframes, ascending: at least the last window_size (older ones are forgotten).
   const std::vector<int>& keyframes() const { return keyframes_; }
 
  private:
+  void Add(int frame);
   KeyframeConfig cfg_;
   std::vector<int> keyframes_;
   int fixed_since_window_ = 0;

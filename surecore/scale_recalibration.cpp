@@ -131,11 +131,13 @@ ScaleCue SegmentScaleCue(const Eigen::Vector3d* window_centres, const Eigen::Vec
   return c;
 }
 
-void EdgeScaleFactors(const std::vector<ScaleAnchor>& anchors, int n_frames, std::vector<double>* factors) {
-  factors->assign(std::max(0, n_frames), 1.0);
+void EdgeScaleFactors(const std::vector<ScaleAnchor>& anchors, int n_frames, std::vector<double>* factors,
+                      int from) {
+  from = std::max(0, from);
+  factors->assign(std::max(0, n_frames - from), 1.0);
   if (anchors.empty()) return;
   size_t a = 0;
-  for (int i = 1; i < n_frames; ++i) {
+  for (int i = std::max(1, from); i < n_frames; ++i) {
     const double x = i;
     double l;
     if (x <= anchors.front().frame) {
@@ -149,7 +151,7 @@ void EdgeScaleFactors(const std::vector<ScaleAnchor>& anchors, int n_frames, std
       const double span = q.frame - p.frame;
       l = span > 0.0 ? p.log_scale + (x - p.frame) / span * (q.log_scale - p.log_scale) : q.log_scale;
     }
-    (*factors)[i] = std::exp(l);
+    (*factors)[i - from] = std::exp(l);
   }
 }
 

@@ -54,8 +54,10 @@ struct ScaleAnchor {
   double log_scale = 0.0;  // log of the applied factor φ^d
 };
 
-// factors[i] for edge i (frame i−1 → i), i in [0, n_frames); anchors sorted by frame. No anchors: all 1.
-void EdgeScaleFactors(const std::vector<ScaleAnchor>& anchors, int n_frames, std::vector<double>* factors);
+// factors[i − from] for edge i (frame i−1 → i), i in [from, n_frames); anchors sorted by frame. No anchors:
+// all 1. An edge's factor depends only on the last anchor before it and the anchors from it on.
+void EdgeScaleFactors(const std::vector<ScaleAnchor>& anchors, int n_frames, std::vector<double>* factors,
+                      int from = 0);
 
 // Linear-interpolation quantile (numpy's default) of v, q in [0, 1]; reorders v. Empty: 0. For the short
 // per-window lists; the pixel arrays use select.h.

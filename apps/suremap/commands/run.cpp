@@ -106,6 +106,7 @@ int ParseRunArgs(cli::Args& args, RunArgs* a) {
   core::Config& cfg = ro.pipeline.cfg;
   cfg.corrector.recalibrate_scale = !args.flag("no-windows");
   cfg.loop.enabled = args.flag("loop-closure");
+  ro.pipeline.spill_chain = true;  // a stream without an end: the settled poses wait on disk
   SessionOptions& so = a->so;
   if (!ParseInt(args.get("width", "518"), 14, 8192, &a->width))
     return UsageError("run", "--width must be an integer >= 14");

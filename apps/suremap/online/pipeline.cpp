@@ -11,7 +11,9 @@
 
 namespace sure::app {
 
-Pipeline::Pipeline(const PipelineOptions& opt) : opt_(opt), corrector_(opt.cfg) {}
+Pipeline::Pipeline(const PipelineOptions& opt) : opt_(opt), corrector_(opt.cfg) {
+  if (opt.spill_chain) corrector_.SpillSettled(opt.spill_dir);
+}
 
 const core::FrameReport& Pipeline::Push(const StreamFrame& f) {
   core::FrameInput in;
@@ -98,14 +100,6 @@ void Pipeline::AddWindow(const WindowPrediction& w, int arrived_at) {
   windows_.push_back(rec);
   ++windows_applied_;
   if (windows_.size() > kMaxWindowRecords) windows_.pop_front();
-}
-
-int Pipeline::SettledFrames() const {
-  if (corrector_.loops_accepted() > 0) return 0;
-  if (!opt_.cfg.corrector.recalibrate_scale) return frames_;
-  const std::vector<core::ScaleAnchor> anchors = corrector_.anchors();
-  if (anchors.empty()) return 0;
-  return std::clamp(static_cast<int>(std::floor(anchors.back().frame)) + 1, 0, frames_);
 }
 
 std::string LoopListJson(const Pipeline& p, const std::vector<double>& stamps) {

@@ -34,6 +34,9 @@ struct PipelineOptions {
   // Where the map's per-frame camera-frame points wait for the final poses: an unnamed file (O_TMPFILE) in
   // this folder (the output folder), else in the system's temporary folder. Never held in memory.
   std::string spill_dir;
+  // The corrector's settled frames go to an unnamed file there too (core::Corrector::SpillSettled), so its
+  // memory does not grow with the stream; without loop closure only.
+  bool spill_chain = false;
 };
 
 class Pipeline {
@@ -53,13 +56,14 @@ class Pipeline {
   void ForEachPose(core::Stage s, int from, const core::Corrector::PoseVisitor& visit) const {
     corrector_.ForEachPose(s, from, visit);
   }
-  // Frames [0, n) whose corrected pose a later window in stream order cannot change: those up to the
-  // latest scale anchor (a frame's factor depends only on the anchors around it); every frame without
-  // scale recalibration; none once a loop is accepted (the PGO moves every pose).
-  int SettledFrames() const;
+  // Frames [0, n) whose corrected pose a later window in stream order cannot change
+  // (core::Corrector::SettledFrames).
+  int SettledFrames() const { return corrector_.SettledFrames(); }
+  // The first error of the corrector's spill file (PipelineOptions::spill_chain), naming it.
+  core::Status chain_status() const { return corrector_.spill_status(); }
   int gn_edges_accepted() const { return gn_edges_accepted_; }
   int gn_edges_run() const { return gn_edges_run_; }
-  int scale_anchors() const { return static_cast<int>(corrector_.anchors().size()); }
+  int scale_anchors() const { return corrector_.anchors_accepted(); }
   int keyframes() const { return keyframes_; }
   // Loop closure (cfg.loop.enabled): every candidate / measurement and its outcome, the accepted count.
   std::vector<core::LoopRecord> loops() const { return corrector_.loops(); }

@@ -305,17 +305,25 @@ Status OnlineRunner::WriteFrame(const SourceFrame& sf, int k) {
   if (opt_.save_depth) SURE_RETURN_IF_ERROR(WriteDepthPng(*out_, sf.index, f.w, f.h, f.depth));
   if (opt_.save_uncertainty && !f.log_var_u.empty())
     SURE_RETURN_IF_ERROR(WriteUncertaintyPng(*out_, sf.index, f.w, f.h, f.log_var_u, f.log_var_v));
-  if (k % opt_.checkpoint_every == opt_.checkpoint_every - 1)
-    return files_.Checkpoint(k + 1, pipe_.SettledFrames(), Poses(core::Stage::full), Poses(core::Stage::raw),
-                             stamps_);
-  return Status::Ok();
+  if (k % opt_.checkpoint_every != opt_.checkpoint_every - 1) return Status::Ok();
+  SURE_RETURN_IF_ERROR(ChainStatus());
+  SURE_RETURN_IF_ERROR(files_.Checkpoint(k + 1, pipe_.SettledFrames(), Poses(core::Stage::full),
+                                         Poses(core::Stage::raw), stamps_));
+  return ChainStatus();  // the poses the checkpoint read back
+}
+
+Status OnlineRunner::ChainStatus() const {
+  const core::Status st = pipe_.chain_status();
+  return st.ok() ? Status::Ok() : Status::Error(st.message());
 }
 
 // The final outputs, the per-stage ATE and report.json.
 Status OnlineRunner::Finish(double seconds) {
   SURE_RETURN_IF_ERROR(
       files_.Finish(pipe_.frames(), Poses(core::Stage::full), Poses(core::Stage::raw), stamps_));
+  SURE_RETURN_IF_ERROR(ChainStatus());
   if (opt_.pipeline.build_map) SURE_RETURN_IF_ERROR(WritePointCloud(*out_, pipe_.map_points(), MapOf(pipe_)));
+  SURE_RETURN_IF_ERROR(ChainStatus());
   const core::Trajectory* own_gt = source_->ground_truth();
   if (own_gt) SURE_RETURN_IF_ERROR(WriteTum(*out_, "trajectory_gt.tum", stamps_, own_gt->poses));
   RunReport& r = report_;
@@ -361,8 +369,10 @@ Status OnlineRunner::Finish(double seconds) {
   r.source_ms_total = source_ms_total_;
   r.correction_ms_total = correction_ms_total_;
   r.peak_rss_bytes = PeakRssBytes();
+  SURE_RETURN_IF_ERROR(ChainStatus());  // the ATE's poses
   SURE_RETURN_IF_ERROR(out_->Write("report.json", ReportJson(r, true) + "\n"));
-  return WriteHtml(gt);
+  SURE_RETURN_IF_ERROR(WriteHtml(gt));
+  return ChainStatus();
 }
 
 // The stamps the ground truth is associated with: RunnerOptions::gt_stamps of the streamed positions, else

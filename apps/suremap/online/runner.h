@@ -98,6 +98,7 @@ class OnlineRunner {
   Status Finish(double seconds);
   Status WriteHtml(const core::Trajectory* gt);
   PoseRange Poses(core::Stage s) const;
+  Status ChainStatus() const;  // the corrector's spill file (PipelineOptions::spill_chain) as a run error
   std::vector<double> GtStamps() const;
 
   RunnerOptions opt_;
