@@ -43,7 +43,7 @@ TEST_CASE("stream files: checkpoints keep the committed prefix, write the tail, 
   StreamFiles files(&out);
   constexpr int kEvery = 50, kFrames = 2 * StreamFiles::kMaxTail + 7 * kEvery;
   std::vector<int> version;  // the version of each frame's current corrected pose
-  std::vector<double> stamps;
+  sure::app::FrameStamps stamps;
   const PoseRange full = [&](int from, const PoseVisit& visit) {
     for (int i = from; i < static_cast<int>(version.size()); ++i) visit(i, pose(i, version[i]));
   };
@@ -56,7 +56,7 @@ TEST_CASE("stream files: checkpoints keep the committed prefix, write the tail, 
     CAPTURE(n);
     for (int i = static_cast<int>(version.size()); i < n; ++i) {
       version.push_back(0);
-      stamps.push_back(10.0 + i);
+      stamps.Add(10 + i + (i >= 700 ? 3 : 0));  // three frames dropped before frame 700
       files.AddFrameLine("{\"frame\":" + std::to_string(i) + "}");
     }
     for (int& v : version) ++v;  // every pose moves (a loop): nothing is settled
@@ -87,4 +87,16 @@ TEST_CASE("stream files: checkpoints keep the committed prefix, write the tail, 
   }
   CHECK(lines_of(dir / "trajectory.kitti").size() == static_cast<size_t>(kFrames));
   CHECK_FALSE(sure::test::has_temp_file(dir));
+}
+
+TEST_CASE("stream files: frame stamps kept as runs give every position's number") {
+  sure::app::FrameStamps stamps;
+  for (int number : {0, 1, 2, 5, 6, 9}) stamps.Add(number);
+  CHECK(stamps.size() == 6);
+  CHECK(stamps.All() == std::vector<double>{0, 1, 2, 5, 6, 9});
+  CHECK(stamps[3] == 5);
+  CHECK(stamps[6] == 6);  // past the end: the position
+  sure::app::FrameStamps steady;
+  for (int k = 0; k < 100000; ++k) steady.Add(k + 4);
+  CHECK(steady[99999] == 100003);
 }

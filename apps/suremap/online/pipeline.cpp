@@ -102,9 +102,9 @@ void Pipeline::AddWindow(const WindowPrediction& w, int arrived_at) {
   if (windows_.size() > kMaxWindowRecords) windows_.pop_front();
 }
 
-std::string LoopListJson(const Pipeline& p, const std::vector<double>& stamps) {
+std::string LoopListJson(const Pipeline& p, const FrameStamps& stamps) {
   std::vector<std::string> items;
-  auto stamp = [&](int k) { return k >= 0 && k < static_cast<int>(stamps.size()) ? stamps[k] : k; };
+  auto stamp = [&](int k) { return k >= 0 ? stamps[k] : k; };
   for (const core::LoopRecord& l : p.loops())
     items.push_back(Json()
                         .num("i", stamp(l.i))

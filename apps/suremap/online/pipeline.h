@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "apps/suremap/common/stream_frame.h"
+#include "apps/suremap/outputs/stream_files.h"
 #include "surecore/config.h"
 #include "surecore/corrector.h"
 #include "surecore/filtering.h"
@@ -98,7 +99,7 @@ class Pipeline {
 
 // The loop list of report.json: [{"i", "j", "similarity", "accepted", "reason", "inliers"}], i and j as
 // frame indices (stamps[position]).
-std::string LoopListJson(const Pipeline& p, const std::vector<double>& stamps);
+std::string LoopListJson(const Pipeline& p, const FrameStamps& stamps);
 // The parts of report.json every command shares: stage figures, anchors, windows, GN counts.
 std::string PipelineJson(const Pipeline& p);
 

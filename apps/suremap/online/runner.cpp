@@ -159,7 +159,7 @@ void OnlineRunner::DropWaitingJobs() {
 Status OnlineRunner::Frame(SourceFrame& sf) {
   const int k = pipe_.frames();  // its stream position
   if (!opt_.pipeline.cfg.loop.enabled) sf.frame.descriptor.clear();
-  stamps_.push_back(sf.index);
+  stamps_.Add(sf.index);
   const auto c0 = Clock::now();
   const core::FrameReport& rep = pipe_.Push(sf.frame);
   thumbs_.Offer(k, sf.frame);
@@ -290,8 +290,9 @@ void OnlineRunner::Release(const core::FrameReport& rep, int k) {
   if (!rep.keyframe.fixed) return;
   const size_t keep = 2 * static_cast<size_t>(opt_.pipeline.cfg.keyframes.window_size);
   const int oldest_kf = keyframes_.size() > keep ? keyframes_[keyframes_.size() - keep] : 0;
+  keyframes_.erase(keyframes_.begin(), std::lower_bound(keyframes_.begin(), keyframes_.end(), oldest_kf));
   source_->Release(k, [&](int id) {
-    if (std::binary_search(keyframes_.begin(), keyframes_.end(), id) && id >= oldest_kf) return true;
+    if (std::binary_search(keyframes_.begin(), keyframes_.end(), id)) return true;
     for (const Job& jb : jobs_)
       if (!jb.request.is_loop() &&
           std::find(jb.request.frames.begin(), jb.request.frames.end(), id) != jb.request.frames.end())
@@ -325,11 +326,11 @@ Status OnlineRunner::Finish(double seconds) {
   if (opt_.pipeline.build_map) SURE_RETURN_IF_ERROR(WritePointCloud(*out_, pipe_.map_points(), MapOf(pipe_)));
   SURE_RETURN_IF_ERROR(ChainStatus());
   const core::Trajectory* own_gt = source_->ground_truth();
-  if (own_gt) SURE_RETURN_IF_ERROR(WriteTum(*out_, "trajectory_gt.tum", stamps_, own_gt->poses));
+  if (own_gt) SURE_RETURN_IF_ERROR(WriteTum(*out_, "trajectory_gt.tum", stamps_.All(), own_gt->poses));
   RunReport& r = report_;
   const core::Trajectory* gt = opt_.gt ? opt_.gt : own_gt;
   const std::vector<double> gs = GtStamps();
-  if (gt && !gt->poses.empty() && !stamps_.empty()) {
+  if (gt && !gt->poses.empty() && stamps_.size() > 0) {
     const double first = gs.size() > 1 ? gs[1] : gs[0];  // frame 0 excluded
     r.ate_raw = AteSim3(gs, pipe_.Trajectory(core::Stage::raw), *gt, first);
     r.ate_gn = AteSim3(gs, pipe_.Trajectory(core::Stage::gn), *gt, first);
@@ -378,7 +379,7 @@ Status OnlineRunner::Finish(double seconds) {
 // The stamps the ground truth is associated with: RunnerOptions::gt_stamps of the streamed positions, else
 // the frame indices.
 std::vector<double> OnlineRunner::GtStamps() const {
-  if (opt_.gt_stamps.size() < stamps_.size()) return stamps_;
+  if (opt_.gt_stamps.size() < static_cast<size_t>(stamps_.size())) return stamps_.All();
   return std::vector<double>(opt_.gt_stamps.begin(), opt_.gt_stamps.begin() + stamps_.size());
 }
 
@@ -402,7 +403,7 @@ Status OnlineRunner::WriteHtml(const core::Trajectory* gt) {
   html.loops_accepted = pipe_.loops_accepted();
   html.map_points = pipe_.map_points();
   html.map = MapOf(pipe_);
-  html.stamps = stamps_;
+  html.stamp = [this](int k) { return stamps_[k]; };
   html.thumbnails = &thumbs_;
   if (gt && !gt->poses.empty()) html.gt = MatchGroundTruth(GtStamps(), *gt);
   if (r.has_ate)

@@ -10,7 +10,8 @@
 //                  written as the stream goes (outputs/stream_files.h: trajectories, frames.jsonl)
 //   at the end: wait for the queued windows, write the trajectories and the map, build the report.
 //
-// What the runner keeps per frame is its stamp; the timings go to frames.jsonl, the report holds totals.
+// The runner keeps nothing per frame: the stamps as runs (FrameStamps), the timings in frames.jsonl, totals in
+// the report; with PipelineOptions::spill_chain the corrector's settled poses wait on disk.
 //
 // SIGINT / SIGTERM (apps/signals.h, cooperative while a run lasts): the source delivers what it still holds,
 // the windows not started are dropped, and the run ends as at the end of its input (report.json
@@ -107,8 +108,8 @@ class OnlineRunner {
   Pipeline pipe_;
   Progress progress_;
   std::deque<Job> jobs_;        // front = running (one at a time), the others waiting
-  std::vector<int> keyframes_;  // fixed and midpoint keyframes, ascending (image retention)
-  std::vector<double> stamps_;  // frame index of every stream position
+  std::vector<int> keyframes_;  // the latest fixed and midpoint keyframes, ascending (image retention)
+  FrameStamps stamps_;          // frame index of every stream position
   double source_ms_total_ = 0, correction_ms_total_ = 0;
   StreamFiles files_;
   int windows_run_ = 0;

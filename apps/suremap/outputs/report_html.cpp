@@ -437,8 +437,7 @@ std::string ThumbnailSection(const HtmlReportInput& in) {
   h += "<div class=\"thumbs\">";
   for (const auto& t : thumbs) {
     const int frame = t.frame;
-    const std::string stamp =
-        frame < static_cast<int>(in.stamps.size()) ? Fmt("%g", in.stamps[frame]) : std::to_string(frame);
+    const std::string stamp = in.stamp ? Fmt("%g", in.stamp(frame)) : std::to_string(frame);
     h += "<figure><img alt=\"depth of frame " + stamp + "\" src=\"data:image/png;base64," +
          Base64(t.depth_png.data(), t.depth_png.size()) + "\"><figcaption>depth, frame " + stamp + " (" +
          Fmt("%.2f", t.depth_lo) + " yellow - " + Fmt("%.2f", t.depth_hi) + " purple)</figcaption></figure>";

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -62,7 +63,8 @@ struct HtmlReportInput {
   int64_t map_points = 0;
   MapReader map;
   std::vector<std::pair<std::string, std::string>> facts;  // shown as a table at the top
-  std::vector<double> stamps;                              // per streamed frame (frame index or input stamp)
+  std::function<double(int)>
+      stamp;  // a streamed frame's stamp (frame index or input stamp); empty: its position
   // Ground truth per streamed frame: (stream position, world_T_cam); empty when unknown.
   std::vector<std::pair<int, Eigen::Isometry3d>> gt;
   std::vector<std::pair<std::string, double>> ate;  // stage name → ATE-RMSE [m] (with ground truth)

@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <iterator>
 
 #include "apps/signals.h"
 #include "runtime/format/json.h"
@@ -19,11 +20,25 @@ namespace {
 
 constexpr size_t kChunk = 1 << 16;  // a sink's buffer is written out past this
 
-double StampOf(const std::vector<double>& stamps, int i) {
-  return i < static_cast<int>(stamps.size()) ? stamps[i] : static_cast<double>(i);
+}  // namespace
+
+void FrameStamps::Add(int number) {
+  if (runs_.empty() || runs_.back().second != number - size_) runs_.emplace_back(size_, number - size_);
+  ++size_;
 }
 
-}  // namespace
+double FrameStamps::operator[](int position) const {
+  if (position >= size_) return position;
+  const auto run = std::upper_bound(runs_.begin(), runs_.end(), position,
+                                    [](int p, const std::pair<int, int>& r) { return p < r.first; });
+  return static_cast<double>(position) + std::prev(run)->second;
+}
+
+std::vector<double> FrameStamps::All() const {
+  std::vector<double> out(size_);
+  for (int k = 0; k < size_; ++k) out[k] = (*this)[k];
+  return out;
+}
 
 struct StreamFiles::Sink {
   int fd = -1;
@@ -78,22 +93,21 @@ Status StreamFiles::Append(File* f, const char* rel, std::string* bytes) {
 }
 
 // The raw poses and frames.jsonl lines of the frames since the last call.
-Status StreamFiles::AppendNew(int n, const PoseRange& raw, const std::vector<double>& stamps) {
+Status StreamFiles::AppendNew(int n, const PoseRange& raw, const FrameStamps& stamps) {
   if (!open_) SURE_RETURN_IF_ERROR(Open());
   std::string raw_text;
-  raw(raw_frames_, [&](int i, const Eigen::Isometry3d& T) { raw_text += TumLine(StampOf(stamps, i), T); });
+  raw(raw_frames_, [&](int i, const Eigen::Isometry3d& T) { raw_text += TumLine(stamps[i], T); });
   SURE_RETURN_IF_ERROR(Append(&raw_, "trajectory_raw.tum", &raw_text));
   raw_frames_ = n;
   return Append(&jsonl_, "frames.jsonl", &frame_lines_);
 }
 
-Status StreamFiles::WriteCorrected(int from, int commit, const PoseRange& full,
-                                   const std::vector<double>& stamps, Sink* tum, Sink* kitti,
-                                   long long commit_bytes[2]) {
+Status StreamFiles::WriteCorrected(int from, int commit, const PoseRange& full, const FrameStamps& stamps,
+                                   Sink* tum, Sink* kitti, long long commit_bytes[2]) {
   commit_bytes[0] = commit_bytes[1] = -1;
   full(from, [&](int i, const Eigen::Isometry3d& T) {
     if (i == commit) commit_bytes[0] = tum->end(), commit_bytes[1] = kitti->end();
-    tum->buf += TumLine(StampOf(stamps, i), T);
+    tum->buf += TumLine(stamps[i], T);
     kitti->buf += core::KittiLine(T);
     if (tum->buf.size() > kChunk) tum->Flush();
     if (kitti->buf.size() > kChunk) kitti->Flush();
@@ -104,7 +118,7 @@ Status StreamFiles::WriteCorrected(int from, int commit, const PoseRange& full,
 }
 
 Status StreamFiles::Checkpoint(int n, int settled, const PoseRange& full, const PoseRange& raw,
-                               const std::vector<double>& stamps) {
+                               const FrameStamps& stamps) {
   SURE_RETURN_IF_ERROR(AppendNew(n, raw, stamps));
   // The tail after the committed prefix; the new prefix ends at the settled frames (at least n − kMaxTail).
   const int commit = std::max(committed_, std::min(n, std::max(settled, n - kMaxTail)));
@@ -120,7 +134,7 @@ Status StreamFiles::Checkpoint(int n, int settled, const PoseRange& full, const 
 
 // trajectory.tum and .kitti from frame 0 into their temporary files (core::TempPath), renamed over the
 // streamed files.
-Status StreamFiles::WriteWhole(const PoseRange& full, const std::vector<double>& stamps) {
+Status StreamFiles::WriteWhole(const PoseRange& full, const FrameStamps& stamps) {
   Sink sinks[2];
   const char* rels[2] = {"trajectory.tum", "trajectory.kitti"};
   Status st;
@@ -144,8 +158,7 @@ Status StreamFiles::WriteWhole(const PoseRange& full, const std::vector<double>&
   return st;
 }
 
-Status StreamFiles::Finish(int n, const PoseRange& full, const PoseRange& raw,
-                           const std::vector<double>& stamps) {
+Status StreamFiles::Finish(int n, const PoseRange& full, const PoseRange& raw, const FrameStamps& stamps) {
   SURE_RETURN_IF_ERROR(AppendNew(n, raw, stamps));
   return WriteWhole(full, stamps);
 }

@@ -19,6 +19,20 @@
 
 namespace sure::app {
 
+// Each stream position's stamp, its frame number, kept as the positions from which number − position
+// changes (frames dropped before them): a stream without dropped frames holds one entry.
+class FrameStamps {
+ public:
+  void Add(int number);
+  int size() const { return size_; }
+  double operator[](int position) const;  // positions past size(): the position itself
+  std::vector<double> All() const;
+
+ private:
+  std::vector<std::pair<int, int>> runs_;  // (first position, number − position), ascending
+  int size_ = 0;
+};
+
 // A frame's pose, in frame order, and the poses of frames [from, n) handed to such a visitor.
 using PoseVisit = std::function<void(int frame, const Eigen::Isometry3d& world_T_cam)>;
 using PoseRange = std::function<void(int from, const PoseVisit& visit)>;
@@ -36,9 +50,9 @@ class StreamFiles {
   void AddFrameLine(const std::string& json) { frame_lines_ += json + "\n"; }
   // Frames [0, n) streamed; frames [0, settled) have their final corrected pose; stamps[i] is frame i's.
   Status Checkpoint(int n, int settled, const PoseRange& full, const PoseRange& raw,
-                    const std::vector<double>& stamps);
+                    const FrameStamps& stamps);
   // The appended files up to frame n, then the corrected trajectory whole.
-  Status Finish(int n, const PoseRange& full, const PoseRange& raw, const std::vector<double>& stamps);
+  Status Finish(int n, const PoseRange& full, const PoseRange& raw, const FrameStamps& stamps);
 
  private:
   struct File {
@@ -48,12 +62,12 @@ class StreamFiles {
   struct Sink;  // a file written from an offset through a bounded buffer
   Status Open();
   Status Append(File* f, const char* rel, std::string* bytes);
-  Status AppendNew(int n, const PoseRange& raw, const std::vector<double>& stamps);
+  Status AppendNew(int n, const PoseRange& raw, const FrameStamps& stamps);
   // The corrected poses of frames [from, n) into both sinks; *commit_bytes: their positions at frame
   // `commit` (their ends when commit == n).
-  Status WriteCorrected(int from, int commit, const PoseRange& full, const std::vector<double>& stamps,
-                        Sink* tum, Sink* kitti, long long commit_bytes[2]);
-  Status WriteWhole(const PoseRange& full, const std::vector<double>& stamps);
+  Status WriteCorrected(int from, int commit, const PoseRange& full, const FrameStamps& stamps, Sink* tum,
+                        Sink* kitti, long long commit_bytes[2]);
+  Status WriteWhole(const PoseRange& full, const FrameStamps& stamps);
 
   const OutputDir* out_;
   bool open_ = false;
