@@ -84,11 +84,12 @@ std::string YuvFrame(const unsigned char* rgb, int w, int h) {
   return "FRAME\n" + y + u + v;
 }
 
-// The golden frames played forward and back (0..11, 10..1, 0, 1) as y4m frames; *header the stream header.
-std::vector<std::string> clip_frames(std::string* header) {
+// The golden frames played forward and back (0..11, 10..1, 0, 1, ...) as y4m frames; *header the stream
+// header.
+std::vector<std::string> clip_frames(std::string* header, int count = kFrames) {
   const fs::path src = shared_dir() / "golden/lingbot-tiny-a/frames";
   std::vector<std::string> frames;
-  for (int i = 0; i < kFrames; ++i) {
+  for (int i = 0; i < count; ++i) {
     const int p = i % 22, k = p < 12 ? p : 22 - p;
     char name[32];
     std::snprintf(name, sizeof name, "%03d.png", k);
@@ -266,6 +267,37 @@ TEST_CASE("run: past the kept-frame budget, windowed restarts; the frames before
     if (i < budget) CHECK(la == lb);
   }
   CHECK(raw[0] != raw[1]);
+}
+
+TEST_CASE("run: the corrector's settled poses spilled to disk give the outputs of the resident chain") {
+  if (!have_shared("golden/lingbot-tiny-a")) return;
+  const int n = 200;
+  std::string header;
+  const std::vector<std::string> frames = clip_frames(&header, n);
+  std::string all = header;
+  for (const std::string& f : frames) all += f;
+  const fs::path clip = write_clip("long.y4m", all), model = tiny_model(), base = tmp_dir("apps_stream");
+  // A window every 4 fixed keyframes (20 frames): anchors from frame 47.5 on, the first frames spilled at
+  // about frame 135. Loop closure keeps the chain resident; a retrieval gap longer than the stream makes
+  // it find no loop, so its poses are the chain's.
+  const std::string opts = " --quiet --width 112 --threads 2 --kf-window-every 4";
+  const char* names[] = {"spilled", "resident"};
+  for (int k = 0; k < 2; ++k) {
+    const fs::path out = base / names[k];
+    fs::remove_all(out);
+    const AppRun r =
+        run_suremap("run --model " + model.string() + " --images - --out " + out.string() + opts +
+                        (k ? " --loop-closure --loop-min-gap 1000000" : "") + " < " + clip.string(),
+                    base / (std::string(names[k]) + "_run"));
+    INFO("stderr: " << r.err);
+    REQUIRE(r.exit_code == 0);
+    check_outputs(out, n);
+    CHECK(json_number(*report(out).find("pipeline"), "scale_anchors") >= 5);
+  }
+  for (const char* f : {"trajectory.tum", "trajectory.kitti", "trajectory_raw.tum", "points.ply"}) {
+    const bool same = slurp(base / "spilled" / f) == slurp(base / "resident" / f);
+    CHECK_MESSAGE(same, f);
+  }
 }
 
 TEST_CASE("run: SIGINT ends a live y4m run cleanly, the outputs of the frames seen complete") {
