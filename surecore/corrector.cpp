@@ -44,7 +44,9 @@ LoopConfig ResolvedLoopConfig(const Config& cfg) {
 }  // namespace
 
 Corrector::Corrector(const Config& cfg)
-    : cfg_(cfg), selector_(cfg.keyframes), loop_(ResolvedLoopConfig(cfg)) {}
+    : cfg_(cfg), selector_(cfg.keyframes), loop_(ResolvedLoopConfig(cfg)) {
+  boundary_.fill(Eigen::Isometry3d::Identity());
+}
 
 // One streamed frame: edge, refine (§4), keyframe (§5), store, loop (§6).
 FrameReport Corrector::AddFrame(const FrameInput& in) {
@@ -513,8 +515,8 @@ void Corrector::SpillLocked() {
   std::vector<ChainSpill::Record> records(target - spilled_);
   ChainSpill::Record T = boundary_;
   for (int i = spilled_; i < target; ++i) {
-    for (int st = 0; st < ChainSpill::kStages; ++st)
-      T[st] = NextPoseLocked(static_cast<Stage>(st), i, T[st], factors[i - spilled_], mu);
+    for (int k = 0; k < ChainSpill::kStages; ++k)
+      T[k] = NextPoseLocked(static_cast<Stage>(k), i, T[k], factors[i - spilled_], mu);
     records[i - spilled_] = T;
   }
   if (Status st = spill_.Append(records); !st.ok()) return (void)(spill_status_ = st);

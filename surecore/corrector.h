@@ -118,13 +118,14 @@ class Corrector {
   // spill_status(), the first error, naming the file.
   void SpillSettled(const std::string& dir);
   Status spill_status() const;
-  // Frames [0, SettledFrames()) whose stage poses no later window can change: those up to the latest scale
-  // anchor, unless a requested window's anchor would come before it; every frame without scale
-  // recalibration; none once a loop is accepted (the PGO moves every pose). With a spill, at least the
-  // frames spilled: a window whose anchor would move them is rejected.
+  // Frames [0, SettledFrames()) whose stage poses no window later in stream order (the keyframe schedule's
+  // centres increase) can change: those up to the latest scale anchor, or up to the latest anchor before the
+  // centre of a requested, unanswered window when that comes first; every frame without scale
+  // recalibration; none once a loop is accepted (the PGO moves every pose). With a spill, at least the frames
+  // spilled: a window whose anchor would move them is rejected.
   int SettledFrames() const;
   int spilled_frames() const;   // frames on disk (SpillSettled)
-  int resident_frames() const;  // frames whose edge is in memory
+  int resident_frames() const;  // frames not on disk (num_frames() − spilled_frames())
   // Bytes held by the chain (edges, their capacity included), the anchors and the requested windows' records.
   size_t chain_bytes() const;
 

@@ -211,3 +211,17 @@ TEST_CASE("corrector spill: a failed write keeps the frames resident and names t
   CHECK(spill.resident_frames() == n - spill.spilled_frames());
   for (const Stage s : kStages) CHECK(Differing(Poses(spill, s), Poses(resident, s)) == 0);
 }
+
+TEST_CASE("corrector spill: without scale recalibration every frame settles as it comes") {
+  const Orbit orbit;
+  const int n = 1000;
+  Config cfg;
+  cfg.corrector.recalibrate_scale = false;
+  Corrector spill(cfg), resident(cfg);
+  spill.SpillSettled("");
+  Stream(orbit, n, &spill, [&](int) { CHECK(spill.resident_frames() <= 64); });
+  Stream(orbit, n, &resident, [](int) {});
+  REQUIRE(spill.spill_status().ok());
+  CHECK(spill.spilled_frames() >= n - 64);
+  for (const Stage s : kStages) CHECK(Differing(Poses(spill, s), Poses(resident, s)) == 0);
+}
