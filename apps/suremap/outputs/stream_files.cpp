@@ -27,11 +27,11 @@ void FrameStamps::Add(int number) {
   ++size_;
 }
 
-double FrameStamps::operator[](int position) const {
+int FrameStamps::Number(int position) const {
   if (position >= size_) return position;
   const auto run = std::upper_bound(runs_.begin(), runs_.end(), position,
                                     [](int p, const std::pair<int, int>& r) { return p < r.first; });
-  return static_cast<double>(position) + std::prev(run)->second;
+  return position + std::prev(run)->second;
 }
 
 std::vector<double> FrameStamps::All() const {

@@ -25,7 +25,8 @@ class FrameStamps {
  public:
   void Add(int number);
   int size() const { return size_; }
-  double operator[](int position) const;  // positions past size(): the position itself
+  int Number(int position) const;  // positions past size(): the position itself
+  double operator[](int position) const { return Number(position); }
   std::vector<double> All() const;
 
  private:

@@ -22,9 +22,9 @@ std::string BackboneSource::RestartsJson() const {
   std::vector<std::string> items;
   for (const StreamRestart& r : stream_->restarts()) {
     std::vector<std::string> overlap;
-    for (int p : r.overlap) overlap.push_back(std::to_string(numbers_[p]));
+    for (int p : r.overlap) overlap.push_back(std::to_string(numbers_.Number(p)));
     items.push_back(Json()
-                        .integer("at_frame", numbers_[r.at])
+                        .integer("at_frame", numbers_.Number(r.at))
                         .integer("kept_before", r.kept_before)
                         .raw("overlap_frames", JsonArray(overlap))
                         .num("scale", r.scale)
@@ -62,7 +62,7 @@ Status BackboneSource::ReadFrame(ImageU8* img, bool* end) {
   SURE_RETURN_IF_ERROR(reader_->Next(&raw, &number, &name, end));
   if (*end) return Status::Ok();
   SURE_RETURN_IF_ERROR(pre_.process(raw, name, img));
-  numbers_.push_back(number);
+  numbers_.Add(number);
   return Status::Ok();
 }
 
@@ -136,7 +136,7 @@ Status BackboneSource::Next(std::vector<SourceFrame>* out, bool* done) {
 SourceFrame BackboneSource::Convert(FrameOutput& fo, double ms) {
   const int pos = fo.index;  // stream position
   SourceFrame sf;
-  sf.index = numbers_[pos];
+  sf.index = numbers_.Number(pos);
   sf.source_ms = ms;
   StreamFrame& f = sf.frame;
   f.world_T_cam = c2w_isometry(fo.world_c2w);
@@ -164,7 +164,7 @@ WindowTask BackboneSource::PrepareWindow(const WindowRequest& r) {
   if (r.is_loop()) {  // loop windows re-read their (old) frames from disk
     for (int id : r.frames) {
       ImageU8 raw, im;
-      if (reader_->Reread(numbers_[id], &raw) && pre_.process(raw, "", &im).ok())
+      if (reader_->Reread(numbers_.Number(id), &raw) && pre_.process(raw, "", &im).ok())
         frames.push_back(std::move(im)), ids.push_back(id);
     }
   } else {

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "apps/suremap/online/frame_source.h"
+#include "apps/suremap/outputs/stream_files.h"
 #include "apps/suremap/sources/frame_reader.h"
 #include "apps/suremap/sources/kv_keyframes.h"
 #include "runtime/image/preprocess.h"
@@ -76,8 +77,8 @@ class BackboneSource : public FrameSource {
   int next_ = 0;  // stream position of the next frame read
   bool input_fault_ = true;
   bool stopping_ = false;
-  Status end_status_;         // the input ended with this error (the frames before it were streamed)
-  std::vector<int> numbers_;  // input number of every stream position (they differ once frames are dropped)
+  Status end_status_;    // the input ended with this error (the frames before it were streamed)
+  FrameStamps numbers_;  // input number of every stream position (they differ once frames are dropped)
   std::map<int, ImageU8> held_;          // preprocessed frames still needed (keyframes for windows)
   core::ConsistencyStream consistency_;  // SigmaSource::consistency: the previous frame
 };
