@@ -53,6 +53,8 @@ bool any_call(const AttentionArgs&) {
 // AVX2 one.
 // clang-format off
 constexpr AttentionVariant kVariants[] = {
+    SURE_IF_AVX512({{"attention_i8dot__avx512vnni", Isa::avx512, Feature::avx512_vnni},
+                    detail::attention_task__avx512vnni_i8, q8_dot_call, AttnDot::i8})
     SURE_IF_AVX512({{"attention_i16dot__avx512vnni", Isa::avx512, Feature::avx512_vnni},
                     detail::attention_task__avx512vnni, q8_dot_call, AttnDot::i16})
     SURE_IF_AVX512({{"attention_bf16dot__avx512bf16", Isa::avx512, Feature::avx512_bf16},

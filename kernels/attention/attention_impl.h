@@ -233,6 +233,90 @@ struct FlashShapeI16Dot : FlashShape<S, D> {
   }
 };
 
+// The int8-dot q8 shapes on VNNI (attention_i8dot_avx512vnni.cpp, attention_i8dot_avx2vnni.cpp) share their
+// numerics (those of attention_i8dot_neondot.cpp), Q packing and K/V gather. Layouts (bytes; G the query
+// group, BK keys per block):
+//   Q (per group)  u8 at (c·G + i)·4 + b: q8[i][4c + b] + 128; then sq_i (fp32) at word D/4·G + i
+//   K (per block)  s8 at j·D + d: k8[j][d]; sk_j (fp32) at float offset BK·D/4, then −128·Σ_d k8[j][d]
+//                  (int32, BK of them: the +128 of Q taken back)
+//   V (per block)  s8 at (q·D + d)·4 + k: v8[4q + k][d]; sv_j (fp32) at float offset BK·D/4
+//   P (per group)  u8 at (q·G + r)·4 + k: u8[4q + k][r]; sp_r on the stack
+
+// Query r's row rounded to int8 with the KV cache's quantiser and made unsigned into its group of G (u8 128 and
+// scale 0 for a null row).
+template <int D, int G>
+inline void pack_q_row_u8(const float* qrow, int r, uint32_t* group) {
+  int8_t q8[D] = {};
+  const float sq = qrow ? quantize_q8(qrow, D, q8) : 0.f;
+  uint8_t* bytes = reinterpret_cast<uint8_t*>(group);
+  for (int d = 0; d < D; ++d) bytes[((d / 4) * G + r) * 4 + d % 4] = uint8_t(q8[d] ^ 0x80);
+  std::memcpy(group + D / 4 * G + r, &sq, 4);  // no aliasing stores (the buffer is float)
+}
+
+// Keys/values [j0, j0 + nb) of head h into the K and V layouts with their scales and K's corrections; keys
+// nb .. npad are zero with scale 0, and so are V's up to the next multiple of 4.
+template <int D>
+void gather_kv_i8(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
+                  int8_t* kb, float* sk, int32_t* kcorr, int8_t* vt, float* sv) {
+  std::memset(vt + (nb & ~3) * D, 0, D * (((npad + 3) & ~3) - (nb & ~3)));
+  int s = 0;
+  for (int i = 0; i < nb; ++i) {
+    const KvQ8Row q = kv_q8_row(a, key_start, j0 + i, h, D, s);
+    sk[i] = q.sk;
+    sv[i] = q.sv;
+    std::memcpy(kb + i * D, q.k, D);
+    int32_t sum = 0;
+    for (int d = 0; d < D; ++d) sum += q.k[d];
+    kcorr[i] = -128 * sum;
+    int8_t* vd = vt + (i / 4) * 4 * D + i % 4;
+    for (int d = 0; d < D; ++d) vd[4 * d] = q.v[d];
+  }
+  std::memset(kb + nb * D, 0, D * (npad - nb));
+  for (int i = nb; i < npad; ++i) {
+    sk[i] = sv[i] = 0.f;
+    kcorr[i] = 0;
+  }
+}
+
+// The int8-dot q8 shape on VNNI (kPairDot) over an ISA's products T: T::kG (the query group), T::kQK (keys
+// per QK tile) and
+//   T::qk<D>(q, kb, sk, kcorr, sq, qscale, npad, st)
+//       st[j·G + i] = float(Σ_d q8[i][d]·k8[j][d]) · sq_i·qscale·sk_j
+//   T::pack_probs(st, npad, sv, pp, sp)
+//       the probabilities times sv rounded to u8 per row, sp_r the row's step (0 past npad, up to a multiple
+//       of 4)
+//   T::pv<D>(pp, npad, vt, alpha, sp, og)
+//       og[r][:] = alpha[r]·og[r][:] + float(Σ_j u8[j][r]·v8[j][:]) · sp[r]
+// with the layouts above.
+template <class S, int D, class T>
+struct FlashShapeI8Dot : FlashShape<S, D> {
+  using B = FlashShape<S, D>;
+  static constexpr int kG = T::kG;
+  static_assert(B::G == kG && B::NK % T::kQK == 0 && B::BK % 4 == 0 && B::BK <= 96, "the tiles and bounds");
+  static constexpr bool kPairDot = true;
+  static constexpr int kQWords = D / 4 * kG + kG;  // the u8 values, then the query scales
+  static constexpr int kScales = B::BK * D / 4;    // float offset of a block's scales in kb / vb
+
+  static void pack_q_row(const float* qrow, int r, uint32_t* group) { pack_q_row_u8<D, kG>(qrow, r, group); }
+  static void gather(const AttentionArgs& a, const int64_t* key_start, int h, int64_t j0, int nb, int npad,
+                     float* kb, float* vb) {
+    gather_kv_i8<D>(a, key_start, h, j0, nb, npad, reinterpret_cast<int8_t*>(kb), kb + kScales,
+                    reinterpret_cast<int32_t*>(kb + kScales + B::BK), reinterpret_cast<int8_t*>(vb),
+                    vb + kScales);
+  }
+  static void qk(const uint32_t* q, const float* kb, int npad, float* st, float qscale) {
+    T::template qk<D>(reinterpret_cast<const uint8_t*>(q), reinterpret_cast<const int8_t*>(kb), kb + kScales,
+                      reinterpret_cast<const int32_t*>(kb + kScales + B::BK),
+                      reinterpret_cast<const float*>(q + D / 4 * kG), qscale, npad, st);
+  }
+  static void pv(const float* st, int npad, const float* vb, const float* alpha, float* og, uint32_t* pp) {
+    float sp[kG];
+    uint8_t* p8 = reinterpret_cast<uint8_t*>(pp);
+    T::pack_probs(st, npad, vb + kScales, p8, sp);
+    T::template pv<D>(p8, npad, reinterpret_cast<const int8_t*>(vb), alpha, sp, og);
+  }
+};
+
 // Prefetches (towards L2) the K/V rows of keys [j0, j0 + nb) of head h: the rows of one head are short pieces
 // of long token strides, which the hardware prefetchers do not follow well.
 template <int D>
