@@ -133,13 +133,13 @@ struct Tiles {
 };
 
 template <class S, int D>
-using Shape = vmath::FlashShapeI16Dot<S, D, Tiles>;
+using ShapeI16 = vmath::FlashShapeI16Dot<S, D, Tiles>;
 
 }  // namespace
 
 void attention_task__avx512vnni(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                                 int64_t q1) {
-  vmath::flash_task_any_dim<F32x16, Shape>(a, key_start, head, q0, q1, "attention_task__avx512vnni");
+  vmath::flash_task_any_dim<F32x16, ShapeI16>(a, key_start, head, q0, q1, "attention_task__avx512vnni");
 }
 
 }  // namespace sure::kernels::detail

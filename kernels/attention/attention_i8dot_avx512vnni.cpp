@@ -140,13 +140,13 @@ struct Tiles {
 };
 
 template <class S, int D>
-using Shape = vmath::FlashShapeI8Dot<S, D, Tiles>;
+using ShapeI8 = vmath::FlashShapeI8Dot<S, D, Tiles>;
 
 }  // namespace
 
 void attention_task__avx512vnni_i8(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                                    int64_t q1) {
-  vmath::flash_task_any_dim<F32x16, Shape>(a, key_start, head, q0, q1, "attention_task__avx512vnni_i8");
+  vmath::flash_task_any_dim<F32x16, ShapeI8>(a, key_start, head, q0, q1, "attention_task__avx512vnni_i8");
 }
 
 }  // namespace sure::kernels::detail

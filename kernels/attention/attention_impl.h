@@ -558,7 +558,9 @@ void flash_task(const AttentionArgs& a, const int64_t* key_start, int h, int64_t
 }
 
 // The flash task (shape Shape<S, D>) at the head sizes the variants are built for (the dispatcher checks
-// head_dim first, so another size here is a caller's bug).
+// head_dim first, so another size here is a caller's bug). Each file of one SURE_VMATH_NS names its Shape
+// apart: the instantiation is a weak symbol that names Shape by its name alone, also when Shape is an alias
+// in an unnamed namespace, so two files' Shapes of one name would merge into one.
 template <class S, template <class, int> class Shape = FlashShape>
 void flash_task_any_dim(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0, int64_t q1,
                         const char* variant) {

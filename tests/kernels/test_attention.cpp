@@ -504,7 +504,7 @@ TEST_CASE("attention: every int8-dot q8 variant against attention_reference") {
   for (const sk::AttentionVariant* v : variants) {
     sk::ScopedVariant force(v->info.name);
     for (int d : {32, 64, 96, 128, 256}) {
-      double worst_abs[2] = {0, 0};
+      double worst_abs[2] = {0, 0}, i16_pv = 0;
       for (bool exact_q : {true, false}) {
         for (MaskKind mk : {MaskKind::none, MaskKind::both}) {
           for (const std::vector<int64_t>& segs :
@@ -541,10 +541,15 @@ TEST_CASE("attention: every int8-dot q8 variant against attention_reference") {
             for (int64_t at = p.heads * d; at < p.nq * p.out_ld; at += p.out_ld)
               CHECK(got[at] == kSentinel);  // row padding untouched
             worst_abs[exact_q] = std::max(worst_abs[exact_q], w);
+            double vmax = 0;
+            for (const auto& seg : p.vf) vmax = std::max(vmax, max_abs(seg));
+            i16_pv = std::max(i16_pv, 96.0 * vmax / 65534.0 + kAttnTolAbs);
           }
         }
       }
-      CHECK(worst_abs[1] > kAttnTolAbs);  // P was rounded: the int8 PV ran
+      // P was rounded to bytes: beyond the bound of int16 probabilities (i16_dot_tolerance's PV term), so the
+      // int8 PV ran, not another variant's.
+      CHECK(worst_abs[1] > i16_pv);
       MESSAGE(std::string(v->info.name)
               << " d=" << d << ": max|d| " << worst_abs[1] << " (int8 Q), " << worst_abs[0] << " (fp32 Q)");
     }
