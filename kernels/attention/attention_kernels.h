@@ -31,6 +31,9 @@ void attention_task__avx512vnni(const AttentionArgs& a, const int64_t* key_start
 // q8 K/V at a fast head_dim on AVX512-VNNI: QKᵀ and PV on int8 (vpdpbusd; attention_i8dot_avx512vnni.cpp).
 void attention_task__avx512vnni_i8(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                                    int64_t q1);
+// The same on AVX-VNNI (VEX vpdpbusd; attention_i8dot_avx2vnni.cpp).
+void attention_task__avx2vnni_i8(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
+                                 int64_t q1);
 void attention_task__avx512(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                             int64_t q1);
 void attention_task__neon(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0, int64_t q1);
