@@ -9,8 +9,8 @@
 // QKᵀ: a = Q made unsigned, u8 = q8 + 128 (16 queries × 4 dims), b = 4 dims of one key broadcast (the int8
 //      key row as stored); the accumulators start at −128·Σ_d k8[j][d], taken at gather time, so that
 //        St[j][i] = float(Σ_d q8[i][d]·k8[j][d]) · (sq_i·scale·log2e) · sk_j
-//      (every partial sum within 256·255·128 < 2^31). Tile 12 keys × 32 queries = 24 accumulators; per 4
-//      dims: 2 Q loads, 12 key broadcasts, 24 vpdpbusd.
+//      (every partial sum within 256·255·128 < 2^31). Tile 6 keys × 32 queries = 12 accumulators; per 4
+//      dims: 2 Q loads, 6 key broadcasts, 12 vpdpbusd (with 24 accumulators GCC 12 spills them).
 // PV:  a = 4 probabilities of one query row broadcast (u8 as rounded, no offset), b = V transposed at gather
 //      time (16 dims × 4 keys):
 //        O[r][:] = alpha_r·O[r][:] + float(Σ_j u8[j][r]·v8[j][:]) · sp_r
@@ -25,8 +25,8 @@ namespace {
 
 using vmath::F32x16;
 
-constexpr int kG = 32;            // the AVX-512 query group (FlashShape<F32x16, D>)
-constexpr int kQK = 12, kPV = 8;  // keys per QK tile, query rows per PV tile
+constexpr int kG = 32;           // the AVX-512 query group (FlashShape<F32x16, D>)
+constexpr int kQK = 6, kPV = 8;  // keys per QK tile, query rows per PV tile
 
 inline __m512i bcast4(const void* p) {
   int32_t w;
@@ -34,25 +34,25 @@ inline __m512i bcast4(const void* p) {
   return _mm512_set1_epi32(w);
 }
 
-// st[k·32 + i] = float(kcorr[k] + Σ_c dot4(q[(c·32 + i)·4 ..], kb[k·D + 4c ..])) · sq[i]·sk[k] for the 12
+// st[k·32 + i] = float(kcorr[k] + Σ_c dot4(q[(c·32 + i)·4 ..], kb[k·D + 4c ..])) · sq[i]·sk[k] for the 6
 // keys at kb.
 template <int D>
 void qk_tile_i8(const uint8_t* q, const int8_t* kb, const float* sk, const int32_t* kcorr, const __m512 sq[2],
                 float* st) {
   __m512i acc[kQK][2];
-#pragma GCC unroll 12
+#pragma GCC unroll 6
   for (int k = 0; k < kQK; ++k) acc[k][0] = acc[k][1] = _mm512_set1_epi32(kcorr[k]);
 #pragma GCC unroll 2
   for (int c = 0; c < D / 4; ++c) {
     const __m512i q0 = _mm512_loadu_si512(q + c * 4 * kG), q1 = _mm512_loadu_si512(q + c * 4 * kG + 64);
-#pragma GCC unroll 12
+#pragma GCC unroll 6
     for (int k = 0; k < kQK; ++k) {
       const __m512i kv = bcast4(kb + k * D + 4 * c);
       acc[k][0] = _mm512_dpbusd_epi32(acc[k][0], q0, kv);
       acc[k][1] = _mm512_dpbusd_epi32(acc[k][1], q1, kv);
     }
   }
-#pragma GCC unroll 12
+#pragma GCC unroll 6
   for (int k = 0; k < kQK; ++k) {
     const __m512 s = _mm512_set1_ps(sk[k]);
 #pragma GCC unroll 2
