@@ -19,13 +19,14 @@
 //
 // Numerics: scores, running max/sum and the output accumulator are fp32 at every level; the result does not
 // depend on `threads` (work is split into fixed (head × 64-query) tasks, each computed in a fixed order).
-// q8 K/V on AVX2: Q is rounded to int16 per query (max|q|/32767 steps) and the probabilities, times the value
+// q8 K/V on AVX2 without AVX-VNNI: Q is rounded to int16 per query (max|q|/32767 steps) and the probabilities, times the value
 // scales, to int16 per query and key block; QKᵀ and PV are exact int32 sums of int16 × int8 products
 // (vpmaddwd), scaled to fp32 once per score and once per block and output (attention_i16dot_avx2.cpp
 // derives the bound an output keeps from the fp32 products; measured errors: docs/precision.md).
-// q8 K/V on FEAT_DotProd: the same with int8 Q (max|q|/127 steps, the KV cache's quantiser) and the
-// probabilities in 256 steps per query and key block (SDOT; attention_i8dot_neondot.cpp: coarser, see there
-// and the measured figures in tests/kernels/test_attention.cpp).
+// q8 K/V on FEAT_DotProd, AVX512-VNNI and AVX-VNNI: the same with int8 Q (max|q|/127 steps, the KV cache's
+// quantiser) and the probabilities in 256 steps per query and key block (SDOT, vpdpbusd;
+// attention_i8dot_neondot.cpp: coarser, see there and the measured figures in
+// tests/kernels/test_attention.cpp).
 // head_dim 32, 64, 96, 128 and 256 have AVX2 / AVX-512 fast paths (64 and 128 tuned); any other head_dim runs
 // the scalar reference.
 #pragma once

@@ -1,5 +1,6 @@
 // AVX2 flash attention on q8 K/V with integer dot products (the variant of every q8 call at a fast head_dim
-// on AVX2 CPUs; AVX-512 CPUs keep the fp32 products of attention_avx512.cpp). The shared flash_task
+// on AVX2 CPUs without AVX-VNNI, which take attention_i8dot_avx2vnni.cpp; AVX-512 CPUs without VNNI keep
+// the fp32 products of attention_avx512.cpp). The shared flash_task
 // (attention_impl.h) runs the blocks, the masking and the fp32 online softmax; this file gives it its layouts
 // and products (the kPairDot hooks), both on
 //

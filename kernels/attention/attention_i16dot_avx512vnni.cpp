@@ -1,5 +1,5 @@
-// AVX512-VNNI flash attention on q8 K/V with integer dot products (the variant of every q8 call at a fast
-// head_dim on AVX512-VNNI CPUs): attention_i16dot_avx2.cpp's numerics (Q and the probabilities rounded to
+// AVX512-VNNI flash attention on q8 K/V with int16 dot products (listed after attention_i8dot__avx512vnni,
+// so it runs when forced: SURE_KERNELS=attention_i16dot__avx512vnni): attention_i16dot_avx2.cpp's numerics (Q and the probabilities rounded to
 // int16 per query, resp. per query and key block; exact int32 QKᵀ and PV sums; the same layouts of K and V)
 // on the AVX-512 query group of 32 and
 //

@@ -25,8 +25,9 @@
 // The pair-dot shapes (kPairDot) replace the gather, QK and PV steps with products of their own, each in its
 // variant's file (FlashShapeBf16Dot: attention_avx512bf16.cpp, FlashShapeMmla: attention_neonbf16.cpp,
 // FlashShapeI16Dot for q8 K/V on AVX2: attention_i16dot_avx2.cpp, int8 rows widened to int16, Q and the
-// probabilities rounded to int16; the int8 SDOT shape: attention_i8dot_neondot.cpp); the masking, the fp32
-// online softmax and the final division stay the ones here.
+// probabilities rounded to int16; the int8 SDOT shape: attention_i8dot_neondot.cpp; FlashShapeI8Dot for
+// q8 K/V on VNNI, the same numerics on vpdpbusd: attention_i8dot_avx512vnni.cpp, attention_i8dot_avx2vnni.cpp);
+// the masking, the fp32 online softmax and the final division stay the ones here.
 //
 // St is BK × G floats (12 KB on AVX-512): the scores of one block for one group, never the full matrix.
 // Every query's result depends only on D, the ISA and the key order, not on the task split or thread count.
@@ -337,7 +338,8 @@ inline void prefetch_kv(const AttentionArgs& a, const int64_t* key_start, int h,
 
 // A pair-dot shape (kPairDot) gives flash_task its layouts and products, each in the file of its variant
 // (AVX512-BF16: attention_avx512bf16.cpp; NEON BF16: attention_neonbf16.cpp; int16 for q8 K/V on AVX2:
-// attention_i16dot_avx2.cpp; int8 for q8 K/V on FEAT_DotProd: attention_i8dot_neondot.cpp):
+// attention_i16dot_avx2.cpp; int8 for q8 K/V on FEAT_DotProd: attention_i8dot_neondot.cpp; int8 on VNNI:
+// attention_i8dot_avx512vnni.cpp, attention_i8dot_avx2vnni.cpp):
 //   pack_q_row       query r's row into its group's packed Q (kQWords uint32; zeros for a null row past q1)
 //   gather           the block's K and V rows from the segments into kb, vb (bf16, the shape's layouts)
 //   qk               st[j·G + i] = qscale·(Q·Kᵀ) for the npad keys of the block, one group

@@ -122,7 +122,8 @@ TEST_CASE("lingbot-tiny-a: bf16 mode (aggregator weights and KV cache in bf16, c
 }
 
 // The products of the attention variant that runs the tiny model's q8 K/V calls on this CPU (head_dim 64; the
-// camera head's 128 takes the same one): fp32 tiles, AVX2's int16 or FEAT_DotProd's int8 dot products.
+// camera head's 128 takes the same one): fp32 tiles, AVX2's int16 or the int8 dot products (FEAT_DotProd,
+// VNNI).
 kernels::AttnDot q8_attention_dot() {
   kernels::AttentionArgs a;
   a.kv_type = kernels::KvType::q8;
@@ -178,10 +179,12 @@ TEST_CASE("lingbot-tiny-a: accuracy of fp32, bf16, q8 weights, q8 KV and q8 (reg
   // 8.78e-4 / 1.98e-3 / 2.71e-4 / 1.33e-4 / 4.43e-4 with AVX2's int16-dot attention, 7.19e-4 / 1.66e-3 /
   // 2.67e-4 / 1.30e-4 / 4.49e-4 where attention dequantises to fp32 (AVX-512, NEON); both 6.69e-3 / 1.74e-2 /
   // 7.37e-3 / 4.93e-3 / 9.35e-3 (int16-dot), 8.86e-3 / 2.25e-2 / 8.25e-3 / 4.51e-3 / 9.00e-3 (fp32 tiles).
-  // Each bound covers the larger of the two. FEAT_DotProd's int8-dot attention (int8 Q, probabilities in
-  // 256 steps per row and block; measured under qemu-aarch64 -cpu max, 2026-12-18, only the last two modes)
-  // is coarser: q8 KV 2.42e-3 / 4.79e-3 / 9.27e-4 / 5.70e-4 / 1.56e-3, its own bounds below; both 7.35e-3 /
-  // 1.96e-2 / 8.29e-3 / 4.60e-3 / 9.18e-3, within the bounds above.
+  // Each bound covers the larger of the two. The int8-dot attention (int8 Q, probabilities in 256 steps per
+  // row and block: FEAT_DotProd, AVX512-VNNI, AVX-VNNI) is coarser: under qemu-aarch64 -cpu max (only the
+  // last two modes) q8 KV 2.42e-3 / 4.79e-3 / 9.27e-4 / 5.70e-4 / 1.56e-3, its own bounds below, both
+  // 7.35e-3 / 1.96e-2 / 8.29e-3 / 4.60e-3 / 9.18e-3; on AMD EPYC Zen 5 (attention_i8dot__avx512vnni) q8 KV
+  // 1.95e-3 / 3.87e-3 / 9.36e-4 / 5.62e-4 / 1.58e-3, both 8.57e-3 / 2.32e-2 / 8.87e-3 / 4.31e-3 / 1.06e-2;
+  // all within the bounds.
   const Mode &w = modes[2], &kv = modes[3], &q = modes[4];
   CHECK(w.e.pose <= 9.8e-3);
   CHECK(w.e.c2w <= 2.2e-2);
