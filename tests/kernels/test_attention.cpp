@@ -489,15 +489,17 @@ int flash_block_keys(int d) {
 TEST_CASE("attention: every int8-dot q8 variant against attention_reference") {
   const auto variants = runnable_variants(sk::AttnDot::i8);
   std::mt19937 rng(37);
-  if (variants.empty()) {  // e.g. Cortex-A53 (no FEAT_DotProd): a q8 call takes another path
+  if (variants.empty()) {  // e.g. Cortex-A53 (no FEAT_DotProd), Zen 3 (no VNNI): a q8 call takes another path
     const Problem p = make_problem(17, {37}, 2, 64, sk::KvType::q8, MaskKind::none, rng);
     std::vector<float> out(p.nq * p.out_ld, kSentinel);
     const sk::AttentionArgs a = p.args(out.data());
     const sk::AttentionVariant* v = sk::select_variant(
         sk::attention_variants(), [&](const sk::AttentionVariant& c) { return c.accepts(a); });
     REQUIRE(v);
-    std::printf("SKIP: no int8-dot q8 attention variant runnable (FEAT_DotProd only); q8 runs %s\n",
-                v->info.name);
+    std::printf(
+        "SKIP: no int8-dot q8 attention variant runnable (FEAT_DotProd, AVX512-VNNI or AVX-VNNI only); q8 "
+        "runs %s\n",
+        v->info.name);
     CHECK(v->dot != sk::AttnDot::i8);
     return;
   }
