@@ -53,12 +53,16 @@ bool any_call(const AttentionArgs&) {
 // AVX2 one.
 // clang-format off
 constexpr AttentionVariant kVariants[] = {
+    SURE_IF_AVX512({{"attention_i8dot__avx512vnni", Isa::avx512, Feature::avx512_vnni},
+                    detail::attention_task__avx512vnni_i8, q8_dot_call, AttnDot::i8})
     SURE_IF_AVX512({{"attention_i16dot__avx512vnni", Isa::avx512, Feature::avx512_vnni},
                     detail::attention_task__avx512vnni, q8_dot_call, AttnDot::i16})
     SURE_IF_AVX512({{"attention_bf16dot__avx512bf16", Isa::avx512, Feature::avx512_bf16},
                     detail::attention_task__avx512bf16, bf16_dot_call, AttnDot::bf16})
     SURE_IF_AVX512({{"attention_flash__avx512", Isa::avx512}, detail::attention_task__avx512, fast_head_dim,
                     AttnDot::f32})
+    SURE_IF_AVX2({{"attention_i8dot__avx2vnni", Isa::avx2, Feature::avx_vnni},
+                  detail::attention_task__avx2vnni_i8, q8_dot_call, AttnDot::i8})
     SURE_IF_AVX2({{"attention_i16dot__avx2", Isa::avx2}, detail::attention_task__avx2i16, q8_dot_call,
                   AttnDot::i16})
     SURE_IF_AVX2({{"attention_flash__avx2", Isa::avx2}, detail::attention_task__avx2, fast_head_dim, AttnDot::f32})

@@ -1,5 +1,6 @@
 // AVX2 flash attention on q8 K/V with integer dot products (the variant of every q8 call at a fast head_dim
-// on AVX2 CPUs; AVX-512 CPUs keep the fp32 products of attention_avx512.cpp). The shared flash_task
+// on AVX2 CPUs without AVX-VNNI, which take attention_i8dot_avx2vnni.cpp; AVX-512 CPUs without VNNI keep
+// the fp32 products of attention_avx512.cpp). The shared flash_task
 // (attention_impl.h) runs the blocks, the masking and the fp32 online softmax; this file gives it its layouts
 // and products (the kPairDot hooks), both on
 //
@@ -149,13 +150,13 @@ struct Tiles {
 };
 
 template <class S, int D>
-using Shape = vmath::FlashShapeI16Dot<S, D, Tiles>;
+using ShapeI16 = vmath::FlashShapeI16Dot<S, D, Tiles>;
 
 }  // namespace
 
 void attention_task__avx2i16(const AttentionArgs& a, const int64_t* key_start, int head, int64_t q0,
                              int64_t q1) {
-  vmath::flash_task_any_dim<F32x8, Shape>(a, key_start, head, q0, q1, "attention_task__avx2i16");
+  vmath::flash_task_any_dim<F32x8, ShapeI16>(a, key_start, head, q0, q1, "attention_task__avx2i16");
 }
 
 }  // namespace sure::kernels::detail
