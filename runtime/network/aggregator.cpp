@@ -70,22 +70,10 @@ void Aggregator::global_block(int layer, const BlockW& b, int frames, float* x, 
     cache.store(layer, st, i, f + C, f + 2 * C, 3 * C);
   }
   const int nseg = cache.segments(layer, st, segs_.data());
-  kernels::AttentionArgs a{};
-  a.q = qkv;
-  a.q_ld = 3 * C;
-  a.nq = T;
-  a.heads = b.heads;
-  a.head_dim = b.head_dim;
-  a.segments = segs_.data();
-  a.nseg = nseg;
-  a.kv_type = cache.type();
   // bf16 mode: QKᵀ with vdpbf16ps on bf16-rounded Q where the CPU has AVX512-BF16 (the keys are bf16
   // already).
-  a.bf16_dot = cache.type() == kernels::KvType::bf16;
-  a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
-  a.out = s_->attn.data();
-  a.out_ld = C;
-  kernels::attention(a, threads);
+  block_attention(b, T, qkv, segs_.data(), nseg, cache.type(), cache.type() == kernels::KvType::bf16,
+                  s_->attn.data(), threads);
   block_finish(b, T, x, *s_, threads);
 }
 

@@ -97,19 +97,7 @@ Status CameraHead::forward(int frames, const float* tokens, int64_t ld, bool kee
       put_kv_rows(qkv + 2 * D, 3 * D, S, D, heads_, type_, cache(it, j, 1) + cached_ * row_);
       const kernels::KvSegment seg{cache(it, j, 0), cache(it, j, 1), cached_ + S,
                                    kernels::kv_ld_token(type_, heads_, D / heads_)};
-      kernels::AttentionArgs a{};
-      a.q = qkv;
-      a.q_ld = 3 * D;
-      a.nq = S;
-      a.heads = b.heads;
-      a.head_dim = b.head_dim;
-      a.segments = &seg;
-      a.nseg = 1;
-      a.kv_type = type_;
-      a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
-      a.out = s_.attn.data();
-      a.out_ld = D;
-      kernels::attention(a, threads);
+      block_attention(b, S, qkv, &seg, 1, type_, false, s_.attn.data(), threads);
       block_finish(b, S, x_.data(), s_, threads);
     }
 

@@ -67,6 +67,24 @@ void block_qkv(const BlockW& b, int64_t tokens, const float* x, BlockScratch& s,
   });
 }
 
+void block_attention(const BlockW& b, int64_t nq, const float* qkv, const kernels::KvSegment* segs, int nseg,
+                     kernels::KvType kv, bool bf16_dot, float* out, int threads) {
+  kernels::AttentionArgs a{};
+  a.q = qkv;
+  a.q_ld = 3 * b.dim;
+  a.nq = nq;
+  a.heads = b.heads;
+  a.head_dim = b.head_dim;
+  a.segments = segs;
+  a.nseg = nseg;
+  a.kv_type = kv;
+  a.bf16_dot = bf16_dot;
+  a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
+  a.out = out;
+  a.out_ld = b.dim;
+  kernels::attention(a, threads);
+}
+
 void self_attention(const BlockW& b, int64_t tokens, const float* qkv, kernels::KvType kv, float* out,
                     BlockScratch& s, int threads) {
   const int C = b.dim;
@@ -86,19 +104,7 @@ void self_attention(const BlockW& b, int64_t tokens, const float* qkv, kernels::
     });
     seg = {k8, v8, tokens, row};
   }
-  kernels::AttentionArgs a{};
-  a.q = qkv;
-  a.q_ld = 3 * C;
-  a.nq = tokens;
-  a.heads = b.heads;
-  a.head_dim = b.head_dim;
-  a.segments = &seg;
-  a.nseg = 1;
-  a.kv_type = kv;
-  a.scale = 1.0f / std::sqrt(static_cast<float>(b.head_dim));
-  a.out = out;
-  a.out_ld = C;
-  kernels::attention(a, threads);
+  block_attention(b, tokens, qkv, &seg, 1, kv, false, out, threads);
 }
 
 void block_finish(const BlockW& b, int64_t tokens, float* x, BlockScratch& s, int threads) {

@@ -64,6 +64,11 @@ void linear(const LinearW& l, int64_t rows, const float* x, int64_t ldx, float* 
 // s.xn = norm1(x); s.qkv = qkv(s.xn); per-head q_norm / k_norm in place when present.
 void block_qkv(const BlockW& b, int64_t tokens, const float* x, BlockScratch& s, int threads);
 
+// out = attention of the nq queries of qkv (rows q | k | v of 3·dim, b's heads) over the keys and values of
+// `segs` in `kv`, at b's head_dim scale (bf16_dot: AttentionArgs::bf16_dot). Every block's attention call.
+void block_attention(const BlockW& b, int64_t nq, const float* qkv, const kernels::KvSegment* segs, int nseg,
+                     kernels::KvType kv, bool bf16_dot, float* out, int threads);
+
 // out = attention of the `tokens` queries of qkv (rows q | k | v, b's heads) over the same tokens' keys and
 // values: DINO's blocks and the aggregator's frame blocks. kv = f32 reads K and V as they are; kv = q8 (the
 // q8 mode) first rounds them per token and head as the q8 KV cache does (into s.kv8, reserve_kv8), so that
